@@ -103,8 +103,11 @@ impl LinkCapsules {
             source_name: source_name.to_string(),
             message,
         };
-        let parent_of: HashMap<&str, &urdf_rs::Joint> =
-            robot.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+        let parent_of: HashMap<&str, &urdf_rs::Joint> = robot
+            .joints
+            .iter()
+            .map(|j| (j.child.link.as_str(), j))
+            .collect();
         let mut capsules = Vec::new();
         for link in &robot.links {
             if link.collision.is_empty() {
@@ -120,7 +123,10 @@ impl LinkCapsules {
                 let joint = parent_of
                     .get(name)
                     .ok_or_else(|| urdf_err(format!("link `{name}` is not attached to the arm")))?;
-                if matches!(joint.joint_type, urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous) {
+                if matches!(
+                    joint.joint_type,
+                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous
+                ) {
                     return Err(urdf_err(format!(
                         "link `{}` hangs below revolute joint `{}` outside the arm",
                         link.name, joint.name
@@ -219,10 +225,21 @@ mod tests {
         let caps = LinkCapsules::panda();
         // links 0..7, link 5 and link 7 carry two capsules each
         assert_eq!(caps.capsules.len(), 10);
-        for link in [Link::Link0, Link::Link1, Link::Link2, Link::Link3, Link::Link4] {
-            assert!(caps.on(link).all(|c| (c.radius - 0.09).abs() < 1e-12), "{link:?}");
+        for link in [
+            Link::Link0,
+            Link::Link1,
+            Link::Link2,
+            Link::Link3,
+            Link::Link4,
+        ] {
+            assert!(
+                caps.on(link).all(|c| (c.radius - 0.09).abs() < 1e-12),
+                "{link:?}"
+            );
         }
-        assert!(caps.on(Link::Link5).any(|c| (c.radius - 0.055).abs() < 1e-12));
+        assert!(caps
+            .on(Link::Link5)
+            .any(|c| (c.radius - 0.055).abs() < 1e-12));
         let with_hand = LinkCapsules::panda_with_hand();
         assert_eq!(with_hand.capsules.len(), 13);
         assert!(with_hand.capsules.iter().all(|c| c.link != Link::Flange));

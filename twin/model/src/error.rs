@@ -5,10 +5,18 @@ use thiserror::Error;
 pub enum ModelError {
     /// A URDF could not be read or parsed.
     #[error("URDF {source_name}: {message}")]
-    Urdf { source_name: String, message: String },
+    Urdf {
+        source_name: String,
+        message: String,
+    },
     /// A link's collision elements are not a cylinder capped by two spheres.
     #[error("URDF {source_name}: link `{link}` collision {index}: {message}")]
-    NotACapsule { source_name: String, link: String, index: usize, message: String },
+    NotACapsule {
+        source_name: String,
+        link: String,
+        index: usize,
+        message: String,
+    },
     /// A file could not be read.
     #[error("cannot read {path}: {message}")]
     Io { path: String, message: String },
@@ -17,7 +25,11 @@ pub enum ModelError {
     WrongJointCount { expected: usize, got: usize },
     /// A value that must be finite was NaN or infinite.
     #[error("{what} of joint {joint} is not finite ({value})")]
-    NotFinite { what: &'static str, joint: usize, value: f64 },
+    NotFinite {
+        what: &'static str,
+        joint: usize,
+        value: f64,
+    },
     /// Task row selection selected no rows.
     #[error("a task must select between 1 and 6 rows, got {0}")]
     TaskDimension(usize),

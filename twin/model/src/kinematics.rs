@@ -21,13 +21,41 @@ use std::f64::consts::FRAC_PI_2;
 
 /// The Panda's seven joints, Franka's documented modified-DH parameters.
 pub const PANDA_DH: [DH; 7] = [
-    DH { a: 0.0, d: 0.333, alpha: 0.0 },
-    DH { a: 0.0, d: 0.0, alpha: -FRAC_PI_2 },
-    DH { a: 0.0, d: 0.316, alpha: FRAC_PI_2 },
-    DH { a: 0.0825, d: 0.0, alpha: FRAC_PI_2 },
-    DH { a: -0.0825, d: 0.384, alpha: -FRAC_PI_2 },
-    DH { a: 0.0, d: 0.0, alpha: FRAC_PI_2 },
-    DH { a: 0.088, d: 0.0, alpha: FRAC_PI_2 },
+    DH {
+        a: 0.0,
+        d: 0.333,
+        alpha: 0.0,
+    },
+    DH {
+        a: 0.0,
+        d: 0.0,
+        alpha: -FRAC_PI_2,
+    },
+    DH {
+        a: 0.0,
+        d: 0.316,
+        alpha: FRAC_PI_2,
+    },
+    DH {
+        a: 0.0825,
+        d: 0.0,
+        alpha: FRAC_PI_2,
+    },
+    DH {
+        a: -0.0825,
+        d: 0.384,
+        alpha: -FRAC_PI_2,
+    },
+    DH {
+        a: 0.0,
+        d: 0.0,
+        alpha: FRAC_PI_2,
+    },
+    DH {
+        a: 0.088,
+        d: 0.0,
+        alpha: FRAC_PI_2,
+    },
 ];
 
 /// Distance from frame 7 to the flange along z_7 (m).
@@ -190,7 +218,10 @@ impl Kinematics {
 impl Panda {
     /// The Panda with a tool mounted on the flange.
     pub fn with_end_effector(end_effector: EndEffector) -> Self {
-        Panda { end_effector, ..Panda::default() }
+        Panda {
+            end_effector,
+            ..Panda::default()
+        }
     }
 
     /// Forward kinematics of every frame (thesis (2.1)-(2.6)): the product of the modified-DH
@@ -239,7 +270,10 @@ mod tests {
         let kin = Panda::default().forward_kinematics(&Vector7::from(Q_READY));
         let f = kin.frame(Link::Flange);
         let p = f.translation.vector;
-        assert!((p - Vector3::new(0.306891, 0.0, 0.590282)).norm() < 1e-6, "{p}");
+        assert!(
+            (p - Vector3::new(0.306891, 0.0, 0.590282)).norm() < 1e-6,
+            "{p}"
+        );
         let s = std::f64::consts::FRAC_1_SQRT_2;
         let expected = Matrix3::new(s, -s, 0.0, -s, -s, 0.0, 0.0, 0.0, -1.0);
         assert!((f.rotation.matrix() - expected).norm() < 1e-6);
@@ -251,14 +285,25 @@ mod tests {
         let q = Vector7::from(Q_START);
         let kin = panda.forward_kinematics(&q);
         let elbow = kin.origin(Link::Link4);
-        assert!((elbow - Vector3::new(-0.1651, 0.0, 0.6148)).norm() < 5e-4, "{elbow}");
+        assert!(
+            (elbow - Vector3::new(-0.1651, 0.0, 0.6148)).norm() < 5e-4,
+            "{elbow}"
+        );
         let flange = kin.origin(Link::Flange);
-        assert!((flange - Vector3::new(0.344, 0.0, 0.638)).norm() < 2e-3, "{flange}");
+        assert!(
+            (flange - Vector3::new(0.344, 0.0, 0.638)).norm() < 2e-3,
+            "{flange}"
+        );
         // d x4 / dq = [0, 0.2818, 0, ...]
         let jx = kin.point_jacobian(Link::Link4, &Vector3::zeros());
         let expected = [0.0, 0.2818, 0.0, 0.0, 0.0, 0.0, 0.0];
         for (j, e) in expected.iter().enumerate() {
-            assert!((jx[(0, j)] - e).abs() < 5e-4, "joint {}: {}", j + 1, jx[(0, j)]);
+            assert!(
+                (jx[(0, j)] - e).abs() < 5e-4,
+                "joint {}: {}",
+                j + 1,
+                jx[(0, j)]
+            );
         }
     }
 }

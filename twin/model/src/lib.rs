@@ -62,4 +62,5 @@ pub const Q_READY: [f64; 7] = [
 
 /// The thesis's start pose (section 3.3) with joint 4 negative as Franka's convention and
 /// Table 3.1 require (the thesis prints +2.3562): flange at about (0.344, 0, 0.638) m.
+#[allow(clippy::approx_constant)] // the thesis's printed values, not pi/4
 pub const Q_START: [f64; 7] = [0.0, -0.7854, 0.0, -2.3562, 0.0, 2.0071, 0.0];

@@ -25,7 +25,9 @@ impl JointLimits {
     pub fn panda() -> Self {
         JointLimits {
             q_max: Vector7::from([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973]),
-            q_min: Vector7::from([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973]),
+            q_min: Vector7::from([
+                -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973,
+            ]),
             dq_max: Vector7::from([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]),
             ddq_max: Vector7::from([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]),
             dddq_max: Vector7::from([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0]),
@@ -35,7 +37,12 @@ impl JointLimits {
     /// Checks that the bounds make sense: finite, min below max, positive rate bounds.
     pub fn validate(&self) -> Result<(), ModelError> {
         for i in 0..7 {
-            let bad = |message: String| Err(ModelError::BadLimits { joint: i + 1, message });
+            let bad = |message: String| {
+                Err(ModelError::BadLimits {
+                    joint: i + 1,
+                    message,
+                })
+            };
             let values = [
                 self.q_min[i],
                 self.q_max[i],
@@ -47,7 +54,10 @@ impl JointLimits {
                 return bad(format!("bounds must be finite, got {values:?}"));
             }
             if self.q_min[i] >= self.q_max[i] {
-                return bad(format!("q_min {} is not below q_max {}", self.q_min[i], self.q_max[i]));
+                return bad(format!(
+                    "q_min {} is not below q_max {}",
+                    self.q_min[i], self.q_max[i]
+                ));
             }
             if self.dq_max[i] <= 0.0 || self.ddq_max[i] <= 0.0 || self.dddq_max[i] <= 0.0 {
                 return bad("velocity, acceleration and jerk bounds must be positive".into());
@@ -60,9 +70,18 @@ impl JointLimits {
     pub fn check_position(&self, q: &Vector7) -> Result<(), LimitViolation> {
         for i in 0..7 {
             let v = q[i];
-            if !(v >= self.q_min[i] && v <= self.q_max[i]) {
-                let limit = if v < self.q_min[i] { self.q_min[i] } else { self.q_max[i] };
-                return Err(LimitViolation { joint: i + 1, bound: Bound::Position, value: v, limit });
+            if v.is_nan() || v < self.q_min[i] || v > self.q_max[i] {
+                let limit = if v < self.q_min[i] {
+                    self.q_min[i]
+                } else {
+                    self.q_max[i]
+                };
+                return Err(LimitViolation {
+                    joint: i + 1,
+                    bound: Bound::Position,
+                    value: v,
+                    limit,
+                });
             }
         }
         Ok(())
@@ -114,7 +133,11 @@ pub struct MotionState {
 impl MotionState {
     /// At rest at `q`.
     pub fn at_rest(q: Vector7) -> Self {
-        MotionState { q, dq: Vector7::zeros(), ddq: Vector7::zeros() }
+        MotionState {
+            q,
+            dq: Vector7::zeros(),
+            ddq: Vector7::zeros(),
+        }
     }
 
     /// State after the robot executes velocity `dq` for one cycle: `q += dq T`,
@@ -142,7 +165,11 @@ pub struct MotionCheck {
 impl MotionCheck {
     /// A checker for `limits` at 1 kHz.
     pub fn new(limits: JointLimits) -> Self {
-        MotionCheck { limits, period: CYCLE_S, relative_tolerance: 1e-9 }
+        MotionCheck {
+            limits,
+            period: CYCLE_S,
+            relative_tolerance: 1e-9,
+        }
     }
 
     /// Checks command `dq` against the previous motion; on success returns the new state.
@@ -160,10 +187,14 @@ impl MotionCheck {
                 (Bound::Jerk, jerk[i], l.dddq_max[i]),
             ];
             for (bound, value, limit) in checks {
-                // written so that NaN fails the check
-                if !(value.abs() <= limit * tol) {
+                if value.is_nan() || value.abs() > limit * tol {
                     let limit = if value < 0.0 { -limit } else { limit };
-                    return Err(LimitViolation { joint: i + 1, bound, value, limit });
+                    return Err(LimitViolation {
+                        joint: i + 1,
+                        bound,
+                        value,
+                        limit,
+                    });
                 }
             }
         }
@@ -185,14 +216,20 @@ mod tests {
         let e = check.check(&rest, &dq).unwrap_err();
         assert_eq!(e.bound, Bound::Velocity);
         assert_eq!(e.joint, 2);
-        assert_eq!(e.bound.franka_error(), "joint_motion_generator_velocity_limits_violation");
+        assert_eq!(
+            e.bound.franka_error(),
+            "joint_motion_generator_velocity_limits_violation"
+        );
 
         let mut moving = rest;
         moving.dq[2] = 1.0;
         moving.ddq[2] = 0.0;
         let mut dq = moving.dq;
         dq[2] += 0.02; // 20 rad/s^2 > 10
-        assert_eq!(check.check(&moving, &dq).unwrap_err().bound, Bound::Acceleration);
+        assert_eq!(
+            check.check(&moving, &dq).unwrap_err().bound,
+            Bound::Acceleration
+        );
 
         let mut dq = moving.dq;
         dq[2] += 0.006; // 6 rad/s^2 from 0 in one cycle: jerk 6000 > 5000

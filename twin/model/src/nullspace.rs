@@ -38,12 +38,18 @@ impl Default for TaskSelection {
 impl TaskSelection {
     /// All six rows, base frame: the end effector holds or follows a full twist.
     pub const fn full() -> Self {
-        TaskSelection { rows: [true; 6], frame: TaskFrame::Base }
+        TaskSelection {
+            rows: [true; 6],
+            frame: TaskFrame::Base,
+        }
     }
 
     /// The welding task of thesis section 3.3: five rows, rotation about the tool's y free.
     pub const fn welding() -> Self {
-        TaskSelection { rows: [true, true, true, true, false, true], frame: TaskFrame::Tool }
+        TaskSelection {
+            rows: [true, true, true, true, false, true],
+            frame: TaskFrame::Tool,
+        }
     }
 
     /// Number of selected rows m; the null space has dimension 7 - m.
@@ -79,8 +85,10 @@ impl TaskSelection {
             TaskFrame::Tool => {
                 let rt = kin.tcp.rotation.matrix().transpose();
                 let mut out = Vector6::zeros();
-                out.fixed_rows_mut::<3>(0).copy_from(&(rt * v.fixed_rows::<3>(0)));
-                out.fixed_rows_mut::<3>(3).copy_from(&(rt * v.fixed_rows::<3>(3)));
+                out.fixed_rows_mut::<3>(0)
+                    .copy_from(&(rt * v.fixed_rows::<3>(0)));
+                out.fixed_rows_mut::<3>(3)
+                    .copy_from(&(rt * v.fixed_rows::<3>(3)));
                 out
             }
         }
@@ -154,8 +162,10 @@ impl TaskJacobian {
             TaskFrame::Tool => {
                 let rt = kin.tcp.rotation.matrix().transpose();
                 let mut j = Matrix6x7::zeros();
-                j.fixed_rows_mut::<3>(0).copy_from(&(rt * full.fixed_rows::<3>(0)));
-                j.fixed_rows_mut::<3>(3).copy_from(&(rt * full.fixed_rows::<3>(3)));
+                j.fixed_rows_mut::<3>(0)
+                    .copy_from(&(rt * full.fixed_rows::<3>(0)));
+                j.fixed_rows_mut::<3>(3)
+                    .copy_from(&(rt * full.fixed_rows::<3>(3)));
                 j
             }
         };
@@ -187,7 +197,13 @@ impl TaskJacobian {
     /// Manipulability `sqrt(det(J J^T))` (Yoshikawa), zero at a singularity.
     pub fn manipulability(&self) -> f64 {
         match Cholesky::<f64, U6>::new(self.gram(0.0)) {
-            Some(ch) => ch.l_dirty().diagonal().iter().take(self.dim).product::<f64>().abs(),
+            Some(ch) => ch
+                .l_dirty()
+                .diagonal()
+                .iter()
+                .take(self.dim)
+                .product::<f64>()
+                .abs(),
             None => 0.0,
         }
     }
@@ -220,7 +236,8 @@ impl TaskJacobian {
     /// `J^T`: Q's columns past the first m span the orthogonal complement of J's rows.
     pub fn null_space_basis(&self) -> NullSpaceBasis {
         let mut jt = Matrix7::zeros();
-        jt.fixed_view_mut::<7, 6>(0, 0).copy_from(&self.matrix.transpose());
+        jt.fixed_view_mut::<7, 6>(0, 0)
+            .copy_from(&self.matrix.transpose());
         let q = jt.qr().q();
         let r = 7 - self.dim;
         let mut columns = Matrix7::zeros();
@@ -255,7 +272,10 @@ mod tests {
 
     #[test]
     fn empty_task_is_rejected() {
-        let t = TaskSelection { rows: [false; 6], frame: TaskFrame::Base };
+        let t = TaskSelection {
+            rows: [false; 6],
+            frame: TaskFrame::Base,
+        };
         assert_eq!(t.validate(), Err(ModelError::TaskDimension(0)));
     }
 }

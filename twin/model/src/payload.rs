@@ -21,7 +21,10 @@ pub struct Payload {
 impl Payload {
     /// No payload.
     pub fn none() -> Self {
-        Payload { mass: 0.0, com: Vector3::zeros() }
+        Payload {
+            mass: 0.0,
+            com: Vector3::zeros(),
+        }
     }
 
     /// The wrench that gravity exerts through the payload on a sensor at the flange, in the
@@ -30,7 +33,9 @@ impl Payload {
     pub fn gravity_wrench(&self, base_r_flange: &Matrix3<f64>) -> Vector6 {
         let g_flange = base_r_flange.transpose() * Vector3::new(0.0, 0.0, -GRAVITY * self.mass);
         let torque = self.com.cross(&g_flange);
-        Vector6::new(g_flange.x, g_flange.y, g_flange.z, torque.x, torque.y, torque.z)
+        Vector6::new(
+            g_flange.x, g_flange.y, g_flange.z, torque.x, torque.y, torque.z,
+        )
     }
 }
 
@@ -48,7 +53,11 @@ pub struct EndEffector {
 impl EndEffector {
     /// Bare flange.
     pub fn none() -> Self {
-        EndEffector { name: "none".into(), tcp: Pose::identity(), payload: Payload::none() }
+        EndEffector {
+            name: "none".into(),
+            tcp: Pose::identity(),
+            payload: Payload::none(),
+        }
     }
 
     /// The thesis's drill handle with its Schunk Axia80 sensor (section 2.3.2): 1.845 kg as
@@ -59,7 +68,10 @@ impl EndEffector {
         EndEffector {
             name: "thesis-drill".into(),
             tcp: Pose::identity(),
-            payload: Payload { mass: 1.845, com: Vector3::new(0.0298, -0.0304, 0.0519) },
+            payload: Payload {
+                mass: 1.845,
+                com: Vector3::new(0.0298, -0.0304, 0.0519),
+            },
         }
     }
 }

@@ -8,21 +8,35 @@ use twin_model::*;
 fn random_q() -> impl Strategy<Value = Vector7> {
     let l = JointLimits::panda();
     let ranges: Vec<_> = (0..7).map(|i| l.q_min[i]..l.q_max[i]).collect();
-    ranges.prop_map(|v| Vector7::from_iterator(v))
+    ranges.prop_map(Vector7::from_iterator)
 }
 
 fn task_selection() -> impl Strategy<Value = TaskSelection> {
-    (prop::array::uniform6(any::<bool>()), any::<bool>()).prop_filter_map("empty task", |(rows, tool)| {
-        let t = TaskSelection { rows, frame: if tool { TaskFrame::Tool } else { TaskFrame::Base } };
-        (t.dim() > 0).then_some(t)
-    })
+    (prop::array::uniform6(any::<bool>()), any::<bool>()).prop_filter_map(
+        "empty task",
+        |(rows, tool)| {
+            let t = TaskSelection {
+                rows,
+                frame: if tool {
+                    TaskFrame::Tool
+                } else {
+                    TaskFrame::Base
+                },
+            };
+            (t.dim() > 0).then_some(t)
+        },
+    )
 }
 
 /// Orientation difference as a rotation vector, for finite differences of rotations.
 fn rot_diff(a: &Pose, b: &Pose) -> Vector3<f64> {
     // vee of the skew part: exact to second order and, unlike acos, well conditioned near I
     let m = (a.rotation * b.rotation.inverse()).into_inner();
-    Vector3::new(m[(2, 1)] - m[(1, 2)], m[(0, 2)] - m[(2, 0)], m[(1, 0)] - m[(0, 1)]) / 2.0
+    Vector3::new(
+        m[(2, 1)] - m[(1, 2)],
+        m[(0, 2)] - m[(2, 0)],
+        m[(1, 0)] - m[(0, 1)],
+    ) / 2.0
 }
 
 proptest! {
@@ -95,8 +109,8 @@ proptest! {
         let kin = Panda::default().forward_kinematics(&q);
         // compose the URDF chain link0 -> link8 (the flange)
         let mut pose = Pose::identity();
-        let mut joint_index = 0;
-        for name in ["panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4", "panda_joint5", "panda_joint6", "panda_joint7", "panda_joint8"] {
+        let names = ["panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4", "panda_joint5", "panda_joint6", "panda_joint7", "panda_joint8"];
+        for (joint_index, name) in names.into_iter().enumerate() {
             let j = urdf.joints.iter().find(|j| j.name == name).unwrap();
             let o = &j.origin;
             let origin = Pose::from_parts(
@@ -110,7 +124,6 @@ proptest! {
                 prop_assert!((ours.translation.vector - pose.translation.vector).norm() < 1e-9);
                 prop_assert!((ours.rotation.matrix() - pose.rotation.matrix()).norm() < 1e-9);
             }
-            joint_index += 1;
         }
         let flange = kin.frame(Link::Flange);
         prop_assert!((flange.translation.vector - pose.translation.vector).norm() < 1e-9);
@@ -145,7 +158,10 @@ fn projected_plane_gradient_vanishes_at_q1_zero() {
     };
     let (grad, p0) = projected(0.0);
     assert!((grad[1] + 0.2818).abs() < 5e-4);
-    assert!(grad.iter().enumerate().all(|(i, g)| i == 1 || g.abs() < 1e-12));
+    assert!(grad
+        .iter()
+        .enumerate()
+        .all(|(i, g)| i == 1 || g.abs() < 1e-12));
     assert!(p0.norm() < 1e-7, "{}", p0.norm());
     let (_, p1) = projected(0.1);
     assert!((p1.norm() - 1.5e-2).abs() < 5e-3, "{}", p1.norm());

@@ -1,0 +1,90 @@
+//! The `twin` binary as a user runs it: real process, real output.
+
+use std::process::Command;
+
+fn twin(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_twin"))
+        .args(args)
+        .output()
+        .expect("twin runs")
+}
+
+#[test]
+fn help_lists_subcommands() {
+    let out = twin(&["--help"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("fk"), "{text}");
+}
+
+#[test]
+fn fk_json_of_the_ready_pose() {
+    let out = twin(&[
+        "fk",
+        "--q=0,-0.785398163,0,-2.35619449,0,1.570796327,0.785398163",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let frames = v["frames"].as_array().unwrap();
+    let names: Vec<&str> = frames.iter().map(|f| f["name"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "joint7", "flange"]
+    );
+    let flange = &frames[7];
+    let p: Vec<f64> = flange["position"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(
+        (p[0] - 0.306891).abs() < 1e-5 && p[1].abs() < 1e-9 && (p[2] - 0.590282).abs() < 1e-5,
+        "{p:?}"
+    );
+    assert!((flange["rotation"][2][2].as_f64().unwrap() + 1.0).abs() < 1e-6);
+    let jac = v["jacobian"].as_array().unwrap();
+    assert_eq!(jac.len(), 6);
+    assert!(jac.iter().all(|r| r.as_array().unwrap().len() == 7));
+    let ns = v["null_space"].as_array().unwrap();
+    assert_eq!(ns.len(), 7);
+    let norm: f64 = ns.iter().map(|r| r[0].as_f64().unwrap().powi(2)).sum();
+    assert!((norm - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn bad_q_exits_nonzero_naming_the_problem() {
+    for (arg, needle) in [
+        ("--q=1,2,3", "got 3"),
+        ("--q=0,0,zero,-1,0,1,0", "joint 3"),
+        ("--q=0,0,0,0.5,0,1,0", "joint 4"),
+    ] {
+        let out = twin(&["fk", arg]);
+        assert!(!out.status.success(), "{arg} should fail");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{arg}: {err}");
+    }
+    let out = twin(&[
+        "fk",
+        "--q=0,0,0,0.5,0,1,0",
+        "--allow-out-of-bounds",
+        "--json",
+    ]);
+    assert!(out.status.success());
+}
+
+#[test]
+fn fk_default_is_the_start_pose_for_people() {
+    let out = twin(&["fk"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("flange") && text.contains("null space"),
+        "{text}"
+    );
+}
