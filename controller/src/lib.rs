@@ -1,1 +1,35 @@
-//! Controller core.
+//! The controller core: admittance control (thesis (2.40)) mapped to joints, and null-space
+//! redundancy resolution by GPM (3.1)-(3.2), OGPM (3.22) and NSBM (3.23)-(3.27) under the safe
+//! bounds (3.7)-(3.21), so that no command it returns breaks a bound of Table 3.1.
+//!
+//! Pure and synchronous: no zenoh, no files, no clock. A node (or the scenario runner) owns a
+//! [`Controller`], feeds it the measured joint positions, the desired task twist and a cost,
+//! and sends the returned joint velocities.
+//!
+//! ```
+//! use controller::{Controller, ControllerConfig, PlaneDistance};
+//! use twin_model::{Panda, Vector6, Vector7};
+//! let q0 = Vector7::from([0.1, -0.7854, 0.0, -2.3562, 0.0, 2.0071, 0.0]);
+//! let mut c = Controller::new(ControllerConfig::default(), Panda::default(), q0).unwrap();
+//! let out = c.step(&q0, &Vector6::zeros(), &PlaneDistance::thesis(-0.3));
+//! assert!(c.safe_bounds(&q0).contains(&out.dq, 1e-12) || out.dq.norm() < 1e-2);
+//! ```
+
+pub mod admittance;
+pub mod bounds;
+pub mod controller;
+pub mod cost;
+pub mod scenario;
+pub mod solver;
+
+pub use admittance::{
+    admittance_step, wrench_to_base, AdmittanceMode, AdmittanceParams, AdmittanceState,
+};
+pub use bounds::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};
+pub use controller::{
+    Activation, ConfigError, Controller, ControllerConfig, Diagnostics, InputError, Method,
+    StepOutput, StepStatus,
+};
+pub use cost::{Cost, CostEval, JointLimitDistance, Manipulability, NoCost, PlaneDistance};
+pub use scenario::{Report, Scenario, ScenarioError};
+pub use solver::{SolveStatus, SolverChoice, SolverKind};

@@ -1,6 +1,9 @@
 //! `twin`: the digital twin's launcher. Each subcommand is a thin shell over the libraries.
 
 mod fk;
+mod scenario_cmd;
+
+use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -32,6 +35,26 @@ enum Command {
         #[arg(long)]
         allow_out_of_bounds: bool,
     },
+    /// Scenarios: the controller against a moving obstacle on an ideal arm.
+    Scenario {
+        #[command(subcommand)]
+        command: ScenarioCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum ScenarioCommand {
+    /// Run a scenario in lockstep (as fast as the CPU allows) and print a summary.
+    Run {
+        /// Scenario file (TOML); default the embedded data/scenarios/plane-nsbm.toml.
+        file: Option<PathBuf>,
+        /// Write the JSON report here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
 }
 
 fn main() {
@@ -56,6 +79,16 @@ fn run(cli: Cli) -> Result<()> {
                 fk::check_bounds(&q, &JointLimits::panda())?;
             }
             println!("{}", fk::run(&q, json)?);
+        }
+        Command::Scenario {
+            command:
+                ScenarioCommand::Run {
+                    file,
+                    report,
+                    quiet,
+                },
+        } => {
+            scenario_cmd::run(file.as_deref(), report.as_ref(), quiet)?;
         }
     }
     Ok(())

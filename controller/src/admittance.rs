@@ -1,0 +1,166 @@
+//! Admittance control (thesis (2.40)): `Lambda_d dv/dt + D_d v = F_ext` with diagonal desired
+//! inertia and damping, integrated exactly over each period, in full 6-DoF or translational
+//! only (orientation held, with a proportional correction of the drift integration leaves).
+
+use nalgebra::{Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+use twin_model::{Pose, Vector6};
+
+/// Which twist components follow the wrench.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AdmittanceMode {
+    /// Force and torque move the handle in all six directions.
+    Full,
+    /// Force moves the handle; the orientation is held at the reference.
+    Translational,
+}
+
+/// Desired dynamics. Defaults follow the thesis's hand-guiding tests (REFERENCE.md section 2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AdmittanceParams {
+    pub mode: AdmittanceMode,
+    /// Diagonal of Lambda_d: translational (kg) then rotational (kg m^2).
+    pub inertia: Vector6,
+    /// Diagonal of D_d: N s/m then N m s.
+    pub damping: Vector6,
+    /// Gain of the orientation hold in translational mode (1/s); default 5.
+    pub orientation_gain: f64,
+}
+
+impl AdmittanceParams {
+    /// Full 6-DoF: 2 kg, 0.1 kg m^2, 0.5 N s/m, 0.5 N m s (thesis hand-guiding test).
+    pub fn full() -> Self {
+        AdmittanceParams {
+            mode: AdmittanceMode::Full,
+            inertia: Vector6::new(2.0, 2.0, 2.0, 0.1, 0.1, 0.1),
+            damping: Vector6::repeat(0.5),
+            orientation_gain: 5.0,
+        }
+    }
+
+    /// Translational only: 1 kg, 0.5 N s/m, orientation held.
+    pub fn translational() -> Self {
+        AdmittanceParams {
+            mode: AdmittanceMode::Translational,
+            inertia: Vector6::new(1.0, 1.0, 1.0, 0.1, 0.1, 0.1),
+            damping: Vector6::repeat(0.5),
+            orientation_gain: 5.0,
+        }
+    }
+}
+
+/// Integrator state: the admittance twist (base frame) and the held orientation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdmittanceState {
+    pub twist: Vector6,
+    pub orientation_ref: Rotation3<f64>,
+}
+
+impl AdmittanceState {
+    /// At rest, holding `orientation`.
+    pub fn new(orientation: Rotation3<f64>) -> Self {
+        AdmittanceState {
+            twist: Vector6::zeros(),
+            orientation_ref: orientation,
+        }
+    }
+
+    /// Anti-windup: when the controller executed only a fraction of the twist, the integrator
+    /// keeps only that fraction.
+    pub fn scale(&mut self, fraction: f64) {
+        self.twist *= fraction.clamp(0.0, 1.0);
+    }
+}
+
+/// The sensor's wrench (force, torque about the sensor origin, both in the sensor frame)
+/// expressed in the base frame about the TCP.
+pub fn wrench_to_base(wrench_sensor: &Vector6, sensor: &Pose, tcp: &Pose) -> Vector6 {
+    let r = sensor.rotation;
+    let f = r * Vector3::new(wrench_sensor[0], wrench_sensor[1], wrench_sensor[2]);
+    let tau = r * Vector3::new(wrench_sensor[3], wrench_sensor[4], wrench_sensor[5]);
+    let lever = sensor.translation.vector - tcp.translation.vector;
+    let tau = tau + lever.cross(&f);
+    Vector6::new(f.x, f.y, f.z, tau.x, tau.y, tau.z)
+}
+
+/// One period of (2.40) per axis, exact for a constant wrench over the period:
+/// `v+ = e^{-D T / M} v + (1 - e^{-D T / M}) F / D` (or `v + T F / M` without damping).
+/// Returns the twist to command (base frame, at the TCP).
+pub fn admittance_step(
+    state: &mut AdmittanceState,
+    wrench_base: &Vector6,
+    tcp_rotation: &Rotation3<f64>,
+    params: &AdmittanceParams,
+    period: f64,
+) -> Vector6 {
+    let axes = match params.mode {
+        AdmittanceMode::Full => 6,
+        AdmittanceMode::Translational => 3,
+    };
+    for i in 0..axes {
+        let (m, d, f) = (params.inertia[i], params.damping[i], wrench_base[i]);
+        let v = state.twist[i];
+        state.twist[i] = if d > 0.0 {
+            let decay = (-d * period / m).exp();
+            decay * v + (1.0 - decay) * f / d
+        } else {
+            v + period * f / m
+        };
+    }
+    if params.mode == AdmittanceMode::Translational {
+        // the thesis sets w = 0; the hold also removes the drift that integration leaves
+        let err = (state.orientation_ref * tcp_rotation.inverse()).scaled_axis();
+        let w = err * params.orientation_gain;
+        state.twist[3] = w.x;
+        state.twist[4] = w.y;
+        state.twist[5] = w.z;
+    }
+    state.twist
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn constant_force_reaches_force_over_damping() {
+        let p = AdmittanceParams::full();
+        let mut s = AdmittanceState::new(Rotation3::identity());
+        let w = Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        // time constant M/D = 4 s: after 40 s within e^-10 of F/D = 2 m/s
+        for _ in 0..40_000 {
+            admittance_step(&mut s, &w, &Rotation3::identity(), &p, 1e-3);
+        }
+        assert!((s.twist[0] - 2.0).abs() < 1e-3);
+        // after one time constant, 1 - 1/e of it
+        let mut s = AdmittanceState::new(Rotation3::identity());
+        for _ in 0..4000 {
+            admittance_step(&mut s, &w, &Rotation3::identity(), &p, 1e-3);
+        }
+        assert!((s.twist[0] - 2.0 * (1.0 - (-1.0f64).exp())).abs() < 1e-9);
+    }
+
+    #[test]
+    fn translational_mode_ignores_torque_and_turns_back_to_the_reference() {
+        let p = AdmittanceParams::translational();
+        let mut s = AdmittanceState::new(Rotation3::identity());
+        let w = Vector6::new(0.0, 0.0, 0.0, 5.0, 5.0, 5.0);
+        let drifted = Rotation3::from_axis_angle(&Vector3::z_axis(), 0.1);
+        let t = admittance_step(&mut s, &w, &drifted, &p, 1e-3);
+        assert!((t[5] + 0.5).abs() < 1e-9, "{t}");
+        assert!(t[3].abs() < 1e-12 && t[4].abs() < 1e-12);
+    }
+
+    #[test]
+    fn wrench_at_an_offset_sensor_gains_the_lever_moment() {
+        let sensor = Pose::translation(0.0, 0.0, 0.1);
+        let w = wrench_to_base(
+            &Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+            &sensor,
+            &Pose::identity(),
+        );
+        // r = (0, 0, 0.1), f = (1, 0, 0): r x f = (0, 0.1, 0)
+        assert!((w[4] - 0.1).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,606 @@
+//! One control cycle: task velocity through the (damped) pseudo-inverse, null-space motion by
+//! the selected method under the safe bounds, and the fallbacks that keep every command inside
+//! them.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+use twin_model::{
+    JointLimits, Matrix7, MotionState, NullSpaceBasis, Panda, TaskJacobian, TaskSelection, Vector6,
+    Vector7,
+};
+
+use crate::bounds::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};
+use crate::cost::{Cost, CostEval};
+use crate::solver::{
+    NullProblem, NullSolver, Objective, SolveStatus, SolverChoice, SolverKind, MAX_VARS,
+};
+
+/// Null-space redundancy resolution method.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Method {
+    /// Task only, no null-space motion.
+    None,
+    /// GPM (3.1)-(3.2) with a fixed gain k, applied as printed: it ignores the bounds unless
+    /// `enforce_bounds` clamps its command into the safe interval.
+    Gpm {
+        gain: f64,
+        #[serde(default)]
+        enforce_bounds: bool,
+    },
+    /// OGPM (3.22): the largest gain k under the safe and activation bounds.
+    Ogpm,
+    /// NSBM (3.23)-(3.27): the linearised cost minimised over the null-space basis coefficients.
+    Nsbm,
+}
+
+impl Method {
+    /// Short name for reports: `none`, `gpm`, `ogpm`, `nsbm`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::None => "none",
+            Method::Gpm { .. } => "gpm",
+            Method::Ogpm => "ogpm",
+            Method::Nsbm => "nsbm",
+        }
+    }
+}
+
+/// Activation factor s(w) of (3.20)-(3.21) on the cost's clearance: 1 below `on`, 0 above
+/// `off`, linear between. Thesis case study: 0.15 m and 0.25 m.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Activation {
+    /// w_th1: clearance below which the null space is fully on (default 0.15 m).
+    pub on: f64,
+    /// w_th2: clearance above which it is off (default 0.25 m).
+    pub off: f64,
+}
+
+impl Default for Activation {
+    fn default() -> Self {
+        Activation {
+            on: 0.15,
+            off: 0.25,
+        }
+    }
+}
+
+impl Activation {
+    /// s for a clearance (3.21).
+    pub fn factor(&self, clearance: f64) -> f64 {
+        if clearance <= self.on {
+            1.0
+        } else if clearance >= self.off {
+            0.0
+        } else {
+            (self.off - clearance) / (self.off - self.on)
+        }
+    }
+}
+
+/// Controller settings; every field has the thesis's default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ControllerConfig {
+    /// Null-space method; default NSBM.
+    pub method: Method,
+    /// Task rows; default the full 6-D twist.
+    pub task: TaskSelection,
+    /// Joint bounds; default Table 3.1.
+    pub limits: JointLimits,
+    /// Safe-bound settings.
+    pub bounds: SafeBoundsConfig,
+    /// Activation thresholds.
+    pub activation: Activation,
+    /// Solver selection; default exact solvers where they exist.
+    pub solver: SolverChoice,
+    /// Manipulability under which the damped pseudo-inverse is used (default 0.01).
+    pub damping_threshold: f64,
+    /// Damping factor lambda of the damped pseudo-inverse (default 0.05).
+    pub damping: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            method: Method::Nsbm,
+            task: TaskSelection::full(),
+            limits: JointLimits::panda(),
+            bounds: SafeBoundsConfig::default(),
+            activation: Activation::default(),
+            solver: SolverChoice::Auto,
+            damping_threshold: 0.01,
+            damping: 0.05,
+        }
+    }
+}
+
+/// An input the controller refused; the cycle then commands the jerk-limited stop.
+#[derive(Debug, Clone, Copy, PartialEq, Error, Serialize, Deserialize)]
+pub enum InputError {
+    #[error("measured position of joint {joint} is not finite")]
+    NonFinitePosition { joint: usize },
+    #[error("task twist component {index} is not finite")]
+    NonFiniteTwist { index: usize },
+    #[error("cost value or gradient is not finite")]
+    NonFiniteCost,
+}
+
+/// Settings the controller refuses to start with.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ConfigError {
+    #[error(transparent)]
+    Model(#[from] twin_model::ModelError),
+    #[error("activation thresholds must satisfy on < off, got on = {on}, off = {off}")]
+    Activation { on: f64, off: f64 },
+    #[error("GPM gain must be finite, got {0}")]
+    Gain(f64),
+}
+
+/// How the cycle's command was obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepStatus {
+    /// The method's problem was solved with the full task velocity.
+    Optimal,
+    /// The activation bound could not be met (null motion still decelerating): the least
+    /// null-space motion within the safe bounds was taken.
+    ActivationRelaxed,
+    /// The task velocity was scaled down to fit the bounds (direction kept).
+    TaskScaled,
+    /// No null-space command fits the safe interval exactly (its direction turned faster than
+    /// the jerk bound lets the velocity follow): the null-space command nearest to the interval
+    /// in least squares, clamped into it; the task error is of the order of the clamp.
+    Projected,
+    /// Nothing feasible or the solver failed: jerk-limited stop.
+    SafeStop,
+    /// An input was not finite: jerk-limited stop.
+    RejectedInput,
+}
+
+/// What one cycle did, for logs and plots.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Diagnostics {
+    pub status: StepStatus,
+    pub solver: SolverKind,
+    /// Activation factor s (3.21).
+    pub activation: f64,
+    /// OGPM / GPM gain k (0 otherwise).
+    pub gain: f64,
+    /// NSBM coefficients a (entries past `null_dim` zero).
+    pub coefficients: [f64; MAX_VARS],
+    /// Null-space dimension r = 7 - m.
+    pub null_dim: usize,
+    /// Fraction of the task velocity executed.
+    pub task_scale: f64,
+    /// w(q) and the clearance the activation used.
+    pub cost: f64,
+    pub clearance: f64,
+    /// Manipulability of the task Jacobian.
+    pub manipulability: f64,
+    /// The refused input, when status is `RejectedInput`.
+    pub input_error: Option<InputError>,
+}
+
+/// The command of one cycle and how it was obtained.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOutput {
+    /// Joint velocity command (rad/s), inside the safe bounds except for raw GPM.
+    pub dq: Vector7,
+    /// The part of it that comes from the task, J+ v scaled (rad/s).
+    pub dq_task: Vector7,
+    pub diagnostics: Diagnostics,
+}
+
+/// Largest |x| the box admits (rad/s): above any joint speed, so it only bounds the polygon.
+const BOX: f64 = 10.0;
+/// A projected gradient smaller than this fraction of the gradient is numerically zero.
+const ZERO_DIRECTION: f64 = 1e-6;
+
+/// The controller: owns the commanded motion state (the robot checks consecutive commands) and
+/// the solver, built once.
+#[derive(Debug)]
+pub struct Controller {
+    config: ControllerConfig,
+    panda: Panda,
+    solver: NullSolver,
+    last: MotionState,
+}
+
+impl Controller {
+    /// Validates the settings and prepares the solver for the task's null-space size, so the
+    /// 1 kHz path allocates nothing. The arm starts at rest at `q0`.
+    pub fn new(config: ControllerConfig, panda: Panda, q0: Vector7) -> Result<Self, ConfigError> {
+        config.task.validate()?;
+        config.limits.validate()?;
+        let a = config.activation;
+        if !(a.on < a.off) {
+            return Err(ConfigError::Activation {
+                on: a.on,
+                off: a.off,
+            });
+        }
+        if let Method::Gpm { gain, .. } = config.method {
+            if !gain.is_finite() {
+                return Err(ConfigError::Gain(gain));
+            }
+        }
+        let mut solver = NullSolver::new(config.solver);
+        let r = 7 - config.task.dim();
+        match config.method {
+            Method::Ogpm => solver.prepare(1),
+            Method::Nsbm => solver.prepare(r),
+            _ => {}
+        }
+        let panda = Panda {
+            limits: config.limits,
+            ..panda
+        };
+        Ok(Controller {
+            config,
+            panda,
+            solver,
+            last: MotionState::at_rest(q0),
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// The arm model (with the configured limits).
+    pub fn panda(&self) -> &Panda {
+        &self.panda
+    }
+
+    /// The last commanded motion.
+    pub fn last_command(&self) -> &MotionState {
+        &self.last
+    }
+
+    /// Resynchronises with a robot whose commanded motion is `state` (after a recovery).
+    pub fn reset(&mut self, state: MotionState) {
+        self.last = state;
+    }
+
+    /// The safe interval of the next command from the last commanded motion at `q`.
+    pub fn safe_bounds(&self, q: &Vector7) -> SafeBounds {
+        let state = MotionState { q: *q, ..self.last };
+        safe_bounds(&state, &self.config.limits, &self.config.bounds)
+    }
+
+    /// One jerk-limited stop cycle (inputs stale, peer gone).
+    pub fn stop(&mut self, q: &Vector7) -> Vector7 {
+        let q = if q.iter().all(|v| v.is_finite()) {
+            *q
+        } else {
+            self.predicted_q()
+        };
+        let state = MotionState { q, ..self.last };
+        let dq = stop_command(&state, &self.config.limits, &self.config.bounds);
+        self.commit(&q, &dq);
+        dq
+    }
+
+    fn predicted_q(&self) -> Vector7 {
+        self.last.q + self.last.dq * self.config.bounds.period
+    }
+
+    fn commit(&mut self, q: &Vector7, dq: &Vector7) {
+        let prev = MotionState { q: *q, ..self.last };
+        self.last = prev.advanced(dq, self.config.bounds.period);
+    }
+
+    fn stop_output(&mut self, q: &Vector7, mut diag: Diagnostics) -> StepOutput {
+        let dq = self.stop(q);
+        diag.task_scale = 0.0;
+        StepOutput {
+            dq,
+            dq_task: Vector7::zeros(),
+            diagnostics: diag,
+        }
+    }
+
+    /// One cycle: measured positions `q`, desired TCP twist `twist` (base frame, linear first;
+    /// rows outside the task are ignored) and the null-space cost.
+    pub fn step(&mut self, q: &Vector7, twist: &Vector6, cost: &dyn Cost) -> StepOutput {
+        let mut diag = Diagnostics {
+            status: StepStatus::Optimal,
+            solver: SolverKind::None,
+            activation: 0.0,
+            gain: 0.0,
+            coefficients: [0.0; MAX_VARS],
+            null_dim: 7 - self.config.task.dim(),
+            task_scale: 1.0,
+            cost: 0.0,
+            clearance: f64::INFINITY,
+            manipulability: 0.0,
+            input_error: None,
+        };
+        let reject = |diag: &mut Diagnostics, e: InputError| {
+            diag.status = StepStatus::RejectedInput;
+            diag.input_error = Some(e);
+        };
+        if let Some(joint) = q.iter().position(|v| !v.is_finite()) {
+            reject(
+                &mut diag,
+                InputError::NonFinitePosition { joint: joint + 1 },
+            );
+            return self.stop_output(q, diag);
+        }
+        if let Some(index) = twist.iter().position(|v| !v.is_finite()) {
+            reject(&mut diag, InputError::NonFiniteTwist { index });
+            return self.stop_output(q, diag);
+        }
+        let kin = self.panda.forward_kinematics(q);
+        let eval = cost.evaluate(&self.panda, &kin, q);
+        if !eval.value.is_finite()
+            || eval.gradient.iter().any(|g| !g.is_finite())
+            || eval.clearance.is_nan()
+        {
+            reject(&mut diag, InputError::NonFiniteCost);
+            return self.stop_output(q, diag);
+        }
+        diag.cost = eval.value;
+        diag.clearance = eval.clearance;
+        diag.activation = self.config.activation.factor(eval.clearance);
+
+        let tj = TaskJacobian::new(&kin, &self.config.task);
+        diag.manipulability = tj.manipulability();
+        let lambda = if diag.manipulability < self.config.damping_threshold {
+            self.config.damping
+        } else {
+            0.0
+        };
+        let pinv = tj.damped_pseudo_inverse(lambda);
+        let t = pinv * self.config.task.select_twist(&kin, twist);
+        let basis = tj.null_space_basis();
+        let bounds = self.safe_bounds(q);
+
+        let result = match self.config.method {
+            Method::Gpm {
+                gain,
+                enforce_bounds,
+            } => {
+                // (3.2) as printed: dq = J+ v - k (I - J+ J) grad w
+                let dq = t - basis.projector() * eval.gradient * gain;
+                diag.gain = gain;
+                let dq = if enforce_bounds {
+                    bounds.clamp(&dq)
+                } else {
+                    dq
+                };
+                Some((dq, t))
+            }
+            Method::None => self.task_only(&t, &bounds, &mut diag),
+            Method::Ogpm | Method::Nsbm => self.null_space(&t, &bounds, &basis, &eval, &mut diag),
+        };
+        match result {
+            Some((dq, dq_task)) if dq.iter().all(|v| v.is_finite()) => {
+                self.commit(q, &dq);
+                StepOutput {
+                    dq,
+                    dq_task,
+                    diagnostics: diag,
+                }
+            }
+            _ => {
+                diag.status = StepStatus::SafeStop;
+                self.stop_output(q, diag)
+            }
+        }
+    }
+
+    /// Largest sigma in [0, 1] with `lo <= sigma t <= hi`.
+    fn task_scale(t: &Vector7, bounds: &SafeBounds) -> Option<f64> {
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        for i in 0..7 {
+            if t[i].abs() < 1e-15 {
+                if bounds.lo[i] > 1e-12 || bounds.hi[i] < -1e-12 {
+                    return None;
+                }
+                continue;
+            }
+            let (a, b) = (bounds.lo[i] / t[i], bounds.hi[i] / t[i]);
+            let (a, b) = if t[i] > 0.0 { (a, b) } else { (b, a) };
+            lo = lo.max(a);
+            hi = hi.min(b);
+        }
+        (lo <= hi).then_some(hi)
+    }
+
+    fn task_only(
+        &self,
+        t: &Vector7,
+        bounds: &SafeBounds,
+        diag: &mut Diagnostics,
+    ) -> Option<(Vector7, Vector7)> {
+        let sigma = Self::task_scale(t, bounds)?;
+        if sigma < 1.0 {
+            diag.status = StepStatus::TaskScaled;
+        }
+        diag.task_scale = sigma;
+        let dq = bounds.clamp(&(t * sigma));
+        Some((dq, t * sigma))
+    }
+
+    /// OGPM / NSBM with the staged fallbacks: (A) full task, activation bound; (B) full task,
+    /// least null motion within the safe bounds; (C) task scaled down, then (A) again or none;
+    /// (D) the null-space command nearest to the safe interval, clamped.
+    fn null_space(
+        &mut self,
+        t: &Vector7,
+        bounds: &SafeBounds,
+        basis: &NullSpaceBasis,
+        eval: &CostEval,
+        diag: &mut Diagnostics,
+    ) -> Option<(Vector7, Vector7)> {
+        let period = self.config.bounds.period;
+        let gnorm = eval.gradient.norm();
+        let mut columns = Matrix7::zeros();
+        let (vars, objective, direction_norm) = match self.config.method {
+            Method::Ogpm => {
+                // (3.1): the GPM direction -(I - J+ J) grad w, scaled by the gain k
+                let p = -(basis.projector() * eval.gradient);
+                let n = p.norm();
+                if n <= ZERO_DIRECTION * gnorm || n == 0.0 {
+                    (1, None, 0.0)
+                } else {
+                    columns.set_column(0, &(p / n));
+                    let mut c = [0.0; MAX_VARS];
+                    c[0] = -1.0; // (3.22a): maximise k
+                    (1, Some(Objective::Linear(c)), n)
+                }
+            }
+            _ => {
+                // (3.27): w(q + (J+ v + B a) T) ~ const + T grad w . B a
+                let r = basis.dim;
+                columns = basis.columns;
+                let mut c = [0.0; MAX_VARS];
+                let bg = basis.coefficients_of(&eval.gradient);
+                for j in 0..r {
+                    c[j] = period * bg[j];
+                }
+                let projected = (0..r).map(|j| bg[j] * bg[j]).sum::<f64>().sqrt();
+                if projected <= ZERO_DIRECTION * gnorm || projected == 0.0 {
+                    (r, None, 0.0)
+                } else {
+                    (r, Some(Objective::Linear(c)), 1.0)
+                }
+            }
+        };
+        let ogpm = self.config.method == Method::Ogpm;
+        let s = diag.activation;
+        let limits = &self.config.limits;
+        let problem = |t: &Vector7, activation: bool, objective: Objective| {
+            let mut p = NullProblem {
+                vars,
+                columns,
+                lower: bounds.lo - t,
+                upper: bounds.hi - t,
+                x_min: [-BOX; MAX_VARS],
+                x_max: [BOX; MAX_VARS],
+                objective,
+            };
+            if activation {
+                // (3.20): -s dq_max <= dq_null <= s dq_max
+                for i in 0..7 {
+                    p.lower[i] = p.lower[i].max(-s * limits.dq_max[i]);
+                    p.upper[i] = p.upper[i].min(s * limits.dq_max[i]);
+                }
+                if ogpm {
+                    p.x_min[0] = 0.0;
+                }
+            }
+            p
+        };
+        let finish = |x: &[f64; MAX_VARS], t: &Vector7, diag: &mut Diagnostics| {
+            let null = (0..vars).fold(Vector7::zeros(), |acc, j| acc + columns.column(j) * x[j]);
+            if ogpm {
+                diag.gain = if direction_norm > 0.0 {
+                    x[0] / direction_norm
+                } else {
+                    0.0
+                };
+            } else {
+                diag.coefficients[..vars].copy_from_slice(&x[..vars]);
+            }
+            (bounds.clamp(&(t + null)), *t)
+        };
+
+        // (A) the method's own problem, full task
+        let stage_a = objective.unwrap_or(Objective::MinNorm);
+        let sol = self.solver.solve(&problem(t, true, stage_a));
+        if sol.status == SolveStatus::Optimal {
+            diag.solver = if objective.is_some() {
+                sol.solver
+            } else {
+                SolverKind::None
+            };
+            return Some(finish(&sol.x, t, diag));
+        }
+        // (B) activation relaxed: the least null motion the safe bounds allow
+        let sol = self.solver.solve(&problem(t, false, Objective::MinNorm));
+        if sol.status == SolveStatus::Optimal {
+            diag.status = StepStatus::ActivationRelaxed;
+            diag.solver = sol.solver;
+            return Some(finish(&sol.x, t, diag));
+        }
+        // (C) scale the task down (direction kept), then null motion if it still fits
+        if let Some(sigma) = Self::task_scale(t, bounds) {
+            let ts = t * sigma;
+            diag.status = StepStatus::TaskScaled;
+            diag.task_scale = sigma;
+            let sol = self.solver.solve(&problem(&ts, true, stage_a));
+            diag.solver = sol.solver;
+            let x = if sol.status == SolveStatus::Optimal {
+                sol.x
+            } else {
+                [0.0; MAX_VARS]
+            };
+            return Some(finish(&x, &ts, diag));
+        }
+        // (D) the null-space command nearest to the interval, clamped into it
+        diag.status = StepStatus::Projected;
+        diag.solver = SolverKind::None;
+        let x = nearest_in_null_space(t, &columns, vars, bounds);
+        Some(finish(&x, t, diag))
+    }
+}
+
+/// The x minimising the squared distance of `t + N x` to the box `[lo, hi]`: a convex
+/// piecewise quadratic, solved exactly by active-set Gauss-Newton (each step is the least
+/// squares on the rows outside the box; a few steps settle the active set).
+fn nearest_in_null_space(
+    t: &Vector7,
+    columns: &Matrix7,
+    vars: usize,
+    bounds: &SafeBounds,
+) -> [f64; MAX_VARS] {
+    let mid = (bounds.lo + bounds.hi) * 0.5;
+    // start from the projection of the box centre onto the affine null space
+    let mut x = [0.0; MAX_VARS];
+    let start = columns.tr_mul(&(mid - t));
+    x[..vars].copy_from_slice(&start.as_slice()[..vars]);
+    for _ in 0..12 {
+        let v = (0..vars).fold(*t, |acc, j| acc + columns.column(j) * x[j]);
+        let mut h = nalgebra::Matrix6::<f64>::zeros();
+        let mut g = nalgebra::Vector6::<f64>::zeros();
+        let mut any = false;
+        for i in 0..7 {
+            let r = if v[i] > bounds.hi[i] {
+                v[i] - bounds.hi[i]
+            } else if v[i] < bounds.lo[i] {
+                v[i] - bounds.lo[i]
+            } else {
+                continue;
+            };
+            any = true;
+            for a in 0..vars {
+                g[a] += columns[(i, a)] * r;
+                for b in 0..vars {
+                    h[(a, b)] += columns[(i, a)] * columns[(i, b)];
+                }
+            }
+        }
+        if !any {
+            break;
+        }
+        for a in vars..6 {
+            h[(a, a)] = 1.0;
+        }
+        for a in 0..vars {
+            h[(a, a)] += 1e-12;
+        }
+        let Some(step) = h.cholesky().map(|c| c.solve(&g)) else {
+            break;
+        };
+        for a in 0..vars {
+            x[a] -= step[a];
+        }
+        if step.norm() < 1e-12 {
+            break;
+        }
+    }
+    x
+}

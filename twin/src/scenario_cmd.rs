@@ -1,0 +1,71 @@
+//! `twin scenario run`: a scenario in lockstep, with a progress bar and a JSON report.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use controller::scenario::{self, Report, Scenario};
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// The default scenario, embedded so `twin scenario run` works from any directory.
+pub const DEFAULT_SCENARIO: &str = include_str!("../../data/scenarios/plane-nsbm.toml");
+
+/// Loads `path`, or the embedded default when none is given.
+pub fn load(path: Option<&Path>) -> Result<Scenario> {
+    Ok(match path {
+        Some(p) => Scenario::from_file(p)?,
+        None => Scenario::from_toml_str(DEFAULT_SCENARIO, "embedded plane-nsbm.toml")?,
+    })
+}
+
+/// Runs and reports.
+pub fn run(path: Option<&Path>, report_path: Option<&PathBuf>, quiet: bool) -> Result<()> {
+    let scenario = load(path)?;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(1)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} cycles {elapsed}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(scenario.name.clone());
+    let report = scenario::run(&scenario, |k, n| {
+        bar.set_length(n as u64);
+        bar.set_position(k as u64);
+    })?;
+    bar.finish_and_clear();
+    if let Some(out) = report_path {
+        let file = std::fs::File::create(out)
+            .with_context(|| format!("cannot create report {}", out.display()))?;
+        serde_json::to_writer(std::io::BufWriter::new(file), &report)
+            .with_context(|| format!("cannot write report {}", out.display()))?;
+    }
+    println!("{}", summary(&report));
+    Ok(())
+}
+
+/// A few lines for a person.
+pub fn summary(r: &Report) -> String {
+    let vmax = r.max_abs_joint_velocity.iter().cloned().fold(0.0, f64::max);
+    format!(
+        "{} ({}): {} cycles, {:.3} s\n  min distance {:.4} m{}, mean distance increase {:.3e} m\n  limit violations {}, max |dq| {:.3} rad/s, null space active {:.0} %\n  EE drift {:.2e} m / {:.2e} rad, cycle time p50 {:.1} us p99 {:.1} us max {:.1} us\n  status {:?}",
+        r.scenario,
+        r.method,
+        r.cycles,
+        r.duration_s,
+        r.min_distance_m,
+        r.min_capsule_distance_m.map(|d| format!(" (capsules {d:.4} m)")).unwrap_or_default(),
+        r.mean_distance_increase_m,
+        r.limit_violations,
+        vmax,
+        100.0 * r.null_space_active_fraction,
+        r.ee_drift_position_m,
+        r.ee_drift_orientation_rad,
+        r.cycle_time_us.p50,
+        r.cycle_time_us.p99,
+        r.cycle_time_us.max,
+        r.status_counts,
+    )
+}
