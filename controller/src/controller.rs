@@ -213,7 +213,7 @@ impl Controller {
         config.task.validate()?;
         config.limits.validate()?;
         let a = config.activation;
-        if !(a.on < a.off) {
+        if a.on.is_nan() || a.off.is_nan() || a.on >= a.off {
             return Err(ConfigError::Activation {
                 on: a.on,
                 off: a.off,

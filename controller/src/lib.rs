@@ -15,6 +15,9 @@
 //! assert!(c.safe_bounds(&q0).contains(&out.dq, 1e-12) || out.dq.norm() < 1e-2);
 //! ```
 
+// Per-joint loops index several parallel vectors at once, as the equations do.
+#![allow(clippy::needless_range_loop)]
+
 pub mod admittance;
 pub mod bounds;
 pub mod controller;

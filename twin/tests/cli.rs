@@ -88,3 +88,91 @@ fn fk_default_is_the_start_pose_for_people() {
         "{text}"
     );
 }
+
+#[test]
+fn scenario_run_writes_the_report() {
+    let dir = std::env::temp_dir().join(format!("twin-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let report = dir.join("r.json");
+    let scenario = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../data/scenarios/plane-ogpm.toml"
+    );
+    let out = twin(&[
+        "scenario",
+        "run",
+        scenario,
+        "--quiet",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    for key in [
+        "scenario",
+        "method",
+        "cycles",
+        "duration_s",
+        "min_distance_m",
+        "limit_violations",
+        "max_abs_joint_velocity",
+        "ee_drift_position_m",
+        "ee_drift_orientation_rad",
+        "null_space_active_fraction",
+        "mean_distance_increase_m",
+        "cycle_time_us",
+        "time_series",
+    ] {
+        assert!(v.get(key).is_some(), "report lacks {key}");
+    }
+    assert_eq!(v["cycles"], 3000);
+    assert_eq!(v["limit_violations"], 0);
+    assert_eq!(v["time_series"].as_array().unwrap().len(), 3000);
+    assert!(v["cycle_time_us"]["p99"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn scenario_run_with_no_file_runs_the_embedded_default() {
+    let out = twin(&["scenario", "run", "--quiet"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("plane-nsbm"));
+}
+
+#[test]
+fn bad_scenarios_are_named_with_their_problem() {
+    let dir = std::env::temp_dir().join(format!("twin-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases = [
+        ("missing.toml", None, "cannot read"),
+        ("syntax.toml", Some("name = \"x\"\nduration_s = = 3"), "syntax.toml"),
+        (
+            "outside.toml",
+            Some("name = \"x\"\nduration_s = 1.0\nstart = [0, 0, 0, 0.5, 0, 1, 0]\nmethod = { kind = \"ogpm\" }"),
+            "joint 4",
+        ),
+        (
+            "override.toml",
+            Some("name = \"x\"\nduration_s = 1.0\nstart = [0, -0.7854, 0, -2.3562, 0, 2.0071, 0]\nmethod = { kind = \"nsbm\" }\n[[bound_overrides]]\njoint = 9\nbound = \"velocity\"\nvalue = 1.0"),
+            "joint 9",
+        ),
+    ];
+    for (name, text, needle) in cases {
+        let path = dir.join(name);
+        if let Some(t) = text {
+            std::fs::write(&path, t).unwrap();
+        }
+        let out = twin(&["scenario", "run", path.to_str().unwrap(), "--quiet"]);
+        assert!(!out.status.success(), "{name} should fail");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{name}: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
+}

@@ -13,6 +13,9 @@
 //! assert!((flange.translation.vector.z - 0.590282).abs() < 1e-6);
 //! ```
 
+// Per-joint loops index several parallel vectors at once, as the equations do.
+#![allow(clippy::needless_range_loop)]
+
 mod capsules;
 mod error;
 mod kinematics;
