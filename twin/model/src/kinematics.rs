@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::{EndEffector, JointLimits, Matrix3x7, Matrix6x7, Pose, Vector7};
 
 /// One row of the modified-DH table: `T(i-1 -> i) = RotX(alpha) TransX(a) RotZ(theta_i) TransZ(d)`
-/// (thesis (2.1)-(2.7); REFERENCE.md section 1).
+/// (thesis (2.2)-(2.4); REFERENCE.md section 1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DH {
     /// Link length a_{i-1} along the previous x axis (m).
@@ -180,8 +180,8 @@ impl Kinematics {
         self.frames[joint].rotation.matrix().column(2).into_owned()
     }
 
-    /// Positional Jacobian of a point fixed to `link`, given in that link's frame:
-    /// column j is `z_j x (p - o_j)` for the joints that move the link, zero after.
+    /// Positional Jacobian of a point fixed to `link`, given in that link's frame (thesis
+    /// (2.6)-(2.7)): column j is `z_j x (p - o_j)` for the joints that move the link, zero after.
     /// The distance gradients of the null-space costs are built on it.
     pub fn point_jacobian(&self, link: Link, point_in_link: &Vector3<f64>) -> Matrix3x7 {
         let p = self.frames[link.index()] * nalgebra::Point3::from(*point_in_link);
@@ -199,8 +199,9 @@ impl Kinematics {
         jac
     }
 
-    /// Geometric Jacobian of the TCP, base-aligned, linear rows first (thesis (2.7)):
-    /// `J_i = [z_i x (p_tcp - o_i); z_i]`.
+    /// Geometric Jacobian of the TCP, base-aligned, linear rows first (thesis (2.5)-(2.7)):
+    /// `J_i = [z_i x (p_tcp - o_i); z_i]` (the thesis's z_{i-1} of standard DH is z_i in the
+    /// modified convention, where frame i turns with joint i).
     pub fn jacobian(&self) -> Matrix6x7 {
         let p = self.tcp.translation.vector;
         let mut jac = Matrix6x7::zeros();
@@ -224,7 +225,7 @@ impl Panda {
         }
     }
 
-    /// Forward kinematics of every frame (thesis (2.1)-(2.6)): the product of the modified-DH
+    /// Forward kinematics of every frame (thesis (2.1)): the product of the modified-DH
     /// transforms, computed with one sine and cosine per joint and no allocation.
     pub fn forward_kinematics(&self, q: &Vector7) -> Kinematics {
         let mut frames = [Pose::identity(); 9];
