@@ -226,9 +226,18 @@ impl Controller {
         }
         let mut solver = NullSolver::new(config.solver);
         let r = 7 - config.task.dim();
+        // the method's problem, and the task-scaling problem over (sigma, x)
         match config.method {
-            Method::Ogpm => solver.prepare(1),
-            Method::Nsbm => solver.prepare(r),
+            Method::Ogpm => {
+                solver.prepare(1);
+                solver.prepare(2);
+            }
+            Method::Nsbm => {
+                solver.prepare(r);
+                if r < MAX_VARS {
+                    solver.prepare(r + 1);
+                }
+            }
             _ => {}
         }
         let panda = Panda {
@@ -425,8 +434,8 @@ impl Controller {
     }
 
     /// OGPM / NSBM with the staged fallbacks: (A) full task, activation bound; (B) full task,
-    /// least null motion within the safe bounds; (C) task scaled down, then (A) again or none;
-    /// (D) the null-space command nearest to the safe interval, clamped.
+    /// least null motion within the safe bounds; (C) the largest task fraction for which some
+    /// null motion fits; (D) the null-space command nearest to the safe interval, clamped.
     fn null_space(
         &mut self,
         t: &Vector7,
@@ -526,19 +535,40 @@ impl Controller {
             diag.solver = sol.solver;
             return Some(finish(&sol.x, t, diag));
         }
-        // (C) scale the task down (direction kept), then null motion if it still fits
-        if let Some(sigma) = Self::task_scale(t, bounds) {
-            let ts = t * sigma;
-            diag.status = StepStatus::TaskScaled;
-            diag.task_scale = sigma;
-            let sol = self.solver.solve(&problem(&ts, true, stage_a));
-            diag.solver = sol.solver;
-            let x = if sol.status == SolveStatus::Optimal {
-                sol.x
-            } else {
-                [0.0; MAX_VARS]
+        // (C) scale the task down (direction kept): the largest sigma for which some null
+        // motion fits the safe bounds, one LP over (sigma, x); pointless without a task
+        if vars < MAX_VARS && t.amax() > 1e-12 {
+            let mut joint_columns = Matrix7::zeros();
+            joint_columns.set_column(0, t);
+            for j in 0..vars {
+                joint_columns.set_column(j + 1, &columns.column(j));
+            }
+            let mut c = [0.0; MAX_VARS];
+            c[0] = -1.0;
+            let mut x_min = [-BOX; MAX_VARS];
+            let mut x_max = [BOX; MAX_VARS];
+            x_min[0] = 0.0;
+            x_max[0] = 1.0;
+            let scaled = NullProblem {
+                vars: vars + 1,
+                columns: joint_columns,
+                lower: bounds.lo,
+                upper: bounds.hi,
+                x_min,
+                x_max,
+                objective: Objective::Linear(c),
             };
-            return Some(finish(&x, &ts, diag));
+            let sol = self.solver.solve(&scaled);
+            if sol.status == SolveStatus::Optimal {
+                let sigma = sol.x[0].clamp(0.0, 1.0);
+                let ts = t * sigma;
+                diag.status = StepStatus::TaskScaled;
+                diag.task_scale = sigma;
+                diag.solver = sol.solver;
+                let mut x = [0.0; MAX_VARS];
+                x[..vars].copy_from_slice(&sol.x[1..=vars]);
+                return Some(finish(&x, &ts, diag));
+            }
         }
         // (D) the null-space command nearest to the interval, clamped into it
         diag.status = StepStatus::Projected;
