@@ -12,7 +12,8 @@ use twin_model::{
 use crate::bounds::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};
 use crate::cost::{Cost, CostEval};
 use crate::solver::{
-    NullProblem, NullSolver, Objective, SolveStatus, SolverChoice, SolverKind, MAX_VARS,
+    solve_interval, NullProblem, NullSolver, Objective, SolveStatus, SolverChoice, SolverKind,
+    MAX_VARS,
 };
 
 /// Null-space redundancy resolution method.
@@ -400,22 +401,26 @@ impl Controller {
         }
     }
 
-    /// Largest sigma in [0, 1] with `lo <= sigma t <= hi`.
+    /// Largest sigma in [0, 1] with `lo <= sigma t <= hi`: a one-variable problem.
     fn task_scale(t: &Vector7, bounds: &SafeBounds) -> Option<f64> {
-        let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        for i in 0..7 {
-            if t[i].abs() < 1e-15 {
-                if bounds.lo[i] > 1e-12 || bounds.hi[i] < -1e-12 {
-                    return None;
-                }
-                continue;
-            }
-            let (a, b) = (bounds.lo[i] / t[i], bounds.hi[i] / t[i]);
-            let (a, b) = if t[i] > 0.0 { (a, b) } else { (b, a) };
-            lo = lo.max(a);
-            hi = hi.min(b);
-        }
-        (lo <= hi).then_some(hi)
+        let mut columns = Matrix7::zeros();
+        columns.set_column(0, t);
+        let mut c = [0.0; MAX_VARS];
+        c[0] = -1.0;
+        let mut x_min = [0.0; MAX_VARS];
+        let mut x_max = [0.0; MAX_VARS];
+        (x_min[0], x_max[0]) = (0.0, 1.0);
+        let p = NullProblem {
+            vars: 1,
+            columns,
+            lower: bounds.lo,
+            upper: bounds.hi,
+            x_min,
+            x_max,
+            objective: Objective::Linear(c),
+        };
+        let sol = solve_interval(&p);
+        (sol.status == SolveStatus::Optimal).then_some(sol.x[0])
     }
 
     fn task_only(

@@ -11,8 +11,9 @@
 //! use twin_model::{Panda, Vector6, Vector7};
 //! let q0 = Vector7::from([0.1, -0.7854, 0.0, -2.3562, 0.0, 2.0071, 0.0]);
 //! let mut c = Controller::new(ControllerConfig::default(), Panda::default(), q0).unwrap();
+//! let bounds = c.safe_bounds(&q0);
 //! let out = c.step(&q0, &Vector6::zeros(), &PlaneDistance::thesis(-0.3));
-//! assert!(c.safe_bounds(&q0).contains(&out.dq, 1e-12) || out.dq.norm() < 1e-2);
+//! assert!(bounds.contains(&out.dq, 1e-12));
 //! ```
 
 // Per-joint loops index several parallel vectors at once, as the equations do.

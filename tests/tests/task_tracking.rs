@@ -13,13 +13,10 @@ obstacle = { kind = "plane", normal = [1.0, 0.0, 0.0], start_offset = -0.35, spe
 cost = { kind = "plane_distance" }
 "#;
 
-fn tcp_y_and_x(q: &[f64; 7]) -> (f64, f64, nalgebra::Rotation3<f64>) {
-    let kin = twin_model::Panda::default().forward_kinematics(&twin_model::Vector7::from(*q));
-    (
-        kin.tcp.translation.vector.y,
-        kin.tcp.translation.vector.x,
-        kin.tcp.rotation,
-    )
+fn tcp(q: &[f64; 7]) -> twin_model::Pose {
+    twin_model::Panda::default()
+        .forward_kinematics(&twin_model::Vector7::from(*q))
+        .tcp
 }
 
 #[test]
@@ -28,8 +25,8 @@ fn a_commanded_twist_is_tracked_while_the_null_space_works() {
     let s = Scenario::from_toml_str(&text, "twist").unwrap();
     let r = run(&s, |_, _| {}).unwrap();
     assert_eq!(r.limit_violations, 0);
-    let (y0, ..) = tcp_y_and_x(&r.time_series[0].q);
-    let (y1, ..) = tcp_y_and_x(&r.time_series.last().unwrap().q);
+    let y0 = tcp(&r.time_series[0].q).translation.vector.y;
+    let y1 = tcp(&r.time_series.last().unwrap().q).translation.vector.y;
     // 0.05 m/s for 1 s, less the first cycles of jerk-limited start
     assert!((y1 - y0 - 0.05).abs() < 2e-3, "moved {}", y1 - y0);
     assert!(
@@ -49,19 +46,14 @@ fn translational_admittance_moves_along_the_push_and_holds_orientation() {
     let s = Scenario::from_toml_str(&text, "admittance").unwrap();
     let r = run(&s, |_, _| {}).unwrap();
     assert_eq!(r.limit_violations, 0);
-    let first = tcp_y_and_x(&r.time_series[0].q).2;
-    let last_q = r.time_series.last().unwrap().q;
-    let last = tcp_y_and_x(&last_q).2;
-    let kin0 = twin_model::Panda::default()
-        .forward_kinematics(&twin_model::Vector7::from(r.time_series[0].q));
-    let kin1 = twin_model::Panda::default().forward_kinematics(&twin_model::Vector7::from(last_q));
+    let (first, last) = (
+        tcp(&r.time_series[0].q),
+        tcp(&r.time_series.last().unwrap().q),
+    );
     // a 0.5 N push along the flange z: the flange points down at the start pose, so the TCP goes down
-    let dz = kin1.tcp.translation.vector.z - kin0.tcp.translation.vector.z;
+    let dz = last.translation.vector.z - first.translation.vector.z;
     assert!(dz < -0.02, "moved {dz} along z");
     // the torque is ignored and the orientation held
-    assert!(
-        (first.inverse() * last).angle() < 2e-3,
-        "turned {}",
-        (first.inverse() * last).angle()
-    );
+    let turned = (first.rotation.inverse() * last.rotation).angle();
+    assert!(turned < 2e-3, "turned {turned}");
 }

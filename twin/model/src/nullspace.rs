@@ -3,7 +3,7 @@
 //! A task of m rows is stored padded to six rows (the used rows first, the rest zero) so that
 //! every size shares one fixed-size code path and nothing allocates.
 
-use nalgebra::{Cholesky, Matrix6, U6};
+use nalgebra::{Cholesky, Matrix6, SMatrix, U6};
 use serde::{Deserialize, Serialize};
 
 use crate::{Kinematics, Matrix6x7, Matrix7, Matrix7x6, ModelError, Vector6, Vector7};
@@ -82,17 +82,21 @@ impl TaskSelection {
     fn in_frame(&self, kin: &Kinematics, v: &Vector6) -> Vector6 {
         match self.frame {
             TaskFrame::Base => *v,
-            TaskFrame::Tool => {
-                let rt = kin.tcp.rotation.matrix().transpose();
-                let mut out = Vector6::zeros();
-                out.fixed_rows_mut::<3>(0)
-                    .copy_from(&(rt * v.fixed_rows::<3>(0)));
-                out.fixed_rows_mut::<3>(3)
-                    .copy_from(&(rt * v.fixed_rows::<3>(3)));
-                out
-            }
+            TaskFrame::Tool => to_tool_frame(kin, v),
         }
     }
+}
+
+/// Rotates the linear and the angular row blocks of a base-frame twist or Jacobian into the
+/// TCP frame.
+fn to_tool_frame<const C: usize>(kin: &Kinematics, m: &SMatrix<f64, 6, C>) -> SMatrix<f64, 6, C> {
+    let rt = kin.tcp.rotation.matrix().transpose();
+    let mut out = SMatrix::<f64, 6, C>::zeros();
+    out.fixed_rows_mut::<3>(0)
+        .copy_from(&(rt * m.fixed_rows::<3>(0)));
+    out.fixed_rows_mut::<3>(3)
+        .copy_from(&(rt * m.fixed_rows::<3>(3)));
+    out
 }
 
 /// The Jacobian of a task with `dim` rows, padded to six (thesis: J in R^{m x n}).
@@ -129,15 +133,6 @@ impl NullSpaceBasis {
         out
     }
 
-    /// B a for coefficients `a` (entries past `dim` ignored).
-    pub fn combine(&self, a: &[f64]) -> Vector7 {
-        let mut out = Vector7::zeros();
-        for (i, ai) in a.iter().enumerate().take(self.dim) {
-            out += self.columns.column(i) * *ai;
-        }
-        out
-    }
-
     /// Projector onto the null space, B B^T = I - J+ J for a full-rank J.
     pub fn projector(&self) -> Matrix7 {
         let mut p = Matrix7::zeros();
@@ -159,15 +154,7 @@ impl TaskJacobian {
     pub fn from_full(kin: &Kinematics, full: &Matrix6x7, task: &TaskSelection) -> Self {
         let j = match task.frame {
             TaskFrame::Base => *full,
-            TaskFrame::Tool => {
-                let rt = kin.tcp.rotation.matrix().transpose();
-                let mut j = Matrix6x7::zeros();
-                j.fixed_rows_mut::<3>(0)
-                    .copy_from(&(rt * full.fixed_rows::<3>(0)));
-                j.fixed_rows_mut::<3>(3)
-                    .copy_from(&(rt * full.fixed_rows::<3>(3)));
-                j
-            }
+            TaskFrame::Tool => to_tool_frame(kin, full),
         };
         let mut matrix = Matrix6x7::zeros();
         let mut k = 0;
