@@ -52,7 +52,12 @@ fn agree(p: &NullProblem, exact: controller::solver::Solution) -> Result<(), Tes
     if exact.status == SolveStatus::Optimal {
         prop_assert_eq!(c.status, SolveStatus::Optimal);
         prop_assert!(p.violation(&exact.x) < 1e-8);
-        let (fe, fc) = (p.objective_value(&exact.x), p.objective_value(&c.x));
+        // clarabel minimises |x|^2 / 2: compare what it optimises, not its square root
+        let value = |x: &[f64; MAX_VARS]| match p.objective {
+            Objective::MinNorm => p.objective_value(x).powi(2),
+            Objective::Linear(_) => p.objective_value(x),
+        };
+        let (fe, fc) = (value(&exact.x), value(&c.x));
         prop_assert!((fe - fc).abs() < 1e-6, "exact {} clarabel {}", fe, fc);
     } else {
         prop_assert!(
