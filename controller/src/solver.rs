@@ -256,10 +256,15 @@ impl std::fmt::Debug for ClarabelNull {
     }
 }
 
+/// Equilibration is off: clarabel computes its scaling once, from the placeholder data of
+/// [`ClarabelNull::new`], and keeps it through in-place updates, where a scaling fitted to other
+/// data made it stall (a regression seed of `tests/solvers.rs`). The data here is already well
+/// scaled (orthonormal columns, bounds in rad/s).
 fn clarabel_settings() -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
+        .equilibrate_enable(false)
         .input_sparse_dropzeros(false)
         .max_iter(100)
         .build()
