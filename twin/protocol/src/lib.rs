@@ -1,0 +1,172 @@
+//! The message contract of the twin: every node publishes and reads these types, on these
+//! key expressions, in this wire format, and nothing else passes between nodes.
+//!
+//! - Messages carry a sequence number and a source timestamp ([`Stamp`], ROS 2's
+//!   `builtin_interfaces/Time`).
+//! - The wire format is CDR little endian with the ROS 2 encapsulation header; where a ROS 2
+//!   message matches, the layout starts with it ([`Message::ROS2_PREFIX`]).
+//! - Zenoh's encoding field carries `application/cdr` with the schema `twin.Type/VERSION`
+//!   ([`schema`]); [`decode`] refuses another type or version with a typed error.
+//! - Key expressions are declared once, typed, in [`topics`], under a configurable [`Prefix`].
+//!
+//! ```
+//! use twin_protocol::{decode, encode, schema, JointVelocityCommand, Message, Stamp};
+//! let cmd = JointVelocityCommand { seq: 3, stamp: Stamp::default(), dq: [0.1; 7], finished: false };
+//! let mut buf = Vec::new();
+//! encode(&cmd, &mut buf);
+//! let back: JointVelocityCommand = decode(Some(&schema::<JointVelocityCommand>()), &buf).unwrap();
+//! assert_eq!(back, cmd);
+//! ```
+
+pub mod cdr;
+mod error;
+mod messages;
+pub mod topics;
+
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use serde::{Deserialize, Serialize};
+
+pub use error::{DecodeError, PrefixError};
+pub use messages::*;
+pub use topics::{Prefix, Service, Topic};
+
+/// Zenoh encoding of every message: the schema goes after the `;`.
+pub const ENCODING: &str = "application/cdr";
+
+/// A source timestamp: seconds and nanoseconds since the Unix epoch (ROS 2's
+/// `builtin_interfaces/Time`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default, Serialize, Deserialize)]
+pub struct Stamp {
+    pub sec: i32,
+    pub nanosec: u32,
+}
+
+impl Stamp {
+    /// The wall clock now.
+    pub fn now() -> Self {
+        Self::from_system(SystemTime::now())
+    }
+
+    /// From a system time (saturating before the epoch and after 2038).
+    pub fn from_system(t: SystemTime) -> Self {
+        let d = t.duration_since(UNIX_EPOCH).unwrap_or_default();
+        Stamp {
+            sec: d.as_secs().min(i32::MAX as u64) as i32,
+            nanosec: d.subsec_nanos(),
+        }
+    }
+
+    /// Seconds since the epoch.
+    pub fn as_secs_f64(&self) -> f64 {
+        self.sec as f64 + self.nanosec as f64 * 1e-9
+    }
+
+    /// How old this stamp is by the local clock (zero if it is in the future).
+    pub fn age(&self) -> Duration {
+        let now = Stamp::now().as_secs_f64();
+        Duration::from_secs_f64((now - self.as_secs_f64()).max(0.0))
+    }
+}
+
+/// A message of the contract: its schema name, version and CDR layout.
+pub trait Message: Sized {
+    /// Schema name, `twin.Type`.
+    const TYPE: &'static str;
+    /// Wire version; bumped on any layout change.
+    const VERSION: u16;
+    /// The ROS 2 message this layout starts with, if any.
+    const ROS2_PREFIX: Option<&'static str>;
+
+    /// Appends the CDR body (after the encapsulation header).
+    fn write(&self, w: &mut cdr::Writer<'_>);
+    /// Reads the CDR body; validates ranges and finiteness.
+    fn read(r: &mut cdr::Reader<'_>) -> Result<Self, DecodeError>;
+}
+
+/// `twin.Type/VERSION`, the schema in zenoh's encoding field.
+pub fn schema<M: Message>() -> String {
+    format!("{}/{}", M::TYPE, M::VERSION)
+}
+
+/// The full encoding string, `application/cdr;twin.Type/VERSION`.
+pub fn encoding<M: Message>() -> String {
+    format!("{ENCODING};{}", schema::<M>())
+}
+
+/// Splits a schema `twin.Type/VERSION` into name and version.
+pub fn parse_schema(s: &str) -> Result<(&str, u16), DecodeError> {
+    let bad = || DecodeError::BadSchema(s.to_string());
+    let s = s.strip_prefix("application/cdr;").unwrap_or(s);
+    let (name, version) = s.rsplit_once('/').ok_or_else(bad)?;
+    let version = version.parse().map_err(|_| bad())?;
+    if !name.starts_with("twin.") {
+        return Err(bad());
+    }
+    Ok((name, version))
+}
+
+/// Encodes `m` into `buf` (cleared first; no allocation once `buf` has grown).
+pub fn encode<M: Message>(m: &M, buf: &mut Vec<u8>) {
+    let mut w = cdr::Writer::new(buf);
+    m.write(&mut w);
+}
+
+/// Decodes bytes of a sample whose encoding schema is `schema` (checked when given: a sample
+/// of another type or version is refused, never misread).
+pub fn decode<M: Message>(schema: Option<&str>, bytes: &[u8]) -> Result<M, DecodeError> {
+    if let Some(s) = schema {
+        let (name, version) = parse_schema(s)?;
+        if name != M::TYPE {
+            return Err(DecodeError::WrongType {
+                expected: M::TYPE,
+                got: name.to_string(),
+            });
+        }
+        if version != M::VERSION {
+            return Err(DecodeError::UnsupportedVersion {
+                message: M::TYPE,
+                supported: M::VERSION,
+                got: version,
+            });
+        }
+    }
+    let mut r = cdr::Reader::new(bytes)?;
+    M::read(&mut r)
+}
+
+/// Any message of the contract, decoded by its schema (for `twin echo` and recorders).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "type")]
+pub enum AnyMessage {
+    RobotState(RobotState),
+    JointVelocityCommand(JointVelocityCommand),
+    Wrench(Wrench),
+    Diagnostics(Diagnostics),
+    Obstacles(Obstacles),
+    BodyCapsules(BodyCapsules),
+    RecoveryReply(RecoveryReply),
+}
+
+impl AnyMessage {
+    /// Decodes by the schema named in the sample's encoding.
+    pub fn decode(schema: &str, bytes: &[u8]) -> Result<Self, DecodeError> {
+        let (name, _) = parse_schema(schema)?;
+        let s = Some(schema);
+        Ok(match name {
+            RobotState::TYPE => AnyMessage::RobotState(decode(s, bytes)?),
+            JointVelocityCommand::TYPE => AnyMessage::JointVelocityCommand(decode(s, bytes)?),
+            Wrench::TYPE => AnyMessage::Wrench(decode(s, bytes)?),
+            Diagnostics::TYPE => AnyMessage::Diagnostics(decode(s, bytes)?),
+            Obstacles::TYPE => AnyMessage::Obstacles(decode(s, bytes)?),
+            BodyCapsules::TYPE => AnyMessage::BodyCapsules(decode(s, bytes)?),
+            RecoveryReply::TYPE => AnyMessage::RecoveryReply(decode(s, bytes)?),
+            other => {
+                return Err(DecodeError::WrongType {
+                    expected: "a twin message",
+                    got: other.to_string(),
+                })
+            }
+        })
+    }
+}

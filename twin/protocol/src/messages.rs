@@ -1,0 +1,558 @@
+//! The messages. Where a ROS 2 message matches, the wire layout starts with that message's
+//! exact CDR layout (`sensor_msgs/JointState`, `geometry_msgs/WrenchStamped`) and the twin's
+//! own fields follow, so a ROS 2 reader of that type decodes the prefix and ignores the rest.
+
+use serde::{Deserialize, Serialize};
+
+use crate::cdr::{Reader, Writer};
+use crate::error::DecodeError;
+use crate::{Message, Stamp};
+
+/// Joint names as `sensor_msgs/JointState` carries them (franka_ros's names).
+pub const JOINT_NAMES: [&str; 7] = [
+    "panda_joint1",
+    "panda_joint2",
+    "panda_joint3",
+    "panda_joint4",
+    "panda_joint5",
+    "panda_joint6",
+    "panda_joint7",
+];
+
+/// Frame of the robot state and of every base-frame quantity.
+pub const BASE_FRAME: &str = "panda_link0";
+/// Frame of the wrist force/torque sensor.
+pub const SENSOR_FRAME: &str = "ft_sensor";
+
+macro_rules! wire_enum {
+    ($(#[$m:meta])* $name:ident, $field:literal { $($(#[$vm:meta])* $variant:ident = $value:literal),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+        #[serde(rename_all = "snake_case")]
+        pub enum $name { $($(#[$vm])* $variant = $value),+ }
+
+        impl $name {
+            /// Every value, in wire order.
+            pub const ALL: &'static [$name] = &[$($name::$variant),+];
+
+            fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+                let v = r.u8()?;
+                match v {
+                    $($value => Ok($name::$variant),)+
+                    value => Err(DecodeError::InvalidEnum { field: $field, value }),
+                }
+            }
+        }
+    };
+}
+
+wire_enum!(
+    /// The robot's mode, as libfranka's `RobotMode` names it (the subset the twin uses).
+    RobotMode, "mode" {
+        /// Ready, not commanded: waits for a controller.
+        Idle = 0,
+        /// Following joint-velocity commands.
+        Move = 1,
+        /// Stopped by a reflex; `error` says why; a recovery request clears it.
+        Reflex = 2,
+    }
+);
+
+wire_enum!(
+    /// The error that put the robot in reflex, with libfranka's names.
+    FrankaError, "error" {
+        None = 0,
+        JointMotionGeneratorPositionLimitsViolation = 1,
+        JointMotionGeneratorVelocityLimitsViolation = 2,
+        JointMotionGeneratorVelocityDiscontinuity = 3,
+        JointMotionGeneratorAccelerationDiscontinuity = 4,
+        CommunicationConstraintsViolation = 5,
+    }
+);
+
+impl FrankaError {
+    /// libfranka's name (`franka::Errors` member).
+    pub fn name(&self) -> &'static str {
+        match self {
+            FrankaError::None => "none",
+            FrankaError::JointMotionGeneratorPositionLimitsViolation => {
+                "joint_motion_generator_position_limits_violation"
+            }
+            FrankaError::JointMotionGeneratorVelocityLimitsViolation => {
+                "joint_motion_generator_velocity_limits_violation"
+            }
+            FrankaError::JointMotionGeneratorVelocityDiscontinuity => {
+                "joint_motion_generator_velocity_discontinuity"
+            }
+            FrankaError::JointMotionGeneratorAccelerationDiscontinuity => {
+                "joint_motion_generator_acceleration_discontinuity"
+            }
+            FrankaError::CommunicationConstraintsViolation => "communication_constraints_violation",
+        }
+    }
+}
+
+wire_enum!(
+    /// How the twin advances: on its 1 kHz clock, or one cycle per command (lockstep).
+    Stepping, "stepping" {
+        RealTime = 0,
+        Lockstep = 1,
+    }
+);
+
+wire_enum!(
+    /// Null-space method of the controller.
+    MethodCode, "method" { None = 0, Gpm = 1, Ogpm = 2, Nsbm = 3 }
+);
+
+wire_enum!(
+    /// What a control cycle ended with (the controller's `StepStatus`).
+    StatusCode, "status" {
+        Optimal = 0,
+        ActivationRelaxed = 1,
+        TaskScaled = 2,
+        Projected = 3,
+        SafeStop = 4,
+        RejectedInput = 5,
+        /// The controller did not command: its robot state was older than its deadline.
+        StaleInput = 6,
+    }
+);
+
+wire_enum!(
+    /// Which solver produced the null-space command.
+    SolverCode, "solver" { None = 0, Interval = 1, Polygon = 2, Clarabel = 3 }
+);
+
+fn check_finite(message: &'static str, field: &'static str, v: &[f64]) -> Result<(), DecodeError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(DecodeError::NonFinite { message, field })
+    }
+}
+
+fn write_header(w: &mut Writer<'_>, stamp: &Stamp, frame: &str) {
+    w.i32(stamp.sec);
+    w.u32(stamp.nanosec);
+    w.str(frame);
+}
+
+fn read_header(r: &mut Reader<'_>) -> Result<Stamp, DecodeError> {
+    let sec = r.i32()?;
+    let nanosec = r.u32()?;
+    let _frame = r.str()?;
+    Ok(Stamp { sec, nanosec })
+}
+
+/// The robot's state, published every cycle. Starts with `sensor_msgs/JointState`
+/// (position = q, velocity = dq, effort empty).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RobotState {
+    pub seq: u64,
+    pub stamp: Stamp,
+    /// Time since the run started (s); 0 until a controller first commands.
+    pub time_s: f64,
+    pub q: [f64; 7],
+    pub dq: [f64; 7],
+    /// Last commanded velocity and the acceleration it implies (libfranka's `dq_d`, `ddq_d`).
+    pub dq_c: [f64; 7],
+    pub ddq_c: [f64; 7],
+    pub flange_position: [f64; 3],
+    /// Flange orientation as a unit quaternion (x, y, z, w).
+    pub flange_orientation: [f64; 4],
+    pub mode: RobotMode,
+    pub error: FrankaError,
+    pub stepping: Stepping,
+    /// Consecutive cycles without a command for the current state.
+    pub missed_cycles: u32,
+    /// Sequence number of the last command applied.
+    pub last_command_seq: u64,
+}
+
+impl Message for RobotState {
+    const TYPE: &'static str = "twin.RobotState";
+    const VERSION: u16 = 1;
+    const ROS2_PREFIX: Option<&'static str> = Some("sensor_msgs/msg/JointState");
+
+    fn write(&self, w: &mut Writer<'_>) {
+        write_header(w, &self.stamp, BASE_FRAME);
+        w.u32(7);
+        for n in JOINT_NAMES {
+            w.str(n);
+        }
+        w.f64_seq(&self.q);
+        w.f64_seq(&self.dq);
+        w.f64_seq(&[]);
+        w.u64(self.seq);
+        w.f64(self.time_s);
+        w.f64s(&self.dq_c);
+        w.f64s(&self.ddq_c);
+        w.f64s(&self.flange_position);
+        w.f64s(&self.flange_orientation);
+        w.u8(self.mode as u8);
+        w.u8(self.error as u8);
+        w.u8(self.stepping as u8);
+        w.u32(self.missed_cycles);
+        w.u64(self.last_command_seq);
+    }
+
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let stamp = read_header(r)?;
+        let at = r.position();
+        let names = r.seq_len(5)?;
+        if names != 7 {
+            return Err(DecodeError::Length {
+                field: "name",
+                at,
+                expected: 7,
+                got: names,
+            });
+        }
+        for _ in 0..7 {
+            r.str()?;
+        }
+        let q = r.f64_seq_exact::<7>("position")?;
+        let dq = r.f64_seq_exact::<7>("velocity")?;
+        let effort = r.seq_len(8)?;
+        for _ in 0..effort {
+            r.f64()?;
+        }
+        let m = RobotState {
+            stamp,
+            q,
+            dq,
+            seq: r.u64()?,
+            time_s: r.f64()?,
+            dq_c: r.f64s()?,
+            ddq_c: r.f64s()?,
+            flange_position: r.f64s()?,
+            flange_orientation: r.f64s()?,
+            mode: RobotMode::read(r)?,
+            error: FrankaError::read(r)?,
+            stepping: Stepping::read(r)?,
+            missed_cycles: r.u32()?,
+            last_command_seq: r.u64()?,
+        };
+        for (field, v) in [
+            ("q", &m.q[..]),
+            ("dq", &m.dq[..]),
+            ("dq_c", &m.dq_c[..]),
+            ("ddq_c", &m.ddq_c[..]),
+            ("flange_position", &m.flange_position[..]),
+            ("flange_orientation", &m.flange_orientation[..]),
+            ("time_s", std::slice::from_ref(&m.time_s)),
+        ] {
+            check_finite(Self::TYPE, field, v)?;
+        }
+        Ok(m)
+    }
+}
+
+/// A joint-velocity command (rad/s) answering the robot state `seq`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JointVelocityCommand {
+    /// The robot state this command answers.
+    pub seq: u64,
+    pub stamp: Stamp,
+    pub dq: [f64; 7],
+    /// libfranka's `MotionFinished`: the controller hands the robot back (it goes idle).
+    pub finished: bool,
+}
+
+impl Message for JointVelocityCommand {
+    const TYPE: &'static str = "twin.JointVelocityCommand";
+    const VERSION: u16 = 1;
+    const ROS2_PREFIX: Option<&'static str> = None;
+
+    fn write(&self, w: &mut Writer<'_>) {
+        write_header(w, &self.stamp, "");
+        w.u64(self.seq);
+        w.f64s(&self.dq);
+        w.bool(self.finished);
+    }
+
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let m = JointVelocityCommand {
+            stamp: read_header(r)?,
+            seq: r.u64()?,
+            dq: r.f64s()?,
+            finished: r.bool()?,
+        };
+        check_finite(Self::TYPE, "dq", &m.dq)?;
+        Ok(m)
+    }
+}
+
+/// A wrench in the sensor frame (N, N m). Starts with `geometry_msgs/WrenchStamped`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Wrench {
+    pub seq: u64,
+    pub stamp: Stamp,
+    pub force: [f64; 3],
+    pub torque: [f64; 3],
+}
+
+impl Message for Wrench {
+    const TYPE: &'static str = "twin.Wrench";
+    const VERSION: u16 = 1;
+    const ROS2_PREFIX: Option<&'static str> = Some("geometry_msgs/msg/WrenchStamped");
+
+    fn write(&self, w: &mut Writer<'_>) {
+        write_header(w, &self.stamp, SENSOR_FRAME);
+        w.f64s(&self.force);
+        w.f64s(&self.torque);
+        w.u64(self.seq);
+    }
+
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let stamp = read_header(r)?;
+        let force = r.f64s()?;
+        let torque = r.f64s()?;
+        let m = Wrench {
+            stamp,
+            force,
+            torque,
+            seq: r.u64()?,
+        };
+        check_finite(Self::TYPE, "force", &m.force)?;
+        check_finite(Self::TYPE, "torque", &m.torque)?;
+        Ok(m)
+    }
+}
+
+/// What the controller did in one cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Diagnostics {
+    /// The robot state this cycle answered.
+    pub seq: u64,
+    pub stamp: Stamp,
+    pub method: MethodCode,
+    pub status: StatusCode,
+    pub solver: SolverCode,
+    /// Activation factor s of (3.20)-(3.21).
+    pub activation: f64,
+    /// OGPM / GPM gain k.
+    pub gain: f64,
+    /// Null-space dimension; `coefficients[..null_dim]` are NSBM's.
+    pub null_dim: u8,
+    pub coefficients: [f64; 6],
+    /// Fraction of the task motion executed (1 unless task scaling was needed).
+    pub task_scale: f64,
+    pub solve_time_us: f64,
+    pub cost: f64,
+    pub clearance: f64,
+    pub manipulability: f64,
+    /// The commanded velocity and its task-only part (without null-space motion).
+    pub dq: [f64; 7],
+    pub dq_task: [f64; 7],
+}
+
+impl Message for Diagnostics {
+    const TYPE: &'static str = "twin.Diagnostics";
+    const VERSION: u16 = 1;
+    const ROS2_PREFIX: Option<&'static str> = None;
+
+    fn write(&self, w: &mut Writer<'_>) {
+        write_header(w, &self.stamp, "");
+        w.u64(self.seq);
+        w.u8(self.method as u8);
+        w.u8(self.status as u8);
+        w.u8(self.solver as u8);
+        w.f64(self.activation);
+        w.f64(self.gain);
+        w.u8(self.null_dim);
+        w.f64s(&self.coefficients);
+        w.f64(self.task_scale);
+        w.f64(self.solve_time_us);
+        w.f64(self.cost);
+        w.f64(self.clearance);
+        w.f64(self.manipulability);
+        w.f64s(&self.dq);
+        w.f64s(&self.dq_task);
+    }
+
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let m = Diagnostics {
+            stamp: read_header(r)?,
+            seq: r.u64()?,
+            method: MethodCode::read(r)?,
+            status: StatusCode::read(r)?,
+            solver: SolverCode::read(r)?,
+            activation: r.f64()?,
+            gain: r.f64()?,
+            null_dim: r.u8()?,
+            coefficients: r.f64s()?,
+            task_scale: r.f64()?,
+            solve_time_us: r.f64()?,
+            cost: r.f64()?,
+            clearance: r.f64()?,
+            manipulability: r.f64()?,
+            dq: r.f64s()?,
+            dq_task: r.f64s()?,
+        };
+        if m.null_dim > 6 {
+            return Err(DecodeError::InvalidEnum {
+                field: "null_dim",
+                value: m.null_dim,
+            });
+        }
+        Ok(m)
+    }
+}
+
+/// A plane `normal . x = offset` in the base frame; the free side is `normal . x > offset`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Plane {
+    pub normal: [f64; 3],
+    pub offset: f64,
+}
+
+/// The obstacles of the simulated world at one cycle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Obstacles {
+    /// The robot state cycle these belong to.
+    pub seq: u64,
+    pub stamp: Stamp,
+    pub time_s: f64,
+    pub planes: Vec<Plane>,
+}
+
+impl Message for Obstacles {
+    const TYPE: &'static str = "twin.Obstacles";
+    const VERSION: u16 = 1;
+    const ROS2_PREFIX: Option<&'static str> = None;
+
+    fn write(&self, w: &mut Writer<'_>) {
+        write_header(w, &self.stamp, BASE_FRAME);
+        w.u64(self.seq);
+        w.f64(self.time_s);
+        w.u32(self.planes.len() as u32);
+        for p in &self.planes {
+            w.f64s(&p.normal);
+            w.f64(p.offset);
+        }
+    }
+
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let stamp = read_header(r)?;
+        let seq = r.u64()?;
+        let time_s = r.f64()?;
+        let n = r.seq_len(32)?;
+        let mut planes = Vec::with_capacity(n);
+        for _ in 0..n {
+            let p = Plane {
+                normal: r.f64s()?,
+                offset: r.f64()?,
+            };
+            check_finite(Self::TYPE, "planes.normal", &p.normal)?;
+            check_finite(Self::TYPE, "planes.offset", &[p.offset])?;
+            planes.push(p);
+        }
+        Ok(Obstacles {
+            seq,
+            stamp,
+            time_s,
+            planes,
+        })
+    }
+}
+
+/// One capsule of the tracked human body: the segment `a`-`b` (base frame, m) swept by a
+/// sphere of `radius`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Capsule {
+    /// Body segment index (the human-tracker's skeleton numbering).
+    pub segment: u8,
+    pub a: [f64; 3],
+    pub b: [f64; 3],
+    pub radius: f64,
+}
+
+/// The human body as capsules, for the distance cost (filled by the human tracker).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BodyCapsules {
+    pub seq: u64,
+    pub stamp: Stamp,
+    pub capsules: Vec<Capsule>,
+}
+
+impl Message for BodyCapsules {
+    const TYPE: &'static str = "twin.BodyCapsules";
+    const VERSION: u16 = 1;
+    const ROS2_PREFIX: Option<&'static str> = None;
+
+    fn write(&self, w: &mut Writer<'_>) {
+        write_header(w, &self.stamp, BASE_FRAME);
+        w.u64(self.seq);
+        w.u32(self.capsules.len() as u32);
+        for c in &self.capsules {
+            w.u8(c.segment);
+            w.f64s(&c.a);
+            w.f64s(&c.b);
+            w.f64(c.radius);
+        }
+    }
+
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let stamp = read_header(r)?;
+        let seq = r.u64()?;
+        let n = r.seq_len(56)?;
+        let mut capsules = Vec::with_capacity(n);
+        for _ in 0..n {
+            let c = Capsule {
+                segment: r.u8()?,
+                a: r.f64s()?,
+                b: r.f64s()?,
+                radius: r.f64()?,
+            };
+            check_finite(Self::TYPE, "capsules.a", &c.a)?;
+            check_finite(Self::TYPE, "capsules.b", &c.b)?;
+            if !(c.radius.is_finite() && c.radius >= 0.0) {
+                return Err(DecodeError::NonFinite {
+                    message: Self::TYPE,
+                    field: "capsules.radius",
+                });
+            }
+            capsules.push(c);
+        }
+        Ok(BodyCapsules {
+            seq,
+            stamp,
+            capsules,
+        })
+    }
+}
+
+/// The answer to a recovery request (libfranka's `automaticErrorRecovery`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecoveryReply {
+    pub stamp: Stamp,
+    /// The error cleared, or `None` if there was none.
+    pub cleared: FrankaError,
+    pub recovered: bool,
+    /// Why not, when not.
+    pub message: String,
+}
+
+impl Message for RecoveryReply {
+    const TYPE: &'static str = "twin.RecoveryReply";
+    const VERSION: u16 = 1;
+    const ROS2_PREFIX: Option<&'static str> = None;
+
+    fn write(&self, w: &mut Writer<'_>) {
+        write_header(w, &self.stamp, "");
+        w.u8(self.cleared as u8);
+        w.bool(self.recovered);
+        w.str(&self.message);
+    }
+
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        Ok(RecoveryReply {
+            stamp: read_header(r)?,
+            cleared: FrankaError::read(r)?,
+            recovered: r.bool()?,
+            message: r.str()?.to_string(),
+        })
+    }
+}

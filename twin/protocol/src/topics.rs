@@ -1,0 +1,122 @@
+//! Key expressions, each declared once with the message type it carries.
+
+use std::marker::PhantomData;
+
+use crate::error::PrefixError;
+use crate::messages::*;
+use crate::Message;
+
+/// The key prefix every node of one twin shares (default `twin`); two twins on one network
+/// differ by prefix.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Prefix(String);
+
+impl Default for Prefix {
+    fn default() -> Self {
+        Prefix("twin".into())
+    }
+}
+
+impl Prefix {
+    /// Validates a prefix: non-empty chunks separated by `/`, no wildcard or reserved character.
+    pub fn new(s: &str) -> Result<Self, PrefixError> {
+        if s.is_empty() {
+            return Err(PrefixError::Empty);
+        }
+        if s.split('/').any(|c| c.is_empty()) {
+            return Err(PrefixError::Slashes(s.into()));
+        }
+        if let Some(c) = s.chars().find(|c| matches!(c, '*' | '$' | '?' | '#' | ' ')) {
+            return Err(PrefixError::Reserved(s.into(), c));
+        }
+        Ok(Prefix(s.into()))
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// The full key of a topic under this prefix.
+    pub fn key<M>(&self, topic: &Topic<M>) -> String {
+        format!("{}/{}", self.0, topic.name)
+    }
+
+    /// The full key of a service under this prefix.
+    pub fn service_key<R>(&self, service: &Service<R>) -> String {
+        format!("{}/{}", self.0, service.name)
+    }
+}
+
+/// A published stream of `M` at `prefix/name`.
+pub struct Topic<M> {
+    pub name: &'static str,
+    _m: PhantomData<fn() -> M>,
+}
+
+impl<M> Topic<M> {
+    pub const fn new(name: &'static str) -> Self {
+        Topic {
+            name,
+            _m: PhantomData,
+        }
+    }
+}
+
+/// A queryable at `prefix/name` whose replies are `R`.
+pub struct Service<R> {
+    pub name: &'static str,
+    _r: PhantomData<fn() -> R>,
+}
+
+impl<R> Service<R> {
+    pub const fn new(name: &'static str) -> Self {
+        Service {
+            name,
+            _r: PhantomData,
+        }
+    }
+}
+
+/// Robot state, every cycle, from the twin (or a robot driver).
+pub const ROBOT_STATE: Topic<RobotState> = Topic::new("robot/state");
+/// Joint-velocity commands, from the controller.
+pub const ROBOT_COMMAND: Topic<JointVelocityCommand> = Topic::new("robot/command");
+/// The wrist force/torque sensor, sensor frame.
+pub const ROBOT_WRENCH: Topic<Wrench> = Topic::new("robot/wrench");
+/// What the controller did each cycle.
+pub const CONTROLLER_DIAGNOSTICS: Topic<Diagnostics> = Topic::new("controller/diagnostics");
+/// Obstacles of the simulated world.
+pub const WORLD_OBSTACLES: Topic<Obstacles> = Topic::new("world/obstacles");
+/// The tracked human body.
+pub const HUMAN_CAPSULES: Topic<BodyCapsules> = Topic::new("human/capsules");
+/// Clears a reflex error once the robot has stopped (libfranka's `automaticErrorRecovery`).
+pub const ROBOT_RECOVER: Service<RecoveryReply> = Service::new("robot/recover");
+
+/// Every topic's name and the schema it carries, for help texts and recorders.
+pub fn all() -> [(&'static str, &'static str); 6] {
+    [
+        (ROBOT_STATE.name, RobotState::TYPE),
+        (ROBOT_COMMAND.name, JointVelocityCommand::TYPE),
+        (ROBOT_WRENCH.name, Wrench::TYPE),
+        (CONTROLLER_DIAGNOSTICS.name, Diagnostics::TYPE),
+        (WORLD_OBSTACLES.name, Obstacles::TYPE),
+        (HUMAN_CAPSULES.name, BodyCapsules::TYPE),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prefixes_are_validated() {
+        assert_eq!(
+            Prefix::new("lab/twin1").unwrap().key(&ROBOT_STATE),
+            "lab/twin1/robot/state"
+        );
+        assert_eq!(Prefix::new(""), Err(PrefixError::Empty));
+        assert!(matches!(Prefix::new("a//b"), Err(PrefixError::Slashes(_))));
+        assert!(matches!(Prefix::new("/a"), Err(PrefixError::Slashes(_))));
+        assert!(matches!(Prefix::new("a/*"), Err(PrefixError::Reserved(_, '*'))));
+    }
+}
