@@ -25,6 +25,11 @@ pub struct SafeBoundsConfig {
     /// Deceleration used by the position level (3.16)-(3.17), as a fraction of the
     /// acceleration bound; default 1.0 as in the thesis.
     pub position_decel_fraction: f64,
+    /// Commands that may be lost in a row without breaking a bound: the robot then continues
+    /// at constant acceleration (FCI's model for a lost packet), so the velocity bound is
+    /// lowered by `lost_cycles T ddq_max` and the position bounds by what that adds to the
+    /// stopping distance. Default 3, libfranka's `kTolNumberPacketsLost` for the Panda.
+    pub lost_cycles: f64,
 }
 
 impl Default for SafeBoundsConfig {
@@ -33,6 +38,7 @@ impl Default for SafeBoundsConfig {
             period: twin_model::CYCLE_S,
             shrink: 1e-6,
             position_decel_fraction: 1.0,
+            lost_cycles: 3.0,
         }
     }
 }
@@ -87,12 +93,15 @@ fn joint_rates(limits: &JointLimits, cfg: &SafeBoundsConfig, i: usize) -> JointR
     let j = limits.dddq_max[i] * s;
     let a = limits.ddq_max[i] * s;
     // dq_mar: the discrete velocity peak exceeds the closed form by at most J T^2 / 8.
-    let v = (limits.dq_max[i] * s - j * t * t / 8.0).max(0.0);
+    // lost commands: constant acceleration for `lost_cycles` cycles may add n T A.
+    let lost = cfg.lost_cycles.max(0.0) * t;
+    let v = (limits.dq_max[i] * s - j * t * t / 8.0 - lost * a).max(0.0);
     let a_pos = a * cfg.position_decel_fraction;
     // q_mar: while the acceleration ramps from +A to -A_pos at the jerk bound the joint still
     // runs at up to v, and the position level rounds like the velocity one (A_pos T^2 / 8);
     // doubled for the lag of tracking a moving velocity target.
-    let q_mar = 2.0 * v * (a + a_pos) / j + a_pos * t * t;
+    // Lost commands add the distance run meanwhile and the longer stop it leads to.
+    let q_mar = 2.0 * v * (a + a_pos) / j + a_pos * t * t + 2.0 * lost * limits.dq_max[i];
     JointRates {
         v,
         a,

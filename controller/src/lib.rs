@@ -25,6 +25,11 @@ pub mod controller;
 pub mod cost;
 pub mod scenario;
 pub mod solver;
+pub mod wire;
+
+/// The zenoh node (feature `node`, on by default): a thin shell over [`scenario::ScenarioController`].
+#[cfg(feature = "node")]
+pub mod node;
 
 pub use admittance::{
     admittance_step, wrench_to_base, AdmittanceMode, AdmittanceParams, AdmittanceState,

@@ -18,10 +18,22 @@ use crate::admittance::{
     admittance_step, wrench_to_base, AdmittanceMode, AdmittanceParams, AdmittanceState,
 };
 use crate::controller::{
-    Activation, ConfigError, Controller, ControllerConfig, Method, StepStatus,
+    Activation, ConfigError, Controller, ControllerConfig, Method, StepOutput, StepStatus,
 };
 use crate::cost::{Cost, JointLimitDistance, Manipulability, NoCost, PlaneDistance};
 use crate::solver::{SolverChoice, SolverKind};
+
+/// The default scenario (the thesis's plane case with NSBM), embedded so every command works
+/// from any directory.
+pub const DEFAULT_SCENARIO: &str = include_str!("../../data/scenarios/plane-nsbm.toml");
+
+/// Loads `path`, or the embedded default when none is given.
+pub fn load_or_default(path: Option<&Path>) -> Result<Scenario, ScenarioError> {
+    match path {
+        Some(p) => Scenario::from_file(p),
+        None => Scenario::from_toml_str(DEFAULT_SCENARIO, "embedded plane-nsbm.toml"),
+    }
+}
 
 /// Why a scenario could not be loaded or run.
 #[derive(Debug, Error)]
@@ -194,6 +206,10 @@ pub struct Scenario {
     pub solver: SolverChoice,
     #[serde(default)]
     pub bound_overrides: Vec<BoundOverride>,
+    /// Lost commands in a row the bounds tolerate (see `SafeBoundsConfig::lost_cycles`);
+    /// default 3 as libfranka; 0 gives the thesis's bounds exactly.
+    #[serde(default)]
+    pub lost_cycles: Option<f64>,
 }
 
 fn default_task() -> TaskSpec {
@@ -245,6 +261,7 @@ impl Scenario {
         task.validate().map_err(|e| invalid(e.to_string()))?;
         let limits = self.limits().map_err(invalid)?;
         limits.validate().map_err(|e| invalid(e.to_string()))?;
+        self.controller_config().map_err(invalid)?;
         if let Err(v) = limits.check_position(&Vector7::from(self.start)) {
             return Err(invalid(format!("start pose: {v}")));
         }
@@ -302,14 +319,21 @@ impl Scenario {
 
     /// The controller settings this scenario asks for.
     pub fn controller_config(&self) -> Result<ControllerConfig, String> {
-        Ok(ControllerConfig {
+        let mut config = ControllerConfig {
             method: self.method,
             task: self.task.selection()?,
             limits: self.limits()?,
             activation: self.activation,
             solver: self.solver,
             ..ControllerConfig::default()
-        })
+        };
+        if let Some(n) = self.lost_cycles {
+            if !(n.is_finite() && (0.0..=20.0).contains(&n)) {
+                return Err(format!("lost_cycles must be in 0..=20, got {n}"));
+            }
+            config.bounds.lost_cycles = n;
+        }
+        Ok(config)
     }
 }
 
@@ -427,70 +451,143 @@ fn key<T: Serialize>(v: &T) -> String {
         .unwrap_or_default()
 }
 
-/// Runs a scenario in lockstep; `progress(cycle, total)` is called every 100 cycles.
-pub fn run(
-    scenario: &Scenario,
-    mut progress: impl FnMut(usize, usize),
-) -> Result<Report, ScenarioError> {
-    let source_name = scenario.name.clone();
-    let config = scenario
-        .controller_config()
-        .map_err(|message| ScenarioError::Invalid {
-            source_name: source_name.clone(),
+impl Scenario {
+    /// The wrench the world applies to the sensor at `t` (sensor frame = flange), if the
+    /// scenario asks for admittance control.
+    pub fn wrench_at(&self, t: f64) -> Option<Vector6> {
+        match &self.ee_command {
+            EeCommand::Admittance {
+                wrench,
+                from_s,
+                to_s,
+                ..
+            } => Some(if t >= *from_s && t < *to_s {
+                Vector6::from(*wrench)
+            } else {
+                Vector6::zeros()
+            }),
+            _ => None,
+        }
+    }
+
+    fn invalid(&self, message: String) -> ScenarioError {
+        ScenarioError::Invalid {
+            source_name: self.name.clone(),
             message,
-        })?;
-    let task = config.task;
-    let limits = config.limits;
-    let period = config.bounds.period;
-    let panda = Panda::default();
-    let q0 = Vector7::from(scenario.start);
-    let mut controller =
-        Controller::new(config, panda.clone(), q0).map_err(|source| ScenarioError::Config {
-            source_name: source_name.clone(),
-            source,
-        })?;
-    let capsules = LinkCapsules::panda();
-    let check = MotionCheck::new(limits);
+        }
+    }
+}
 
-    let cycles = (scenario.duration_s / period).round() as usize;
-    let mut robot = MotionState::at_rest(q0);
-    let kin0 = panda.forward_kinematics(&q0);
-    let mut ref_pos = kin0.tcp.translation.vector;
-    let mut ref_rot = kin0.tcp.rotation;
-    let mut admittance = AdmittanceState::new(kin0.tcp.rotation);
+/// The controller side of a scenario, pure: given the measured state, the world's obstacle and
+/// the sensor's wrench, one command. The controller node is a thin shell around it, and the
+/// lockstep runner below drives it directly.
+pub struct ScenarioController {
+    scenario: Scenario,
+    controller: Controller,
+    admittance: AdmittanceState,
+    params: AdmittanceParams,
+    panda: Panda,
+    period: f64,
+}
 
-    let mut report = Report {
-        scenario: scenario.name.clone(),
-        method: scenario.method.name().into(),
-        cycles,
-        duration_s: cycles as f64 * period,
-        min_distance_m: f64::INFINITY,
-        min_capsule_distance_m: None,
-        limit_violations: 0,
-        violations_by_error: BTreeMap::new(),
-        max_abs_joint_velocity: [0.0; 7],
-        ee_drift_position_m: 0.0,
-        ee_drift_orientation_rad: 0.0,
-        null_space_active_fraction: 0.0,
-        mean_distance_increase_m: 0.0,
-        cycle_time_us: Percentiles::default(),
-        status_counts: BTreeMap::new(),
-        solver_counts: BTreeMap::new(),
-        time_series: Vec::with_capacity(cycles),
-    };
-    let mut cycle_us = Vec::with_capacity(cycles);
-    let (mut active, mut weighted_increase, mut weight) = (0usize, 0.0, 0.0);
-    let plane_link = match scenario.cost {
-        CostSpec::PlaneDistance { link } => link,
-        _ => twin_model::Link::Link4,
-    };
+/// One cycle of [`ScenarioController`]: the command and the task twist it was asked for.
+#[derive(Debug, Clone, Copy)]
+pub struct ControlCycle {
+    pub out: StepOutput,
+    /// Task twist asked for (base frame, before the task scale).
+    pub twist: Vector6,
+}
 
-    for k in 0..cycles {
-        let t = k as f64 * period;
-        let q = robot.q;
-        let kin = panda.forward_kinematics(&q);
-        let plane = scenario.obstacle.plane_at(t);
-        let cost = match (&scenario.cost, plane) {
+impl ScenarioController {
+    /// Builds the controller the scenario asks for, at its start pose.
+    pub fn new(scenario: &Scenario) -> Result<Self, ScenarioError> {
+        let config = scenario
+            .controller_config()
+            .map_err(|m| scenario.invalid(m))?;
+        let period = config.bounds.period;
+        let panda = Panda::default();
+        let q0 = Vector7::from(scenario.start);
+        let controller =
+            Controller::new(config, panda.clone(), q0).map_err(|source| ScenarioError::Config {
+                source_name: scenario.name.clone(),
+                source,
+            })?;
+        let kin0 = panda.forward_kinematics(&q0);
+        let params = match &scenario.ee_command {
+            EeCommand::Admittance {
+                mode: AdmittanceMode::Translational,
+                ..
+            } => AdmittanceParams::translational(),
+            _ => AdmittanceParams::full(),
+        };
+        Ok(ScenarioController {
+            scenario: scenario.clone(),
+            controller,
+            admittance: AdmittanceState::new(kin0.tcp.rotation),
+            params,
+            panda,
+            period,
+        })
+    }
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// Takes over from the robot's commanded motion (at start, or after a recovery): the
+    /// next command must continue it, and admittance restarts at rest at the current pose.
+    pub fn reset(&mut self, commanded: MotionState) {
+        let kin = self.panda.forward_kinematics(&commanded.q);
+        self.admittance = AdmittanceState::new(kin.tcp.rotation);
+        self.controller.reset(commanded);
+    }
+
+    /// Continues from the robot's commanded motion when it differs from the last command sent
+    /// (the robot extrapolated cycles whose command was late), keeping the admittance state.
+    pub fn resync(&mut self, commanded: MotionState) {
+        self.controller.reset(commanded);
+    }
+
+    /// A jerk-limited stop cycle from the last command (inputs stale).
+    pub fn stop_cycle(&mut self, q: &Vector7) -> ControlCycle {
+        let dq = self.controller.stop(q);
+        ControlCycle {
+            out: StepOutput {
+                dq,
+                dq_task: Vector7::zeros(),
+                diagnostics: crate::controller::Diagnostics {
+                    status: StepStatus::SafeStop,
+                    solver: SolverKind::None,
+                    activation: 0.0,
+                    gain: 0.0,
+                    coefficients: [0.0; crate::solver::MAX_VARS],
+                    null_dim: 0,
+                    task_scale: 0.0,
+                    cost: 0.0,
+                    clearance: f64::MAX,
+                    manipulability: 0.0,
+                    input_error: None,
+                },
+            },
+            twist: Vector6::zeros(),
+        }
+    }
+
+    /// One cycle at scenario time `t`: `plane` is the obstacle as the world publishes it,
+    /// `wrench` the sensor reading (ignored unless the scenario uses admittance).
+    pub fn step(
+        &mut self,
+        t: f64,
+        q: &Vector7,
+        plane: Option<(Vector3<f64>, f64)>,
+        wrench: Option<&Vector6>,
+    ) -> ControlCycle {
+        let kin = self.panda.forward_kinematics(q);
+        let cost = match (&self.scenario.cost, plane) {
             (CostSpec::PlaneDistance { link }, Some((n, offset))) => {
                 ScenarioCost::Plane(PlaneDistance {
                     link: *link,
@@ -503,7 +600,7 @@ pub fn run(
             (CostSpec::Manipulability, _) => ScenarioCost::Manipulability(Manipulability),
             _ => ScenarioCost::None(NoCost),
         };
-        let twist = match &scenario.ee_command {
+        let twist = match &self.scenario.ee_command {
             EeCommand::Hold => Vector6::zeros(),
             EeCommand::Twist {
                 twist,
@@ -516,61 +613,150 @@ pub fn run(
                     Vector6::zeros()
                 }
             }
-            EeCommand::Admittance {
-                mode,
-                wrench,
-                from_s,
-                to_s,
-            } => {
-                let params = match mode {
-                    AdmittanceMode::Full => AdmittanceParams::full(),
-                    AdmittanceMode::Translational => AdmittanceParams::translational(),
-                };
-                let w = if t >= *from_s && t < *to_s {
-                    Vector6::from(*wrench)
-                } else {
-                    Vector6::zeros()
-                };
+            EeCommand::Admittance { .. } => {
+                let w = wrench.copied().unwrap_or_else(Vector6::zeros);
                 let flange = *kin.frame(twin_model::Link::Flange);
                 let wb = wrench_to_base(&w, &flange, &kin.tcp);
-                admittance_step(&mut admittance, &wb, &kin.tcp.rotation, &params, period)
+                admittance_step(
+                    &mut self.admittance,
+                    &wb,
+                    &kin.tcp.rotation,
+                    &self.params,
+                    self.period,
+                )
             }
         };
+        let out = self.controller.step(q, &twist, &cost);
+        self.admittance.scale(out.diagnostics.task_scale);
+        ControlCycle { out, twist }
+    }
+}
 
-        let started = Instant::now();
-        let out = controller.step(&q, &twist, &cost);
-        cycle_us.push(started.elapsed().as_secs_f64() * 1e6);
-        let d = out.diagnostics;
-        admittance.scale(d.task_scale);
+/// What the report needs of one executed cycle.
+#[derive(Debug, Clone, Copy)]
+pub struct CycleRecord<'a> {
+    /// Scenario time of the cycle (s).
+    pub t: f64,
+    /// Joint positions the command was computed at, and after the robot executed it.
+    pub q: &'a Vector7,
+    pub q_next: &'a Vector7,
+    /// The controller's cycle, or `None` if no command arrived (the robot extrapolated or
+    /// stopped).
+    pub control: Option<&'a ControlCycle>,
+    /// The libfranka error the robot raised on this cycle's command, if any.
+    pub violation: Option<&'static str>,
+    /// Time the controller took (us).
+    pub cycle_us: f64,
+}
 
-        // the robot's check, then the ideal arm executes the command whatever it was
-        match check.check(&robot, &out.dq) {
-            Ok(next) => robot = next,
-            Err(v) => {
-                report.limit_violations += 1;
-                *report
-                    .violations_by_error
-                    .entry(v.bound.franka_error().to_string())
-                    .or_default() += 1;
-                robot = robot.advanced(&out.dq, period);
-            }
+/// Accumulates the report of a run, cycle by cycle, whoever runs the cycles.
+pub struct ReportBuilder {
+    scenario: Scenario,
+    panda: Panda,
+    capsules: LinkCapsules,
+    task: TaskSelection,
+    period: f64,
+    plane_link: twin_model::Link,
+    report: Report,
+    cycle_us: Vec<f64>,
+    active: usize,
+    weighted_increase: f64,
+    weight: f64,
+    ref_pos: Vector3<f64>,
+    ref_rot: Rotation3<f64>,
+}
+
+impl ReportBuilder {
+    /// A report for `scenario`, room reserved for `expected_cycles`.
+    pub fn new(scenario: &Scenario, expected_cycles: usize) -> Result<Self, ScenarioError> {
+        let config = scenario
+            .controller_config()
+            .map_err(|m| scenario.invalid(m))?;
+        let panda = Panda::default();
+        let kin0 = panda.forward_kinematics(&Vector7::from(scenario.start));
+        Ok(ReportBuilder {
+            scenario: scenario.clone(),
+            capsules: LinkCapsules::panda(),
+            task: config.task,
+            period: config.bounds.period,
+            plane_link: match scenario.cost {
+                CostSpec::PlaneDistance { link } => link,
+                _ => twin_model::Link::Link4,
+            },
+            report: Report {
+                scenario: scenario.name.clone(),
+                method: scenario.method.name().into(),
+                cycles: 0,
+                duration_s: 0.0,
+                min_distance_m: f64::INFINITY,
+                min_capsule_distance_m: None,
+                limit_violations: 0,
+                violations_by_error: BTreeMap::new(),
+                max_abs_joint_velocity: [0.0; 7],
+                ee_drift_position_m: 0.0,
+                ee_drift_orientation_rad: 0.0,
+                null_space_active_fraction: 0.0,
+                mean_distance_increase_m: 0.0,
+                cycle_time_us: Percentiles::default(),
+                status_counts: BTreeMap::new(),
+                solver_counts: BTreeMap::new(),
+                time_series: Vec::with_capacity(expected_cycles),
+            },
+            cycle_us: Vec::with_capacity(expected_cycles),
+            active: 0,
+            weighted_increase: 0.0,
+            weight: 0.0,
+            ref_pos: kin0.tcp.translation.vector,
+            ref_rot: kin0.tcp.rotation,
+            panda,
+        })
+    }
+
+    /// Adds one executed cycle.
+    pub fn record(&mut self, c: &CycleRecord<'_>) {
+        let report = &mut self.report;
+        report.cycles += 1;
+        let kin = self.panda.forward_kinematics(c.q);
+        if let Some(name) = c.violation {
+            report.limit_violations += 1;
+            *report
+                .violations_by_error
+                .entry(name.to_string())
+                .or_default() += 1;
         }
+        let dq = (c.q_next - c.q) / self.period;
+        let commanded = c.control.map_or(dq, |cc| cc.out.dq);
         for i in 0..7 {
             report.max_abs_joint_velocity[i] =
-                report.max_abs_joint_velocity[i].max(out.dq[i].abs());
+                report.max_abs_joint_velocity[i].max(commanded[i].abs());
         }
-
-        // distance metrics against the plane at this cycle
+        let plane = self.scenario.obstacle.plane_at(c.t);
+        let d = c.control.map(|cc| cc.out.diagnostics);
         let distance = match plane {
             Some((n, offset)) => {
-                let dist = n.dot(&kin.origin(plane_link)) - offset;
-                let with_null =
-                    plane_distance_of(&n, offset, &panda, &(q + out.dq * period), plane_link);
-                let without =
-                    plane_distance_of(&n, offset, &panda, &(q + out.dq_task * period), plane_link);
-                weighted_increase += d.activation * (with_null - without);
-                weight += d.activation;
-                let caps = capsules
+                let link = self.plane_link;
+                let dist = n.dot(&kin.origin(link)) - offset;
+                if let Some(cc) = c.control {
+                    let with_null = plane_distance_of(
+                        &n,
+                        offset,
+                        &self.panda,
+                        &(c.q + cc.out.dq * self.period),
+                        link,
+                    );
+                    let without = plane_distance_of(
+                        &n,
+                        offset,
+                        &self.panda,
+                        &(c.q + cc.out.dq_task * self.period),
+                        link,
+                    );
+                    let s = cc.out.diagnostics.activation;
+                    self.weighted_increase += s * (with_null - without);
+                    self.weight += s;
+                }
+                let caps = self
+                    .capsules
                     .capsules
                     .iter()
                     // the base is fixed: the thesis's plane stops at x = -0.1 m, inside it
@@ -584,50 +770,121 @@ pub fn run(
                     Some(report.min_capsule_distance_m.map_or(caps, |m| m.min(caps)));
                 dist
             }
-            None => d.clearance,
+            None => d.map_or(f64::INFINITY, |d| d.clearance),
         };
         report.min_distance_m = report.min_distance_m.min(distance);
-        if d.activation > 0.0 {
-            active += 1;
-        }
-        *report.status_counts.entry(key(&d.status)).or_default() += 1;
-        if d.solver != SolverKind::None {
-            *report.solver_counts.entry(key(&d.solver)).or_default() += 1;
+        match d {
+            Some(d) => {
+                if d.activation > 0.0 {
+                    self.active += 1;
+                }
+                *report.status_counts.entry(key(&d.status)).or_default() += 1;
+                if d.solver != SolverKind::None {
+                    *report.solver_counts.entry(key(&d.solver)).or_default() += 1;
+                }
+                self.cycle_us.push(c.cycle_us);
+            }
+            None => *report.status_counts.entry("missed".into()).or_default() += 1,
         }
 
         // reference motion: integrate the executed task twist
-        let executed = twist * d.task_scale;
-        ref_pos += Vector3::new(executed[0], executed[1], executed[2]) * period;
-        let w = Vector3::new(executed[3], executed[4], executed[5]) * period;
-        ref_rot = Rotation3::new(w) * ref_rot;
-        let kin_next = panda.forward_kinematics(&robot.q);
-        let (dp, dr) = drift(&task, &kin_next.tcp, &ref_pos, &ref_rot);
+        if let Some(cc) = c.control {
+            let executed = cc.twist * cc.out.diagnostics.task_scale;
+            self.ref_pos += Vector3::new(executed[0], executed[1], executed[2]) * self.period;
+            let w = Vector3::new(executed[3], executed[4], executed[5]) * self.period;
+            self.ref_rot = Rotation3::new(w) * self.ref_rot;
+        }
+        let kin_next = self.panda.forward_kinematics(c.q_next);
+        let (dp, dr) = drift(&self.task, &kin_next.tcp, &self.ref_pos, &self.ref_rot);
         report.ee_drift_position_m = report.ee_drift_position_m.max(dp);
         report.ee_drift_orientation_rad = report.ee_drift_orientation_rad.max(dr);
 
         report.time_series.push(Sample {
-            t,
-            q: q.into(),
-            dq: out.dq.into(),
+            t: c.t,
+            q: (*c.q).into(),
+            dq: commanded.into(),
             distance,
-            s: d.activation,
-            gain: d.gain,
-            coefficients: d.coefficients[..d.null_dim.min(6)].to_vec(),
-            status: d.status,
+            s: d.map_or(0.0, |d| d.activation),
+            gain: d.map_or(0.0, |d| d.gain),
+            coefficients: d.map_or(Vec::new(), |d| d.coefficients[..d.null_dim.min(6)].to_vec()),
+            status: d.map_or(StepStatus::SafeStop, |d| d.status),
+        });
+    }
+
+    /// Cycles recorded so far.
+    pub fn cycles(&self) -> usize {
+        self.report.cycles
+    }
+
+    /// The report.
+    pub fn finish(mut self) -> Report {
+        let cycles = self.report.cycles;
+        self.report.duration_s = cycles as f64 * self.period;
+        self.report.null_space_active_fraction = self.active as f64 / cycles.max(1) as f64;
+        self.report.mean_distance_increase_m = if self.weight > 0.0 {
+            self.weighted_increase / self.weight
+        } else {
+            0.0
+        };
+        if self.report.min_distance_m == f64::INFINITY {
+            self.report.min_distance_m = f64::MAX;
+        }
+        self.report.cycle_time_us = Percentiles::of(&mut self.cycle_us);
+        self.report
+    }
+}
+
+/// Runs a scenario in lockstep with an ideal velocity-integrating arm that executes every
+/// command (and counts the ones the real robot would refuse); `progress(cycle, total)` is
+/// called every 100 cycles.
+pub fn run(
+    scenario: &Scenario,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<Report, ScenarioError> {
+    let mut ctl = ScenarioController::new(scenario)?;
+    let limits = ctl.controller().config().limits;
+    let period = ctl.controller().config().bounds.period;
+    let check = MotionCheck::new(limits);
+    let cycles = (scenario.duration_s / period).round() as usize;
+    let mut robot = MotionState::at_rest(Vector7::from(scenario.start));
+    let mut builder = ReportBuilder::new(scenario, cycles)?;
+
+    for k in 0..cycles {
+        let t = k as f64 * period;
+        let q = robot.q;
+        let started = Instant::now();
+        let cycle = ctl.step(
+            t,
+            &q,
+            scenario.obstacle.plane_at(t),
+            scenario.wrench_at(t).as_ref(),
+        );
+        let cycle_us = started.elapsed().as_secs_f64() * 1e6;
+        // the robot's check, then the ideal arm executes the command whatever it was
+        let violation = match check.check(&robot, &cycle.out.dq) {
+            Ok(next) => {
+                robot = next;
+                None
+            }
+            Err(v) => {
+                robot = robot.advanced(&cycle.out.dq, period);
+                Some(v.bound.franka_error())
+            }
+        };
+        builder.record(&CycleRecord {
+            t,
+            q: &q,
+            q_next: &robot.q,
+            control: Some(&cycle),
+            violation,
+            cycle_us,
         });
         if k % 100 == 0 {
             progress(k, cycles);
         }
     }
     progress(cycles, cycles);
-    report.null_space_active_fraction = active as f64 / cycles.max(1) as f64;
-    report.mean_distance_increase_m = if weight > 0.0 {
-        weighted_increase / weight
-    } else {
-        0.0
-    };
-    report.cycle_time_us = Percentiles::of(&mut cycle_us);
-    Ok(report)
+    Ok(builder.finish())
 }
 
 /// Position and orientation error of the TCP against the reference, over the task's rows

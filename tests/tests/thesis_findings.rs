@@ -7,7 +7,10 @@ fn scenario(name: &str) -> Scenario {
         "{}/../data/scenarios/{name}.toml",
         env!("CARGO_MANIFEST_DIR")
     );
-    Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"))
+    let mut s = Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    // the thesis's bounds exactly: no margin for lost commands
+    s.lost_cycles = Some(0.0);
+    s
 }
 
 fn report(name: &str) -> Report {

@@ -4,10 +4,17 @@ mod fk;
 mod scenario_cmd;
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use twin::run::{RunOptions, Setting};
+use twin::sim_node::{self, SimNodeConfig};
+use twin_bus::{Mode, Role, ZenohArgs};
 use twin_model::{JointLimits, Vector7, Q_START};
+use twin_protocol::{Prefix, Stepping};
 
 #[derive(Parser)]
 #[command(
@@ -34,6 +41,81 @@ enum Command {
         /// Compute poses outside the joint bounds of Table 3.1 instead of refusing them.
         #[arg(long)]
         allow_out_of_bounds: bool,
+    },
+    /// Run a scenario on the twin with the controller node over zenoh (default: the embedded
+    /// plane-nsbm, in real time, every node in one process on one shared session).
+    Run {
+        /// Scenario file (TOML); default the embedded data/scenarios/plane-nsbm.toml.
+        file: Option<PathBuf>,
+        /// Step as fast as the CPU allows, the twin waiting for each cycle's command.
+        #[arg(long)]
+        lockstep: bool,
+        /// One zenoh session per node, joined over loopback TCP.
+        #[arg(long, conflicts_with = "split")]
+        isolated: bool,
+        /// Each node in its own process, joined over loopback TCP.
+        #[arg(long)]
+        split: bool,
+        /// Also listen here, so outside tools (twin echo, Python) can join the run.
+        #[arg(long, value_name = "ENDPOINT")]
+        listen: Vec<String>,
+        /// Key prefix.
+        #[arg(long, default_value = "twin")]
+        prefix: String,
+        /// Write the JSON report here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Cycles to run instead of the scenario's duration.
+        #[arg(long)]
+        cycles: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// The simulated Panda node: 1 kHz joint-velocity interface, reflexes, the scenario's world.
+    Sim {
+        #[command(flatten)]
+        zenoh: ZenohArgs,
+        /// Scenario whose start pose, bounds and world to simulate; default plane-nsbm.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Wait for each cycle's command instead of ticking at 1 kHz.
+        #[arg(long)]
+        lockstep: bool,
+        /// Cycles to run once a controller has taken control (default: the scenario's).
+        #[arg(long)]
+        cycles: Option<usize>,
+        /// Seconds to wait for a controller.
+        #[arg(long, default_value_t = 60.0)]
+        wait_s: f64,
+        /// Write the JSON report here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// The controller node (the same as the `controller` binary).
+    Controller {
+        #[command(flatten)]
+        args: controller::node::ControllerArgs,
+    },
+    /// A zenoh router, for deployments that want one (default listens on tcp/127.0.0.1:7447).
+    Router {
+        #[command(flatten)]
+        zenoh: ZenohArgs,
+    },
+    /// Print live messages on KEY_EXPR decoded, one JSON object a line (like ros2 topic echo).
+    Echo {
+        /// Key expression, e.g. twin/robot/state or twin/**.
+        key_expr: String,
+        #[command(flatten)]
+        zenoh: ZenohArgs,
+        /// Exit after this many messages.
+        #[arg(long)]
+        count: Option<usize>,
+        /// Exit after this many seconds.
+        #[arg(long)]
+        timeout_s: Option<f64>,
     },
     /// Scenarios: the controller against a moving obstacle on an ideal arm.
     Scenario {
@@ -64,8 +146,138 @@ fn main() {
     }
 }
 
+fn bar(quiet: bool, name: &str) -> ProgressBar {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(1)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} cycles {elapsed}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(name.to_string());
+    bar
+}
+
+fn write_json(path: &PathBuf, value: &impl serde::Serialize) -> Result<()> {
+    let file = std::fs::File::create(path)
+        .with_context(|| format!("cannot write report {}", path.display()))?;
+    serde_json::to_writer_pretty(std::io::BufWriter::new(file), value)
+        .with_context(|| format!("writing report {}", path.display()))
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Run {
+            file,
+            lockstep,
+            isolated,
+            split,
+            listen,
+            prefix,
+            report,
+            cycles,
+            quiet,
+        } => {
+            let opts = RunOptions {
+                scenario_path: file,
+                stepping: if lockstep {
+                    Stepping::Lockstep
+                } else {
+                    Stepping::RealTime
+                },
+                setting: if split {
+                    Setting::Split
+                } else if isolated {
+                    Setting::Isolated
+                } else {
+                    Setting::Shared
+                },
+                listen,
+                prefix: Prefix::new(&prefix)?,
+                cycles,
+                exe: None,
+            };
+            let b = bar(quiet, "twin run");
+            let r = twin::run::run(&opts, |k, n| {
+                b.set_length(n as u64);
+                b.set_position(k as u64);
+            })?;
+            b.finish_and_clear();
+            if let Some(path) = &report {
+                write_json(path, &r)?;
+            }
+            println!("{}", twin::run::summary(&r));
+        }
+        Command::Sim {
+            zenoh,
+            scenario,
+            lockstep,
+            cycles,
+            wait_s,
+            report,
+            quiet,
+        } => {
+            let sc = controller::scenario::load_or_default(scenario.as_deref())?;
+            let stepping = if lockstep {
+                Stepping::Lockstep
+            } else {
+                Stepping::RealTime
+            };
+            let mut cfg = SimNodeConfig::new(sc, zenoh.prefix()?, stepping);
+            if let Some(c) = cycles {
+                cfg.cycles = c;
+            }
+            cfg.start_timeout = Duration::from_secs_f64(wait_s.clamp(0.1, 86_400.0));
+            let session = zenoh.open(Role::Listener)?;
+            let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
+            let b = bar(quiet, "twin sim");
+            let r = sim_node::run(
+                &session,
+                &cfg,
+                "external",
+                |k, n| {
+                    b.set_length(n as u64);
+                    b.set_position(k as u64);
+                },
+                &STOP,
+            )?;
+            b.finish_and_clear();
+            if let Some(path) = &report {
+                write_json(path, &r)?;
+            }
+            println!("{}", twin::run::summary(&r));
+        }
+        Command::Controller { args } => {
+            let stats = controller::node::main_with(&args)?;
+            eprintln!(
+                "controller: {} commands, {} stale states refused, {} invalid samples",
+                stats.commands, stats.stale_states, stats.invalid_samples
+            );
+        }
+        Command::Router { mut zenoh } => {
+            zenoh.mode = Some(Mode::Router);
+            let session = zenoh.open(Role::Listener)?;
+            eprintln!("twin router {} running; Ctrl-C to stop", session.zid());
+            let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
+            while !STOP.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+        Command::Echo {
+            key_expr,
+            zenoh,
+            count,
+            timeout_s,
+        } => {
+            let session = zenoh.open(Role::Connector)?;
+            let timeout = timeout_s.map(|s| Duration::from_secs_f64(s.clamp(0.0, 1e6)));
+            twin::echo::echo(&session, &key_expr, count, timeout, &mut std::io::stdout().lock())?;
+        }
         Command::Fk {
             q,
             json,

@@ -6,15 +6,9 @@ use anyhow::{Context, Result};
 use controller::scenario::{self, Report, Scenario};
 use indicatif::{ProgressBar, ProgressStyle};
 
-/// The default scenario, embedded so `twin scenario run` works from any directory.
-pub const DEFAULT_SCENARIO: &str = include_str!("../../data/scenarios/plane-nsbm.toml");
-
 /// Loads `path`, or the embedded default when none is given.
 pub fn load(path: Option<&Path>) -> Result<Scenario> {
-    Ok(match path {
-        Some(p) => Scenario::from_file(p)?,
-        None => Scenario::from_toml_str(DEFAULT_SCENARIO, "embedded plane-nsbm.toml")?,
-    })
+    Ok(scenario::load_or_default(path)?)
 }
 
 /// Runs and reports.

@@ -343,6 +343,8 @@ pub struct Diagnostics {
     pub cost: f64,
     pub clearance: f64,
     pub manipulability: f64,
+    /// The task twist asked for this cycle (base frame, before `task_scale`).
+    pub twist: [f64; 6],
     /// The commanded velocity and its task-only part (without null-space motion).
     pub dq: [f64; 7],
     pub dq_task: [f64; 7],
@@ -368,6 +370,7 @@ impl Message for Diagnostics {
         w.f64(self.cost);
         w.f64(self.clearance);
         w.f64(self.manipulability);
+        w.f64s(&self.twist);
         w.f64s(&self.dq);
         w.f64s(&self.dq_task);
     }
@@ -388,6 +391,7 @@ impl Message for Diagnostics {
             cost: r.f64()?,
             clearance: r.f64()?,
             manipulability: r.f64()?,
+            twist: r.f64s()?,
             dq: r.f64s()?,
             dq_task: r.f64s()?,
         };

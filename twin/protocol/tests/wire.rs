@@ -202,7 +202,7 @@ prop_compose! {
                   dq in prop::array::uniform7(finite()), dq_task in prop::array::uniform7(finite())) -> Diagnostics {
         Diagnostics { seq, stamp: Stamp::default(), method, status, solver, activation: v[0], gain: v[1], null_dim,
             coefficients: v, task_scale: v[2], solve_time_us: v[3], cost: v[4], clearance: v[5], manipulability: v[0],
-            dq, dq_task }
+            twist: v, dq, dq_task }
     }
 }
 

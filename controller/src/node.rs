@@ -1,0 +1,233 @@
+//! The controller node: a thin zenoh shell around [`ScenarioController`]. It answers every
+//! robot state with a joint-velocity command (and its diagnostics), and refuses to act on a
+//! state older than its deadline: it then sends nothing, so the robot extrapolates and, past 20
+//! cycles, stops itself with `communication_constraints_violation`.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use nalgebra::Vector3;
+use thiserror::Error;
+use twin_bus::{zenoh::Session, BusError, Latest, Pub, Received, Role, Sub, ZenohArgs};
+use twin_model::{MotionState, Vector6, Vector7};
+use twin_protocol::{
+    topics, Diagnostics, JointVelocityCommand, Obstacles, Prefix, RobotMode, RobotState, Stamp,
+    StatusCode, Stepping, Wrench,
+};
+
+use crate::controller::Method;
+use crate::scenario::{self, CostSpec, Scenario, ScenarioController, ScenarioError};
+use crate::wire;
+
+/// Why the node could not run.
+#[derive(Debug, Error)]
+pub enum NodeError {
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error(
+        "scenario {0}: GPM without enforce_bounds ignores the robot's bounds; \
+         pass --allow-unbounded-gpm to send it anyway (the twin will stop with a reflex)"
+    )]
+    UnboundedGpm(String),
+}
+
+/// What the node needs besides its session.
+#[derive(Debug, Clone)]
+pub struct NodeConfig {
+    pub scenario: Scenario,
+    pub prefix: Prefix,
+    /// Robot states older than this (by their source stamp) are not acted on (real time only:
+    /// in lockstep the twin waits for the command, so age means nothing).
+    pub deadline: Duration,
+    /// Obstacle messages more than this many cycles behind the robot state are stale: the
+    /// controller then commands a jerk-limited stop.
+    pub obstacle_lag_cycles: u64,
+    pub allow_unbounded_gpm: bool,
+}
+
+impl NodeConfig {
+    pub fn new(scenario: Scenario, prefix: Prefix) -> Self {
+        NodeConfig {
+            scenario,
+            prefix,
+            deadline: Duration::from_millis(5),
+            obstacle_lag_cycles: 20,
+            allow_unbounded_gpm: false,
+        }
+    }
+}
+
+/// What the node did, when it ends.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct NodeStats {
+    /// Commands sent.
+    pub commands: u64,
+    /// Robot states refused as older than the deadline.
+    pub stale_states: u64,
+    /// Cycles stopped because the obstacle was stale.
+    pub stale_obstacles: u64,
+    /// Samples that did not decode.
+    pub invalid_samples: u64,
+    /// Times the controller (re)took control of an idle robot.
+    pub engagements: u64,
+    /// Cycles where the robot had extrapolated and the controller continued from its motion.
+    pub resyncs: u64,
+}
+
+/// Runs the node on `session` until `stop` is set.
+pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<NodeStats, NodeError> {
+    if let Method::Gpm {
+        enforce_bounds: false,
+        ..
+    } = cfg.scenario.method
+    {
+        if !cfg.allow_unbounded_gpm {
+            return Err(NodeError::UnboundedGpm(cfg.scenario.name.clone()));
+        }
+    }
+    let p = &cfg.prefix;
+    let obstacles = Latest::<Obstacles>::new(session, p, &topics::WORLD_OBSTACLES)?;
+    let wrench = Latest::<Wrench>::new(session, p, &topics::ROBOT_WRENCH)?;
+    let mut states = Sub::<RobotState>::new(session, p, &topics::ROBOT_STATE)?;
+    let mut commands = Pub::<JointVelocityCommand>::new(session, p, &topics::ROBOT_COMMAND)?;
+    let mut diagnostics = Pub::<Diagnostics>::new(session, p, &topics::CONTROLLER_DIAGNOSTICS)?;
+    let mut core = ScenarioController::new(&cfg.scenario)?;
+    let needs_plane = matches!(cfg.scenario.cost, CostSpec::PlaneDistance { .. });
+    let method = cfg.scenario.method;
+    let mut stats = NodeStats::default();
+    let mut engaged = false;
+
+    while !stop.load(Ordering::Relaxed) {
+        let mut state = match states.recv_timeout(Duration::from_millis(20)) {
+            Received::Message(s) => s,
+            Received::Invalid(e) => {
+                stats.invalid_samples += 1;
+                eprintln!("controller: ignoring a robot state: {e}");
+                continue;
+            }
+            Received::Timeout => continue,
+        };
+        if state.stepping == Stepping::RealTime {
+            // act on the newest state only; older ones are past their cycle
+            while let Received::Message(s) = states.try_recv() {
+                state = s;
+            }
+        }
+        if state.mode == RobotMode::Reflex {
+            engaged = false;
+            continue;
+        }
+        let q = Vector7::from(state.q);
+        if state.stepping == Stepping::RealTime && state.stamp.age() > cfg.deadline {
+            stats.stale_states += 1;
+            let mut d = wire::to_wire(
+                state.seq,
+                &method,
+                &core.stop_cycle(&q),
+                0.0,
+            );
+            d.status = StatusCode::StaleInput;
+            diagnostics.put(&d)?;
+            continue;
+        }
+        let commanded = MotionState {
+            q,
+            dq: Vector7::from(state.dq_c),
+            ddq: Vector7::from(state.ddq_c),
+        };
+        if !engaged || state.mode == RobotMode::Idle {
+            core.reset(commanded);
+            if !engaged {
+                stats.engagements += 1;
+            }
+            engaged = true;
+        } else {
+            let last = core.controller().last_command();
+            if (last.dq - commanded.dq).amax() > 1e-12 || (last.ddq - commanded.ddq).amax() > 1e-9
+            {
+                // the robot extrapolated: continue from what it executed
+                core.resync(commanded);
+                stats.resyncs += 1;
+            }
+        }
+        let plane = obstacles.get().and_then(|(o, _)| {
+            let fresh = o.seq + cfg.obstacle_lag_cycles >= state.seq;
+            let p = o.planes.first()?;
+            fresh.then(|| (Vector3::from(p.normal), p.offset))
+        });
+        let w = wrench
+            .get()
+            .filter(|(w, _)| w.seq + cfg.obstacle_lag_cycles >= state.seq)
+            .map(|(w, _)| {
+                Vector6::new(
+                    w.force[0],
+                    w.force[1],
+                    w.force[2],
+                    w.torque[0],
+                    w.torque[1],
+                    w.torque[2],
+                )
+            });
+        let started = Instant::now();
+        let (cycle, status) = if needs_plane && plane.is_none() {
+            stats.stale_obstacles += 1;
+            (core.stop_cycle(&q), Some(StatusCode::SafeStop))
+        } else {
+            (core.step(state.time_s, &q, plane, w.as_ref()), None)
+        };
+        let us = started.elapsed().as_secs_f64() * 1e6;
+        let mut d = wire::to_wire(state.seq, &method, &cycle, us);
+        if let Some(s) = status {
+            d.status = s;
+        }
+        diagnostics.put(&d)?;
+        commands.put(&JointVelocityCommand {
+            seq: state.seq,
+            stamp: Stamp::now(),
+            dq: cycle.out.dq.into(),
+            finished: false,
+        })?;
+        stats.commands += 1;
+    }
+    stats.invalid_samples += states.invalid() + obstacles.invalid().0 + wrench.invalid().0;
+    Ok(stats)
+}
+
+
+/// `controller`'s command line.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ControllerArgs {
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+    /// Scenario (TOML) whose method, task, cost and end-effector command to run; default the
+    /// embedded plane-nsbm.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Refuse robot states older than this (ms, by their source stamp; real-time runs only).
+    #[arg(long, default_value_t = 5.0)]
+    pub deadline_ms: f64,
+    /// Send raw GPM (which ignores the bounds) instead of refusing such a scenario.
+    #[arg(long)]
+    pub allow_unbounded_gpm: bool,
+}
+
+/// Runs the node from its command line until Ctrl-C (or SIGTERM).
+pub fn main_with(args: &ControllerArgs) -> Result<NodeStats, NodeError> {
+    let scenario = scenario::load_or_default(args.scenario.as_deref())?;
+    let mut cfg = NodeConfig::new(scenario, args.zenoh.prefix()?);
+    cfg.deadline = Duration::from_secs_f64((args.deadline_ms / 1e3).clamp(1e-4, 60.0));
+    cfg.allow_unbounded_gpm = args.allow_unbounded_gpm;
+    let session = args.zenoh.open(Role::Connector)?;
+    static STOP: AtomicBool = AtomicBool::new(false);
+    // Ctrl-C ends the loop; the robot then stops itself within 20 cycles
+    let _ = ctrlc_flag(&STOP);
+    run(&session, &cfg, &STOP)
+}
+
+/// Sets `flag` on SIGINT / SIGTERM.
+fn ctrlc_flag(flag: &'static AtomicBool) -> Result<(), ctrlc::Error> {
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+}

@@ -1,0 +1,429 @@
+//! Zenoh for the twin's nodes: one way to configure a session from the command line, and typed
+//! publishers and subscribers over [`twin_protocol`] (the encoding field carries the schema, and
+//! a sample that does not decode is counted and reported, never a panic).
+//!
+//! Defaults work on one machine without multicast: the robot side (`twin sim`) listens on
+//! [`DEFAULT_ENDPOINT`], the other nodes connect to it, and gossip over those links lets peers
+//! find each other. Multicast scouting stays off unless a `--zenoh-config` file turns it on.
+
+use std::marker::PhantomData;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, Once};
+use std::time::{Duration, Instant};
+
+use thiserror::Error;
+use twin_protocol::{decode, encode, encoding, DecodeError, Message, Prefix, Topic};
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::sample::Sample;
+use zenoh::{Config, Session, Wait};
+
+pub use zenoh;
+
+/// Where the robot side listens and the others connect when nothing is said.
+pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+/// The runtime setting that halves zenoh's loopback latency on this kind of machine
+/// (REFERENCE.md section 6): hand work over to the application threads.
+pub const LOW_LATENCY_RUNTIME: &str =
+    "(rx:(handover:app),acc:(handover:app),tx:(handover:app),net:(handover:app),app:(worker_threads:2))";
+
+/// Sets `ZENOH_RUNTIME` to [`LOW_LATENCY_RUNTIME`] unless the user set it; call before the
+/// first session opens (zenoh reads it once).
+pub fn tune_runtime() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        if std::env::var_os("ZENOH_RUNTIME").is_none() {
+            std::env::set_var("ZENOH_RUNTIME", LOW_LATENCY_RUNTIME);
+        }
+    });
+}
+
+/// Why the bus could not do what was asked.
+#[derive(Debug, Error)]
+pub enum BusError {
+    #[error("zenoh config {path}: {message}")]
+    ConfigFile { path: String, message: String },
+    #[error("zenoh setting `{key}` = {value}: {message}")]
+    Setting {
+        key: String,
+        value: String,
+        message: String,
+    },
+    #[error("cannot open a zenoh session: {0}")]
+    Open(String),
+    #[error("zenoh {what} on `{key}`: {message}")]
+    Declare {
+        what: &'static str,
+        key: String,
+        message: String,
+    },
+    #[error("publishing on `{key}`: {message}")]
+    Put { key: String, message: String },
+    #[error(transparent)]
+    Prefix(#[from] twin_protocol::PrefixError),
+}
+
+/// A session's role in the zenoh network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    Peer,
+    Client,
+    Router,
+}
+
+impl Mode {
+    fn as_str(&self) -> &'static str {
+        match self {
+            Mode::Peer => "peer",
+            Mode::Client => "client",
+            Mode::Router => "router",
+        }
+    }
+}
+
+/// What a node does about endpoints when the command line names none.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// The robot side: listens on [`DEFAULT_ENDPOINT`].
+    Listener,
+    /// Everything else: connects to [`DEFAULT_ENDPOINT`].
+    Connector,
+    /// No default endpoint (a run whose nodes share one session).
+    Local,
+}
+
+/// The zenoh options every node takes.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct ZenohArgs {
+    /// Endpoint to connect to, e.g. tcp/192.168.1.10:7447 (repeatable).
+    #[arg(long = "connect", value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
+    #[arg(long = "listen", value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Zenoh mode (default peer).
+    #[arg(long, value_enum)]
+    pub mode: Option<Mode>,
+    /// A zenoh JSON5 config file; the flags above override what it says.
+    #[arg(long = "zenoh-config", value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Key prefix shared by the nodes of one twin.
+    #[arg(long, default_value = "twin")]
+    pub prefix: String,
+}
+
+fn set(config: &mut Config, key: &str, value: String) -> Result<(), BusError> {
+    config
+        .insert_json5(key, &value)
+        .map_err(|e| BusError::Setting {
+            key: key.into(),
+            value,
+            message: e.to_string(),
+        })
+}
+
+fn endpoints(list: &[String]) -> String {
+    serde_json::to_string(list).unwrap_or_else(|_| "[]".into())
+}
+
+impl ZenohArgs {
+    /// The key prefix, validated.
+    pub fn prefix(&self) -> Result<Prefix, BusError> {
+        Ok(Prefix::new(&self.prefix)?)
+    }
+
+    /// The session config for a node of `role`.
+    pub fn config(&self, role: Role) -> Result<Config, BusError> {
+        let mut config = match &self.zenoh_config {
+            Some(path) => Config::from_file(path).map_err(|e| BusError::ConfigFile {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            })?,
+            None => {
+                let mut c = Config::default();
+                set(&mut c, "scouting/multicast/enabled", "false".into())?;
+                c
+            }
+        };
+        let mode = self.mode.unwrap_or(Mode::Peer);
+        if self.zenoh_config.is_none() || self.mode.is_some() {
+            set(&mut config, "mode", format!("\"{}\"", mode.as_str()))?;
+        }
+        let (mut listen, mut connect) = (self.listen.clone(), self.connect.clone());
+        if listen.is_empty() && connect.is_empty() && self.zenoh_config.is_none() {
+            match (role, mode) {
+                (Role::Listener, _) | (_, Mode::Router) => listen.push(DEFAULT_ENDPOINT.into()),
+                (Role::Connector, _) => connect.push(DEFAULT_ENDPOINT.into()),
+                (Role::Local, _) => {}
+            }
+        }
+        if !listen.is_empty() || self.zenoh_config.is_none() {
+            set(&mut config, "listen/endpoints", endpoints(&listen))?;
+        }
+        if !connect.is_empty() || self.zenoh_config.is_none() {
+            set(&mut config, "connect/endpoints", endpoints(&connect))?;
+        }
+        if !connect.is_empty() && mode != Mode::Client {
+            // keep retrying the connection at start: the other side may come up later
+            set(&mut config, "connect/timeout_ms", "-1".into())?;
+        }
+        Ok(config)
+    }
+
+    /// Opens the session for a node of `role`.
+    pub fn open(&self, role: Role) -> Result<Session, BusError> {
+        open(self.config(role)?)
+    }
+}
+
+/// Opens a session (after [`tune_runtime`]).
+pub fn open(config: Config) -> Result<Session, BusError> {
+    tune_runtime();
+    zenoh::open(config)
+        .wait()
+        .map_err(|e| BusError::Open(e.to_string()))
+}
+
+/// A config with explicit endpoints and no multicast, for runs that wire sessions themselves.
+pub fn config_with(listen: &[String], connect: &[String]) -> Result<Config, BusError> {
+    ZenohArgs {
+        listen: listen.to_vec(),
+        connect: connect.to_vec(),
+        ..ZenohArgs::default()
+    }
+    .config(Role::Local)
+}
+
+/// A typed publisher; encodes into a reused buffer.
+pub struct Pub<M> {
+    publisher: Publisher<'static>,
+    key: String,
+    buf: Vec<u8>,
+    _m: PhantomData<fn(M)>,
+}
+
+impl<M: Message> Pub<M> {
+    /// Declares the publisher of `topic` under `prefix`.
+    pub fn new(session: &Session, prefix: &Prefix, topic: &Topic<M>) -> Result<Self, BusError> {
+        let key = prefix.key(topic);
+        let publisher = session
+            .declare_publisher(key.clone())
+            .encoding(encoding::<M>())
+            .wait()
+            .map_err(|e| BusError::Declare {
+                what: "publisher",
+                key: key.clone(),
+                message: e.to_string(),
+            })?;
+        Ok(Pub {
+            publisher,
+            key,
+            buf: Vec::with_capacity(512),
+            _m: PhantomData,
+        })
+    }
+
+    pub fn put(&mut self, m: &M) -> Result<(), BusError> {
+        encode(m, &mut self.buf);
+        self.publisher
+            .put(self.buf.as_slice())
+            .wait()
+            .map_err(|e| BusError::Put {
+                key: self.key.clone(),
+                message: e.to_string(),
+            })
+    }
+
+    pub fn key(&self) -> &str {
+        &self.key
+    }
+}
+
+/// Decodes a sample as `M`, checking the schema in its encoding.
+pub fn decode_sample<M: Message>(sample: &Sample) -> Result<M, DecodeError> {
+    let enc = sample.encoding().to_string();
+    let schema = enc.split_once(';').map(|(_, s)| s);
+    let bytes = sample.payload().to_bytes();
+    decode::<M>(schema.or(Some(enc.as_str())), &bytes)
+}
+
+/// What a typed subscriber received.
+#[derive(Debug)]
+pub enum Received<M> {
+    Message(M),
+    /// A sample that is not a valid `M` (counted in [`Sub::invalid`]).
+    Invalid(DecodeError),
+    Timeout,
+}
+
+/// A typed subscriber with a FIFO queue (nothing is dropped: lockstep needs every message).
+pub struct Sub<M> {
+    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    invalid: u64,
+    _m: PhantomData<fn() -> M>,
+}
+
+impl<M: Message> Sub<M> {
+    pub fn new(session: &Session, prefix: &Prefix, topic: &Topic<M>) -> Result<Self, BusError> {
+        let key = prefix.key(topic);
+        let subscriber = session
+            .declare_subscriber(key.clone())
+            .with(zenoh::handlers::FifoChannel::new(16_384))
+            .wait()
+            .map_err(|e| BusError::Declare {
+                what: "subscriber",
+                key,
+                message: e.to_string(),
+            })?;
+        Ok(Sub {
+            subscriber,
+            invalid: 0,
+            _m: PhantomData,
+        })
+    }
+
+    fn take(&mut self, s: Option<Sample>) -> Received<M> {
+        match s {
+            None => Received::Timeout,
+            Some(s) => match decode_sample::<M>(&s) {
+                Ok(m) => Received::Message(m),
+                Err(e) => {
+                    self.invalid += 1;
+                    Received::Invalid(e)
+                }
+            },
+        }
+    }
+
+    /// Waits up to `timeout` for the next sample.
+    pub fn recv_timeout(&mut self, timeout: Duration) -> Received<M> {
+        let s = self.subscriber.recv_timeout(timeout).ok().flatten();
+        self.take(s)
+    }
+
+    /// The next queued sample, without waiting.
+    pub fn try_recv(&mut self) -> Received<M> {
+        let s = self.subscriber.try_recv().ok().flatten();
+        self.take(s)
+    }
+
+    /// Samples that did not decode.
+    pub fn invalid(&self) -> u64 {
+        self.invalid
+    }
+}
+
+/// The newest valid message of a topic with its arrival time, kept by a callback (it runs on
+/// zenoh's thread, or on the publisher's thread in a shared session, so it only copies).
+pub struct Latest<M> {
+    slot: Arc<Mutex<Option<(M, Instant)>>>,
+    invalid: Arc<AtomicU64>,
+    last_error: Arc<Mutex<Option<DecodeError>>>,
+    _subscriber: Subscriber<()>,
+}
+
+impl<M: Message + Clone + Send + 'static> Latest<M> {
+    pub fn new(session: &Session, prefix: &Prefix, topic: &Topic<M>) -> Result<Self, BusError> {
+        Self::with_hook(session, prefix, topic, |_, _| {})
+    }
+
+    /// Like [`Latest::new`], and `hook` sees every valid message as it arrives.
+    pub fn with_hook(
+        session: &Session,
+        prefix: &Prefix,
+        topic: &Topic<M>,
+        hook: impl Fn(&M, Instant) + Send + Sync + 'static,
+    ) -> Result<Self, BusError> {
+        let key = prefix.key(topic);
+        let slot: Arc<Mutex<Option<(M, Instant)>>> = Arc::new(Mutex::new(None));
+        let invalid = Arc::new(AtomicU64::new(0));
+        let last_error = Arc::new(Mutex::new(None));
+        let (s2, i2, e2) = (slot.clone(), invalid.clone(), last_error.clone());
+        let subscriber = session
+            .declare_subscriber(key.clone())
+            .callback(move |sample| {
+                let now = Instant::now();
+                match decode_sample::<M>(&sample) {
+                    Ok(m) => {
+                        hook(&m, now);
+                        if let Ok(mut g) = s2.lock() {
+                            *g = Some((m, now));
+                        }
+                    }
+                    Err(e) => {
+                        i2.fetch_add(1, Ordering::Relaxed);
+                        if let Ok(mut g) = e2.lock() {
+                            *g = Some(e);
+                        }
+                    }
+                }
+            })
+            .wait()
+            .map_err(|e| BusError::Declare {
+                what: "subscriber",
+                key,
+                message: e.to_string(),
+            })?;
+        Ok(Latest {
+            slot,
+            invalid,
+            last_error,
+            _subscriber: subscriber,
+        })
+    }
+
+    /// The newest message and when it arrived.
+    pub fn get(&self) -> Option<(M, Instant)> {
+        self.slot.lock().ok().and_then(|g| g.clone())
+    }
+
+    /// Samples that did not decode, and the last such error.
+    pub fn invalid(&self) -> (u64, Option<DecodeError>) {
+        (
+            self.invalid.load(Ordering::Relaxed),
+            self.last_error.lock().ok().and_then(|g| g.clone()),
+        )
+    }
+}
+
+/// A free TCP port on loopback for a run's own endpoints (`tcp/127.0.0.1:PORT`).
+pub fn free_loopback_endpoint() -> std::io::Result<String> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0")?;
+    Ok(format!("tcp/127.0.0.1:{}", l.local_addr()?.port()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_listen_on_the_robot_and_connect_elsewhere() {
+        let a = ZenohArgs {
+            prefix: "twin".into(),
+            ..Default::default()
+        };
+        let l = a.config(Role::Listener).unwrap();
+        assert_eq!(
+            l.get_json("listen/endpoints").unwrap(),
+            format!("[\"{DEFAULT_ENDPOINT}\"]")
+        );
+        let c = a.config(Role::Connector).unwrap();
+        assert_eq!(
+            c.get_json("connect/endpoints").unwrap(),
+            format!("[\"{DEFAULT_ENDPOINT}\"]")
+        );
+        assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
+    }
+
+    #[test]
+    fn a_missing_config_file_is_named() {
+        let a = ZenohArgs {
+            zenoh_config: Some("/nonexistent/z.json5".into()),
+            ..Default::default()
+        };
+        let e = a.config(Role::Listener).unwrap_err().to_string();
+        assert!(e.contains("/nonexistent/z.json5"), "{e}");
+    }
+}

@@ -1,0 +1,206 @@
+//! `twin run`: the twin and the controller for one scenario, in one process on one shared
+//! zenoh session (default), on isolated sessions over loopback TCP (`--isolated`), or as
+//! separate processes (`--split`).
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use anyhow::{bail, Context, Result};
+use controller::node::{NodeConfig, NodeStats};
+use controller::scenario::{self, Scenario};
+use twin_bus::{config_with, free_loopback_endpoint, open};
+use twin_protocol::{Prefix, Stepping};
+
+use crate::sim_node::{self, RunReport, SimNodeConfig};
+
+/// How the nodes of a run are connected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Setting {
+    /// One zenoh session for every node (local delivery, no sockets).
+    Shared,
+    /// One session per node, joined over loopback TCP.
+    Isolated,
+    /// One process per node, joined over loopback TCP.
+    Split,
+}
+
+impl Setting {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Setting::Shared => "shared",
+            Setting::Isolated => "isolated",
+            Setting::Split => "split",
+        }
+    }
+}
+
+/// A run's options.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Scenario file; `None` for the embedded default.
+    pub scenario_path: Option<PathBuf>,
+    pub stepping: Stepping,
+    pub setting: Setting,
+    /// Extra endpoints the run listens on, so outside tools can join.
+    pub listen: Vec<String>,
+    pub prefix: Prefix,
+    /// Cycles to run (default: the scenario's duration).
+    pub cycles: Option<usize>,
+    /// The `twin` executable for `--split` (default: this one).
+    pub exe: Option<PathBuf>,
+}
+
+/// Runs a scenario on the twin with the controller node; `progress(cycle, total)`.
+pub fn run(opts: &RunOptions, progress: impl FnMut(usize, usize)) -> Result<RunReport> {
+    let scenario = scenario::load_or_default(opts.scenario_path.as_deref())?;
+    let mut sim_cfg = SimNodeConfig::new(scenario.clone(), opts.prefix.clone(), opts.stepping);
+    if let Some(c) = opts.cycles {
+        sim_cfg.cycles = c;
+    }
+    match opts.setting {
+        Setting::Shared => {
+            let session =
+                open(config_with(&opts.listen, &[])?).context("opening the shared session")?;
+            in_process(&session, &session, scenario, &sim_cfg, opts, progress)
+        }
+        Setting::Isolated => {
+            let ep = free_loopback_endpoint()?;
+            let mut listen = vec![ep.clone()];
+            listen.extend(opts.listen.iter().cloned());
+            let twin = open(config_with(&listen, &[])?).context("opening the twin's session")?;
+            let ctl = open(config_with(&[], &[ep])?).context("opening the controller's session")?;
+            in_process(&twin, &ctl, scenario, &sim_cfg, opts, progress)
+        }
+        Setting::Split => split(opts, &sim_cfg),
+    }
+}
+
+fn in_process(
+    twin: &twin_bus::zenoh::Session,
+    ctl: &twin_bus::zenoh::Session,
+    scenario: Scenario,
+    sim_cfg: &SimNodeConfig,
+    opts: &RunOptions,
+    progress: impl FnMut(usize, usize),
+) -> Result<RunReport> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut node_cfg = NodeConfig::new(scenario, opts.prefix.clone());
+    node_cfg.allow_unbounded_gpm = true; // the twin is where raw GPM may be tried
+    let (session, s2) = (ctl.clone(), stop.clone());
+    let controller = std::thread::Builder::new()
+        .name("controller".into())
+        .spawn(move || controller::node::run(&session, &node_cfg, &s2))?;
+    let never = AtomicBool::new(false);
+    let result = sim_node::run(twin, sim_cfg, opts.setting.name(), progress, &never);
+    stop.store(true, Ordering::Relaxed);
+    let stats: NodeStats = match controller.join() {
+        Ok(r) => r?,
+        Err(_) => bail!("the controller thread panicked"),
+    };
+    let mut report = result?;
+    report.invalid_samples += stats.invalid_samples;
+    Ok(report)
+}
+
+/// Kills the child on drop, so no node outlives a failed run.
+struct ChildGuard(Child);
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn split(opts: &RunOptions, sim_cfg: &SimNodeConfig) -> Result<RunReport> {
+    let exe = match &opts.exe {
+        Some(e) => e.clone(),
+        None => std::env::current_exe().context("finding the twin executable")?,
+    };
+    let ep = free_loopback_endpoint()?;
+    let dir = std::env::temp_dir().join(format!("twin-run-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let report_path = dir.join("report.json");
+    let mut sim = Command::new(&exe);
+    sim.args(["sim", "--quiet", "--listen", &ep, "--prefix", opts.prefix.as_str()])
+        .arg("--report")
+        .arg(&report_path)
+        .args(["--cycles", &sim_cfg.cycles.to_string()]);
+    for l in &opts.listen {
+        sim.args(["--listen", l]);
+    }
+    let mut ctl = Command::new(&exe);
+    ctl.args([
+        "controller",
+        "--connect",
+        &ep,
+        "--prefix",
+        opts.prefix.as_str(),
+        "--allow-unbounded-gpm",
+    ]);
+    if let Some(p) = &opts.scenario_path {
+        sim.arg("--scenario").arg(p);
+        ctl.arg("--scenario").arg(p);
+    }
+    if opts.stepping == Stepping::Lockstep {
+        sim.arg("--lockstep");
+    }
+    let mut twin = ChildGuard(
+        sim.stdout(Stdio::null())
+            .spawn()
+            .with_context(|| format!("starting {} sim", exe.display()))?,
+    );
+    let _controller = ChildGuard(
+        ctl.stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .with_context(|| format!("starting {} controller", exe.display()))?,
+    );
+    let status = twin.0.wait()?;
+    if !status.success() {
+        bail!("the twin process failed ({status})");
+    }
+    let text = std::fs::read_to_string(&report_path)
+        .with_context(|| format!("reading the twin's report {}", report_path.display()))?;
+    let mut report: RunReport = serde_json::from_str(&text)?;
+    report.setting = Setting::Split.name().into();
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(report)
+}
+
+/// A few lines for a person.
+pub fn summary(r: &RunReport) -> String {
+    let rep = &r.report;
+    let errors = if r.robot_errors.is_empty() {
+        "none".to_string()
+    } else {
+        r.robot_errors
+            .iter()
+            .map(|e| format!("{} at {:.3} s", e.error, e.t))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    format!(
+        "{} ({}, {} {}): {} cycles, {:.3} s\n\
+         min distance {:.4} m (capsules {}), null space active {:.0} %\n\
+         robot errors: {errors}; missed cycles {}\n\
+         loop latency p50 {:.0} us, p99 {:.0} us, max {:.0} us; controller p99 {:.1} us",
+        rep.scenario,
+        rep.method,
+        r.setting,
+        r.stepping,
+        rep.cycles,
+        rep.duration_s,
+        rep.min_distance_m,
+        rep.min_capsule_distance_m
+            .map_or("-".into(), |d| format!("{d:.4} m")),
+        100.0 * rep.null_space_active_fraction,
+        r.missed_cycles,
+        r.loop_latency_us.p50,
+        r.loop_latency_us.p99,
+        r.loop_latency_us.max,
+        rep.cycle_time_us.p99,
+    )
+}
