@@ -331,7 +331,7 @@ fn commands_breaking_each_bound_raise_its_libfranka_error_over_zenoh() {
     d.recover(&ep);
 
     // creep joint 4 into its limit within every rate bound
-    let mut dq = [0.0; 7];
+    let mut dq = [0.0f64; 7];
     let mut error = FrankaError::None;
     for _ in 0..2000 {
         dq[3] = (dq[3] + 0.0005).min(0.05);
@@ -467,7 +467,8 @@ fn garbage_commands_are_refused_and_counted_and_the_run_goes_on() {
         "run", "--quiet", "--listen", &ep, "--cycles", "3000", "--report",
         report.to_str().unwrap(), scenario.to_str().unwrap(),
     ]);
-    let s = open(config_with(&[], &[ep.clone()]).unwrap()).unwrap();
+    let (s, mut states) = observer(&ep);
+    next_state(&mut states, Duration::from_secs(30)); // routes are up both ways
     let publisher = s
         .declare_publisher("twin/robot/command")
         .encoding("application/cdr;twin.JointVelocityCommand/1")

@@ -337,6 +337,23 @@ impl Scenario {
     }
 }
 
+/// JSON has no infinity: an infinite distance is written as null and read back as infinity.
+mod infinite_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() {
+            s.serialize_f64(*v)
+        } else {
+            s.serialize_none()
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+    }
+}
+
 /// Percentiles of the cycle time (us).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct Percentiles {
@@ -367,7 +384,9 @@ pub struct Sample {
     pub t: f64,
     pub q: [f64; 7],
     pub dq: [f64; 7],
-    /// Distance of the cost's point to the obstacle (m), or the cost's clearance.
+    /// Distance of the cost's point to the obstacle (m), or the cost's clearance (JSON null
+    /// when infinite: no obstacle and a cost without clearance).
+    #[serde(with = "infinite_as_null")]
     pub distance: f64,
     /// Activation factor s.
     pub s: f64,
@@ -386,6 +405,7 @@ pub struct Report {
     pub cycles: usize,
     pub duration_s: f64,
     /// Smallest distance of the cost's point to the obstacle (m).
+    #[serde(with = "infinite_as_null")]
     pub min_distance_m: f64,
     /// Smallest distance of any moving arm capsule surface (links 1..7) to the obstacle plane (m).
     pub min_capsule_distance_m: Option<f64>,
@@ -826,9 +846,6 @@ impl ReportBuilder {
         } else {
             0.0
         };
-        if self.report.min_distance_m == f64::INFINITY {
-            self.report.min_distance_m = f64::MAX;
-        }
         self.report.cycle_time_us = Percentiles::of(&mut self.cycle_us);
         self.report
     }
