@@ -5,11 +5,13 @@
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use nalgebra::Vector3;
 use thiserror::Error;
-use twin_bus::{zenoh::Session, BusError, Latest, Pub, Received, Role, Sub, ZenohArgs};
+use twin_bus::zenoh::{Session, Wait};
+use twin_bus::{decode_sample, BusError, Latest, Pub, Role, ZenohArgs};
 use twin_model::{MotionState, Vector6, Vector7};
 use twin_protocol::{
     topics, Diagnostics, JointVelocityCommand, Obstacles, Prefix, RobotMode, RobotState, Stamp,
@@ -91,111 +93,152 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
     let p = &cfg.prefix;
     let obstacles = Latest::<Obstacles>::new(session, p, &topics::WORLD_OBSTACLES)?;
     let wrench = Latest::<Wrench>::new(session, p, &topics::ROBOT_WRENCH)?;
-    let mut states = Sub::<RobotState>::new(session, p, &topics::ROBOT_STATE)?;
-    let mut commands = Pub::<JointVelocityCommand>::new(session, p, &topics::ROBOT_COMMAND)?;
-    let mut diagnostics = Pub::<Diagnostics>::new(session, p, &topics::CONTROLLER_DIAGNOSTICS)?;
-    let mut core = ScenarioController::new(&cfg.scenario)?;
-    let needs_plane = matches!(cfg.scenario.cost, CostSpec::PlaneDistance { .. });
-    let method = cfg.scenario.method;
-    let mut stats = NodeStats::default();
-    let mut engaged = false;
-
-    while !stop.load(Ordering::Relaxed) {
-        let mut state = match states.recv_timeout(Duration::from_millis(20)) {
-            Received::Message(s) => s,
-            Received::Invalid(e) => {
-                stats.invalid_samples += 1;
-                eprintln!("controller: ignoring a robot state: {e}");
-                continue;
+    let shell = Arc::new(Mutex::new(Shell {
+        core: ScenarioController::new(&cfg.scenario)?,
+        commands: Pub::new(session, p, &topics::ROBOT_COMMAND)?,
+        diagnostics: Pub::new(session, p, &topics::CONTROLLER_DIAGNOSTICS)?,
+        obstacles,
+        wrench,
+        needs_plane: matches!(cfg.scenario.cost, CostSpec::PlaneDistance { .. }),
+        method: cfg.scenario.method,
+        deadline: cfg.deadline,
+        lag: cfg.obstacle_lag_cycles,
+        stats: NodeStats::default(),
+        engaged: false,
+        failure: None,
+    }));
+    // Each state is answered in the subscriber's callback: no thread hand-over between the
+    // state arriving and the command leaving (on a shared session this runs on the twin's
+    // thread; a cycle is a few microseconds).
+    let sh = shell.clone();
+    let key = p.key(&topics::ROBOT_STATE);
+    let _states = session
+        .declare_subscriber(key.clone())
+        .callback(move |sample| {
+            let Ok(mut g) = sh.lock() else { return };
+            match decode_sample::<RobotState>(&sample) {
+                Ok(s) => {
+                    if let Err(e) = g.on_state(&s) {
+                        g.failure = Some(e);
+                    }
+                }
+                Err(e) => {
+                    g.stats.invalid_samples += 1;
+                    eprintln!("controller: ignoring a robot state: {e}");
+                }
             }
-            Received::Timeout => continue,
-        };
-        if state.stepping == Stepping::RealTime {
-            // act on the newest state only; older ones are past their cycle
-            while let Received::Message(s) = states.try_recv() {
-                state = s;
+        })
+        .wait()
+        .map_err(|e| BusError::Declare {
+            what: "subscriber",
+            key,
+            message: e.to_string(),
+        })?;
+    while !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(10));
+        if let Ok(mut g) = shell.lock() {
+            if let Some(e) = g.failure.take() {
+                return Err(e.into());
             }
         }
+    }
+    drop(_states);
+    let g = shell.lock().map_err(|_| BusError::Open("controller state poisoned".into()))?;
+    let mut stats = g.stats.clone();
+    stats.invalid_samples += g.obstacles.invalid().0 + g.wrench.invalid().0;
+    Ok(stats)
+}
+
+/// The node's state between callbacks.
+struct Shell {
+    core: ScenarioController,
+    commands: Pub<JointVelocityCommand>,
+    diagnostics: Pub<Diagnostics>,
+    obstacles: Latest<Obstacles>,
+    wrench: Latest<Wrench>,
+    needs_plane: bool,
+    method: Method,
+    deadline: Duration,
+    lag: u64,
+    stats: NodeStats,
+    engaged: bool,
+    failure: Option<BusError>,
+}
+
+impl Shell {
+    /// Answers one robot state (or refuses it).
+    fn on_state(&mut self, state: &RobotState) -> Result<(), BusError> {
         if state.mode == RobotMode::Reflex {
-            engaged = false;
-            continue;
+            self.engaged = false;
+            return Ok(());
         }
         let q = Vector7::from(state.q);
-        if state.stepping == Stepping::RealTime && state.stamp.age() > cfg.deadline {
-            stats.stale_states += 1;
-            let mut d = wire::to_wire(
-                state.seq,
-                &method,
-                &core.stop_cycle(&q),
-                0.0,
-            );
+        if state.stepping == Stepping::RealTime && state.stamp.age() > self.deadline {
+            // too old to act on: send nothing (the robot extrapolates, then stops itself)
+            self.stats.stale_states += 1;
+            let mut d = wire::to_wire(state.seq, &self.method, &self.core.idle_cycle(), 0.0);
             d.status = StatusCode::StaleInput;
-            diagnostics.put(&d)?;
-            continue;
+            return self.diagnostics.put(&d);
         }
         let commanded = MotionState {
             q,
             dq: Vector7::from(state.dq_c),
             ddq: Vector7::from(state.ddq_c),
         };
-        if !engaged || state.mode == RobotMode::Idle {
-            core.reset(commanded);
-            if !engaged {
-                stats.engagements += 1;
+        if !self.engaged || state.mode == RobotMode::Idle {
+            self.core.reset(commanded);
+            if !self.engaged {
+                self.stats.engagements += 1;
             }
-            engaged = true;
+            self.engaged = true;
         } else {
-            let last = core.controller().last_command();
+            let last = self.core.controller().last_command();
             if (last.dq - commanded.dq).amax() > 1e-12 || (last.ddq - commanded.ddq).amax() > 1e-9
             {
                 // the robot extrapolated: continue from what it executed
-                core.resync(commanded);
-                stats.resyncs += 1;
+                self.core.resync(commanded);
+                self.stats.resyncs += 1;
             }
         }
-        let plane = obstacles.get().and_then(|(o, _)| {
-            let fresh = o.seq + cfg.obstacle_lag_cycles >= state.seq;
+        let lag = self.lag;
+        let plane = self.obstacles.get().and_then(|(o, _)| {
+            let fresh = o.seq + lag >= state.seq;
             let p = o.planes.first()?;
             fresh.then(|| (Vector3::from(p.normal), p.offset))
         });
-        let w = wrench
+        let w = self
+            .wrench
             .get()
-            .filter(|(w, _)| w.seq + cfg.obstacle_lag_cycles >= state.seq)
+            .filter(|(w, _)| w.seq + lag >= state.seq)
             .map(|(w, _)| {
                 Vector6::new(
-                    w.force[0],
-                    w.force[1],
-                    w.force[2],
-                    w.torque[0],
-                    w.torque[1],
-                    w.torque[2],
+                    w.force[0], w.force[1], w.force[2], w.torque[0], w.torque[1], w.torque[2],
                 )
             });
         let started = Instant::now();
-        let (cycle, status) = if needs_plane && plane.is_none() {
-            stats.stale_obstacles += 1;
-            (core.stop_cycle(&q), Some(StatusCode::SafeStop))
+        let (cycle, status) = if self.needs_plane && plane.is_none() {
+            // the obstacle is stale or missing: slow to a stop within the jerk bounds
+            self.stats.stale_obstacles += 1;
+            (self.core.stop_cycle(&q), Some(StatusCode::SafeStop))
         } else {
-            (core.step(state.time_s, &q, plane, w.as_ref()), None)
+            (self.core.step(state.time_s, &q, plane, w.as_ref()), None)
         };
         let us = started.elapsed().as_secs_f64() * 1e6;
-        let mut d = wire::to_wire(state.seq, &method, &cycle, us);
-        if let Some(s) = status {
-            d.status = s;
-        }
-        diagnostics.put(&d)?;
-        commands.put(&JointVelocityCommand {
+        // the command first (it is what the robot waits for), then what it was made of
+        self.commands.put(&JointVelocityCommand {
             seq: state.seq,
             stamp: Stamp::now(),
             dq: cycle.out.dq.into(),
             finished: false,
         })?;
-        stats.commands += 1;
+        self.stats.commands += 1;
+        let mut d = wire::to_wire(state.seq, &self.method, &cycle, us);
+        if let Some(s) = status {
+            d.status = s;
+        }
+        self.diagnostics.put(&d)
     }
-    stats.invalid_samples += states.invalid() + obstacles.invalid().0 + wrench.invalid().0;
-    Ok(stats)
 }
-
 
 /// `controller`'s command line.
 #[derive(Debug, Clone, clap::Args)]

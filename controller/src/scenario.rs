@@ -575,9 +575,16 @@ impl ScenarioController {
     /// A jerk-limited stop cycle from the last command (inputs stale).
     pub fn stop_cycle(&mut self, q: &Vector7) -> ControlCycle {
         let dq = self.controller.stop(q);
+        let mut c = self.idle_cycle();
+        c.out.dq = dq;
+        c
+    }
+
+    /// The diagnostics of a cycle that commanded nothing (zero velocities, `SafeStop`).
+    pub fn idle_cycle(&self) -> ControlCycle {
         ControlCycle {
             out: StepOutput {
-                dq,
+                dq: Vector7::zeros(),
                 dq_task: Vector7::zeros(),
                 diagnostics: crate::controller::Diagnostics {
                     status: StepStatus::SafeStop,

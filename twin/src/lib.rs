@@ -2,6 +2,7 @@
 //! the launcher's runs ([`run`]) and tools ([`echo`]). The `twin` binary is a thin command
 //! line over these.
 
+pub mod bench;
 pub mod echo;
 pub mod run;
 pub mod sim;

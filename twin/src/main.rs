@@ -122,6 +122,26 @@ enum Command {
         #[command(subcommand)]
         command: ScenarioCommand,
     },
+    /// Benchmarks that print their figures (build with --release).
+    Bench {
+        #[command(subcommand)]
+        command: BenchCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// The twin -> controller -> twin loop against raw zenoh ping-pong, per setting.
+    Loop {
+        /// Round trips / cycles per measurement.
+        #[arg(long, default_value_t = 5000)]
+        cycles: usize,
+    },
+    /// Echo pings back (the far end of `bench loop`'s separate-process row).
+    Pong {
+        #[command(flatten)]
+        zenoh: ZenohArgs,
+    },
 }
 
 #[derive(Subcommand)]
@@ -291,6 +311,25 @@ fn run(cli: Cli) -> Result<()> {
                 fk::check_bounds(&q, &JointLimits::panda())?;
             }
             println!("{}", fk::run(&q, json)?);
+        }
+        Command::Bench {
+            command: BenchCommand::Loop { cycles },
+        } => {
+            let rows = twin::bench::loop_vs_ping_pong(cycles.max(100), None)?;
+            print!(
+                "{}",
+                twin::bench::table(&rows, twin::bench::state_sized_payload().len())
+            );
+        }
+        Command::Bench {
+            command: BenchCommand::Pong { zenoh },
+        } => {
+            let session = zenoh.open(Role::Connector)?;
+            let _pong = twin::bench::pong(&session, &zenoh.prefix()?)?;
+            let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
+            while !STOP.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(100));
+            }
         }
         Command::Scenario {
             command:

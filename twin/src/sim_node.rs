@@ -88,6 +88,9 @@ pub struct RunReport {
     pub missed_cycles: u64,
     /// Robot state published to its command received by the twin (us).
     pub loop_latency_us: Percentiles,
+    /// The same minus the controller's own computation of each cycle: what the messaging
+    /// costs (us).
+    pub loop_transport_us: Percentiles,
     /// Samples that did not decode (refused, counted).
     pub invalid_samples: u64,
     /// Times the twin's own 1 kHz clock stalled over 5 cycles and was re-based (real time).
@@ -101,6 +104,8 @@ pub struct RunReport {
 /// Commands as they arrive, with the latency of each against its state's publication.
 struct Inbox {
     latest: Option<JointVelocityCommand>,
+    /// Latency of `latest` (us), if its state's publication time was known.
+    latest_latency: Option<f64>,
     published: Vec<(u64, Instant)>,
     latencies: Vec<f64>,
     diagnostics: BTreeMap<u64, Diagnostics>,
@@ -147,6 +152,7 @@ pub fn run(
     let inbox = Arc::new((
         Mutex::new(Inbox {
             latest: None,
+            latest_latency: None,
             published: vec![(u64::MAX, Instant::now()); PUBLISHED_RING],
             latencies: Vec::with_capacity(cfg.cycles),
             diagnostics: BTreeMap::new(),
@@ -163,11 +169,14 @@ pub fn run(
             let Ok(mut g) = lock.lock() else { return };
             match decode_sample::<JointVelocityCommand>(&sample) {
                 Ok(c) => {
-                    if let Some(t) = g.published_at(c.seq) {
-                        let us = now.duration_since(t).as_secs_f64() * 1e6;
+                    let latency = g
+                        .published_at(c.seq)
+                        .map(|t| now.duration_since(t).as_secs_f64() * 1e6);
+                    if let Some(us) = latency {
                         g.latencies.push(us);
                     }
                     g.latest = Some(c);
+                    g.latest_latency = latency;
                     cv.notify_all();
                 }
                 Err(_) => g.invalid += 1,
@@ -183,13 +192,15 @@ pub fn run(
     let _diagnostics = session
         .declare_subscriber(p.key(&topics::CONTROLLER_DIAGNOSTICS))
         .callback(move |sample| {
-            let Ok(mut g) = ib.0.lock() else { return };
+            let (lock, cv) = &*ib;
+            let Ok(mut g) = lock.lock() else { return };
             match decode_sample::<Diagnostics>(&sample) {
                 Ok(d) => {
                     g.diagnostics.insert(d.seq, d);
                     while g.diagnostics.len() > 256 {
                         g.diagnostics.pop_first();
                     }
+                    cv.notify_all();
                 }
                 Err(_) => g.invalid += 1,
             }
@@ -255,6 +266,7 @@ pub fn run(
     let mut clock_base = Instant::now();
     let mut tick = 0u64;
     let mut overruns = 0u64;
+    let mut transport = Vec::with_capacity(cfg.cycles);
 
     loop {
         // the world and the robot at cycle `seq`
@@ -311,8 +323,8 @@ pub fn run(
             break;
         }
 
-        // the command answering it
-        let command = match cfg.stepping {
+        // the command answering it, and the diagnostics sent right after it
+        let (command, diag, latency) = match cfg.stepping {
             Stepping::Lockstep => {
                 let timeout = if started {
                     cfg.lockstep_timeout
@@ -324,7 +336,19 @@ pub fn run(
                 let (g, _) = cv
                     .wait_timeout_while(g, timeout, |g| g.latest.is_none_or(|c| c.seq != seq))
                     .expect("inbox lock");
-                g.latest.filter(|c| c.seq == seq)
+                // a controller that publishes no diagnostics costs a short wait, not a cycle
+                let (g, _) = cv
+                    .wait_timeout_while(g, Duration::from_millis(20), |g| {
+                        g.latest.is_some_and(|c| c.seq == seq)
+                            && !g.diagnostics.contains_key(&seq)
+                    })
+                    .expect("inbox lock");
+                let command = g.latest.filter(|c| c.seq == seq);
+                (
+                    command,
+                    command.and_then(|_| g.diagnostics.get(&seq).copied()),
+                    command.and(g.latest_latency),
+                )
             }
             Stepping::RealTime => {
                 // the 1 kHz clock; when this thread itself woke late, the controller still
@@ -343,16 +367,17 @@ pub fn run(
                     overruns += 1;
                 }
                 let g = inbox.0.lock().expect("inbox lock");
-                g.latest.filter(|c| c.seq == seq)
+                let command = g.latest.filter(|c| c.seq == seq);
+                (
+                    command,
+                    command.and_then(|_| g.diagnostics.get(&seq).copied()),
+                    command.and(g.latest_latency),
+                )
             }
         };
-        let diag = command.and_then(|c| {
-            inbox
-                .0
-                .lock()
-                .ok()
-                .and_then(|g| g.diagnostics.get(&c.seq).copied())
-        });
+        if let (Some(l), Some(d)) = (latency, diag) {
+            transport.push((l - d.solve_time_us).max(0.0));
+        }
         if let Some(c) = &command {
             last_command_seq = c.seq;
         }
@@ -425,6 +450,7 @@ pub fn run(
         robot_errors,
         missed_cycles,
         loop_latency_us: Percentiles::of(&mut latencies),
+        loop_transport_us: Percentiles::of(&mut transport),
         invalid_samples: invalid,
         clock_overruns: overruns,
         final_q: final_state.q.into(),
