@@ -89,7 +89,12 @@ fn lockstep_gives_the_same_motion_in_one_process_and_as_separate_processes() {
     // one process, one shared session
     let shared = tmp("shared.json");
     let mut p = spawn(&[
-        "run", "--lockstep", "--quiet", "--cycles", cycles, "--report",
+        "run",
+        "--lockstep",
+        "--quiet",
+        "--cycles",
+        cycles,
+        "--report",
         shared.to_str().unwrap(),
     ]);
     assert!(wait(&mut p, Duration::from_secs(120)).success());
@@ -106,7 +111,14 @@ fn lockstep_gives_the_same_motion_in_one_process_and_as_separate_processes() {
     let ep = free_loopback_endpoint().unwrap();
     let split = tmp("split.json");
     let mut sim = spawn(&[
-        "sim", "--lockstep", "--quiet", "--listen", &ep, "--cycles", cycles, "--report",
+        "sim",
+        "--lockstep",
+        "--quiet",
+        "--listen",
+        &ep,
+        "--cycles",
+        cycles,
+        "--report",
         split.to_str().unwrap(),
     ]);
     let _ctl = spawn(&["controller", "--connect", &ep]);
@@ -118,7 +130,13 @@ fn lockstep_gives_the_same_motion_in_one_process_and_as_separate_processes() {
     // and isolated sessions in one process
     let isolated = tmp("isolated.json");
     let mut p = spawn(&[
-        "run", "--lockstep", "--isolated", "--quiet", "--cycles", cycles, "--report",
+        "run",
+        "--lockstep",
+        "--isolated",
+        "--quiet",
+        "--cycles",
+        cycles,
+        "--report",
         isolated.to_str().unwrap(),
     ]);
     assert!(wait(&mut p, Duration::from_secs(120)).success());
@@ -166,17 +184,34 @@ fn a_killed_controller_stops_the_robot_with_communication_constraints_violation(
     let scenario = slow_scenario();
     let report = tmp("killed.json");
     let mut sim = spawn(&[
-        "sim", "--quiet", "--listen", &ep, "--scenario", scenario.to_str().unwrap(),
-        "--cycles", "4000", "--report", report.to_str().unwrap(),
+        "sim",
+        "--quiet",
+        "--listen",
+        &ep,
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--cycles",
+        "4000",
+        "--report",
+        report.to_str().unwrap(),
     ]);
     let (_s, mut states) = observer(&ep);
     let mut ctl = spawn(&[
-        "controller", "--connect", &ep, "--scenario", scenario.to_str().unwrap(),
+        "controller",
+        "--connect",
+        &ep,
+        "--scenario",
+        scenario.to_str().unwrap(),
     ]);
     // let it move for a while, then kill it
     loop {
         let s = next_state(&mut states, Duration::from_secs(30));
-        assert_ne!(s.mode, RobotMode::Reflex, "reflex before the kill: {:?}", s.error);
+        assert_ne!(
+            s.mode,
+            RobotMode::Reflex,
+            "reflex before the kill: {:?}",
+            s.error
+        );
         if s.mode == RobotMode::Move && s.time_s > 0.5 {
             assert!(s.dq.iter().any(|v| v.abs() > 1e-3), "the arm moves");
             break;
@@ -273,14 +308,14 @@ impl Driver {
 
     /// Waits for the robot to stand, then asks for recovery over the queryable.
     fn recover(&mut self, session_ep: &str) {
-        while self.last.dq.iter().any(|v| v.abs() > 1e-12) || self.last.mode != RobotMode::Reflex
-        {
+        while self.last.dq.iter().any(|v| v.abs() > 1e-12) || self.last.mode != RobotMode::Reflex {
             self.last = next_state(&mut self.states, Duration::from_secs(10));
         }
         let s = open(config_with(&[], &[session_ep.to_string()]).unwrap()).unwrap();
-        let reply = twin::sim_node::request_recovery(&s, &Prefix::default(), Duration::from_secs(5))
-            .unwrap()
-            .expect("the twin answers recovery requests");
+        let reply =
+            twin::sim_node::request_recovery(&s, &Prefix::default(), Duration::from_secs(5))
+                .unwrap()
+                .expect("the twin answers recovery requests");
         assert!(reply.recovered, "{}", reply.message);
         loop {
             self.last = next_state(&mut self.states, Duration::from_secs(10));
@@ -303,14 +338,23 @@ fn commands_breaking_each_bound_raise_its_libfranka_error_over_zenoh() {
     )
     .unwrap();
     let _sim = spawn(&[
-        "sim", "--lockstep", "--quiet", "--listen", &ep, "--scenario", path.to_str().unwrap(),
+        "sim",
+        "--lockstep",
+        "--quiet",
+        "--listen",
+        &ep,
+        "--scenario",
+        path.to_str().unwrap(),
     ]);
     let mut d = Driver::new(&ep);
 
     let mut dq = [0.0; 7];
     dq[1] = 3.0; // over joint 2's 2.175 rad/s
     let s = d.send(dq);
-    assert_eq!(s.error, FrankaError::JointMotionGeneratorVelocityLimitsViolation);
+    assert_eq!(
+        s.error,
+        FrankaError::JointMotionGeneratorVelocityLimitsViolation
+    );
     assert_eq!(s.mode, RobotMode::Reflex);
     d.recover(&ep);
 
@@ -341,7 +385,10 @@ fn commands_breaking_each_bound_raise_its_libfranka_error_over_zenoh() {
             break;
         }
     }
-    assert_eq!(error, FrankaError::JointMotionGeneratorPositionLimitsViolation);
+    assert_eq!(
+        error,
+        FrankaError::JointMotionGeneratorPositionLimitsViolation
+    );
 }
 
 #[test]
@@ -350,11 +397,22 @@ fn twin_echo_prints_live_decoded_states_of_a_run() {
     let _run = spawn(&["run", "--quiet", "--listen", &ep, "--cycles", "20000"]);
     let out = Command::new(TWIN)
         .args([
-            "echo", "twin/robot/state", "--connect", &ep, "--count", "3", "--timeout-s", "60",
+            "echo",
+            "twin/robot/state",
+            "--connect",
+            &ep,
+            "--count",
+            "3",
+            "--timeout-s",
+            "60",
         ])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8(out.stdout).unwrap();
     let lines: Vec<serde_json::Value> = text
         .lines()
@@ -427,7 +485,13 @@ fn twin_and_controller_in_two_network_namespaces() {
     let mut sim = Proc(
         Command::new("ip")
             .args(["netns", "exec", &a, TWIN, "sim", "--lockstep", "--quiet"])
-            .args(["--listen", "tcp/10.77.0.1:7447", "--cycles", "800", "--report"])
+            .args([
+                "--listen",
+                "tcp/10.77.0.1:7447",
+                "--cycles",
+                "800",
+                "--report",
+            ])
             .arg(&report)
             .stdout(Stdio::null())
             .spawn()
@@ -435,7 +499,15 @@ fn twin_and_controller_in_two_network_namespaces() {
     );
     let _ctl = Proc(
         Command::new("ip")
-            .args(["netns", "exec", &b, TWIN, "controller", "--connect", "tcp/10.77.0.1:7447"])
+            .args([
+                "netns",
+                "exec",
+                &b,
+                TWIN,
+                "controller",
+                "--connect",
+                "tcp/10.77.0.1:7447",
+            ])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
@@ -450,7 +522,12 @@ fn twin_and_controller_in_two_network_namespaces() {
     // the same 800 cycles in one process move the arm identically
     let local = tmp("netns-local.json");
     let mut p = spawn(&[
-        "run", "--lockstep", "--quiet", "--cycles", "800", "--report",
+        "run",
+        "--lockstep",
+        "--quiet",
+        "--cycles",
+        "800",
+        "--report",
         local.to_str().unwrap(),
     ]);
     assert!(wait(&mut p, Duration::from_secs(120)).success());
@@ -464,8 +541,15 @@ fn garbage_commands_are_refused_and_counted_and_the_run_goes_on() {
     let report = tmp("garbage.json");
     let scenario = slow_scenario();
     let mut run = spawn(&[
-        "run", "--quiet", "--listen", &ep, "--cycles", "3000", "--report",
-        report.to_str().unwrap(), scenario.to_str().unwrap(),
+        "run",
+        "--quiet",
+        "--listen",
+        &ep,
+        "--cycles",
+        "3000",
+        "--report",
+        report.to_str().unwrap(),
+        scenario.to_str().unwrap(),
     ]);
     let (s, mut states) = observer(&ep);
     next_state(&mut states, Duration::from_secs(30)); // routes are up both ways
@@ -483,4 +567,31 @@ fn garbage_commands_are_refused_and_counted_and_the_run_goes_on() {
     assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
     assert_eq!(r.report.cycles, 3000);
     assert!(r.invalid_samples > 0, "the garbage was seen and refused");
+}
+
+#[test]
+fn nodes_meet_through_a_twin_router() {
+    let ep = free_loopback_endpoint().unwrap();
+    let _router = spawn(&["router", "--listen", &ep]);
+    let report = tmp("router.json");
+    // both nodes are clients of the router: neither listens, the router joins them
+    let mut sim = spawn(&[
+        "sim",
+        "--lockstep",
+        "--quiet",
+        "--mode",
+        "client",
+        "--connect",
+        &ep,
+        "--cycles",
+        "500",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let _ctl = spawn(&["controller", "--mode", "client", "--connect", &ep]);
+    assert!(wait(&mut sim, Duration::from_secs(120)).success());
+    let r = read_report(&report);
+    assert_eq!(r.report.cycles, 500);
+    assert_eq!(r.missed_cycles, 0);
+    assert!(r.loop_latency_us.p50 > 0.0);
 }

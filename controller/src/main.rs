@@ -4,7 +4,11 @@
 use clap::Parser;
 
 #[derive(Parser)]
-#[command(name = "controller", version, about = "Admittance and null-space controller node")]
+#[command(
+    name = "controller",
+    version,
+    about = "Admittance and null-space controller node"
+)]
 struct Cli {
     #[command(flatten)]
     args: controller::node::ControllerArgs,

@@ -1,4 +1,4 @@
-//! The controller node: a thin zenoh shell around [`ScenarioController`]. It answers every
+//! The controller node: a thin zenoh shell around [`ScenarioController`](crate::scenario::ScenarioController). It answers every
 //! robot state with a joint-velocity command (and its diagnostics), and refuses to act on a
 //! state older than its deadline: it then sends nothing, so the robot extrapolates and, past 20
 //! cycles, stops itself with `communication_constraints_violation`.
@@ -10,8 +10,8 @@ use std::time::{Duration, Instant};
 
 use nalgebra::Vector3;
 use thiserror::Error;
-use twin_bus::zenoh::{Session, Wait};
-use twin_bus::{decode_sample, BusError, Latest, Pub, Role, ZenohArgs};
+use twin_bus::zenoh::Session;
+use twin_bus::{on_message, BusError, Latest, Pub, Role, ZenohArgs};
 use twin_model::{MotionState, Vector6, Vector7};
 use twin_protocol::{
     topics, Diagnostics, JointVelocityCommand, Obstacles, Prefix, RobotMode, RobotState, Stamp,
@@ -111,29 +111,20 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
     // state arriving and the command leaving (on a shared session this runs on the twin's
     // thread; a cycle is a few microseconds).
     let sh = shell.clone();
-    let key = p.key(&topics::ROBOT_STATE);
-    let _states = session
-        .declare_subscriber(key.clone())
-        .callback(move |sample| {
-            let Ok(mut g) = sh.lock() else { return };
-            match decode_sample::<RobotState>(&sample) {
-                Ok(s) => {
-                    if let Err(e) = g.on_state(&s) {
-                        g.failure = Some(e);
-                    }
-                }
-                Err(e) => {
-                    g.stats.invalid_samples += 1;
-                    eprintln!("controller: ignoring a robot state: {e}");
+    let _states = on_message(session, p, &topics::ROBOT_STATE, move |m, _| {
+        let Ok(mut g) = sh.lock() else { return };
+        match m {
+            Ok(s) => {
+                if let Err(e) = g.on_state(&s) {
+                    g.failure = Some(e);
                 }
             }
-        })
-        .wait()
-        .map_err(|e| BusError::Declare {
-            what: "subscriber",
-            key,
-            message: e.to_string(),
-        })?;
+            Err(e) => {
+                g.stats.invalid_samples += 1;
+                eprintln!("controller: ignoring a robot state: {e}");
+            }
+        }
+    })?;
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(10));
         if let Ok(mut g) = shell.lock() {
@@ -143,7 +134,9 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         }
     }
     drop(_states);
-    let g = shell.lock().map_err(|_| BusError::Open("controller state poisoned".into()))?;
+    let g = shell
+        .lock()
+        .map_err(|_| BusError::Open("controller state poisoned".into()))?;
     let mut stats = g.stats.clone();
     stats.invalid_samples += g.obstacles.invalid().0 + g.wrench.invalid().0;
     Ok(stats)
@@ -193,8 +186,7 @@ impl Shell {
             self.engaged = true;
         } else {
             let last = self.core.controller().last_command();
-            if (last.dq - commanded.dq).amax() > 1e-12 || (last.ddq - commanded.ddq).amax() > 1e-9
-            {
+            if (last.dq - commanded.dq).amax() > 1e-12 || (last.ddq - commanded.ddq).amax() > 1e-9 {
                 // the robot extrapolated: continue from what it executed
                 self.core.resync(commanded);
                 self.stats.resyncs += 1;
@@ -212,7 +204,12 @@ impl Shell {
             .filter(|(w, _)| w.seq + lag >= state.seq)
             .map(|(w, _)| {
                 Vector6::new(
-                    w.force[0], w.force[1], w.force[2], w.torque[0], w.torque[1], w.torque[2],
+                    w.force[0],
+                    w.force[1],
+                    w.force[2],
+                    w.torque[0],
+                    w.torque[1],
+                    w.torque[2],
                 )
             });
         let started = Instant::now();

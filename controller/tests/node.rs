@@ -24,7 +24,7 @@ fn state(seq: u64, stamp: Stamp, stepping: Stepping) -> RobotState {
         seq,
         stamp,
         time_s: 0.0,
-        q: [0.0, -0.7854, 0.0, -2.3562, 0.0, 2.0071, 0.0],
+        q: twin_model::Q_START,
         dq: [0.0; 7],
         dq_c: [0.0; 7],
         ddq_c: [0.0; 7],
@@ -41,10 +41,11 @@ fn state(seq: u64, stamp: Stamp, stepping: Stepping) -> RobotState {
 #[test]
 fn the_controller_binary_answers_states_and_refuses_stale_ones() {
     let ep = free_loopback_endpoint().unwrap();
-    let session = open(config_with(&[ep.clone()], &[]).unwrap()).unwrap();
+    let session = open(config_with(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
     let p = Prefix::default();
     let mut states = Pub::<RobotState>::new(&session, &p, &topics::ROBOT_STATE).unwrap();
-    let mut commands = Sub::<JointVelocityCommand>::new(&session, &p, &topics::ROBOT_COMMAND).unwrap();
+    let mut commands =
+        Sub::<JointVelocityCommand>::new(&session, &p, &topics::ROBOT_COMMAND).unwrap();
     let mut diags = Sub::<Diagnostics>::new(&session, &p, &topics::CONTROLLER_DIAGNOSTICS).unwrap();
     let _ctl = Proc(
         Command::new(env!("CARGO_BIN_EXE_controller"))
@@ -60,7 +61,9 @@ fn the_controller_binary_answers_states_and_refuses_stale_ones() {
     let answered = loop {
         assert!(Instant::now() < until, "the controller never answered");
         seq += 1;
-        states.put(&state(seq, Stamp::now(), Stepping::Lockstep)).unwrap();
+        states
+            .put(&state(seq, Stamp::now(), Stepping::Lockstep))
+            .unwrap();
         if let Received::Message(c) = commands.recv_timeout(Duration::from_millis(100)) {
             break c;
         }
@@ -76,6 +79,8 @@ fn the_controller_binary_answers_states_and_refuses_stale_ones() {
         }
     };
     assert_eq!(d.method, twin_protocol::MethodCode::Nsbm);
+    // its cost needs the plane, and no obstacle was ever published: it holds still (stop)
+    assert_eq!(d.status, StatusCode::SafeStop);
 
     // drain, then a real-time state stamped a second ago: no command, a StaleInput diagnostic
     while let Received::Message(_) = commands.recv_timeout(Duration::from_millis(200)) {}
@@ -89,8 +94,7 @@ fn the_controller_binary_answers_states_and_refuses_stale_ones() {
         }
     };
     assert_eq!(stale.status, StatusCode::StaleInput);
-    match commands.recv_timeout(Duration::from_millis(300)) {
-        Received::Message(c) => assert_ne!(c.seq, 10_000, "a stale state was acted on"),
-        _ => {}
+    while let Received::Message(c) = commands.recv_timeout(Duration::from_millis(300)) {
+        assert_ne!(c.seq, 10_000, "a stale state was acted on");
     }
 }

@@ -63,7 +63,12 @@ pub fn pong(session: &Session, prefix: &Prefix) -> Result<impl Drop> {
 
 /// `rounds` sequential round trips from `session` (a ponger must be reachable); after
 /// `warmup` unmeasured ones.
-pub fn ping(session: &Session, prefix: &Prefix, rounds: usize, warmup: usize) -> Result<Percentiles> {
+pub fn ping(
+    session: &Session,
+    prefix: &Prefix,
+    rounds: usize,
+    warmup: usize,
+) -> Result<Percentiles> {
     let (ping, pong) = keys(prefix);
     let publisher = session
         .declare_publisher(ping)

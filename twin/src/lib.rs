@@ -7,3 +7,19 @@ pub mod echo;
 pub mod run;
 pub mod sim;
 pub mod sim_node;
+
+/// A progress bar over cycles (hidden when `quiet`), for the commands that run scenarios.
+pub fn progress_bar(quiet: bool, name: &str) -> indicatif::ProgressBar {
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(1)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} cycles {elapsed}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(name.to_string());
+    bar
+}

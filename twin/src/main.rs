@@ -9,7 +9,6 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
 use twin::run::{RunOptions, Setting};
 use twin::sim_node::{self, SimNodeConfig};
 use twin_bus::{Mode, Role, ZenohArgs};
@@ -99,7 +98,8 @@ enum Command {
         #[command(flatten)]
         args: controller::node::ControllerArgs,
     },
-    /// A zenoh router, for deployments that want one (default listens on tcp/127.0.0.1:7447).
+    /// A zenoh router, for deployments that want one (default listens on tcp/127.0.0.1:7447);
+    /// the nodes then connect to it with `--mode client`.
     Router {
         #[command(flatten)]
         zenoh: ZenohArgs,
@@ -166,21 +166,6 @@ fn main() {
     }
 }
 
-fn bar(quiet: bool, name: &str) -> ProgressBar {
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(1)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} cycles {elapsed}")
-            .expect("static template")
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(name.to_string());
-    bar
-}
-
 fn write_json(path: &PathBuf, value: &impl serde::Serialize) -> Result<()> {
     let file = std::fs::File::create(path)
         .with_context(|| format!("cannot write report {}", path.display()))?;
@@ -222,7 +207,7 @@ fn run(cli: Cli) -> Result<()> {
                 cycles,
                 exe: None,
             };
-            let b = bar(quiet, "twin run");
+            let b = twin::progress_bar(quiet, "twin run");
             let r = twin::run::run(&opts, |k, n| {
                 b.set_length(n as u64);
                 b.set_position(k as u64);
@@ -255,7 +240,7 @@ fn run(cli: Cli) -> Result<()> {
             cfg.start_timeout = Duration::from_secs_f64(wait_s.clamp(0.1, 86_400.0));
             let session = zenoh.open(Role::Listener)?;
             let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
-            let b = bar(quiet, "twin sim");
+            let b = twin::progress_bar(quiet, "twin sim");
             let r = sim_node::run(
                 &session,
                 &cfg,
@@ -296,7 +281,13 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let session = zenoh.open(Role::Connector)?;
             let timeout = timeout_s.map(|s| Duration::from_secs_f64(s.clamp(0.0, 1e6)));
-            twin::echo::echo(&session, &key_expr, count, timeout, &mut std::io::stdout().lock())?;
+            twin::echo::echo(
+                &session,
+                &key_expr,
+                count,
+                timeout,
+                &mut std::io::stdout().lock(),
+            )?;
         }
         Command::Fk {
             q,

@@ -124,10 +124,17 @@ fn split(opts: &RunOptions, sim_cfg: &SimNodeConfig) -> Result<RunReport> {
     std::fs::create_dir_all(&dir)?;
     let report_path = dir.join("report.json");
     let mut sim = Command::new(&exe);
-    sim.args(["sim", "--quiet", "--listen", &ep, "--prefix", opts.prefix.as_str()])
-        .arg("--report")
-        .arg(&report_path)
-        .args(["--cycles", &sim_cfg.cycles.to_string()]);
+    sim.args([
+        "sim",
+        "--quiet",
+        "--listen",
+        &ep,
+        "--prefix",
+        opts.prefix.as_str(),
+    ])
+    .arg("--report")
+    .arg(&report_path)
+    .args(["--cycles", &sim_cfg.cycles.to_string()]);
     for l in &opts.listen {
         sim.args(["--listen", l]);
     }

@@ -4,7 +4,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use controller::scenario::{self, Report, Scenario};
-use indicatif::{ProgressBar, ProgressStyle};
 
 /// Loads `path`, or the embedded default when none is given.
 pub fn load(path: Option<&Path>) -> Result<Scenario> {
@@ -14,17 +13,7 @@ pub fn load(path: Option<&Path>) -> Result<Scenario> {
 /// Runs and reports.
 pub fn run(path: Option<&Path>, report_path: Option<&PathBuf>, quiet: bool) -> Result<()> {
     let scenario = load(path)?;
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(1)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} cycles {elapsed}")
-            .expect("static template")
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(scenario.name.clone());
+    let bar = twin::progress_bar(quiet, &scenario.name);
     let report = scenario::run(&scenario, |k, n| {
         bar.set_length(n as u64);
         bar.set_position(k as u64);

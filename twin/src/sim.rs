@@ -227,7 +227,8 @@ mod tests {
     #[test]
     fn each_kind_of_bound_raises_its_libfranka_error() {
         let l = JointLimits::panda();
-        let cases: [(Box<dyn Fn(&SimRobot) -> Vector7>, FrankaError); 3] = [
+        type Command = Box<dyn Fn(&SimRobot) -> Vector7>;
+        let cases: [(Command, FrankaError); 3] = [
             (
                 Box::new(|r| r.state().dq.add_scalar(0.5)), // 500 rad/s^2
                 FrankaError::JointMotionGeneratorVelocityDiscontinuity,
@@ -324,5 +325,42 @@ mod tests {
         );
         assert_eq!(r.mode(), RobotMode::Idle);
         assert_eq!(r.tick(None), TickEvent::Idle, "idle needs no commands");
+    }
+
+    /// The controller's bounds leave room for 3 lost commands in a row (libfranka's
+    /// tolerance): with bursts of lost commands the robot extrapolates and never faults; with
+    /// no tolerance the same bursts break the velocity bound where joint 1 rides it.
+    #[test]
+    fn bounds_tolerate_bursts_of_three_lost_commands() {
+        use controller::scenario::{ScenarioController, DEFAULT_SCENARIO};
+        use controller::Scenario;
+
+        let run = |lost: f64| -> Vec<FrankaError> {
+            let mut sc = Scenario::from_toml_str(DEFAULT_SCENARIO, "default").unwrap();
+            sc.lost_cycles = Some(lost);
+            let mut ctl = ScenarioController::new(&sc).unwrap();
+            let mut robot = SimRobot::new(Vector7::from(sc.start), SimConfig::default());
+            let mut errors = Vec::new();
+            for k in 0..3000 {
+                let t = k as f64 * 1e-3;
+                let s = *robot.state();
+                let last = ctl.controller().last_command();
+                if (last.dq - s.dq).amax() > 1e-12 || (last.ddq - s.ddq).amax() > 1e-9 {
+                    ctl.resync(s);
+                }
+                let cycle = ctl.step(t, &s.q, sc.obstacle.plane_at(t), None);
+                let lost = k % 41 >= 38;
+                let event = robot.tick((!lost).then_some(&cycle.out.dq));
+                if let TickEvent::Raised(e) = event {
+                    errors.push(e);
+                }
+            }
+            errors
+        };
+        assert_eq!(run(3.0), vec![]);
+        assert!(
+            !run(0.0).is_empty(),
+            "without the margin a burst breaks a bound"
+        );
     }
 }

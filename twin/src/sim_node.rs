@@ -16,11 +16,11 @@ use controller::wire;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 use twin_bus::zenoh::{Session, Wait};
-use twin_bus::{decode_sample, BusError, Pub};
+use twin_bus::{decode_sample, on_message, BusError, Pub};
 use twin_model::{Link, Panda, Vector7};
 use twin_protocol::{
-    encode, encoding, topics, Diagnostics, FrankaError, JointVelocityCommand, Obstacles,
-    Plane, Prefix, RecoveryReply, RobotMode, RobotState, Stamp, Stepping, Wrench,
+    encode, encoding, topics, Diagnostics, FrankaError, JointVelocityCommand, Obstacles, Plane,
+    Prefix, RecoveryReply, RobotMode, RobotState, Stamp, Stepping, Wrench,
 };
 
 use crate::sim::{SimConfig, SimRobot, TickEvent};
@@ -161,56 +161,39 @@ pub fn run(
         Condvar::new(),
     ));
     let ib = inbox.clone();
-    let _commands = session
-        .declare_subscriber(p.key(&topics::ROBOT_COMMAND))
-        .callback(move |sample| {
-            let now = Instant::now();
-            let (lock, cv) = &*ib;
-            let Ok(mut g) = lock.lock() else { return };
-            match decode_sample::<JointVelocityCommand>(&sample) {
-                Ok(c) => {
-                    let latency = g
-                        .published_at(c.seq)
-                        .map(|t| now.duration_since(t).as_secs_f64() * 1e6);
-                    if let Some(us) = latency {
-                        g.latencies.push(us);
-                    }
-                    g.latest = Some(c);
-                    g.latest_latency = latency;
-                    cv.notify_all();
+    let _commands = on_message(session, p, &topics::ROBOT_COMMAND, move |m, now| {
+        let (lock, cv) = &*ib;
+        let Ok(mut g) = lock.lock() else { return };
+        match m {
+            Ok(c) => {
+                let latency = g
+                    .published_at(c.seq)
+                    .map(|t| now.duration_since(t).as_secs_f64() * 1e6);
+                if let Some(us) = latency {
+                    g.latencies.push(us);
                 }
-                Err(_) => g.invalid += 1,
+                g.latest = Some(c);
+                g.latest_latency = latency;
+                cv.notify_all();
             }
-        })
-        .wait()
-        .map_err(|e| BusError::Declare {
-            what: "subscriber",
-            key: p.key(&topics::ROBOT_COMMAND),
-            message: e.to_string(),
-        })?;
+            Err(_) => g.invalid += 1,
+        }
+    })?;
     let ib = inbox.clone();
-    let _diagnostics = session
-        .declare_subscriber(p.key(&topics::CONTROLLER_DIAGNOSTICS))
-        .callback(move |sample| {
-            let (lock, cv) = &*ib;
-            let Ok(mut g) = lock.lock() else { return };
-            match decode_sample::<Diagnostics>(&sample) {
-                Ok(d) => {
-                    g.diagnostics.insert(d.seq, d);
-                    while g.diagnostics.len() > 256 {
-                        g.diagnostics.pop_first();
-                    }
-                    cv.notify_all();
+    let _diagnostics = on_message(session, p, &topics::CONTROLLER_DIAGNOSTICS, move |m, _| {
+        let (lock, cv) = &*ib;
+        let Ok(mut g) = lock.lock() else { return };
+        match m {
+            Ok(d) => {
+                g.diagnostics.insert(d.seq, d);
+                while g.diagnostics.len() > 256 {
+                    g.diagnostics.pop_first();
                 }
-                Err(_) => g.invalid += 1,
+                cv.notify_all();
             }
-        })
-        .wait()
-        .map_err(|e| BusError::Declare {
-            what: "subscriber",
-            key: p.key(&topics::CONTROLLER_DIAGNOSTICS),
-            message: e.to_string(),
-        })?;
+            Err(_) => g.invalid += 1,
+        }
+    })?;
     let recover_key = p.service_key(&topics::ROBOT_RECOVER);
     let sim_q = sim.clone();
     let _recover = session
@@ -339,8 +322,7 @@ pub fn run(
                 // a controller that publishes no diagnostics costs a short wait, not a cycle
                 let (g, _) = cv
                     .wait_timeout_while(g, Duration::from_millis(20), |g| {
-                        g.latest.is_some_and(|c| c.seq == seq)
-                            && !g.diagnostics.contains_key(&seq)
+                        g.latest.is_some_and(|c| c.seq == seq) && !g.diagnostics.contains_key(&seq)
                     })
                     .expect("inbox lock");
                 let command = g.latest.filter(|c| c.seq == seq);

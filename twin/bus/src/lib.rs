@@ -165,7 +165,7 @@ impl ZenohArgs {
         if !connect.is_empty() || self.zenoh_config.is_none() {
             set(&mut config, "connect/endpoints", endpoints(&connect))?;
         }
-        if !connect.is_empty() && mode != Mode::Client {
+        if !connect.is_empty() {
             // keep retrying the connection at start: the other side may come up later
             set(&mut config, "connect/timeout_ms", "-1".into())?;
         }
@@ -212,11 +212,7 @@ impl<M: Message> Pub<M> {
             .declare_publisher(key.clone())
             .encoding(encoding::<M>())
             .wait()
-            .map_err(|e| BusError::Declare {
-                what: "publisher",
-                key: key.clone(),
-                message: e.to_string(),
-            })?;
+            .map_err(declare_error("publisher", &key))?;
         Ok(Pub {
             publisher,
             key,
@@ -239,6 +235,34 @@ impl<M: Message> Pub<M> {
     pub fn key(&self) -> &str {
         &self.key
     }
+}
+
+fn declare_error<'k>(
+    what: &'static str,
+    key: &'k str,
+) -> impl FnOnce(zenoh::Error) -> BusError + 'k {
+    move |e| BusError::Declare {
+        what,
+        key: key.to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// A callback subscriber of `topic`: `on` gets each sample decoded (or why it did not decode)
+/// and its arrival time. It runs on zenoh's thread, or on the publisher's thread in a shared
+/// session: keep it short.
+pub fn on_message<M: Message>(
+    session: &Session,
+    prefix: &Prefix,
+    topic: &Topic<M>,
+    on: impl Fn(Result<M, DecodeError>, Instant) + Send + Sync + 'static,
+) -> Result<Subscriber<()>, BusError> {
+    let key = prefix.key(topic);
+    session
+        .declare_subscriber(key.clone())
+        .callback(move |sample| on(decode_sample::<M>(&sample), Instant::now()))
+        .wait()
+        .map_err(declare_error("subscriber", &key))
 }
 
 /// Decodes a sample as `M`, checking the schema in its encoding.
@@ -272,11 +296,7 @@ impl<M: Message> Sub<M> {
             .declare_subscriber(key.clone())
             .with(zenoh::handlers::FifoChannel::new(16_384))
             .wait()
-            .map_err(|e| BusError::Declare {
-                what: "subscriber",
-                key,
-                message: e.to_string(),
-            })?;
+            .map_err(declare_error("subscriber", &key))?;
         Ok(Sub {
             subscriber,
             invalid: 0,
@@ -336,36 +356,24 @@ impl<M: Message + Clone + Send + 'static> Latest<M> {
         topic: &Topic<M>,
         hook: impl Fn(&M, Instant) + Send + Sync + 'static,
     ) -> Result<Self, BusError> {
-        let key = prefix.key(topic);
         let slot: Arc<Mutex<Option<(M, Instant)>>> = Arc::new(Mutex::new(None));
         let invalid = Arc::new(AtomicU64::new(0));
         let last_error = Arc::new(Mutex::new(None));
         let (s2, i2, e2) = (slot.clone(), invalid.clone(), last_error.clone());
-        let subscriber = session
-            .declare_subscriber(key.clone())
-            .callback(move |sample| {
-                let now = Instant::now();
-                match decode_sample::<M>(&sample) {
-                    Ok(m) => {
-                        hook(&m, now);
-                        if let Ok(mut g) = s2.lock() {
-                            *g = Some((m, now));
-                        }
-                    }
-                    Err(e) => {
-                        i2.fetch_add(1, Ordering::Relaxed);
-                        if let Ok(mut g) = e2.lock() {
-                            *g = Some(e);
-                        }
-                    }
+        let subscriber = on_message(session, prefix, topic, move |m, now| match m {
+            Ok(m) => {
+                hook(&m, now);
+                if let Ok(mut g) = s2.lock() {
+                    *g = Some((m, now));
                 }
-            })
-            .wait()
-            .map_err(|e| BusError::Declare {
-                what: "subscriber",
-                key,
-                message: e.to_string(),
-            })?;
+            }
+            Err(e) => {
+                i2.fetch_add(1, Ordering::Relaxed);
+                if let Ok(mut g) = e2.lock() {
+                    *g = Some(e);
+                }
+            }
+        })?;
         Ok(Latest {
             slot,
             invalid,
@@ -425,5 +433,37 @@ mod tests {
         };
         let e = a.config(Role::Listener).unwrap_err().to_string();
         assert!(e.contains("/nonexistent/z.json5"), "{e}");
+    }
+
+    #[test]
+    fn a_config_file_is_read_and_the_flags_override_it() {
+        let path = std::env::temp_dir().join(format!("twin-bus-{}.json5", std::process::id()));
+        std::fs::write(
+            &path,
+            r#"{ mode: "client", connect: { endpoints: ["tcp/10.0.0.1:7447"] } }"#,
+        )
+        .unwrap();
+        let mut a = ZenohArgs {
+            zenoh_config: Some(path.clone()),
+            ..Default::default()
+        };
+        let c = a.config(Role::Connector).unwrap();
+        assert_eq!(c.get_json("mode").unwrap(), "\"client\"");
+        assert_eq!(
+            c.get_json("connect/endpoints").unwrap(),
+            "[\"tcp/10.0.0.1:7447\"]"
+        );
+        a.connect = vec!["tcp/127.0.0.1:9000".into()];
+        a.mode = Some(Mode::Peer);
+        let c = a.config(Role::Connector).unwrap();
+        assert_eq!(c.get_json("mode").unwrap(), "\"peer\"");
+        assert_eq!(
+            c.get_json("connect/endpoints").unwrap(),
+            "[\"tcp/127.0.0.1:9000\"]"
+        );
+        std::fs::write(&path, "{ mode: ").unwrap();
+        let e = a.config(Role::Connector).unwrap_err().to_string();
+        assert!(e.contains(&path.display().to_string()), "{e}");
+        let _ = std::fs::remove_file(&path);
     }
 }

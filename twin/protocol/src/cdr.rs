@@ -25,7 +25,7 @@ impl<'a> Writer<'a> {
     }
 
     fn align(&mut self, n: usize) {
-        while (self.buf.len() - self.origin) % n != 0 {
+        while !(self.buf.len() - self.origin).is_multiple_of(n) {
             self.buf.push(0);
         }
     }

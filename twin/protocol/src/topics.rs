@@ -117,6 +117,9 @@ mod tests {
         assert_eq!(Prefix::new(""), Err(PrefixError::Empty));
         assert!(matches!(Prefix::new("a//b"), Err(PrefixError::Slashes(_))));
         assert!(matches!(Prefix::new("/a"), Err(PrefixError::Slashes(_))));
-        assert!(matches!(Prefix::new("a/*"), Err(PrefixError::Reserved(_, '*'))));
+        assert!(matches!(
+            Prefix::new("a/*"),
+            Err(PrefixError::Reserved(_, '*'))
+        ));
     }
 }
