@@ -21,6 +21,14 @@ use twin_protocol::{
 
 const TWIN: &str = env!("CARGO_BIN_EXE_twin");
 
+/// Tests that run the twin on its real-time clock take turns: the machine has two cores, and
+/// a stall of 20 ms is a `communication_constraints_violation` by design.
+static REAL_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn real_time_turn() -> std::sync::MutexGuard<'static, ()> {
+    REAL_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// Kills the process when the test ends, passed or not.
 struct Proc(Child);
 
@@ -180,6 +188,7 @@ ee_command = {{ kind = "twist", twist = [0.0, 0.02, 0.0, 0.0, 0.0, 0.0] }}
 
 #[test]
 fn a_killed_controller_stops_the_robot_with_communication_constraints_violation() {
+    let _turn = real_time_turn();
     let ep = free_loopback_endpoint().unwrap();
     let scenario = slow_scenario();
     let report = tmp("killed.json");
@@ -393,6 +402,7 @@ fn commands_breaking_each_bound_raise_its_libfranka_error_over_zenoh() {
 
 #[test]
 fn twin_echo_prints_live_decoded_states_of_a_run() {
+    let _turn = real_time_turn();
     let ep = free_loopback_endpoint().unwrap();
     let _run = spawn(&["run", "--quiet", "--listen", &ep, "--cycles", "20000"]);
     let out = Command::new(TWIN)
@@ -536,6 +546,7 @@ fn twin_and_controller_in_two_network_namespaces() {
 
 #[test]
 fn garbage_commands_are_refused_and_counted_and_the_run_goes_on() {
+    let _turn = real_time_turn();
     // garbage on the command key: counted as invalid, the run completes without a reflex
     let ep = free_loopback_endpoint().unwrap();
     let report = tmp("garbage.json");

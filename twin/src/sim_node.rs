@@ -58,7 +58,7 @@ impl SimNodeConfig {
             prefix,
             stepping,
             cycles,
-            lockstep_timeout: Duration::from_millis(200),
+            lockstep_timeout: Duration::from_millis(500),
             start_timeout: Duration::from_secs(30),
         }
     }
