@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 
 use thiserror::Error;
 use twin_protocol::{decode, encode, encoding, DecodeError, Message, Prefix, Topic};
+use zenoh::bytes::Encoding;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::sample::Sample;
@@ -258,9 +259,10 @@ pub fn on_message<M: Message>(
     on: impl Fn(Result<M, DecodeError>, Instant) + Send + Sync + 'static,
 ) -> Result<Subscriber<()>, BusError> {
     let key = prefix.key(topic);
+    let expected = Encoding::from(encoding::<M>());
     session
         .declare_subscriber(key.clone())
-        .callback(move |sample| on(decode_sample::<M>(&sample), Instant::now()))
+        .callback(move |sample| on(decode_expected::<M>(&sample, &expected), Instant::now()))
         .wait()
         .map_err(declare_error("subscriber", &key))
 }
@@ -271,6 +273,16 @@ pub fn decode_sample<M: Message>(sample: &Sample) -> Result<M, DecodeError> {
     let schema = enc.split_once(';').map(|(_, s)| s);
     let bytes = sample.payload().to_bytes();
     decode::<M>(schema.or(Some(enc.as_str())), &bytes)
+}
+
+/// Decodes a sample as `M`; when its encoding is exactly `expected` (the usual case) the schema
+/// string is not parsed again.
+pub fn decode_expected<M: Message>(sample: &Sample, expected: &Encoding) -> Result<M, DecodeError> {
+    if sample.encoding() == expected {
+        decode::<M>(None, &sample.payload().to_bytes())
+    } else {
+        decode_sample::<M>(sample)
+    }
 }
 
 /// What a typed subscriber received.
@@ -285,6 +297,7 @@ pub enum Received<M> {
 /// A typed subscriber with a FIFO queue (nothing is dropped: lockstep needs every message).
 pub struct Sub<M> {
     subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    expected: Encoding,
     invalid: u64,
     _m: PhantomData<fn() -> M>,
 }
@@ -299,6 +312,7 @@ impl<M: Message> Sub<M> {
             .map_err(declare_error("subscriber", &key))?;
         Ok(Sub {
             subscriber,
+            expected: Encoding::from(encoding::<M>()),
             invalid: 0,
             _m: PhantomData,
         })
@@ -307,7 +321,7 @@ impl<M: Message> Sub<M> {
     fn take(&mut self, s: Option<Sample>) -> Received<M> {
         match s {
             None => Received::Timeout,
-            Some(s) => match decode_sample::<M>(&s) {
+            Some(s) => match decode_expected::<M>(&s, &self.expected) {
                 Ok(m) => Received::Message(m),
                 Err(e) => {
                     self.invalid += 1;
@@ -337,14 +351,17 @@ impl<M: Message> Sub<M> {
 
 /// The newest valid message of a topic with its arrival time, kept by a callback (it runs on
 /// zenoh's thread, or on the publisher's thread in a shared session, so it only copies).
+/// The newest message of a topic and when it arrived, shared with the callback.
+type Slot<M> = Arc<Mutex<Option<(Arc<M>, Instant)>>>;
+
 pub struct Latest<M> {
-    slot: Arc<Mutex<Option<(M, Instant)>>>,
+    slot: Slot<M>,
     invalid: Arc<AtomicU64>,
     last_error: Arc<Mutex<Option<DecodeError>>>,
     _subscriber: Subscriber<()>,
 }
 
-impl<M: Message + Clone + Send + 'static> Latest<M> {
+impl<M: Message + Send + Sync + 'static> Latest<M> {
     pub fn new(session: &Session, prefix: &Prefix, topic: &Topic<M>) -> Result<Self, BusError> {
         Self::with_hook(session, prefix, topic, |_, _| {})
     }
@@ -356,7 +373,7 @@ impl<M: Message + Clone + Send + 'static> Latest<M> {
         topic: &Topic<M>,
         hook: impl Fn(&M, Instant) + Send + Sync + 'static,
     ) -> Result<Self, BusError> {
-        let slot: Arc<Mutex<Option<(M, Instant)>>> = Arc::new(Mutex::new(None));
+        let slot: Slot<M> = Arc::new(Mutex::new(None));
         let invalid = Arc::new(AtomicU64::new(0));
         let last_error = Arc::new(Mutex::new(None));
         let (s2, i2, e2) = (slot.clone(), invalid.clone(), last_error.clone());
@@ -364,7 +381,7 @@ impl<M: Message + Clone + Send + 'static> Latest<M> {
             Ok(m) => {
                 hook(&m, now);
                 if let Ok(mut g) = s2.lock() {
-                    *g = Some((m, now));
+                    *g = Some((Arc::new(m), now));
                 }
             }
             Err(e) => {
@@ -382,8 +399,8 @@ impl<M: Message + Clone + Send + 'static> Latest<M> {
         })
     }
 
-    /// The newest message and when it arrived.
-    pub fn get(&self) -> Option<(M, Instant)> {
+    /// The newest message and when it arrived (shared, not copied).
+    pub fn get(&self) -> Option<(Arc<M>, Instant)> {
         self.slot.lock().ok().and_then(|g| g.clone())
     }
 
