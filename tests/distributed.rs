@@ -606,3 +606,31 @@ fn nodes_meet_through_a_twin_router() {
     assert_eq!(r.missed_cycles, 0);
     assert!(r.loop_latency_us.p50 > 0.0);
 }
+
+/// The README's first command, shortened: the default scenario in real time, one process.
+#[test]
+fn twin_run_with_no_flags_runs_the_default_scenario_in_real_time() {
+    let _turn = real_time_turn();
+    let report = tmp("default.json");
+    let out = Command::new(TWIN)
+        .args(["run", "--quiet", "--cycles", "1500", "--report"])
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.starts_with("plane-nsbm (nsbm, shared real_time): 1500 cycles"),
+        "{text}"
+    );
+    let r = read_report(&report);
+    assert_eq!(r.stepping, "real_time");
+    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
+    assert_eq!(r.report.limit_violations, 0);
+    assert!(r.report.null_space_active_fraction > 0.5);
+    assert!(r.loop_latency_us.p50 > 0.0 && r.loop_latency_us.p50 < 1000.0);
+}
