@@ -176,3 +176,43 @@ fn bad_scenarios_are_named_with_their_problem() {
         assert!(!err.contains("panicked"), "{name}: {err}");
     }
 }
+
+#[test]
+fn node_commands_name_bad_options() {
+    let dir = std::env::temp_dir().join(format!("twin-badnode-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("broken.json5");
+    std::fs::write(&cfg, "{ mode: ").unwrap();
+    let lost = dir.join("lost.toml");
+    std::fs::write(
+        &lost,
+        "name = \"x\"\nduration_s = 1.0\nstart = [0, -0.7854, 0, -2.3562, 0, 2.0071, 0]\nmethod = { kind = \"nsbm\" }\nlost_cycles = 50\n",
+    )
+    .unwrap();
+    let cases: [(Vec<&str>, &str); 5] = [
+        (vec!["run", "--prefix", "lab/*", "--quiet"], "`*`"),
+        (
+            vec!["run", "/nonexistent/s.toml", "--quiet"],
+            "/nonexistent/s.toml",
+        ),
+        (
+            vec!["run", lost.to_str().unwrap(), "--quiet"],
+            "lost_cycles",
+        ),
+        (
+            vec!["sim", "--zenoh-config", cfg.to_str().unwrap(), "--quiet"],
+            "broken.json5",
+        ),
+        (
+            vec!["controller", "--zenoh-config", "/nonexistent/z.json5"],
+            "/nonexistent/z.json5",
+        ),
+    ];
+    for (args, needle) in cases {
+        let out = twin(&args);
+        assert!(!out.status.success(), "{args:?} should fail");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
