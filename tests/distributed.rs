@@ -71,6 +71,17 @@ fn read_report(path: &Path) -> RunReport {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// Runs `twin ARGS --quiet --report FILE` to its end and reads the report.
+fn twin_report(name: &str, args: &[&str]) -> RunReport {
+    let path = tmp(name);
+    let mut p = spawn(&[args, &["--quiet", "--report", path.to_str().unwrap()]].concat());
+    assert!(
+        wait(&mut p, Duration::from_secs(120)).success(),
+        "twin {args:?}"
+    );
+    read_report(&path)
+}
+
 /// Everything that depends on the motion, not on timing.
 fn assert_same_motion(a: &RunReport, b: &RunReport) {
     let (ra, rb) = (&a.report, &b.report);
@@ -95,18 +106,7 @@ fn assert_same_motion(a: &RunReport, b: &RunReport) {
 fn lockstep_gives_the_same_motion_in_one_process_and_as_separate_processes() {
     let cycles = "1500";
     // one process, one shared session
-    let shared = tmp("shared.json");
-    let mut p = spawn(&[
-        "run",
-        "--lockstep",
-        "--quiet",
-        "--cycles",
-        cycles,
-        "--report",
-        shared.to_str().unwrap(),
-    ]);
-    assert!(wait(&mut p, Duration::from_secs(120)).success());
-    let shared = read_report(&shared);
+    let shared = twin_report("shared.json", &["run", "--lockstep", "--cycles", cycles]);
     assert_eq!(shared.report.cycles, 1500);
     assert_eq!(shared.setting, "shared");
     assert!(shared.robot_errors.is_empty(), "{:?}", shared.robot_errors);
@@ -136,19 +136,11 @@ fn lockstep_gives_the_same_motion_in_one_process_and_as_separate_processes() {
     assert!(split.loop_latency_us.p50 > 0.0);
 
     // and isolated sessions in one process
-    let isolated = tmp("isolated.json");
-    let mut p = spawn(&[
-        "run",
-        "--lockstep",
-        "--isolated",
-        "--quiet",
-        "--cycles",
-        cycles,
-        "--report",
-        isolated.to_str().unwrap(),
-    ]);
-    assert!(wait(&mut p, Duration::from_secs(120)).success());
-    assert_same_motion(&shared, &read_report(&isolated));
+    let isolated = twin_report(
+        "isolated.json",
+        &["run", "--lockstep", "--isolated", "--cycles", cycles],
+    );
+    assert_same_motion(&shared, &isolated);
 }
 
 /// A test session on the twin's endpoint that records robot states.
@@ -530,18 +522,11 @@ fn twin_and_controller_in_two_network_namespaces() {
     assert!(r.robot_errors.is_empty());
 
     // the same 800 cycles in one process move the arm identically
-    let local = tmp("netns-local.json");
-    let mut p = spawn(&[
-        "run",
-        "--lockstep",
-        "--quiet",
-        "--cycles",
-        "800",
-        "--report",
-        local.to_str().unwrap(),
-    ]);
-    assert!(wait(&mut p, Duration::from_secs(120)).success());
-    assert_same_motion(&read_report(&local), &r);
+    let local = twin_report(
+        "netns-local.json",
+        &["run", "--lockstep", "--cycles", "800"],
+    );
+    assert_same_motion(&local, &r);
 }
 
 #[test]
