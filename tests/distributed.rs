@@ -289,6 +289,7 @@ impl Driver {
             self.commands
                 .put(&JointVelocityCommand {
                     seq,
+                    controller_id: 77,
                     stamp: Stamp::now(),
                     dq,
                     finished: false,
@@ -618,4 +619,34 @@ fn twin_run_with_no_flags_runs_the_default_scenario_in_real_time() {
     assert_eq!(r.report.limit_violations, 0);
     assert!(r.report.null_space_active_fraction > 0.5);
     assert!(r.loop_latency_us.p50 > 0.0 && r.loop_latency_us.p50 < 1000.0);
+}
+
+/// FCI takes one control connection: a second controller's commands are refused, counted, and
+/// change nothing.
+#[test]
+fn a_second_controller_is_refused_and_changes_nothing() {
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp("two-controllers.json");
+    let mut sim = spawn(&[
+        "sim",
+        "--lockstep",
+        "--quiet",
+        "--listen",
+        &ep,
+        "--cycles",
+        "3000",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let _first = spawn(&["controller", "--connect", &ep]);
+    let _second = spawn(&["controller", "--connect", &ep]);
+    assert!(wait(&mut sim, Duration::from_secs(120)).success());
+    let two = read_report(&report);
+    assert!(two.foreign_commands > 0, "the second controller was heard");
+    let one = twin_report(
+        "one-controller.json",
+        &["run", "--lockstep", "--cycles", "3000"],
+    );
+    assert_eq!(one.foreign_commands, 0);
+    assert_same_motion(&one, &two);
 }

@@ -94,6 +94,7 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
     let obstacles = Latest::<Obstacles>::new(session, p, &topics::WORLD_OBSTACLES)?;
     let wrench = Latest::<Wrench>::new(session, p, &topics::ROBOT_WRENCH)?;
     let shell = Arc::new(Mutex::new(Shell {
+        id: controller_id(),
         core: ScenarioController::new(&cfg.scenario)?,
         commands: Pub::new(session, p, &topics::ROBOT_COMMAND)?,
         diagnostics: Pub::new(session, p, &topics::CONTROLLER_DIAGNOSTICS)?,
@@ -144,6 +145,8 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
 
 /// The node's state between callbacks.
 struct Shell {
+    /// This node's id on its commands.
+    id: u64,
     core: ScenarioController,
     commands: Pub<JointVelocityCommand>,
     diagnostics: Pub<Diagnostics>,
@@ -224,6 +227,7 @@ impl Shell {
         // the command first (it is what the robot waits for), then what it was made of
         self.commands.put(&JointVelocityCommand {
             seq: state.seq,
+            controller_id: self.id,
             stamp: Stamp::now(),
             dq: cycle.out.dq.into(),
             finished: false,
@@ -235,6 +239,20 @@ impl Shell {
         }
         self.diagnostics.put(&d)
     }
+}
+
+/// A controller id unlikely to collide: the process, the clock and std's random hash keys.
+fn controller_id() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u32(std::process::id());
+    h.write_u128(
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap_or_default()
+            .as_nanos(),
+    );
+    h.finish()
 }
 
 /// `controller`'s command line.

@@ -93,6 +93,8 @@ pub struct RunReport {
     pub loop_transport_us: Percentiles,
     /// Samples that did not decode (refused, counted).
     pub invalid_samples: u64,
+    /// Commands from a second controller while the robot followed another, refused.
+    pub foreign_commands: u64,
     /// Times the twin's own 1 kHz clock stalled over 5 cycles and was re-based (real time).
     pub clock_overruns: u64,
     /// Joint positions and velocities at the end.
@@ -110,6 +112,10 @@ struct Inbox {
     latencies: Vec<f64>,
     diagnostics: BTreeMap<u64, Diagnostics>,
     invalid: u64,
+    /// The controller the robot follows (set by its first applied command, cleared when idle).
+    owner: Option<u64>,
+    /// Commands of other controllers, refused.
+    foreign: u64,
 }
 
 const PUBLISHED_RING: usize = 64;
@@ -157,6 +163,8 @@ pub fn run(
             latencies: Vec::with_capacity(cfg.cycles),
             diagnostics: BTreeMap::new(),
             invalid: 0,
+            owner: None,
+            foreign: 0,
         }),
         Condvar::new(),
     ));
@@ -165,6 +173,7 @@ pub fn run(
         let (lock, cv) = &*ib;
         let Ok(mut g) = lock.lock() else { return };
         match m {
+            Ok(c) if g.owner.is_some_and(|o| o != c.controller_id) => g.foreign += 1,
             Ok(c) => {
                 let latency = g
                     .published_at(c.seq)
@@ -363,6 +372,11 @@ pub fn run(
         if let Some(c) = &command {
             last_command_seq = c.seq;
         }
+        if mode == RobotMode::Idle {
+            // whoever commands an idle robot takes it over
+            let mut g = inbox.0.lock().expect("inbox lock");
+            g.owner = command.map(|c| c.controller_id);
+        }
 
         let dq = command.map(|c| Vector7::from(c.dq));
         let (event, q_next) = {
@@ -417,9 +431,9 @@ pub fn run(
         let s = sim.lock().expect("sim lock");
         (*s.state(), s.mode())
     };
-    let (mut latencies, invalid) = {
+    let (mut latencies, invalid, foreign) = {
         let g = inbox.0.lock().expect("inbox lock");
-        (g.latencies.clone(), g.invalid)
+        (g.latencies.clone(), g.invalid, g.foreign)
     };
     Ok(RunReport {
         report: builder.finish(),
@@ -435,6 +449,7 @@ pub fn run(
         loop_transport_us: Percentiles::of(&mut transport),
         invalid_samples: invalid,
         clock_overruns: overruns,
+        foreign_commands: foreign,
         final_q: final_state.q.into(),
         final_dq: final_state.dq.into(),
         final_mode,

@@ -11,7 +11,9 @@
 //!
 //! ```
 //! use twin_protocol::{decode, encode, schema, JointVelocityCommand, Message, Stamp};
-//! let cmd = JointVelocityCommand { seq: 3, stamp: Stamp::default(), dq: [0.1; 7], finished: false };
+//! let cmd = JointVelocityCommand {
+//!     seq: 3, controller_id: 1, stamp: Stamp::default(), dq: [0.1; 7], finished: false,
+//! };
 //! let mut buf = Vec::new();
 //! encode(&cmd, &mut buf);
 //! let back: JointVelocityCommand = decode(Some(&schema::<JointVelocityCommand>()), &buf).unwrap();

@@ -254,6 +254,9 @@ impl Message for RobotState {
 pub struct JointVelocityCommand {
     /// The robot state this command answers.
     pub seq: u64,
+    /// Who sends it: the robot follows one controller at a time, as FCI accepts one control
+    /// connection; commands of another are refused until the robot is idle again.
+    pub controller_id: u64,
     pub stamp: Stamp,
     pub dq: [f64; 7],
     /// libfranka's `MotionFinished`: the controller hands the robot back (it goes idle).
@@ -268,6 +271,7 @@ impl Message for JointVelocityCommand {
     fn write(&self, w: &mut Writer<'_>) {
         write_header(w, &self.stamp, "");
         w.u64(self.seq);
+        w.u64(self.controller_id);
         w.f64s(&self.dq);
         w.bool(self.finished);
     }
@@ -276,6 +280,7 @@ impl Message for JointVelocityCommand {
         let m = JointVelocityCommand {
             stamp: read_header(r)?,
             seq: r.u64()?,
+            controller_id: r.u64()?,
             dq: r.f64s()?,
             finished: r.bool()?,
         };

@@ -70,6 +70,7 @@ fn golden_wrench_is_a_ros2_wrench_stamped_followed_by_seq() {
 fn golden_command() {
     let c = JointVelocityCommand {
         seq: 1,
+        controller_id: 0x0102,
         stamp: stamp(),
         dq: [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0],
         finished: true,
@@ -83,6 +84,7 @@ fn golden_command() {
          00\
          000000\
          0100000000000000\
+         0201000000000000\
          0000000000000000\
          000000000000f03f\
          0000000000000000\
@@ -147,6 +149,7 @@ fn wrong_type_and_wrong_version_are_refused() {
 fn non_finite_commands_are_refused_naming_the_field() {
     let mut c = JointVelocityCommand {
         seq: 1,
+        controller_id: 7,
         stamp: stamp(),
         dq: [0.0; 7],
         finished: false,
@@ -235,7 +238,7 @@ proptest! {
     fn wrench_command_and_reply_round_trip(seq in any::<u64>(), f in prop::array::uniform3(finite()),
         t in prop::array::uniform3(finite()), dq in prop::array::uniform7(finite()), fin in any::<bool>(), msg in ".{0,40}") {
         round_trip(&Wrench { seq, stamp: Stamp::default(), force: f, torque: t })?;
-        round_trip(&JointVelocityCommand { seq, stamp: Stamp::default(), dq, finished: fin })?;
+        round_trip(&JointVelocityCommand { seq, controller_id: seq ^ 5, stamp: Stamp::default(), dq, finished: fin })?;
         round_trip(&RecoveryReply { stamp: Stamp::default(), cleared: FrankaError::CommunicationConstraintsViolation,
             recovered: fin, message: msg })?;
     }
