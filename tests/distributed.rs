@@ -650,3 +650,90 @@ fn a_second_controller_is_refused_and_changes_nothing() {
     assert_eq!(one.foreign_commands, 0);
     assert_same_motion(&one, &two);
 }
+
+/// An endless `twin sim`: its controller dies, the robot stops, `twin recover` clears the
+/// reflex, a new controller takes over, and Ctrl-C ends the run with its report.
+#[test]
+fn an_endless_twin_recovers_and_takes_a_new_controller() {
+    let _turn = real_time_turn();
+    let ep = free_loopback_endpoint().unwrap();
+    let scenario = slow_scenario();
+    let sc = scenario.to_str().unwrap();
+    let report = tmp("endless.json");
+    let mut sim = spawn(&[
+        "sim",
+        "--quiet",
+        "--listen",
+        &ep,
+        "--scenario",
+        sc,
+        "--cycles",
+        "0",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let (_s, mut states) = observer(&ep);
+    let until_mode = |states: &mut Sub<RobotState>, mode: RobotMode, still: bool| loop {
+        let s = next_state(states, Duration::from_secs(30));
+        if s.mode == mode && (!still || s.dq.iter().all(|v| v.abs() < 1e-12)) {
+            return s;
+        }
+    };
+    let recover = || {
+        Command::new(TWIN)
+            .args(["recover", "--connect", &ep])
+            .output()
+            .unwrap()
+    };
+    let out = recover();
+    assert!(out.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim(),
+        "no error to clear"
+    );
+
+    let mut first = spawn(&["controller", "--connect", &ep, "--scenario", sc]);
+    until_mode(&mut states, RobotMode::Move, false);
+    std::thread::sleep(Duration::from_millis(300));
+    first.0.kill().unwrap();
+    let stopped = until_mode(&mut states, RobotMode::Reflex, true);
+    assert_eq!(
+        stopped.error,
+        FrankaError::CommunicationConstraintsViolation
+    );
+
+    let out = recover();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim(),
+        "recovered from communication_constraints_violation"
+    );
+    until_mode(&mut states, RobotMode::Idle, true);
+    let _second = spawn(&["controller", "--connect", &ep, "--scenario", sc]);
+    let moving = until_mode(&mut states, RobotMode::Move, false);
+    assert_eq!(moving.error, FrankaError::None);
+    std::thread::sleep(Duration::from_millis(300));
+
+    // Ctrl-C: the run ends and writes its report
+    // SAFETY: kill(2) on our own child's pid, which has not been reaped yet.
+    assert_eq!(unsafe { libc::kill(sim.0.id() as i32, libc::SIGINT) }, 0);
+    assert!(wait(&mut sim, Duration::from_secs(30)).success());
+    let r = read_report(&report);
+    assert_eq!(
+        r.robot_errors
+            .iter()
+            .map(|e| e.error.as_str())
+            .collect::<Vec<_>>(),
+        ["communication_constraints_violation"]
+    );
+    assert!(r.report.cycles > 500);
+    assert!(
+        r.report.time_series.is_empty(),
+        "endless runs keep metrics only"
+    );
+    assert_eq!(r.final_mode, RobotMode::Move);
+}

@@ -354,6 +354,18 @@ mod infinite_as_null {
     }
 }
 
+/// Samples kept for percentiles: about 17 minutes at 1 kHz; past that the older half goes, so
+/// an endless run keeps bounded memory and percentiles of its recent past.
+pub const PERCENTILE_WINDOW: usize = 1 << 20;
+
+/// Appends a sample, dropping the older half when the window is full.
+pub fn push_window(samples: &mut Vec<f64>, x: f64) {
+    if samples.len() >= PERCENTILE_WINDOW {
+        samples.drain(..PERCENTILE_WINDOW / 2);
+    }
+    samples.push(x);
+}
+
 /// Percentiles of the cycle time (us).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct Percentiles {
@@ -691,9 +703,17 @@ pub struct ReportBuilder {
     weight: f64,
     ref_pos: Vector3<f64>,
     ref_rot: Rotation3<f64>,
+    keep_time_series: bool,
 }
 
 impl ReportBuilder {
+    /// Keeps only the metrics, not the per-cycle time series (runs without an end).
+    pub fn without_time_series(mut self) -> Self {
+        self.keep_time_series = false;
+        self.report.time_series = Vec::new();
+        self
+    }
+
     /// A report for `scenario`, room reserved for `expected_cycles`.
     pub fn new(scenario: &Scenario, expected_cycles: usize) -> Result<Self, ScenarioError> {
         let config = scenario
@@ -727,14 +747,15 @@ impl ReportBuilder {
                 cycle_time_us: Percentiles::default(),
                 status_counts: BTreeMap::new(),
                 solver_counts: BTreeMap::new(),
-                time_series: Vec::with_capacity(expected_cycles),
+                time_series: Vec::with_capacity(expected_cycles.min(PERCENTILE_WINDOW)),
             },
-            cycle_us: Vec::with_capacity(expected_cycles),
+            cycle_us: Vec::with_capacity(expected_cycles.min(PERCENTILE_WINDOW)),
             active: 0,
             weighted_increase: 0.0,
             weight: 0.0,
             ref_pos: kin0.tcp.translation.vector,
             ref_rot: kin0.tcp.rotation,
+            keep_time_series: true,
             panda,
         })
     }
@@ -809,7 +830,7 @@ impl ReportBuilder {
                 if d.solver != SolverKind::None {
                     *report.solver_counts.entry(key(&d.solver)).or_default() += 1;
                 }
-                self.cycle_us.push(c.cycle_us);
+                push_window(&mut self.cycle_us, c.cycle_us);
             }
             None => *report.status_counts.entry("missed".into()).or_default() += 1,
         }
@@ -826,6 +847,9 @@ impl ReportBuilder {
         report.ee_drift_position_m = report.ee_drift_position_m.max(dp);
         report.ee_drift_orientation_rad = report.ee_drift_orientation_rad.max(dr);
 
+        if !self.keep_time_series {
+            return;
+        }
         report.time_series.push(Sample {
             t: c.t,
             q: (*c.q).into(),

@@ -81,7 +81,8 @@ enum Command {
         /// Wait for each cycle's command instead of ticking at 1 kHz.
         #[arg(long)]
         lockstep: bool,
-        /// Cycles to run once a controller has taken control (default: the scenario's).
+        /// Cycles to run once a controller has taken control (default: the scenario's);
+        /// 0 runs until Ctrl-C (the report then has no time series).
         #[arg(long)]
         cycles: Option<usize>,
         /// Seconds to wait for a controller.
@@ -97,6 +98,15 @@ enum Command {
     Controller {
         #[command(flatten)]
         args: controller::node::ControllerArgs,
+    },
+    /// Ask the robot to clear its reflex once it stands still (libfranka's
+    /// automaticErrorRecovery); exits non-zero if it refuses or nobody answers.
+    Recover {
+        #[command(flatten)]
+        zenoh: ZenohArgs,
+        /// Seconds to wait for the answer.
+        #[arg(long, default_value_t = 5.0)]
+        timeout_s: f64,
     },
     /// A zenoh router, for deployments that want one (default listens on tcp/127.0.0.1:7447);
     /// the nodes then connect to it with `--mode client`.
@@ -263,6 +273,22 @@ fn run(cli: Cli) -> Result<()> {
                 "controller: {} commands, {} stale states refused, {} invalid samples",
                 stats.commands, stats.stale_states, stats.invalid_samples
             );
+        }
+        Command::Recover { zenoh, timeout_s } => {
+            let session = zenoh.open(Role::Connector)?;
+            let prefix = zenoh.prefix()?;
+            let timeout = Duration::from_secs_f64(timeout_s.clamp(0.1, 3600.0));
+            match sim_node::request_recovery(&session, &prefix, timeout)? {
+                Some(r) if r.recovered => match r.cleared {
+                    twin_protocol::FrankaError::None => println!("no error to clear"),
+                    e => println!("recovered from {}", e.name()),
+                },
+                Some(r) => anyhow::bail!("the robot refused recovery: {}", r.message),
+                None => anyhow::bail!(
+                    "no robot answered on {} within {timeout_s} s",
+                    prefix.service_key(&twin_protocol::topics::ROBOT_RECOVER)
+                ),
+            }
         }
         Command::Router { mut zenoh } => {
             zenoh.mode = Some(Mode::Router);

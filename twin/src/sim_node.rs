@@ -11,7 +11,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-use controller::scenario::{CycleRecord, Percentiles, Report, ReportBuilder, Scenario};
+use controller::scenario::{
+    push_window, CycleRecord, Percentiles, Report, ReportBuilder, Scenario,
+};
 use controller::wire;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -42,7 +44,8 @@ pub struct SimNodeConfig {
     pub scenario: Scenario,
     pub prefix: Prefix,
     pub stepping: Stepping,
-    /// Cycles to run once a controller has taken control (default: the scenario's duration).
+    /// Cycles to run once a controller has taken control (default: the scenario's duration);
+    /// 0 runs until stopped, keeping the report's metrics but no time series.
     pub cycles: usize,
     /// Lockstep: how long a cycle waits for its command before it counts as missed.
     pub lockstep_timeout: Duration,
@@ -160,7 +163,7 @@ pub fn run(
             latest: None,
             latest_latency: None,
             published: vec![(u64::MAX, Instant::now()); PUBLISHED_RING],
-            latencies: Vec::with_capacity(cfg.cycles),
+            latencies: Vec::with_capacity(cfg.cycles.min(1 << 20)),
             diagnostics: BTreeMap::new(),
             invalid: 0,
             owner: None,
@@ -179,7 +182,7 @@ pub fn run(
                     .published_at(c.seq)
                     .map(|t| now.duration_since(t).as_secs_f64() * 1e6);
                 if let Some(us) = latency {
-                    g.latencies.push(us);
+                    push_window(&mut g.latencies, us);
                 }
                 g.latest = Some(c);
                 g.latest_latency = latency;
@@ -247,7 +250,12 @@ pub fn run(
     let mut obstacle_pub = Pub::<Obstacles>::new(session, p, &topics::WORLD_OBSTACLES)?;
     let mut wrench_pub = Pub::<Wrench>::new(session, p, &topics::ROBOT_WRENCH)?;
 
+    // cycles = 0: no end (until `stop`); the report then keeps its metrics only
+    let endless = cfg.cycles == 0;
     let mut builder = ReportBuilder::new(scenario, cfg.cycles)?;
+    if endless {
+        builder = builder.without_time_series();
+    }
     let mut robot_errors = Vec::new();
     let mut missed_cycles = 0u64;
     let mut seq = 0u64;
@@ -258,7 +266,7 @@ pub fn run(
     let mut clock_base = Instant::now();
     let mut tick = 0u64;
     let mut overruns = 0u64;
-    let mut transport = Vec::with_capacity(cfg.cycles);
+    let mut transport = Vec::with_capacity(cfg.cycles.min(1 << 20));
 
     loop {
         // the world and the robot at cycle `seq`
@@ -311,7 +319,7 @@ pub fn run(
             last_command_seq,
         })?;
 
-        if stop.load(Ordering::Relaxed) || (started && builder.cycles() >= cfg.cycles) {
+        if stop.load(Ordering::Relaxed) || (started && !endless && builder.cycles() >= cfg.cycles) {
             break;
         }
 
@@ -367,7 +375,7 @@ pub fn run(
             }
         };
         if let (Some(l), Some(d)) = (latency, diag) {
-            transport.push((l - d.solve_time_us).max(0.0));
+            push_window(&mut transport, (l - d.solve_time_us).max(0.0));
         }
         if let Some(c) = &command {
             last_command_seq = c.seq;
