@@ -634,18 +634,21 @@ fn a_second_controller_is_refused_and_changes_nothing() {
         "--listen",
         &ep,
         "--cycles",
-        "3000",
+        "8000",
         "--report",
         report.to_str().unwrap(),
     ]);
+    let (_s, mut states) = observer(&ep);
     let _first = spawn(&["controller", "--connect", &ep]);
+    // the second joins once the first has taken the robot
+    while next_state(&mut states, Duration::from_secs(30)).mode != RobotMode::Move {}
     let _second = spawn(&["controller", "--connect", &ep]);
     assert!(wait(&mut sim, Duration::from_secs(120)).success());
     let two = read_report(&report);
     assert!(two.foreign_commands > 0, "the second controller was heard");
     let one = twin_report(
         "one-controller.json",
-        &["run", "--lockstep", "--cycles", "3000"],
+        &["run", "--lockstep", "--cycles", "8000"],
     );
     assert_eq!(one.foreign_commands, 0);
     assert_same_motion(&one, &two);
@@ -736,4 +739,26 @@ fn an_endless_twin_recovers_and_takes_a_new_controller() {
         "endless runs keep metrics only"
     );
     assert_eq!(r.final_mode, RobotMode::Move);
+}
+
+/// Ctrl-C ends a node even while its session is still connecting (the handler is installed
+/// before zenoh opens), and the node reports what it did.
+#[test]
+fn ctrl_c_ends_a_node_that_is_still_connecting() {
+    let ep = free_loopback_endpoint().unwrap(); // nobody listens there
+    let mut ctl = Proc(
+        Command::new(TWIN)
+            .args(["controller", "--connect", &ep])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    // SAFETY: kill(2) on our own child's pid, which has not been reaped yet.
+    assert_eq!(unsafe { libc::kill(ctl.0.id() as i32, libc::SIGINT) }, 0);
+    assert!(wait(&mut ctl, Duration::from_secs(20)).success());
+    let mut err = String::new();
+    std::io::Read::read_to_string(ctl.0.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(err.contains("controller: 0 commands"), "{err}");
 }

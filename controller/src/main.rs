@@ -1,6 +1,8 @@
 //! `controller`: the controller node. Connects to the twin (or a robot driver) over zenoh and
 //! answers every robot state with a joint-velocity command.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use clap::Parser;
 
 #[derive(Parser)]
@@ -14,9 +16,12 @@ struct Cli {
     args: controller::node::ControllerArgs,
 }
 
+static STOP: AtomicBool = AtomicBool::new(false);
+
 fn main() {
     let cli = Cli::parse();
-    match controller::node::main_with(&cli.args) {
+    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
+    match controller::node::main_with(&cli.args, &STOP) {
         Ok(stats) => eprintln!(
             "controller: {} commands, {} stale states refused, {} invalid samples",
             stats.commands, stats.stale_states, stats.invalid_samples

@@ -272,20 +272,14 @@ pub struct ControllerArgs {
     pub allow_unbounded_gpm: bool,
 }
 
-/// Runs the node from its command line until Ctrl-C (or SIGTERM).
-pub fn main_with(args: &ControllerArgs) -> Result<NodeStats, NodeError> {
+/// Runs the node from its command line until `stop` is set (the binaries set it on Ctrl-C or
+/// SIGTERM, with the handler installed before the session opens so no signal is lost).
+pub fn main_with(args: &ControllerArgs, stop: &AtomicBool) -> Result<NodeStats, NodeError> {
     let scenario = scenario::load_or_default(args.scenario.as_deref())?;
     let mut cfg = NodeConfig::new(scenario, args.zenoh.prefix()?);
     cfg.deadline = Duration::from_secs_f64((args.deadline_ms / 1e3).clamp(1e-4, 60.0));
     cfg.allow_unbounded_gpm = args.allow_unbounded_gpm;
     let session = args.zenoh.open(Role::Connector)?;
-    static STOP: AtomicBool = AtomicBool::new(false);
-    // Ctrl-C ends the loop; the robot then stops itself within 20 cycles
-    let _ = ctrlc_flag(&STOP);
-    run(&session, &cfg, &STOP)
-}
-
-/// Sets `flag` on SIGINT / SIGTERM.
-fn ctrlc_flag(flag: &'static AtomicBool) -> Result<(), ctrlc::Error> {
-    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+    // the robot stops itself within 20 cycles once this node is gone
+    run(&session, &cfg, stop)
 }

@@ -145,7 +145,7 @@ pub fn loop_vs_ping_pong(cycles: usize, exe: Option<PathBuf>) -> Result<Vec<Row>
             cycles: Some(cycles),
             exe: Some(exe.clone()),
         };
-        let r = crate::run::run(&opts, |_, _| {})?;
+        let r = crate::run::run(&opts, |_, _| {}, &std::sync::atomic::AtomicBool::new(false))?;
         Ok((r.loop_latency_us, r.loop_transport_us))
     };
     let mut rows = Vec::new();

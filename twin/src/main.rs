@@ -170,7 +170,10 @@ enum ScenarioCommand {
 }
 
 fn main() {
-    if let Err(e) = run(Cli::parse()) {
+    let cli = Cli::parse();
+    // before any session opens: Ctrl-C / SIGTERM end every loop cleanly (reports written)
+    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
+    if let Err(e) = run(cli) {
         eprintln!("error: {e:#}");
         std::process::exit(2);
     }
@@ -218,10 +221,14 @@ fn run(cli: Cli) -> Result<()> {
                 exe: None,
             };
             let b = twin::progress_bar(quiet, "twin run");
-            let r = twin::run::run(&opts, |k, n| {
-                b.set_length(n as u64);
-                b.set_position(k as u64);
-            })?;
+            let r = twin::run::run(
+                &opts,
+                |k, n| {
+                    b.set_length(n as u64);
+                    b.set_position(k as u64);
+                },
+                &STOP,
+            )?;
             b.finish_and_clear();
             if let Some(path) = &report {
                 write_json(path, &r)?;
@@ -249,7 +256,6 @@ fn run(cli: Cli) -> Result<()> {
             }
             cfg.start_timeout = Duration::from_secs_f64(wait_s.clamp(0.1, 86_400.0));
             let session = zenoh.open(Role::Listener)?;
-            let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
             let b = twin::progress_bar(quiet, "twin sim");
             let r = sim_node::run(
                 &session,
@@ -268,7 +274,7 @@ fn run(cli: Cli) -> Result<()> {
             println!("{}", twin::run::summary(&r));
         }
         Command::Controller { args } => {
-            let stats = controller::node::main_with(&args)?;
+            let stats = controller::node::main_with(&args, &STOP)?;
             eprintln!(
                 "controller: {} commands, {} stale states refused, {} invalid samples",
                 stats.commands, stats.stale_states, stats.invalid_samples
@@ -294,7 +300,6 @@ fn run(cli: Cli) -> Result<()> {
             zenoh.mode = Some(Mode::Router);
             let session = zenoh.open(Role::Listener)?;
             eprintln!("twin router {} running; Ctrl-C to stop", session.zid());
-            let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
             while !STOP.load(Ordering::Relaxed) {
                 std::thread::sleep(Duration::from_millis(100));
             }
@@ -343,7 +348,6 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let session = zenoh.open(Role::Connector)?;
             let _pong = twin::bench::pong(&session, &zenoh.prefix()?)?;
-            let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
             while !STOP.load(Ordering::Relaxed) {
                 std::thread::sleep(Duration::from_millis(100));
             }

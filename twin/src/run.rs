@@ -53,7 +53,12 @@ pub struct RunOptions {
 }
 
 /// Runs a scenario on the twin with the controller node; `progress(cycle, total)`.
-pub fn run(opts: &RunOptions, progress: impl FnMut(usize, usize)) -> Result<RunReport> {
+/// `stop` ends the run early (its report covers the cycles run).
+pub fn run(
+    opts: &RunOptions,
+    progress: impl FnMut(usize, usize),
+    stop: &AtomicBool,
+) -> Result<RunReport> {
     let scenario = scenario::load_or_default(opts.scenario_path.as_deref())?;
     let mut sim_cfg = SimNodeConfig::new(scenario.clone(), opts.prefix.clone(), opts.stepping);
     if let Some(c) = opts.cycles {
@@ -63,7 +68,7 @@ pub fn run(opts: &RunOptions, progress: impl FnMut(usize, usize)) -> Result<RunR
         Setting::Shared => {
             let session =
                 open(config_with(&opts.listen, &[])?).context("opening the shared session")?;
-            in_process(&session, &session, scenario, &sim_cfg, opts, progress)
+            in_process(&session, &session, scenario, &sim_cfg, opts, progress, stop)
         }
         Setting::Isolated => {
             let ep = free_loopback_endpoint()?;
@@ -71,7 +76,7 @@ pub fn run(opts: &RunOptions, progress: impl FnMut(usize, usize)) -> Result<RunR
             listen.extend(opts.listen.iter().cloned());
             let twin = open(config_with(&listen, &[])?).context("opening the twin's session")?;
             let ctl = open(config_with(&[], &[ep])?).context("opening the controller's session")?;
-            in_process(&twin, &ctl, scenario, &sim_cfg, opts, progress)
+            in_process(&twin, &ctl, scenario, &sim_cfg, opts, progress, stop)
         }
         Setting::Split => split(opts, &sim_cfg),
     }
@@ -84,6 +89,7 @@ fn in_process(
     sim_cfg: &SimNodeConfig,
     opts: &RunOptions,
     progress: impl FnMut(usize, usize),
+    stop_run: &AtomicBool,
 ) -> Result<RunReport> {
     let stop = Arc::new(AtomicBool::new(false));
     let mut node_cfg = NodeConfig::new(scenario, opts.prefix.clone());
@@ -92,8 +98,7 @@ fn in_process(
     let controller = std::thread::Builder::new()
         .name("controller".into())
         .spawn(move || controller::node::run(&session, &node_cfg, &s2))?;
-    let never = AtomicBool::new(false);
-    let result = sim_node::run(twin, sim_cfg, opts.setting.name(), progress, &never);
+    let result = sim_node::run(twin, sim_cfg, opts.setting.name(), progress, stop_run);
     stop.store(true, Ordering::Relaxed);
     let stats: NodeStats = match controller.join() {
         Ok(r) => r?,

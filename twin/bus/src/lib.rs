@@ -167,8 +167,15 @@ impl ZenohArgs {
             set(&mut config, "connect/endpoints", endpoints(&connect))?;
         }
         if !connect.is_empty() {
-            // keep retrying the connection at start: the other side may come up later
+            // keep retrying the connection at start: the other side may come up later, and
+            // a node started with it should join within a tenth of a second, not zenoh's
+            // default backoff of 1 s doubling to 4 s
             set(&mut config, "connect/timeout_ms", "-1".into())?;
+            set(
+                &mut config,
+                "connect/retry",
+                "{ period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2 }".into(),
+            )?;
         }
         Ok(config)
     }
@@ -440,6 +447,11 @@ mod tests {
             format!("[\"{DEFAULT_ENDPOINT}\"]")
         );
         assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
+        // a node that starts before its peer joins within 0.1 s of it, not after zenoh's 1-4 s
+        assert!(c
+            .get_json("connect/retry")
+            .unwrap()
+            .contains("\"period_init_ms\":100"));
     }
 
     #[test]
