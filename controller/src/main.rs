@@ -22,10 +22,7 @@ fn main() {
     let cli = Cli::parse();
     let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
     match controller::node::main_with(&cli.args, &STOP) {
-        Ok(stats) => eprintln!(
-            "controller: {} commands, {} stale states refused, {} invalid samples",
-            stats.commands, stats.stale_states, stats.invalid_samples
-        ),
+        Ok(stats) => eprintln!("{stats}"),
         Err(e) => {
             eprintln!("error: {e}");
             std::process::exit(2);

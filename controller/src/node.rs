@@ -79,6 +79,16 @@ pub struct NodeStats {
     pub resyncs: u64,
 }
 
+impl std::fmt::Display for NodeStats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "controller: {} commands, {} stale states refused, {} invalid samples",
+            self.commands, self.stale_states, self.invalid_samples
+        )
+    }
+}
+
 /// Runs the node on `session` until `stop` is set.
 pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<NodeStats, NodeError> {
     if let Method::Gpm {

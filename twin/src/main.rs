@@ -186,6 +186,15 @@ fn write_json(path: &PathBuf, value: &impl serde::Serialize) -> Result<()> {
         .with_context(|| format!("writing report {}", path.display()))
 }
 
+/// Writes a run's report if asked, and prints its summary.
+fn finish_run(r: &twin::sim_node::RunReport, report: Option<&PathBuf>) -> Result<()> {
+    if let Some(path) = report {
+        write_json(path, r)?;
+    }
+    println!("{}", twin::run::summary(r));
+    Ok(())
+}
+
 static STOP: AtomicBool = AtomicBool::new(false);
 
 fn run(cli: Cli) -> Result<()> {
@@ -230,10 +239,7 @@ fn run(cli: Cli) -> Result<()> {
                 &STOP,
             )?;
             b.finish_and_clear();
-            if let Some(path) = &report {
-                write_json(path, &r)?;
-            }
-            println!("{}", twin::run::summary(&r));
+            finish_run(&r, report.as_ref())?;
         }
         Command::Sim {
             zenoh,
@@ -268,17 +274,11 @@ fn run(cli: Cli) -> Result<()> {
                 &STOP,
             )?;
             b.finish_and_clear();
-            if let Some(path) = &report {
-                write_json(path, &r)?;
-            }
-            println!("{}", twin::run::summary(&r));
+            finish_run(&r, report.as_ref())?;
         }
         Command::Controller { args } => {
             let stats = controller::node::main_with(&args, &STOP)?;
-            eprintln!(
-                "controller: {} commands, {} stale states refused, {} invalid samples",
-                stats.commands, stats.stale_states, stats.invalid_samples
-            );
+            eprintln!("{stats}");
         }
         Command::Recover { zenoh, timeout_s } => {
             let session = zenoh.open(Role::Connector)?;
