@@ -23,3 +23,11 @@ pub fn progress_bar(quiet: bool, name: &str) -> indicatif::ProgressBar {
     bar.set_prefix(name.to_string());
     bar
 }
+
+/// The progress callback of a run, drawing on `bar`.
+pub fn progress_to(bar: &indicatif::ProgressBar) -> impl FnMut(usize, usize) + '_ {
+    move |k, n| {
+        bar.set_length(n as u64);
+        bar.set_position(k as u64);
+    }
+}

@@ -230,14 +230,7 @@ fn run(cli: Cli) -> Result<()> {
                 exe: None,
             };
             let b = twin::progress_bar(quiet, "twin run");
-            let r = twin::run::run(
-                &opts,
-                |k, n| {
-                    b.set_length(n as u64);
-                    b.set_position(k as u64);
-                },
-                &STOP,
-            )?;
+            let r = twin::run::run(&opts, twin::progress_to(&b), &STOP)?;
             b.finish_and_clear();
             finish_run(&r, report.as_ref())?;
         }
@@ -263,16 +256,7 @@ fn run(cli: Cli) -> Result<()> {
             cfg.start_timeout = Duration::from_secs_f64(wait_s.clamp(0.1, 86_400.0));
             let session = zenoh.open(Role::Listener)?;
             let b = twin::progress_bar(quiet, "twin sim");
-            let r = sim_node::run(
-                &session,
-                &cfg,
-                "external",
-                |k, n| {
-                    b.set_length(n as u64);
-                    b.set_position(k as u64);
-                },
-                &STOP,
-            )?;
+            let r = sim_node::run(&session, &cfg, "external", twin::progress_to(&b), &STOP)?;
             b.finish_and_clear();
             finish_run(&r, report.as_ref())?;
         }

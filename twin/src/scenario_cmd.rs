@@ -14,10 +14,7 @@ pub fn load(path: Option<&Path>) -> Result<Scenario> {
 pub fn run(path: Option<&Path>, report_path: Option<&PathBuf>, quiet: bool) -> Result<()> {
     let scenario = load(path)?;
     let bar = twin::progress_bar(quiet, &scenario.name);
-    let report = scenario::run(&scenario, |k, n| {
-        bar.set_length(n as u64);
-        bar.set_position(k as u64);
-    })?;
+    let report = scenario::run(&scenario, twin::progress_to(&bar))?;
     bar.finish_and_clear();
     if let Some(out) = report_path {
         let file = std::fs::File::create(out)

@@ -1,5 +1,7 @@
 //! The wire format: golden bytes pin it, round trips cover it, garbage never panics.
 
+mod mirror;
+
 use proptest::prelude::*;
 use twin_protocol::*;
 
@@ -20,23 +22,9 @@ fn stamp() -> Stamp {
     }
 }
 
+/// The robot state the golden and layout tests use, shared with the `cdr`-crate check.
 fn state() -> RobotState {
-    RobotState {
-        seq: 42,
-        stamp: stamp(),
-        time_s: 0.042,
-        q: [0.0, -0.78, 0.0, -2.35, 0.0, 2.0, 0.0],
-        dq: [0.1, -0.2, 0.3, -0.4, 0.5, -0.6, 0.7],
-        dq_c: [0.1; 7],
-        ddq_c: [-1.0; 7],
-        flange_position: [0.344, 0.0, 0.638],
-        flange_orientation: [1.0, 0.0, 0.0, 0.0],
-        mode: RobotMode::Move,
-        error: FrankaError::None,
-        stepping: Stepping::Lockstep,
-        missed_cycles: 0,
-        last_command_seq: 41,
-    }
+    mirror::sample_state()
 }
 
 #[test]

@@ -1,6 +1,9 @@
 //! The robot state as a plain serde struct in the same field order, for the `cdr` crate: an
 //! independent implementation of the layout the hand-written codec writes.
 
+// Shared by several test and bench targets; each uses a part of it.
+#![allow(dead_code)]
+
 use serde::{Deserialize, Serialize};
 use twin_protocol::{RobotState, BASE_FRAME, JOINT_NAMES};
 
