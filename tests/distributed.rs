@@ -11,13 +11,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use twin::sim_node::RunReport;
 use twin_bus::zenoh::{Session, Wait};
 use twin_bus::{config_with, free_loopback_endpoint, open, Pub, Received, Sub};
 use twin_model::{JointLimits, MotionCheck, MotionState, Vector7};
 use twin_protocol::{
     topics, FrankaError, JointVelocityCommand, Prefix, RobotMode, RobotState, Stamp,
 };
+use twin_sim::{RunReport, Setting};
 
 const TWIN: &str = env!("CARGO_BIN_EXE_twin");
 
@@ -108,7 +108,7 @@ fn lockstep_gives_the_same_motion_in_one_process_and_as_separate_processes() {
     // one process, one shared session
     let shared = twin_report("shared.json", &["run", "--lockstep", "--cycles", cycles]);
     assert_eq!(shared.report.cycles, 1500);
-    assert_eq!(shared.setting, "shared");
+    assert_eq!(shared.setting, Setting::Shared);
     assert!(shared.robot_errors.is_empty(), "{:?}", shared.robot_errors);
     assert!(
         shared.report.null_space_active_fraction > 0.5,
@@ -251,7 +251,7 @@ fn a_killed_controller_stops_the_robot_with_communication_constraints_violation(
     assert!(wait(&mut sim, Duration::from_secs(30)).success());
     let r = read_report(&report);
     assert_eq!(
-        r.robot_errors.first().map(|e| e.error.as_str()),
+        r.robot_errors.first().map(|e| e.error.name()),
         Some("communication_constraints_violation")
     );
     assert!(r.missed_cycles > 20);
@@ -314,10 +314,9 @@ impl Driver {
             self.last = next_state(&mut self.states, Duration::from_secs(10));
         }
         let s = open(config_with(&[], &[session_ep.to_string()]).unwrap()).unwrap();
-        let reply =
-            twin::sim_node::request_recovery(&s, &Prefix::default(), Duration::from_secs(5))
-                .unwrap()
-                .expect("the twin answers recovery requests");
+        let reply = twin_sim::request_recovery(&s, &Prefix::default(), Duration::from_secs(5))
+            .unwrap()
+            .expect("the twin answers recovery requests");
         assert!(reply.recovered, "{}", reply.message);
         loop {
             self.last = next_state(&mut self.states, Duration::from_secs(10));
@@ -614,7 +613,7 @@ fn twin_run_with_no_flags_runs_the_default_scenario_in_real_time() {
         "{text}"
     );
     let r = read_report(&report);
-    assert_eq!(r.stepping, "real_time");
+    assert_eq!(r.stepping, twin_protocol::Stepping::RealTime);
     assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
     assert_eq!(r.report.limit_violations, 0);
     assert!(r.report.null_space_active_fraction > 0.5);
@@ -729,7 +728,7 @@ fn an_endless_twin_recovers_and_takes_a_new_controller() {
     assert_eq!(
         r.robot_errors
             .iter()
-            .map(|e| e.error.as_str())
+            .map(|e| e.error.name())
             .collect::<Vec<_>>(),
         ["communication_constraints_violation"]
     );

@@ -4,10 +4,27 @@
 //! criterion times whole replays. Ratios clarabel / exact are printed at the end.
 
 use std::hint::black_box;
+use std::time::Instant;
 
-use controller::scenario::{run, Scenario};
-use controller::{Method, SolverChoice};
+use controller::{Method, ScenarioController, SolverChoice};
 use criterion::{criterion_group, Criterion};
+use twin_world::{Percentiles, Scenario};
+
+/// The scenario's 3000 cycles on an ideal arm that integrates each command; the time of each
+/// cycle (us) and the cycles run.
+fn run(s: &Scenario) -> (Percentiles, usize) {
+    let mut ctl = ScenarioController::new(s).unwrap();
+    let mut q = twin_model::Vector7::from(s.start);
+    let mut times = Vec::with_capacity(3000);
+    for k in 0..3000 {
+        let world = s.world_at(k as f64 * 1e-3);
+        let started = Instant::now();
+        let cycle = ctl.step(&q, &world);
+        times.push(started.elapsed().as_secs_f64() * 1e6);
+        q += cycle.out.dq * 1e-3;
+    }
+    (Percentiles::of(&mut times), 3000)
+}
 
 fn load(name: &str) -> Scenario {
     let path = format!(
@@ -54,7 +71,7 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     for (label, s) in &cases {
         g.bench_function(label.as_str(), |b| {
-            b.iter(|| black_box(run(black_box(s), |_, _| {}).unwrap().cycles))
+            b.iter(|| black_box(run(black_box(s)).1))
         });
     }
     g.finish();
@@ -65,9 +82,9 @@ fn bench(c: &mut Criterion) {
         let mut p50 = Vec::new();
         let mut p99 = Vec::new();
         for _ in 0..5 {
-            let r = run(s, |_, _| {}).unwrap();
-            p50.push(r.cycle_time_us.p50);
-            p99.push(r.cycle_time_us.p99);
+            let (t, _) = run(s);
+            p50.push(t.p50);
+            p99.push(t.p99);
         }
         p50.sort_by(f64::total_cmp);
         p99.sort_by(f64::total_cmp);

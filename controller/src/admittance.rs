@@ -6,17 +6,10 @@ use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 use twin_model::{Pose, Vector6};
 
-/// Which twist components follow the wrench.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AdmittanceMode {
-    /// Force and torque move the handle in all six directions.
-    Full,
-    /// Force moves the handle; the orientation is held at the reference.
-    Translational,
-}
+pub use twin_world::AdmittanceMode;
 
-/// Desired dynamics. Defaults follow the thesis's hand-guiding tests (REFERENCE.md section 2).
+/// Desired dynamics. Defaults follow the thesis's hand-guiding tests (section 2.6: 2 kg,
+/// 0.1 kg m^2, 0.5 N s/m, 0.5 N m s; the translational test with 1 kg, section 2.8).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AdmittanceParams {
     pub mode: AdmittanceMode,
@@ -110,7 +103,7 @@ pub fn admittance_step(
     }
     if params.mode == AdmittanceMode::Translational {
         // the thesis sets w = 0; the hold also removes the drift that integration leaves
-        let err = (state.orientation_ref * tcp_rotation.inverse()).scaled_axis();
+        let err = twin_model::rotation_error(&state.orientation_ref, tcp_rotation);
         let w = err * params.orientation_gain;
         state.twist[3] = w.x;
         state.twist[4] = w.y;

@@ -5,79 +5,16 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 use twin_model::{
-    JointLimits, Matrix7, MotionState, NullSpaceBasis, Panda, TaskJacobian, TaskSelection, Vector6,
-    Vector7,
+    JointLimits, Kinematics, Matrix7, MotionState, NullSpaceBasis, Panda, TaskJacobian,
+    TaskSelection, Vector6, Vector7,
 };
 
-use crate::bounds::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};
 use crate::cost::{Cost, CostEval};
 use crate::solver::{
-    solve_interval, NullProblem, NullSolver, Objective, SolveStatus, SolverChoice, SolverKind,
-    MAX_VARS,
+    solve_interval, NullProblem, NullSolver, Objective, SolveStatus, SolverKind, MAX_VARS,
 };
-
-/// Null-space redundancy resolution method.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum Method {
-    /// Task only, no null-space motion.
-    None,
-    /// GPM (3.1)-(3.2) with a fixed gain k, applied as printed: it ignores the bounds unless
-    /// `enforce_bounds` clamps its command into the safe interval.
-    Gpm {
-        gain: f64,
-        #[serde(default)]
-        enforce_bounds: bool,
-    },
-    /// OGPM (3.22): the largest gain k under the safe and activation bounds.
-    Ogpm,
-    /// NSBM (3.23)-(3.27): the linearised cost minimised over the null-space basis coefficients.
-    Nsbm,
-}
-
-impl Method {
-    /// Short name for reports: `none`, `gpm`, `ogpm`, `nsbm`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Method::None => "none",
-            Method::Gpm { .. } => "gpm",
-            Method::Ogpm => "ogpm",
-            Method::Nsbm => "nsbm",
-        }
-    }
-}
-
-/// Activation factor s(w) of (3.20)-(3.21) on the cost's clearance: 1 below `on`, 0 above
-/// `off`, linear between. Thesis case study: 0.15 m and 0.25 m.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Activation {
-    /// w_th1: clearance below which the null space is fully on (default 0.15 m).
-    pub on: f64,
-    /// w_th2: clearance above which it is off (default 0.25 m).
-    pub off: f64,
-}
-
-impl Default for Activation {
-    fn default() -> Self {
-        Activation {
-            on: 0.15,
-            off: 0.25,
-        }
-    }
-}
-
-impl Activation {
-    /// s for a clearance (3.21).
-    pub fn factor(&self, clearance: f64) -> f64 {
-        if clearance <= self.on {
-            1.0
-        } else if clearance >= self.off {
-            0.0
-        } else {
-            (self.off - clearance) / (self.off - self.on)
-        }
-    }
-}
+use twin_model::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};
+pub use twin_world::{Activation, Method, SolverChoice};
 
 /// Controller settings; every field has the thesis's default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -314,6 +251,20 @@ impl Controller {
     /// One cycle: measured positions `q`, desired TCP twist `twist` (base frame, linear first;
     /// rows outside the task are ignored) and the null-space cost.
     pub fn step(&mut self, q: &Vector7, twist: &Vector6, cost: &dyn Cost) -> StepOutput {
+        let kin = self.panda.forward_kinematics(q);
+        self.step_with(&kin, q, twist, cost)
+    }
+
+    /// [`Controller::step`] with the kinematics of `q` computed by the caller (once per cycle
+    /// for the controller, its costs and the report). A non-finite `q` is refused whatever
+    /// `kin` says.
+    pub fn step_with(
+        &mut self,
+        kin: &Kinematics,
+        q: &Vector7,
+        twist: &Vector6,
+        cost: &dyn Cost,
+    ) -> StepOutput {
         let mut diag = Diagnostics {
             status: StepStatus::Optimal,
             solver: SolverKind::None,
@@ -342,8 +293,7 @@ impl Controller {
             reject(&mut diag, InputError::NonFiniteTwist { index });
             return self.stop_output(q, diag);
         }
-        let kin = self.panda.forward_kinematics(q);
-        let eval = cost.evaluate(&self.panda, &kin, q);
+        let eval = cost.evaluate(&self.panda, kin, q);
         if !eval.value.is_finite()
             || eval.gradient.iter().any(|g| !g.is_finite())
             || eval.clearance.is_nan()
@@ -355,7 +305,7 @@ impl Controller {
         diag.clearance = eval.clearance;
         diag.activation = self.config.activation.factor(eval.clearance);
 
-        let tj = TaskJacobian::new(&kin, &self.config.task);
+        let tj = TaskJacobian::new(kin, &self.config.task);
         diag.manipulability = tj.manipulability();
         let lambda = if diag.manipulability < self.config.damping_threshold {
             self.config.damping
@@ -363,7 +313,7 @@ impl Controller {
             0.0
         };
         let pinv = tj.damped_pseudo_inverse(lambda);
-        let t = pinv * self.config.task.select_twist(&kin, twist);
+        let t = pinv * self.config.task.select_twist(kin, twist);
         let basis = tj.null_space_basis();
         let bounds = self.safe_bounds(q);
 

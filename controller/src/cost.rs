@@ -4,6 +4,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use twin_model::{Kinematics, Link, Panda, TaskJacobian, TaskSelection, Vector7};
+use twin_protocol::Plane;
 
 /// A cost evaluated at one configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,10 +46,8 @@ pub struct PlaneDistance {
     pub link: Link,
     /// The point in that link's frame (m); default its origin.
     pub point: Vector3<f64>,
-    /// Unit normal of the plane, pointing to the side the robot must stay on.
-    pub normal: Vector3<f64>,
-    /// Plane offset: points x on the plane satisfy normal . x = offset (m).
-    pub offset: f64,
+    /// The plane, its unit normal pointing to the side the robot must stay on.
+    pub plane: Plane,
 }
 
 impl PlaneDistance {
@@ -58,8 +57,10 @@ impl PlaneDistance {
         PlaneDistance {
             link: Link::Link4,
             point: Vector3::zeros(),
-            normal: Vector3::x(),
-            offset: x,
+            plane: Plane {
+                normal: [1.0, 0.0, 0.0],
+                offset: x,
+            },
         }
     }
 }
@@ -67,11 +68,11 @@ impl PlaneDistance {
 impl Cost for PlaneDistance {
     fn evaluate(&self, _: &Panda, kin: &Kinematics, _: &Vector7) -> CostEval {
         let p = kin.frame(self.link) * nalgebra::Point3::from(self.point);
-        let distance = self.normal.dot(&p.coords) - self.offset;
+        let distance = self.plane.distance(&p.coords.into());
         let jac = kin.point_jacobian_world(self.link, &p.coords);
         CostEval {
             value: -distance,
-            gradient: -(jac.transpose() * self.normal),
+            gradient: -(jac.transpose() * Vector3::from(self.plane.normal)),
             clearance: distance,
         }
     }

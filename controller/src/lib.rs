@@ -20,7 +20,6 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod admittance;
-pub mod bounds;
 pub mod controller;
 pub mod cost;
 pub mod scenario;
@@ -34,11 +33,12 @@ pub mod node;
 pub use admittance::{
     admittance_step, wrench_to_base, AdmittanceMode, AdmittanceParams, AdmittanceState,
 };
-pub use bounds::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};
 pub use controller::{
     Activation, ConfigError, Controller, ControllerConfig, Diagnostics, InputError, Method,
     StepOutput, StepStatus,
 };
 pub use cost::{Cost, CostEval, JointLimitDistance, Manipulability, NoCost, PlaneDistance};
-pub use scenario::{Report, Scenario, ScenarioError};
+pub use scenario::{controller_config, ControlCycle, ScenarioController};
 pub use solver::{SolveStatus, SolverChoice, SolverKind};
+pub use twin_model::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};
+pub use twin_world::{Scenario, ScenarioError};

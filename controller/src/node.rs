@@ -1,14 +1,16 @@
-//! The controller node: a thin zenoh shell around [`ScenarioController`](crate::scenario::ScenarioController). It answers every
+//! The controller node: a thin zenoh shell around [`ScenarioController`]. It answers every
 //! robot state with a joint-velocity command (and its diagnostics), and refuses to act on a
 //! state older than its deadline: it then sends nothing, so the robot extrapolates and, past 20
 //! cycles, stops itself with `communication_constraints_violation`.
+//!
+//! It runs the scenario the twin serves (`scenario` queryable): started without one it fetches
+//! it, started with one that differs from the twin's it refuses to run.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use nalgebra::Vector3;
 use thiserror::Error;
 use twin_bus::zenoh::Session;
 use twin_bus::{on_message, BusError, Latest, Pub, Role, ZenohArgs};
@@ -17,9 +19,9 @@ use twin_protocol::{
     topics, Diagnostics, JointVelocityCommand, Obstacles, Prefix, RobotMode, RobotState, Stamp,
     StatusCode, Stepping, Wrench,
 };
+use twin_world::{Method, Scenario, ScenarioError, WorldFrame};
 
-use crate::controller::Method;
-use crate::scenario::{self, CostSpec, Scenario, ScenarioController, ScenarioError};
+use crate::scenario::ScenarioController;
 use crate::wire;
 
 /// Why the node could not run.
@@ -34,6 +36,20 @@ pub enum NodeError {
          pass --allow-unbounded-gpm to send it anyway (the twin will stop with a reflex)"
     )]
     UnboundedGpm(String),
+    #[error(
+        "this controller's scenario `{mine}` ({path}) is not the one the twin at `{prefix}` \
+         simulates (`{twins}`); start the controller without --scenario to run the twin's"
+    )]
+    ScenarioMismatch {
+        mine: String,
+        path: String,
+        twins: String,
+        prefix: String,
+    },
+    #[error("no twin served its scenario on `{key}` within {waited:?} (is one running, on this endpoint and prefix?)")]
+    NoTwin { key: String, waited: Duration },
+    #[error("stopped before a twin answered")]
+    Stopped,
 }
 
 /// What the node needs besides its session.
@@ -101,16 +117,15 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         }
     }
     let p = &cfg.prefix;
-    let obstacles = Latest::<Obstacles>::new(session, p, &topics::WORLD_OBSTACLES)?;
-    let wrench = Latest::<Wrench>::new(session, p, &topics::ROBOT_WRENCH)?;
+    let core = ScenarioController::new(&cfg.scenario)?;
     let shell = Arc::new(Mutex::new(Shell {
         id: controller_id(),
-        core: ScenarioController::new(&cfg.scenario)?,
+        needs_plane: core.needs_plane(),
+        core,
         commands: Pub::new(session, p, &topics::ROBOT_COMMAND)?,
         diagnostics: Pub::new(session, p, &topics::CONTROLLER_DIAGNOSTICS)?,
-        obstacles,
-        wrench,
-        needs_plane: matches!(cfg.scenario.cost, CostSpec::PlaneDistance { .. }),
+        obstacles: Latest::new(session, p, &topics::WORLD_OBSTACLES)?,
+        wrench: Latest::new(session, p, &topics::ROBOT_WRENCH)?,
         method: cfg.scenario.method,
         deadline: cfg.deadline,
         lag: cfg.obstacle_lag_cycles,
@@ -122,7 +137,7 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
     // state arriving and the command leaving (on a shared session this runs on the twin's
     // thread; a cycle is a few microseconds).
     let sh = shell.clone();
-    let _states = on_message(session, p, &topics::ROBOT_STATE, move |m, _| {
+    let states = on_message(session, p, &topics::ROBOT_STATE, move |m, _| {
         let Ok(mut g) = sh.lock() else { return };
         match m {
             Ok(s) => {
@@ -144,7 +159,7 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
             }
         }
     }
-    drop(_states);
+    drop(states);
     let g = shell
         .lock()
         .map_err(|_| BusError::Open("controller state poisoned".into()))?;
@@ -178,7 +193,6 @@ impl Shell {
             self.engaged = false;
             return Ok(());
         }
-        let q = Vector7::from(state.q);
         if state.stepping == Stepping::RealTime && state.stamp.age() > self.deadline {
             // too old to act on: send nothing (the robot extrapolates, then stops itself)
             self.stats.stale_states += 1;
@@ -186,52 +200,16 @@ impl Shell {
             d.status = StatusCode::StaleInput;
             return self.diagnostics.put(&d);
         }
-        let commanded = MotionState {
-            q,
-            dq: Vector7::from(state.dq_c),
-            ddq: Vector7::from(state.ddq_c),
-        };
-        if !self.engaged || state.mode == RobotMode::Idle {
-            self.core.reset(commanded);
-            if !self.engaged {
-                self.stats.engagements += 1;
-            }
-            self.engaged = true;
-        } else {
-            let last = self.core.controller().last_command();
-            if (last.dq - commanded.dq).amax() > 1e-12 || (last.ddq - commanded.ddq).amax() > 1e-9 {
-                // the robot extrapolated: continue from what it executed
-                self.core.resync(commanded);
-                self.stats.resyncs += 1;
-            }
-        }
-        let lag = self.lag;
-        let plane = self.obstacles.get().and_then(|(o, _)| {
-            let fresh = o.seq + lag >= state.seq;
-            let p = o.planes.first()?;
-            fresh.then(|| (Vector3::from(p.normal), p.offset))
-        });
-        let w = self
-            .wrench
-            .get()
-            .filter(|(w, _)| w.seq + lag >= state.seq)
-            .map(|(w, _)| {
-                Vector6::new(
-                    w.force[0],
-                    w.force[1],
-                    w.force[2],
-                    w.torque[0],
-                    w.torque[1],
-                    w.torque[2],
-                )
-            });
+        self.follow(state);
+        let q = Vector7::from(state.q);
+        let world = self.world(state);
         let started = Instant::now();
-        let (cycle, status) = if self.needs_plane && plane.is_none() {
+        let (cycle, status) = if self.needs_plane && world.planes.is_empty() {
             // the obstacle is stale or missing: slow to a stop within the jerk bounds
             self.stats.stale_obstacles += 1;
             (self.core.stop_cycle(&q), Some(StatusCode::SafeStop))
         } else {
-            (self.core.step(state.time_s, &q, plane, w.as_ref()), None)
+            (self.core.step(&q, &world), None)
         };
         let us = started.elapsed().as_secs_f64() * 1e6;
         // the command first (it is what the robot waits for), then what it was made of
@@ -249,6 +227,53 @@ impl Shell {
         }
         self.diagnostics.put(&d)
     }
+
+    /// Takes over an idle robot, or continues from what it executed when it extrapolated.
+    fn follow(&mut self, state: &RobotState) {
+        let commanded = MotionState {
+            q: Vector7::from(state.q),
+            dq: Vector7::from(state.dq_c),
+            ddq: Vector7::from(state.ddq_c),
+        };
+        if !self.engaged || state.mode == RobotMode::Idle {
+            self.core.reset(commanded);
+            if !self.engaged {
+                self.stats.engagements += 1;
+            }
+            self.engaged = true;
+            return;
+        }
+        let last = self.core.controller().last_command();
+        if (last.dq - commanded.dq).amax() > 1e-12 || (last.ddq - commanded.ddq).amax() > 1e-9 {
+            self.core.resync(commanded);
+            self.stats.resyncs += 1;
+        }
+    }
+
+    /// The world of this state as the wire delivered it; messages more than `lag` cycles
+    /// behind the state are left out (stale).
+    fn world(&self, state: &RobotState) -> WorldFrame {
+        let mut world = WorldFrame::empty(state.time_s);
+        let fresh = |seq: u64| seq + self.lag >= state.seq;
+        self.obstacles.with(|o| {
+            if let Some((o, _)) = o.filter(|(o, _)| fresh(o.seq)) {
+                world.planes = o.planes.clone();
+            }
+        });
+        self.wrench.with(|w| {
+            if let Some((w, _)) = w.filter(|(w, _)| fresh(w.seq)) {
+                world.wrench = Some(Vector6::new(
+                    w.force[0],
+                    w.force[1],
+                    w.force[2],
+                    w.torque[0],
+                    w.torque[1],
+                    w.torque[2],
+                ));
+            }
+        });
+        world
+    }
 }
 
 /// A controller id unlikely to collide: the process, the clock and std's random hash keys.
@@ -265,13 +290,53 @@ fn controller_id() -> u64 {
     h.finish()
 }
 
+/// The scenario to run: the twin's (fetched from its `scenario` queryable, retried until
+/// `wait`), checked against `local` when one was given.
+pub fn twin_scenario(
+    session: &Session,
+    prefix: &Prefix,
+    local: Option<(&Path, Scenario)>,
+    wait: Duration,
+    stop: &AtomicBool,
+) -> Result<Scenario, NodeError> {
+    let key = prefix.service_key(&topics::SCENARIO);
+    let since = Instant::now();
+    let reply = loop {
+        if stop.load(Ordering::Relaxed) {
+            return Err(NodeError::Stopped);
+        }
+        if let Some(r) = twin_bus::query(
+            session,
+            prefix,
+            &topics::SCENARIO,
+            Duration::from_millis(250),
+        )? {
+            break r;
+        }
+        if since.elapsed() > wait {
+            return Err(NodeError::NoTwin { key, waited: wait });
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let served = Scenario::from_toml_str(&reply.toml, &format!("served by the twin ({key})"))?;
+    match local {
+        None => Ok(served),
+        Some((_, mine)) if mine == served => Ok(mine),
+        Some((path, mine)) => Err(NodeError::ScenarioMismatch {
+            mine: mine.name,
+            path: path.display().to_string(),
+            twins: served.name,
+            prefix: prefix.as_str().into(),
+        }),
+    }
+}
+
 /// `controller`'s command line.
-#[derive(Debug, Clone, clap::Args)]
+#[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct ControllerArgs {
     #[command(flatten)]
     pub zenoh: ZenohArgs,
-    /// Scenario (TOML) whose method, task, cost and end-effector command to run; default the
-    /// embedded plane-nsbm.
+    /// Scenario (TOML) to check against the twin's; default: run the scenario the twin serves.
     #[arg(long)]
     pub scenario: Option<PathBuf>,
     /// Refuse robot states older than this (ms, by their source stamp; real-time runs only).
@@ -280,16 +345,49 @@ pub struct ControllerArgs {
     /// Send raw GPM (which ignores the bounds) instead of refusing such a scenario.
     #[arg(long)]
     pub allow_unbounded_gpm: bool,
+    /// Seconds to wait for the twin to serve its scenario.
+    #[arg(long, default_value_t = 60.0)]
+    pub wait_s: f64,
+}
+
+impl ControllerArgs {
+    /// The command line that parses back into these options.
+    pub fn to_args(&self) -> Vec<std::ffi::OsString> {
+        let mut a = self.zenoh.to_args();
+        if let Some(p) = &self.scenario {
+            a.extend(["--scenario".into(), p.into()]);
+        }
+        a.extend([
+            "--deadline-ms".into(),
+            self.deadline_ms.to_string().into(),
+            "--wait-s".into(),
+            self.wait_s.to_string().into(),
+        ]);
+        if self.allow_unbounded_gpm {
+            a.push("--allow-unbounded-gpm".into());
+        }
+        a
+    }
 }
 
 /// Runs the node from its command line until `stop` is set (the binaries set it on Ctrl-C or
 /// SIGTERM, with the handler installed before the session opens so no signal is lost).
 pub fn main_with(args: &ControllerArgs, stop: &AtomicBool) -> Result<NodeStats, NodeError> {
-    let scenario = scenario::load_or_default(args.scenario.as_deref())?;
-    let mut cfg = NodeConfig::new(scenario, args.zenoh.prefix()?);
+    let local = match &args.scenario {
+        Some(p) => Some((p.as_path(), Scenario::from_file(p)?)),
+        None => None,
+    };
+    let prefix = args.zenoh.prefix()?;
+    let session = args.zenoh.open(Role::Connector)?;
+    let wait = Duration::from_secs_f64(args.wait_s.clamp(0.1, 86_400.0));
+    let scenario = match twin_scenario(&session, &prefix, local, wait, stop) {
+        // stopped (Ctrl-C) before a twin answered: nothing ran, nothing failed
+        Err(NodeError::Stopped) => return Ok(NodeStats::default()),
+        other => other?,
+    };
+    let mut cfg = NodeConfig::new(scenario, prefix);
     cfg.deadline = Duration::from_secs_f64((args.deadline_ms / 1e3).clamp(1e-4, 60.0));
     cfg.allow_unbounded_gpm = args.allow_unbounded_gpm;
-    let session = args.zenoh.open(Role::Connector)?;
     // the robot stops itself within 20 cycles once this node is gone
     run(&session, &cfg, stop)
 }

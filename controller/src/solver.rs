@@ -69,16 +69,7 @@ pub enum SolverKind {
     Clarabel,
 }
 
-/// Which solvers the controller may use.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SolverChoice {
-    /// Exact solvers for one and two variables, clarabel above.
-    #[default]
-    Auto,
-    /// clarabel for every size.
-    Clarabel,
-}
+pub use twin_world::SolverChoice;
 
 /// A solution.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -5,7 +5,6 @@ use controller::{
     admittance_step, AdmittanceParams, AdmittanceState, Controller, ControllerConfig, Method,
     PlaneDistance, SolverChoice, StepStatus,
 };
-use nalgebra::Vector3;
 use proptest::prelude::*;
 use twin_model::{
     JointLimits, MotionCheck, MotionState, Panda, TaskFrame, TaskSelection, Vector6, Vector7,
@@ -133,18 +132,10 @@ fn run(c: &Case, cycles: usize) -> Result<(), String> {
             2 => twist = Vector6::from_fn(|_, _| rng.range(-5.0, 5.0)), // a jump in the task
             _ => {}
         }
-        let cost = PlaneDistance {
-            offset: plane_x,
-            ..PlaneDistance::thesis(plane_x)
-        };
-        let cost = if k % 97 == 0 {
-            PlaneDistance {
-                normal: Vector3::new(f64::NAN, 0.0, 0.0),
-                ..cost
-            }
-        } else {
-            cost
-        };
+        let mut cost = PlaneDistance::thesis(plane_x);
+        if k % 97 == 0 {
+            cost.plane.normal = [f64::NAN, 0.0, 0.0];
+        }
         let out = ctl.step(&q, &twist, &cost);
         adm.scale(out.diagnostics.task_scale);
         if !q.iter().all(|v| v.is_finite()) {

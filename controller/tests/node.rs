@@ -1,14 +1,41 @@
-//! The `controller` binary against a test session that plays the robot: it answers a state
-//! with a command carrying that state's sequence number, and refuses a stale one.
+//! The `controller` binary against a test session that plays the robot and serves its
+//! scenario: the controller runs the served scenario, answers a state with a command carrying
+//! that state's sequence number, refuses a stale one, and refuses to run a scenario of its own
+//! that is not the twin's.
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use twin_bus::{config_with, free_loopback_endpoint, open, Pub, Received, Sub};
+use twin_bus::zenoh::query::Queryable;
+use twin_bus::zenoh::Session;
+use twin_bus::{config_with, free_loopback_endpoint, open, serve, Pub, Received, Sub};
 use twin_protocol::{
-    topics, Diagnostics, FrankaError, JointVelocityCommand, Prefix, RobotMode, RobotState, Stamp,
-    StatusCode, Stepping,
+    topics, Diagnostics, FrankaError, JointVelocityCommand, Prefix, RobotMode, RobotState,
+    ScenarioReply, Stamp, StatusCode, Stepping,
 };
+use twin_world::Scenario;
+
+fn shipped(name: &str) -> (String, Scenario) {
+    let path = format!(
+        "{}/../data/scenarios/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let s = Scenario::from_file(&path).unwrap();
+    (path, s)
+}
+
+/// Serves `scenario` on the twin's `scenario` queryable, as `twin sim` does.
+fn serve_scenario(session: &Session, scenario: &Scenario) -> Queryable<()> {
+    let reply = ScenarioReply {
+        stamp: Stamp::now(),
+        name: scenario.name.clone(),
+        toml: scenario.to_toml(),
+    };
+    serve(session, &Prefix::default(), &topics::SCENARIO, move || {
+        reply.clone()
+    })
+    .unwrap()
+}
 
 struct Proc(Child);
 
@@ -47,6 +74,8 @@ fn the_controller_binary_answers_states_and_refuses_stale_ones() {
     let mut commands =
         Sub::<JointVelocityCommand>::new(&session, &p, &topics::ROBOT_COMMAND).unwrap();
     let mut diags = Sub::<Diagnostics>::new(&session, &p, &topics::CONTROLLER_DIAGNOSTICS).unwrap();
+    // the twin simulates welding-ogpm; the controller is told nothing and must run it
+    let _served = serve_scenario(&session, &shipped("welding-ogpm").1);
     let _ctl = Proc(
         Command::new(env!("CARGO_BIN_EXE_controller"))
             .args(["--connect", &ep])
@@ -70,7 +99,7 @@ fn the_controller_binary_answers_states_and_refuses_stale_ones() {
     };
     assert!(answered.seq <= seq && answered.seq > 0);
     assert!(answered.dq.iter().all(|v| v.is_finite() && v.abs() < 1e-2));
-    // its diagnostics came first and name the method of the default scenario
+    // its diagnostics came first and name the method of the served scenario
     let d = loop {
         match diags.recv_timeout(Duration::from_secs(5)) {
             Received::Message(d) if d.seq == answered.seq => break d,
@@ -78,7 +107,7 @@ fn the_controller_binary_answers_states_and_refuses_stale_ones() {
             other => panic!("no diagnostics: {other:?}"),
         }
     };
-    assert_eq!(d.method, twin_protocol::MethodCode::Nsbm);
+    assert_eq!(d.method, twin_protocol::MethodCode::Ogpm);
     // its cost needs the plane, and no obstacle was ever published: it holds still (stop)
     assert_eq!(d.status, StatusCode::SafeStop);
 
@@ -97,4 +126,38 @@ fn the_controller_binary_answers_states_and_refuses_stale_ones() {
     while let Received::Message(c) = commands.recv_timeout(Duration::from_millis(300)) {
         assert_ne!(c.seq, 10_000, "a stale state was acted on");
     }
+}
+
+#[test]
+fn a_controller_with_another_scenario_than_the_twins_is_refused_naming_both() {
+    let ep = free_loopback_endpoint().unwrap();
+    let session = open(config_with(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
+    let _served = serve_scenario(&session, &shipped("welding-nsbm").1);
+    let (mine, _) = shipped("plane-nsbm");
+    let out = Command::new(env!("CARGO_BIN_EXE_controller"))
+        .args(["--connect", &ep, "--scenario", &mine, "--wait-s", "30"])
+        .stdout(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("`plane-nsbm`") && err.contains("`welding-nsbm`") && err.contains(&mine),
+        "{err}"
+    );
+    // the same file as the twin's runs (it waits for states until killed)
+    let (same, _) = shipped("welding-nsbm");
+    let mut ok = Proc(
+        Command::new(env!("CARGO_BIN_EXE_controller"))
+            .args(["--connect", &ep, "--scenario", &same])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    std::thread::sleep(Duration::from_secs(2));
+    assert!(
+        ok.0.try_wait().unwrap().is_none(),
+        "a matching scenario is accepted"
+    );
 }

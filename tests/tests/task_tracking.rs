@@ -1,7 +1,14 @@
 //! The end effector follows what it is asked (a twist, or admittance on a wrench) while the
 //! null space works, and every command keeps the bounds.
 
-use controller::scenario::{run, Scenario};
+use twin_world::Scenario;
+
+fn run(
+    s: &Scenario,
+    progress: impl FnMut(usize, usize),
+) -> Result<twin_world::Report, twin_world::ScenarioError> {
+    twin::ideal::run(s, None, progress)
+}
 
 const BASE: &str = r#"
 name = "tracking"
@@ -54,6 +61,6 @@ fn translational_admittance_moves_along_the_push_and_holds_orientation() {
     let dz = last.translation.vector.z - first.translation.vector.z;
     assert!(dz < -0.02, "moved {dz} along z");
     // the torque is ignored and the orientation held
-    let turned = (first.rotation.inverse() * last.rotation).angle();
+    let turned = twin_model::rotation_angle(&first.rotation, &last.rotation);
     assert!(turned < 2e-3, "turned {turned}");
 }

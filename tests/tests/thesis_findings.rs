@@ -1,6 +1,13 @@
 //! The thesis's findings (chapter 3, sections 3.2-3.3) reproduced on the shipped scenarios.
 
-use controller::scenario::{run, Report, Scenario};
+use twin_world::{Report, Scenario};
+
+fn run(
+    s: &Scenario,
+    progress: impl FnMut(usize, usize),
+) -> Result<Report, twin_world::ScenarioError> {
+    twin::ideal::run(s, None, progress)
+}
 
 fn scenario(name: &str) -> Scenario {
     let path = format!(
@@ -29,7 +36,7 @@ fn gpm_gain_is_either_too_slow_or_breaks_the_velocity_bound() {
     assert!(k50.limit_violations > 0);
     assert!(k50
         .violations_by_error
-        .contains_key("joint_motion_generator_velocity_limits_violation"));
+        .contains(twin_protocol::FrankaError::JointMotionGeneratorVelocityLimitsViolation));
     assert!(vmax(&k50) > 4.0, "k = 50 peaks at {}", vmax(&k50));
     let k10 = report("plane-gpm-k10");
     let ogpm = report("plane-ogpm");

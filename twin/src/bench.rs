@@ -6,10 +6,10 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use controller::scenario::Percentiles;
 use twin_bus::zenoh::{Session, Wait};
 use twin_bus::{config_with, free_loopback_endpoint, open};
 use twin_protocol::{encode, Prefix, RobotState, Stepping};
+use twin_world::Percentiles;
 
 use crate::run::{RunOptions, Setting};
 

@@ -1,12 +1,13 @@
-//! The digital twin: the simulated Panda ([`sim`], pure), its zenoh node ([`sim_node`]), and
-//! the launcher's runs ([`run`]) and tools ([`echo`]). The `twin` binary is a thin command
-//! line over these.
+//! The digital twin's launcher: runs that wire the nodes together ([`run`]: the simulated
+//! Panda of `twin-sim` and the controller node, in one process or several), the ideal-arm
+//! runner without zenoh ([`ideal`]), and tools ([`echo`], [`bench`]). The `twin` binary is a
+//! thin command line over these; this is the one crate that depends on every other.
 
 pub mod bench;
+pub mod cli;
 pub mod echo;
+pub mod ideal;
 pub mod run;
-pub mod sim;
-pub mod sim_node;
 
 /// A progress bar over cycles (hidden when `quiet`), for the commands that run scenarios.
 pub fn progress_bar(quiet: bool, name: &str) -> indicatif::ProgressBar {

@@ -9,11 +9,12 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use twin::cli::SimArgs;
 use twin::run::{RunOptions, Setting};
-use twin::sim_node::{self, SimNodeConfig};
 use twin_bus::{Mode, Role, ZenohArgs};
 use twin_model::{JointLimits, Vector7, Q_START};
 use twin_protocol::{Prefix, Stepping};
+use twin_sim::SimNodeConfig;
 
 #[derive(Parser)]
 #[command(
@@ -71,28 +72,11 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
-    /// The simulated Panda node: 1 kHz joint-velocity interface, reflexes, the scenario's world.
+    /// The simulated Panda node: 1 kHz joint-velocity interface, reflexes, the scenario's world;
+    /// serves its scenario to the nodes that join it.
     Sim {
         #[command(flatten)]
-        zenoh: ZenohArgs,
-        /// Scenario whose start pose, bounds and world to simulate; default plane-nsbm.
-        #[arg(long)]
-        scenario: Option<PathBuf>,
-        /// Wait for each cycle's command instead of ticking at 1 kHz.
-        #[arg(long)]
-        lockstep: bool,
-        /// Cycles to run once a controller has taken control (default: the scenario's);
-        /// 0 runs until Ctrl-C (the report then has no time series).
-        #[arg(long)]
-        cycles: Option<usize>,
-        /// Seconds to wait for a controller.
-        #[arg(long, default_value_t = 60.0)]
-        wait_s: f64,
-        /// Write the JSON report here.
-        #[arg(long)]
-        report: Option<PathBuf>,
-        #[arg(long)]
-        quiet: bool,
+        args: SimArgs,
     },
     /// The controller node (the same as the `controller` binary).
     Controller {
@@ -187,7 +171,7 @@ fn write_json(path: &PathBuf, value: &impl serde::Serialize) -> Result<()> {
 }
 
 /// Writes a run's report if asked, and prints its summary.
-fn finish_run(r: &twin::sim_node::RunReport, report: Option<&PathBuf>) -> Result<()> {
+fn finish_run(r: &twin_sim::RunReport, report: Option<&PathBuf>) -> Result<()> {
     if let Some(path) = report {
         write_json(path, r)?;
     }
@@ -234,31 +218,29 @@ fn run(cli: Cli) -> Result<()> {
             b.finish_and_clear();
             finish_run(&r, report.as_ref())?;
         }
-        Command::Sim {
-            zenoh,
-            scenario,
-            lockstep,
-            cycles,
-            wait_s,
-            report,
-            quiet,
-        } => {
-            let sc = controller::scenario::load_or_default(scenario.as_deref())?;
-            let stepping = if lockstep {
+        Command::Sim { args } => {
+            let sc = twin_world::load_or_default(args.scenario.as_deref())?;
+            let stepping = if args.lockstep {
                 Stepping::Lockstep
             } else {
                 Stepping::RealTime
             };
-            let mut cfg = SimNodeConfig::new(sc, zenoh.prefix()?, stepping);
-            if let Some(c) = cycles {
+            let mut cfg = SimNodeConfig::new(sc, args.zenoh.prefix()?, stepping);
+            if let Some(c) = args.cycles {
                 cfg.cycles = c;
             }
-            cfg.start_timeout = Duration::from_secs_f64(wait_s.clamp(0.1, 86_400.0));
-            let session = zenoh.open(Role::Listener)?;
-            let b = twin::progress_bar(quiet, "twin sim");
-            let r = sim_node::run(&session, &cfg, "external", twin::progress_to(&b), &STOP)?;
+            cfg.start_timeout = Duration::from_secs_f64(args.wait_s.clamp(0.1, 86_400.0));
+            let session = args.zenoh.open(Role::Listener)?;
+            let b = twin::progress_bar(args.quiet, "twin sim");
+            let r = twin_sim::node::run(
+                &session,
+                &cfg,
+                Setting::External,
+                twin::progress_to(&b),
+                &STOP,
+            )?;
             b.finish_and_clear();
-            finish_run(&r, report.as_ref())?;
+            finish_run(&r, args.report.as_ref())?;
         }
         Command::Controller { args } => {
             let stats = controller::node::main_with(&args, &STOP)?;
@@ -268,7 +250,7 @@ fn run(cli: Cli) -> Result<()> {
             let session = zenoh.open(Role::Connector)?;
             let prefix = zenoh.prefix()?;
             let timeout = Duration::from_secs_f64(timeout_s.clamp(0.1, 3600.0));
-            match sim_node::request_recovery(&session, &prefix, timeout)? {
+            match twin_sim::request_recovery(&session, &prefix, timeout)? {
                 Some(r) if r.recovered => match r.cleared {
                     twin_protocol::FrankaError::None => println!("no error to clear"),
                     e => println!("recovered from {}", e.name()),

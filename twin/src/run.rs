@@ -8,33 +8,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
-use controller::node::{NodeConfig, NodeStats};
-use controller::scenario::{self, Scenario};
-use twin_bus::{config_with, free_loopback_endpoint, open};
+use controller::node::{ControllerArgs, NodeConfig, NodeStats};
+use twin_bus::{config_with, free_loopback_endpoint, open, ZenohArgs};
 use twin_protocol::{Prefix, Stepping};
+pub use twin_sim::Setting;
+use twin_sim::{RunReport, SimNodeConfig};
+use twin_world::Scenario;
 
-use crate::sim_node::{self, RunReport, SimNodeConfig};
-
-/// How the nodes of a run are connected.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Setting {
-    /// One zenoh session for every node (local delivery, no sockets).
-    Shared,
-    /// One session per node, joined over loopback TCP.
-    Isolated,
-    /// One process per node, joined over loopback TCP.
-    Split,
-}
-
-impl Setting {
-    pub fn name(&self) -> &'static str {
-        match self {
-            Setting::Shared => "shared",
-            Setting::Isolated => "isolated",
-            Setting::Split => "split",
-        }
-    }
-}
+use crate::cli::SimArgs;
 
 /// A run's options.
 #[derive(Debug, Clone)]
@@ -59,7 +40,7 @@ pub fn run(
     progress: impl FnMut(usize, usize),
     stop: &AtomicBool,
 ) -> Result<RunReport> {
-    let scenario = scenario::load_or_default(opts.scenario_path.as_deref())?;
+    let scenario = twin_world::load_or_default(opts.scenario_path.as_deref())?;
     let mut sim_cfg = SimNodeConfig::new(scenario.clone(), opts.prefix.clone(), opts.stepping);
     if let Some(c) = opts.cycles {
         sim_cfg.cycles = c;
@@ -79,6 +60,7 @@ pub fn run(
             in_process(&twin, &ctl, scenario, &sim_cfg, opts, progress, stop)
         }
         Setting::Split => split(opts, &sim_cfg),
+        Setting::External => bail!("a run starts its own nodes: use `twin sim` for a twin alone"),
     }
 }
 
@@ -98,7 +80,7 @@ fn in_process(
     let controller = std::thread::Builder::new()
         .name("controller".into())
         .spawn(move || controller::node::run(&session, &node_cfg, &s2))?;
-    let result = sim_node::run(twin, sim_cfg, opts.setting.name(), progress, stop_run);
+    let result = twin_sim::node::run(twin, sim_cfg, opts.setting, progress, stop_run);
     stop.store(true, Ordering::Relaxed);
     let stats: NodeStats = match controller.join() {
         Ok(r) => r?,
@@ -128,37 +110,35 @@ fn split(opts: &RunOptions, sim_cfg: &SimNodeConfig) -> Result<RunReport> {
     let dir = std::env::temp_dir().join(format!("twin-run-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let report_path = dir.join("report.json");
+    let zenoh = |listen: Vec<String>, connect: Vec<String>| ZenohArgs {
+        listen,
+        connect,
+        prefix: opts.prefix.as_str().into(),
+        ..ZenohArgs::default()
+    };
+    let mut listen = vec![ep.clone()];
+    listen.extend(opts.listen.iter().cloned());
+    let sim_args = SimArgs {
+        zenoh: zenoh(listen, vec![]),
+        scenario: opts.scenario_path.clone(),
+        lockstep: opts.stepping == Stepping::Lockstep,
+        cycles: Some(sim_cfg.cycles),
+        wait_s: 60.0,
+        report: Some(report_path.clone()),
+        quiet: true,
+    };
+    // the controller runs the scenario the twin serves: no file of its own
+    let ctl_args = ControllerArgs {
+        zenoh: zenoh(vec![], vec![ep]),
+        scenario: None,
+        deadline_ms: 5.0,
+        allow_unbounded_gpm: true,
+        wait_s: 60.0,
+    };
     let mut sim = Command::new(&exe);
-    sim.args([
-        "sim",
-        "--quiet",
-        "--listen",
-        &ep,
-        "--prefix",
-        opts.prefix.as_str(),
-    ])
-    .arg("--report")
-    .arg(&report_path)
-    .args(["--cycles", &sim_cfg.cycles.to_string()]);
-    for l in &opts.listen {
-        sim.args(["--listen", l]);
-    }
+    sim.arg("sim").args(sim_args.to_args());
     let mut ctl = Command::new(&exe);
-    ctl.args([
-        "controller",
-        "--connect",
-        &ep,
-        "--prefix",
-        opts.prefix.as_str(),
-        "--allow-unbounded-gpm",
-    ]);
-    if let Some(p) = &opts.scenario_path {
-        sim.arg("--scenario").arg(p);
-        ctl.arg("--scenario").arg(p);
-    }
-    if opts.stepping == Stepping::Lockstep {
-        sim.arg("--lockstep");
-    }
+    ctl.arg("controller").args(ctl_args.to_args());
     let mut twin = ChildGuard(
         sim.stdout(Stdio::null())
             .spawn()
@@ -177,7 +157,7 @@ fn split(opts: &RunOptions, sim_cfg: &SimNodeConfig) -> Result<RunReport> {
     let text = std::fs::read_to_string(&report_path)
         .with_context(|| format!("reading the twin's report {}", report_path.display()))?;
     let mut report: RunReport = serde_json::from_str(&text)?;
-    report.setting = Setting::Split.name().into();
+    report.setting = Setting::Split;
     let _ = std::fs::remove_dir_all(&dir);
     Ok(report)
 }
@@ -190,7 +170,7 @@ pub fn summary(r: &RunReport) -> String {
     } else {
         r.robot_errors
             .iter()
-            .map(|e| format!("{} at {:.3} s", e.error, e.t))
+            .map(|e| format!("{} at {:.3} s", e.error.name(), e.t))
             .collect::<Vec<_>>()
             .join(", ")
     };
@@ -200,9 +180,9 @@ pub fn summary(r: &RunReport) -> String {
          robot errors: {errors}; missed cycles {}\n\
          loop latency p50 {:.0} us, p99 {:.0} us, max {:.0} us; controller p99 {:.1} us",
         rep.scenario,
-        rep.method,
-        r.setting,
-        r.stepping,
+        label(&rep.method),
+        label(&r.setting),
+        label(&r.stepping),
         rep.cycles,
         rep.duration_s,
         rep.min_distance_m,
@@ -215,4 +195,13 @@ pub fn summary(r: &RunReport) -> String {
         r.loop_latency_us.max,
         rep.cycle_time_us.p99,
     )
+}
+
+/// The snake-case name an enum has in reports (`real_time`, `nsbm`, ...).
+pub fn label(v: &impl serde::Serialize) -> String {
+    match serde_json::to_value(v) {
+        Ok(serde_json::Value::String(s)) => s,
+        Ok(other) => other.to_string(),
+        Err(_) => "?".into(),
+    }
 }

@@ -3,18 +3,18 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use controller::scenario::{self, Report, Scenario};
+use twin_world::{Report, Scenario};
 
 /// Loads `path`, or the embedded default when none is given.
 pub fn load(path: Option<&Path>) -> Result<Scenario> {
-    Ok(scenario::load_or_default(path)?)
+    Ok(twin_world::load_or_default(path)?)
 }
 
 /// Runs and reports.
 pub fn run(path: Option<&Path>, report_path: Option<&PathBuf>, quiet: bool) -> Result<()> {
     let scenario = load(path)?;
     let bar = twin::progress_bar(quiet, &scenario.name);
-    let report = scenario::run(&scenario, twin::progress_to(&bar))?;
+    let report = twin::ideal::run(&scenario, None, twin::progress_to(&bar))?;
     bar.finish_and_clear();
     if let Some(out) = report_path {
         let file = std::fs::File::create(out)
@@ -30,9 +30,9 @@ pub fn run(path: Option<&Path>, report_path: Option<&PathBuf>, quiet: bool) -> R
 pub fn summary(r: &Report) -> String {
     let vmax = r.max_abs_joint_velocity.iter().cloned().fold(0.0, f64::max);
     format!(
-        "{} ({}): {} cycles, {:.3} s\n  min distance {:.4} m{}, mean distance increase {:.3e} m\n  limit violations {}, max |dq| {:.3} rad/s, null space active {:.0} %\n  EE drift {:.2e} m / {:.2e} rad, cycle time p50 {:.1} us p99 {:.1} us max {:.1} us\n  status {:?}",
+        "{} ({}): {} cycles, {:.3} s\n  min distance {:.4} m{}, mean distance increase {:.3e} m\n  limit violations {}, max |dq| {:.3} rad/s, null space active {:.0} %\n  EE drift {:.2e} m / {:.2e} rad, cycle time p50 {:.1} us p99 {:.1} us max {:.1} us\n  status {}",
         r.scenario,
-        r.method,
+        twin::run::label(&r.method),
         r.cycles,
         r.duration_s,
         r.min_distance_m,

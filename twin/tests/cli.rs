@@ -161,7 +161,17 @@ fn bad_scenarios_are_named_with_their_problem() {
         (
             "override.toml",
             Some("name = \"x\"\nduration_s = 1.0\nstart = [0, -0.7854, 0, -2.3562, 0, 2.0071, 0]\nmethod = { kind = \"nsbm\" }\n[[bound_overrides]]\njoint = 9\nbound = \"velocity\"\nvalue = 1.0"),
-            "joint 9",
+            "`bound_overrides[0].joint` must be in 1..=7, got 9",
+        ),
+        (
+            "preset.toml",
+            Some("name = \"x\"\nduration_s = 1.0\nstart = [0, -0.7854, 0, -2.3562, 0, 2.0071, 0]\nmethod = { kind = \"nsbm\" }\ntask = \"drilling\""),
+            "unknown task preset `drilling`",
+        ),
+        (
+            "duration.toml",
+            Some("name = \"x\"\nduration_s = -1.0\nstart = [0, -0.7854, 0, -2.3562, 0, 2.0071, 0]\nmethod = { kind = \"nsbm\" }"),
+            "`duration_s` must be in (0, 3600] s, got -1",
         ),
     ];
     for (name, text, needle) in cases {

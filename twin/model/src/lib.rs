@@ -16,19 +16,23 @@
 // Per-joint loops index several parallel vectors at once, as the equations do.
 #![allow(clippy::needless_range_loop)]
 
+mod bounds;
 mod capsules;
 mod error;
 mod kinematics;
 mod limits;
 mod nullspace;
 mod payload;
+mod rotation;
 
+pub use bounds::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};
 pub use capsules::{Capsule, LinkCapsules};
 pub use error::ModelError;
 pub use kinematics::{Kinematics, Link, Panda, DH, FLANGE_D};
 pub use limits::{Bound, JointLimits, LimitViolation, MotionCheck, MotionState};
 pub use nullspace::{NullSpaceBasis, TaskFrame, TaskJacobian, TaskSelection};
 pub use payload::{EndEffector, Payload};
+pub use rotation::{rotation_angle, rotation_error, rotation_log};
 
 use nalgebra::{SMatrix, SVector};
 

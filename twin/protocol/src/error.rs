@@ -37,6 +37,12 @@ pub enum DecodeError {
     },
     #[error("schema `{0}` is not of the form `twin.Type/VERSION`")]
     BadSchema(String),
+    #[error("field `{field}` has {len} entries, at most {max} are allowed")]
+    TooMany {
+        field: &'static str,
+        len: usize,
+        max: usize,
+    },
 }
 
 /// A key-expression prefix that cannot be used.

@@ -23,7 +23,9 @@
 pub mod cdr;
 mod error;
 mod messages;
+mod services;
 pub mod topics;
+mod world;
 
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
@@ -148,6 +150,7 @@ pub enum AnyMessage {
     Obstacles(Obstacles),
     BodyCapsules(BodyCapsules),
     RecoveryReply(RecoveryReply),
+    ScenarioReply(ScenarioReply),
 }
 
 impl AnyMessage {
@@ -163,6 +166,7 @@ impl AnyMessage {
             Obstacles::TYPE => AnyMessage::Obstacles(decode(s, bytes)?),
             BodyCapsules::TYPE => AnyMessage::BodyCapsules(decode(s, bytes)?),
             RecoveryReply::TYPE => AnyMessage::RecoveryReply(decode(s, bytes)?),
+            ScenarioReply::TYPE => AnyMessage::ScenarioReply(decode(s, bytes)?),
             other => {
                 return Err(DecodeError::WrongType {
                     expected: "a twin message",

@@ -27,7 +27,7 @@ pub const SENSOR_FRAME: &str = "ft_sensor";
 macro_rules! wire_enum {
     ($(#[$m:meta])* $name:ident, $field:literal { $($(#[$vm:meta])* $variant:ident = $value:literal),+ $(,)? }) => {
         $(#[$m])*
-        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
         #[serde(rename_all = "snake_case")]
         pub enum $name { $($(#[$vm])* $variant = $value),+ }
 
@@ -35,7 +35,7 @@ macro_rules! wire_enum {
             /// Every value, in wire order.
             pub const ALL: &'static [$name] = &[$($name::$variant),+];
 
-            fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+            pub(crate) fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
                 let v = r.u8()?;
                 match v {
                     $($value => Ok($name::$variant),)+
@@ -124,7 +124,11 @@ wire_enum!(
     SolverCode, "solver" { None = 0, Interval = 1, Polygon = 2, Clarabel = 3 }
 );
 
-fn check_finite(message: &'static str, field: &'static str, v: &[f64]) -> Result<(), DecodeError> {
+pub(crate) fn check_finite(
+    message: &'static str,
+    field: &'static str,
+    v: &[f64],
+) -> Result<(), DecodeError> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
     } else {
@@ -132,13 +136,13 @@ fn check_finite(message: &'static str, field: &'static str, v: &[f64]) -> Result
     }
 }
 
-fn write_header(w: &mut Writer<'_>, stamp: &Stamp, frame: &str) {
+pub(crate) fn write_header(w: &mut Writer<'_>, stamp: &Stamp, frame: &str) {
     w.i32(stamp.sec);
     w.u32(stamp.nanosec);
     w.str(frame);
 }
 
-fn read_header(r: &mut Reader<'_>) -> Result<Stamp, DecodeError> {
+pub(crate) fn read_header(r: &mut Reader<'_>) -> Result<Stamp, DecodeError> {
     let sec = r.i32()?;
     let nanosec = r.u32()?;
     let _frame = r.str()?;
@@ -410,158 +414,5 @@ impl Message for Diagnostics {
     }
 }
 
-/// A plane `normal . x = offset` in the base frame; the free side is `normal . x > offset`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Plane {
-    pub normal: [f64; 3],
-    pub offset: f64,
-}
-
-/// The obstacles of the simulated world at one cycle.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Obstacles {
-    /// The robot state cycle these belong to.
-    pub seq: u64,
-    pub stamp: Stamp,
-    pub time_s: f64,
-    pub planes: Vec<Plane>,
-}
-
-impl Message for Obstacles {
-    const TYPE: &'static str = "twin.Obstacles";
-    const VERSION: u16 = 1;
-    const ROS2_PREFIX: Option<&'static str> = None;
-
-    fn write(&self, w: &mut Writer<'_>) {
-        write_header(w, &self.stamp, BASE_FRAME);
-        w.u64(self.seq);
-        w.f64(self.time_s);
-        w.u32(self.planes.len() as u32);
-        for p in &self.planes {
-            w.f64s(&p.normal);
-            w.f64(p.offset);
-        }
-    }
-
-    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
-        let stamp = read_header(r)?;
-        let seq = r.u64()?;
-        let time_s = r.f64()?;
-        let n = r.seq_len(32)?;
-        let mut planes = Vec::with_capacity(n);
-        for _ in 0..n {
-            let p = Plane {
-                normal: r.f64s()?,
-                offset: r.f64()?,
-            };
-            check_finite(Self::TYPE, "planes.normal", &p.normal)?;
-            check_finite(Self::TYPE, "planes.offset", &[p.offset])?;
-            planes.push(p);
-        }
-        Ok(Obstacles {
-            seq,
-            stamp,
-            time_s,
-            planes,
-        })
-    }
-}
-
-/// One capsule of the tracked human body: the segment `a`-`b` (base frame, m) swept by a
-/// sphere of `radius`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Capsule {
-    /// Body segment index (the human-tracker's skeleton numbering).
-    pub segment: u8,
-    pub a: [f64; 3],
-    pub b: [f64; 3],
-    pub radius: f64,
-}
-
-/// The human body as capsules, for the distance cost (filled by the human tracker).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct BodyCapsules {
-    pub seq: u64,
-    pub stamp: Stamp,
-    pub capsules: Vec<Capsule>,
-}
-
-impl Message for BodyCapsules {
-    const TYPE: &'static str = "twin.BodyCapsules";
-    const VERSION: u16 = 1;
-    const ROS2_PREFIX: Option<&'static str> = None;
-
-    fn write(&self, w: &mut Writer<'_>) {
-        write_header(w, &self.stamp, BASE_FRAME);
-        w.u64(self.seq);
-        w.u32(self.capsules.len() as u32);
-        for c in &self.capsules {
-            w.u8(c.segment);
-            w.f64s(&c.a);
-            w.f64s(&c.b);
-            w.f64(c.radius);
-        }
-    }
-
-    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
-        let stamp = read_header(r)?;
-        let seq = r.u64()?;
-        let n = r.seq_len(56)?;
-        let mut capsules = Vec::with_capacity(n);
-        for _ in 0..n {
-            let c = Capsule {
-                segment: r.u8()?,
-                a: r.f64s()?,
-                b: r.f64s()?,
-                radius: r.f64()?,
-            };
-            check_finite(Self::TYPE, "capsules.a", &c.a)?;
-            check_finite(Self::TYPE, "capsules.b", &c.b)?;
-            if !(c.radius.is_finite() && c.radius >= 0.0) {
-                return Err(DecodeError::NonFinite {
-                    message: Self::TYPE,
-                    field: "capsules.radius",
-                });
-            }
-            capsules.push(c);
-        }
-        Ok(BodyCapsules {
-            seq,
-            stamp,
-            capsules,
-        })
-    }
-}
-
-/// The answer to a recovery request (libfranka's `automaticErrorRecovery`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RecoveryReply {
-    pub stamp: Stamp,
-    /// The error cleared, or `None` if there was none.
-    pub cleared: FrankaError,
-    pub recovered: bool,
-    /// Why not, when not.
-    pub message: String,
-}
-
-impl Message for RecoveryReply {
-    const TYPE: &'static str = "twin.RecoveryReply";
-    const VERSION: u16 = 1;
-    const ROS2_PREFIX: Option<&'static str> = None;
-
-    fn write(&self, w: &mut Writer<'_>) {
-        write_header(w, &self.stamp, "");
-        w.u8(self.cleared as u8);
-        w.bool(self.recovered);
-        w.str(&self.message);
-    }
-
-    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
-        Ok(RecoveryReply {
-            stamp: read_header(r)?,
-            cleared: FrankaError::read(r)?,
-            recovered: r.bool()?,
-            message: r.str()?.to_string(),
-        })
-    }
-}
+pub use crate::services::{RecoveryReply, ScenarioReply};
+pub use crate::world::{BodyCapsules, Capsule, Obstacles, Plane, Planes, MAX_PLANES};

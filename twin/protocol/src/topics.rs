@@ -91,6 +91,8 @@ pub const WORLD_OBSTACLES: Topic<Obstacles> = Topic::new("world/obstacles");
 pub const HUMAN_CAPSULES: Topic<BodyCapsules> = Topic::new("human/capsules");
 /// Clears a reflex error once the robot has stopped (libfranka's `automaticErrorRecovery`).
 pub const ROBOT_RECOVER: Service<RecoveryReply> = Service::new("robot/recover");
+/// The scenario the twin simulates: nodes started without one fetch it here.
+pub const SCENARIO: Service<ScenarioReply> = Service::new("scenario");
 
 /// Every topic's name and the schema it carries, for help texts and recorders.
 pub fn all() -> [(&'static str, &'static str); 6] {

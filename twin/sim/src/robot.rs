@@ -6,12 +6,15 @@
 //! - A missing command is extrapolated with constant acceleration (FCI's model for a lost
 //!   packet); more than [`SimConfig::max_missed`] in a row raise
 //!   `communication_constraints_violation`.
-//! - In reflex the robot brakes along the jerk-limited stop of the controller's safe bounds,
-//!   so the stop itself never breaks a bound; [`SimRobot::recover`] clears the error once it
-//!   stands still.
+//! - In reflex the robot brakes along the jerk-limited stop of the safe bounds, so the stop
+//!   itself never breaks a bound; [`SimRobot::recover`] clears the error once it stands still.
+//! - As an *ideal arm* ([`SimConfig::reflexes`] off) it executes whatever it is sent and only
+//!   reports what the real robot would have refused: how raw GPM is studied (thesis
+//!   Figures 3.2-3.3).
 
-use controller::{stop_command, SafeBoundsConfig};
-use twin_model::{Bound, JointLimits, MotionCheck, MotionState, Vector7};
+use twin_model::{
+    stop_command, Bound, JointLimits, MotionCheck, MotionState, SafeBoundsConfig, Vector7,
+};
 use twin_protocol::{FrankaError, RobotMode};
 
 /// The interface's settings.
@@ -22,6 +25,9 @@ pub struct SimConfig {
     pub bounds: SafeBoundsConfig,
     /// Consecutive missing commands tolerated (libfranka: 20).
     pub max_missed: u32,
+    /// A command breaking a bound puts the robot in reflex (default, as the real robot);
+    /// without, the ideal arm executes it and reports [`TickEvent::Violated`].
+    pub reflexes: bool,
 }
 
 impl Default for SimConfig {
@@ -30,6 +36,7 @@ impl Default for SimConfig {
             limits: JointLimits::panda(),
             bounds: SafeBoundsConfig::default(),
             max_missed: 20,
+            reflexes: true,
         }
     }
 }
@@ -45,6 +52,8 @@ pub enum TickEvent {
     Extrapolated,
     /// The robot went to reflex on this cycle.
     Raised(FrankaError),
+    /// The ideal arm executed a command the real robot would have refused with this error.
+    Violated(FrankaError),
     /// In reflex: braking or standing.
     Stopping,
 }
@@ -67,7 +76,8 @@ pub struct SimRobot {
     missed: u32,
 }
 
-fn error_of(bound: Bound) -> FrankaError {
+/// libfranka's error for a broken bound.
+pub fn error_of(bound: Bound) -> FrankaError {
     match bound {
         Bound::Position => FrankaError::JointMotionGeneratorPositionLimitsViolation,
         Bound::Velocity => FrankaError::JointMotionGeneratorVelocityLimitsViolation,
@@ -147,6 +157,10 @@ impl SimRobot {
                     Ok(next) => {
                         self.state = next;
                         event
+                    }
+                    Err(v) if !self.cfg.reflexes && event == TickEvent::Applied => {
+                        self.state = self.state.advanced(&dq, self.period());
+                        TickEvent::Violated(error_of(v.bound))
                     }
                     Err(v) => self.raise(error_of(v.bound)),
                 }
@@ -325,42 +339,5 @@ mod tests {
         );
         assert_eq!(r.mode(), RobotMode::Idle);
         assert_eq!(r.tick(None), TickEvent::Idle, "idle needs no commands");
-    }
-
-    /// The controller's bounds leave room for 3 lost commands in a row (libfranka's
-    /// tolerance): with bursts of lost commands the robot extrapolates and never faults; with
-    /// no tolerance the same bursts break the velocity bound where joint 1 rides it.
-    #[test]
-    fn bounds_tolerate_bursts_of_three_lost_commands() {
-        use controller::scenario::{ScenarioController, DEFAULT_SCENARIO};
-        use controller::Scenario;
-
-        let run = |lost: f64| -> Vec<FrankaError> {
-            let mut sc = Scenario::from_toml_str(DEFAULT_SCENARIO, "default").unwrap();
-            sc.lost_cycles = Some(lost);
-            let mut ctl = ScenarioController::new(&sc).unwrap();
-            let mut robot = SimRobot::new(Vector7::from(sc.start), SimConfig::default());
-            let mut errors = Vec::new();
-            for k in 0..3000 {
-                let t = k as f64 * 1e-3;
-                let s = *robot.state();
-                let last = ctl.controller().last_command();
-                if (last.dq - s.dq).amax() > 1e-12 || (last.ddq - s.ddq).amax() > 1e-9 {
-                    ctl.resync(s);
-                }
-                let cycle = ctl.step(t, &s.q, sc.obstacle.plane_at(t), None);
-                let lost = k % 41 >= 38;
-                let event = robot.tick((!lost).then_some(&cycle.out.dq));
-                if let TickEvent::Raised(e) = event {
-                    errors.push(e);
-                }
-            }
-            errors
-        };
-        assert_eq!(run(3.0), vec![]);
-        assert!(
-            !run(0.0).is_empty(),
-            "without the margin a burst breaks a bound"
-        );
     }
 }

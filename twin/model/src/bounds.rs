@@ -1,19 +1,20 @@
 //! Safe bounds (thesis (3.7)-(3.19)): the interval of next joint velocities from which every
 //! lower level can still be stopped in time, so that a stream of commands that always takes any
 //! value of the interval (an extreme one included) never breaks a position, velocity,
-//! acceleration or jerk bound of Table 3.1.
+//! acceleration or jerk bound of Table 3.1. The controller bounds its commands with it and the
+//! robot brakes along its stop ([`stop_command`]), so it lives here, below both.
 //!
 //! Each level is bounded by the closed form of (3.15): with the next level's rate R applied
 //! against it, a quantity x whose first step is u1 (x advances by u1 T, then u1 falls by R T
 //! each step) peaks at `x0 + u1^2/(2R) + u1 T/2`. Setting the peak to the bound X gives
-//! `u1_max = -R (T/2 - sqrt((R T^2 + 8 (X - x0)) / (4R)))` ((3.15) with the errata of
-//! REFERENCE.md section 3: R is the next level's bound). The peak expression is invariant
+//! `u1_max = -R (T/2 - sqrt((R T^2 + 8 (X - x0)) / (4R)))` ((3.15) with the errata in
+//! `docs/safe-bounds.md`: R is the next level's bound). The peak expression is invariant
 //! along the braking sequence, so a state that satisfied the bound keeps a braking option at
 //! every later step; the discrete peak exceeds the closed form by at most `R T^2 / 8`, which is
 //! the velocity margin `dq_mar`.
 
+use crate::{JointLimits, MotionState, Vector7};
 use serde::{Deserialize, Serialize};
-use twin_model::{JointLimits, MotionState, Vector7};
 
 /// Settings of the safe-bound computation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -35,7 +36,7 @@ pub struct SafeBoundsConfig {
 impl Default for SafeBoundsConfig {
     fn default() -> Self {
         SafeBoundsConfig {
-            period: twin_model::CYCLE_S,
+            period: crate::CYCLE_S,
             shrink: 1e-6,
             position_decel_fraction: 1.0,
             lost_cycles: 3.0,
@@ -207,7 +208,7 @@ mod tests {
     fn at_rest_far_from_limits_the_interval_is_one_jerk_step_wide() {
         let l = JointLimits::panda();
         let b = safe_bounds(
-            &MotionState::at_rest(Vector7::from(twin_model::Q_START)),
+            &MotionState::at_rest(Vector7::from(crate::Q_START)),
             &l,
             &SafeBoundsConfig::default(),
         );

@@ -1,0 +1,65 @@
+//! Typed services: a queryable that answers with a [`Message`], and the query that asks it.
+
+use std::time::Duration;
+
+use twin_protocol::{encode, encoding, Message, Prefix, Service};
+use zenoh::query::Queryable;
+use zenoh::{Session, Wait};
+
+use crate::{decode_sample, BusError};
+
+/// Answers every query on `service` under `prefix` with `answer()`, encoded with its schema.
+/// The callback runs on zenoh's thread: keep `answer` short.
+pub fn serve<R: Message>(
+    session: &Session,
+    prefix: &Prefix,
+    service: &Service<R>,
+    answer: impl Fn() -> R + Send + Sync + 'static,
+) -> Result<Queryable<()>, BusError> {
+    let key = prefix.service_key(service);
+    let enc = encoding::<R>();
+    session
+        .declare_queryable(key.clone())
+        .callback(move |query| {
+            let mut buf = Vec::new();
+            encode(&answer(), &mut buf);
+            let _ = query
+                .reply(query.key_expr().clone(), buf)
+                .encoding(enc.as_str())
+                .wait();
+        })
+        .wait()
+        .map_err(|e| BusError::Declare {
+            what: "queryable",
+            key,
+            message: e.to_string(),
+        })
+}
+
+/// Asks `service` under `prefix` and returns the first answer that decodes as `R`, or `None`
+/// when nobody answered within `timeout`.
+pub fn query<R: Message>(
+    session: &Session,
+    prefix: &Prefix,
+    service: &Service<R>,
+    timeout: Duration,
+) -> Result<Option<R>, BusError> {
+    let key = prefix.service_key(service);
+    let replies = session
+        .get(key.clone())
+        .timeout(timeout)
+        .wait()
+        .map_err(|e| BusError::Declare {
+            what: "query",
+            key,
+            message: e.to_string(),
+        })?;
+    while let Ok(reply) = replies.recv() {
+        if let Ok(sample) = reply.result() {
+            if let Ok(r) = decode_sample::<R>(sample) {
+                return Ok(Some(r));
+            }
+        }
+    }
+    Ok(None)
+}

@@ -1,0 +1,157 @@
+//! The world's messages: obstacles and tracked bodies, base frame.
+
+use arrayvec::ArrayVec;
+use serde::{Deserialize, Serialize};
+
+use crate::cdr::{Reader, Writer};
+use crate::error::DecodeError;
+use crate::messages::{check_finite, read_header, write_header, BASE_FRAME};
+use crate::{Message, Stamp};
+
+/// A plane `normal . x = offset` in the base frame; the free side is `normal . x > offset`.
+/// The one form of a plane: the scenario's obstacle, the wire message, the cost and the report
+/// all use it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Plane {
+    /// Unit normal, pointing to the free side.
+    pub normal: [f64; 3],
+    /// m.
+    pub offset: f64,
+}
+
+impl Plane {
+    /// Signed distance of point `p` (m): positive on the free side.
+    #[inline]
+    pub fn distance(&self, p: &[f64; 3]) -> f64 {
+        self.normal[0] * p[0] + self.normal[1] * p[1] + self.normal[2] * p[2] - self.offset
+    }
+}
+
+/// Planes a world holds at most: fixed so that a cycle allocates nothing.
+pub const MAX_PLANES: usize = 8;
+
+/// The planes of one cycle, without allocation.
+pub type Planes = ArrayVec<Plane, MAX_PLANES>;
+
+/// The obstacles of the simulated world at one cycle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Obstacles {
+    /// The robot state cycle these belong to.
+    pub seq: u64,
+    pub stamp: Stamp,
+    pub time_s: f64,
+    pub planes: Planes,
+}
+
+impl Message for Obstacles {
+    const TYPE: &'static str = "twin.Obstacles";
+    const VERSION: u16 = 1;
+    const ROS2_PREFIX: Option<&'static str> = None;
+
+    fn write(&self, w: &mut Writer<'_>) {
+        write_header(w, &self.stamp, BASE_FRAME);
+        w.u64(self.seq);
+        w.f64(self.time_s);
+        w.u32(self.planes.len() as u32);
+        for p in &self.planes {
+            w.f64s(&p.normal);
+            w.f64(p.offset);
+        }
+    }
+
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let stamp = read_header(r)?;
+        let seq = r.u64()?;
+        let time_s = r.f64()?;
+        let n = r.seq_len(32)?;
+        if n > MAX_PLANES {
+            return Err(DecodeError::TooMany {
+                field: "planes",
+                len: n,
+                max: MAX_PLANES,
+            });
+        }
+        let mut planes = Planes::new();
+        for _ in 0..n {
+            let p = Plane {
+                normal: r.f64s()?,
+                offset: r.f64()?,
+            };
+            check_finite(Self::TYPE, "planes.normal", &p.normal)?;
+            check_finite(Self::TYPE, "planes.offset", &[p.offset])?;
+            planes.push(p);
+        }
+        Ok(Obstacles {
+            seq,
+            stamp,
+            time_s,
+            planes,
+        })
+    }
+}
+
+/// One capsule of the tracked human body: the segment `a`-`b` (base frame, m) swept by a
+/// sphere of `radius`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Capsule {
+    /// Body segment index (the human-tracker's skeleton numbering).
+    pub segment: u8,
+    pub a: [f64; 3],
+    pub b: [f64; 3],
+    pub radius: f64,
+}
+
+/// The human body as capsules, for the distance cost (filled by the human tracker).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BodyCapsules {
+    pub seq: u64,
+    pub stamp: Stamp,
+    pub capsules: Vec<Capsule>,
+}
+
+impl Message for BodyCapsules {
+    const TYPE: &'static str = "twin.BodyCapsules";
+    const VERSION: u16 = 1;
+    const ROS2_PREFIX: Option<&'static str> = None;
+
+    fn write(&self, w: &mut Writer<'_>) {
+        write_header(w, &self.stamp, BASE_FRAME);
+        w.u64(self.seq);
+        w.u32(self.capsules.len() as u32);
+        for c in &self.capsules {
+            w.u8(c.segment);
+            w.f64s(&c.a);
+            w.f64s(&c.b);
+            w.f64(c.radius);
+        }
+    }
+
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let stamp = read_header(r)?;
+        let seq = r.u64()?;
+        let n = r.seq_len(56)?;
+        let mut capsules = Vec::with_capacity(n);
+        for _ in 0..n {
+            let c = Capsule {
+                segment: r.u8()?,
+                a: r.f64s()?,
+                b: r.f64s()?,
+                radius: r.f64()?,
+            };
+            check_finite(Self::TYPE, "capsules.a", &c.a)?;
+            check_finite(Self::TYPE, "capsules.b", &c.b)?;
+            if !(c.radius.is_finite() && c.radius >= 0.0) {
+                return Err(DecodeError::NonFinite {
+                    message: Self::TYPE,
+                    field: "capsules.radius",
+                });
+            }
+            capsules.push(c);
+        }
+        Ok(BodyCapsules {
+            seq,
+            stamp,
+            capsules,
+        })
+    }
+}

@@ -1,0 +1,473 @@
+//! The simulated Panda node: a thin zenoh shell around [`Twin`].
+//!
+//! Every cycle it publishes the world (obstacles, the wrench on the sensor) and then the robot
+//! state; the controller answers that state with a command carrying its sequence number. In
+//! real time the command must arrive before the next 1 ms tick or the cycle counts as missed;
+//! in lockstep the twin waits for it (up to a timeout; not at all while in reflex, when no
+//! controller commands), so runs are deterministic wherever the nodes are. It serves its
+//! scenario (`scenario`) and recovery (`robot/recover`) as queryables.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+use twin_bus::zenoh::pubsub::Subscriber;
+use twin_bus::zenoh::query::Queryable;
+use twin_bus::zenoh::Session;
+use twin_bus::{on_message, serve, BusError, Pub};
+use twin_model::Vector7;
+use twin_protocol::{
+    topics, Diagnostics, FrankaError, JointVelocityCommand, Obstacles, Prefix, RecoveryReply,
+    RobotMode, RobotState, ScenarioReply, Stamp, Stepping, Wrench,
+};
+use twin_world::{push_window, Percentiles, Report, Scenario, ScenarioError};
+
+use crate::twin::{RobotErrorEvent, Twin};
+
+/// Why the twin could not run.
+#[derive(Debug, Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error("no controller took control within {0:?} (is one running and connected to this twin's endpoint and prefix?)")]
+    NoController(Duration),
+}
+
+/// What the twin node needs besides its session.
+#[derive(Debug, Clone)]
+pub struct SimNodeConfig {
+    pub scenario: Scenario,
+    pub prefix: Prefix,
+    pub stepping: Stepping,
+    /// Cycles to run once a controller has taken control (default: the scenario's duration);
+    /// 0 runs until stopped, keeping the report's metrics but no time series.
+    pub cycles: usize,
+    /// Lockstep: how long a cycle waits for its command before it counts as missed.
+    pub lockstep_timeout: Duration,
+    /// How long to wait for a controller to take control.
+    pub start_timeout: Duration,
+}
+
+impl SimNodeConfig {
+    pub fn new(scenario: Scenario, prefix: Prefix, stepping: Stepping) -> Self {
+        let cycles = (scenario.duration_s / twin_model::CYCLE_S).round() as usize;
+        SimNodeConfig {
+            scenario,
+            prefix,
+            stepping,
+            cycles,
+            lockstep_timeout: Duration::from_millis(500),
+            start_timeout: Duration::from_secs(30),
+        }
+    }
+}
+
+/// How the nodes of a run were connected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Setting {
+    /// One zenoh session for every node (local delivery, no sockets).
+    Shared,
+    /// One session per node, joined over loopback TCP.
+    Isolated,
+    /// One process per node, joined over loopback TCP.
+    Split,
+    /// The twin alone (`twin sim`), its peers elsewhere.
+    External,
+}
+
+/// The report of a run on the twin: the metrics plus what the robot saw.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunReport {
+    #[serde(flatten)]
+    pub report: Report,
+    pub stepping: Stepping,
+    pub setting: Setting,
+    /// Reflexes raised, in order.
+    pub robot_errors: Vec<RobotErrorEvent>,
+    /// Cycles in which no command for the current state arrived in time.
+    pub missed_cycles: u64,
+    /// Robot state published to its command received by the twin (us).
+    pub loop_latency_us: Percentiles,
+    /// The same minus the controller's own computation of each cycle: what the messaging
+    /// costs (us).
+    pub loop_transport_us: Percentiles,
+    /// Samples that did not decode (refused, counted).
+    pub invalid_samples: u64,
+    /// Commands from a second controller while the robot followed another, refused.
+    pub foreign_commands: u64,
+    /// Times the twin's own 1 kHz clock stalled over 5 cycles and was re-based (real time).
+    pub clock_overruns: u64,
+    /// Joint positions and velocities at the end.
+    pub final_q: [f64; 7],
+    pub final_dq: [f64; 7],
+    pub final_mode: RobotMode,
+}
+
+/// Publication times and diagnostics are kept for this many recent cycles.
+const RING: usize = 64;
+
+/// Commands and diagnostics as they arrive, with the latency of each command against its
+/// state's publication. Fixed-size: nothing allocates per cycle (the latency window is
+/// reserved up front).
+struct Inbox {
+    latest: Option<JointVelocityCommand>,
+    /// Latency of `latest` (us), if its state's publication time was known.
+    latest_latency: Option<f64>,
+    published: [(u64, Instant); RING],
+    diagnostics: [Option<Diagnostics>; RING],
+    latencies: Vec<f64>,
+    invalid: u64,
+    /// The controller the robot follows (set by its first applied command, cleared when idle).
+    owner: Option<u64>,
+    /// Commands of other controllers, refused.
+    foreign: u64,
+}
+
+impl Inbox {
+    fn published_at(&self, seq: u64) -> Option<Instant> {
+        let (s, t) = self.published[(seq as usize) % RING];
+        (s == seq).then_some(t)
+    }
+
+    fn diagnostics_of(&self, seq: u64) -> Option<Diagnostics> {
+        self.diagnostics[(seq as usize) % RING].filter(|d| d.seq == seq)
+    }
+
+    /// The command for `seq` if it arrived, its diagnostics, and its latency.
+    fn arrival(&self, seq: u64) -> Arrival {
+        let command = self.latest.filter(|c| c.seq == seq);
+        Arrival {
+            command,
+            diagnostics: command.and_then(|_| self.diagnostics_of(seq)),
+            latency: command.and(self.latest_latency),
+        }
+    }
+}
+
+/// What arrived for one cycle.
+struct Arrival {
+    command: Option<JointVelocityCommand>,
+    diagnostics: Option<Diagnostics>,
+    latency: Option<f64>,
+}
+
+type SharedInbox = Arc<(Mutex<Inbox>, Condvar)>;
+
+/// A lock that survives a panicked holder (the data is plain numbers, always consistent).
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// The twin's 1 kHz clock (real time).
+struct Clock {
+    base: Instant,
+    tick: u64,
+    overruns: u64,
+    period: Duration,
+}
+
+impl Clock {
+    fn new() -> Self {
+        Clock {
+            base: Instant::now(),
+            tick: 0,
+            overruns: 0,
+            period: Duration::from_secs_f64(twin_model::CYCLE_S),
+        }
+    }
+
+    /// Sleeps to the next tick. When this thread itself woke late, the controller still gets
+    /// 0.9 of a cycle after the state's publication (the twin's jitter is not the
+    /// controller's miss), and a stall over 5 cycles re-bases the clock instead of bursting.
+    fn wait(&mut self, published: Instant) {
+        self.tick += 1;
+        let scheduled = self.base + self.period * self.tick as u32;
+        let next = scheduled.max(published + self.period.mul_f64(0.9));
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        }
+        if next > scheduled + self.period * 5 {
+            self.base = next;
+            self.tick = 0;
+            self.overruns += 1;
+        }
+    }
+}
+
+/// The node's subscriptions, services and publishers.
+struct Shell {
+    inbox: SharedInbox,
+    twin: Arc<Mutex<Twin>>,
+    state: Pub<RobotState>,
+    obstacles: Pub<Obstacles>,
+    wrench: Pub<Wrench>,
+    _subscribers: [Subscriber<()>; 2],
+    _services: [Queryable<()>; 2],
+}
+
+impl Shell {
+    fn open(session: &Session, cfg: &SimNodeConfig, twin: Twin) -> Result<Self, SimError> {
+        let p = &cfg.prefix;
+        let inbox: SharedInbox = Arc::new((
+            Mutex::new(Inbox {
+                latest: None,
+                latest_latency: None,
+                published: [(u64::MAX, Instant::now()); RING],
+                diagnostics: [None; RING],
+                latencies: Vec::with_capacity(cfg.cycles.clamp(1, 1 << 20)),
+                invalid: 0,
+                owner: None,
+                foreign: 0,
+            }),
+            Condvar::new(),
+        ));
+        let twin = Arc::new(Mutex::new(twin));
+        let ib = inbox.clone();
+        let commands = on_message(session, p, &topics::ROBOT_COMMAND, move |m, now| {
+            let (mutex, cv) = &*ib;
+            let mut g = lock(mutex);
+            match m {
+                Ok(c) if g.owner.is_some_and(|o| o != c.controller_id) => g.foreign += 1,
+                Ok(c) => {
+                    let latency = g
+                        .published_at(c.seq)
+                        .map(|t| now.duration_since(t).as_secs_f64() * 1e6);
+                    if let Some(us) = latency {
+                        push_window(&mut g.latencies, us);
+                    }
+                    g.latest = Some(c);
+                    g.latest_latency = latency;
+                    cv.notify_all();
+                }
+                Err(_) => g.invalid += 1,
+            }
+        })?;
+        let ib = inbox.clone();
+        let diagnostics = on_message(session, p, &topics::CONTROLLER_DIAGNOSTICS, move |m, _| {
+            let (mutex, cv) = &*ib;
+            let mut g = lock(mutex);
+            match m {
+                Ok(d) => {
+                    g.diagnostics[(d.seq as usize) % RING] = Some(d);
+                    cv.notify_all();
+                }
+                Err(_) => g.invalid += 1,
+            }
+        })?;
+        let tw = twin.clone();
+        let recover = serve(session, p, &topics::ROBOT_RECOVER, move || {
+            let (recovered, cleared, message) = match lock(&tw).recover() {
+                Ok(cleared) => (true, cleared, String::new()),
+                Err(e) => (false, FrankaError::None, e.to_string()),
+            };
+            RecoveryReply {
+                stamp: Stamp::now(),
+                cleared,
+                recovered,
+                message,
+            }
+        })?;
+        let reply = ScenarioReply {
+            stamp: Stamp::now(),
+            name: cfg.scenario.name.clone(),
+            toml: cfg.scenario.to_toml(),
+        };
+        let scenario = serve(session, p, &topics::SCENARIO, move || ScenarioReply {
+            stamp: Stamp::now(),
+            ..reply.clone()
+        })?;
+        Ok(Shell {
+            state: Pub::new(session, p, &topics::ROBOT_STATE)?,
+            obstacles: Pub::new(session, p, &topics::WORLD_OBSTACLES)?,
+            wrench: Pub::new(session, p, &topics::ROBOT_WRENCH)?,
+            inbox,
+            twin,
+            _subscribers: [commands, diagnostics],
+            _services: [recover, scenario],
+        })
+    }
+
+    /// Publishes the world and then the state of cycle `seq`; returns the state and when it
+    /// left.
+    fn publish(
+        &mut self,
+        seq: u64,
+        stepping: Stepping,
+        last_command_seq: u64,
+    ) -> Result<(RobotState, Instant), SimError> {
+        let (state, world) = {
+            let twin = lock(&self.twin);
+            let w = twin.world();
+            (
+                twin.state_message(seq, stepping, last_command_seq),
+                (w.planes.clone(), w.wrench),
+            )
+        };
+        let (planes, wrench) = world;
+        if !planes.is_empty() {
+            self.obstacles.put(&Obstacles {
+                seq,
+                stamp: state.stamp,
+                time_s: state.time_s,
+                planes,
+            })?;
+        }
+        if let Some(w) = wrench {
+            self.wrench.put(&Wrench {
+                seq,
+                stamp: state.stamp,
+                force: [w[0], w[1], w[2]],
+                torque: [w[3], w[4], w[5]],
+            })?;
+        }
+        let published = Instant::now();
+        lock(&self.inbox.0).published[(seq as usize) % RING] = (seq, published);
+        self.state.put(&state)?;
+        Ok((state, published))
+    }
+
+    /// Lockstep: waits for the command answering `seq`, then briefly for its diagnostics (a
+    /// controller that publishes none costs a short wait, not a cycle).
+    fn await_command(&self, seq: u64, timeout: Duration) -> Arrival {
+        let (mutex, cv) = &*self.inbox;
+        let g = lock(mutex);
+        let (g, _) = cv
+            .wait_timeout_while(g, timeout, |g| g.latest.is_none_or(|c| c.seq != seq))
+            .unwrap_or_else(PoisonError::into_inner);
+        let (g, _) = cv
+            .wait_timeout_while(g, Duration::from_millis(20), |g| {
+                g.latest.is_some_and(|c| c.seq == seq) && g.diagnostics_of(seq).is_none()
+            })
+            .unwrap_or_else(PoisonError::into_inner);
+        g.arrival(seq)
+    }
+}
+
+/// Runs the twin on `session` for `cfg.cycles` cycles after a controller takes control (or
+/// until `stop` is set); `progress(cycle, total)` every 100 cycles.
+pub fn run(
+    session: &Session,
+    cfg: &SimNodeConfig,
+    setting: Setting,
+    mut progress: impl FnMut(usize, usize),
+    stop: &AtomicBool,
+) -> Result<RunReport, SimError> {
+    // cycles = 0: no end (until `stop`); the report then keeps its metrics only
+    let endless = cfg.cycles == 0;
+    let twin = Twin::new(&cfg.scenario, true, (!endless).then_some(cfg.cycles))?;
+    let mut shell = Shell::open(session, cfg, twin)?;
+    let mut clock = Clock::new();
+    let mut transport = Vec::with_capacity(cfg.cycles.clamp(1, 1 << 20));
+    let waiting_since = Instant::now();
+    let (mut seq, mut last_command_seq) = (0u64, 0u64);
+    loop {
+        let (state, published) = shell.publish(seq, cfg.stepping, last_command_seq)?;
+        let (started, cycles) = {
+            let t = lock(&shell.twin);
+            (t.started(), t.cycles())
+        };
+        if stop.load(Ordering::Relaxed) || (started && !endless && cycles >= cfg.cycles) {
+            break;
+        }
+        let arrival = match cfg.stepping {
+            // in reflex no controller commands: nothing to wait for
+            Stepping::Lockstep if state.mode == RobotMode::Reflex => {
+                lock(&shell.inbox.0).arrival(seq)
+            }
+            Stepping::Lockstep => {
+                let timeout = if started {
+                    cfg.lockstep_timeout
+                } else {
+                    Duration::from_millis(20)
+                };
+                shell.await_command(seq, timeout)
+            }
+            Stepping::RealTime => {
+                clock.wait(published);
+                lock(&shell.inbox.0).arrival(seq)
+            }
+        };
+        if let (Some(l), Some(d)) = (arrival.latency, arrival.diagnostics) {
+            push_window(&mut transport, (l - d.solve_time_us).max(0.0));
+        }
+        if let Some(c) = &arrival.command {
+            last_command_seq = c.seq;
+        }
+        if state.mode == RobotMode::Idle {
+            // whoever commands an idle robot takes it over
+            lock(&shell.inbox.0).owner = arrival.command.map(|c| c.controller_id);
+        }
+        let dq = arrival.command.map(|c| Vector7::from(c.dq));
+        let cycle_us = arrival.diagnostics.map_or(0.0, |d| d.solve_time_us);
+        let (started, cycles) = {
+            let mut t = lock(&shell.twin);
+            t.step(dq.as_ref(), arrival.diagnostics.as_ref(), cycle_us);
+            (t.started(), t.cycles())
+        };
+        if !started && waiting_since.elapsed() > cfg.start_timeout {
+            return Err(SimError::NoController(cfg.start_timeout));
+        }
+        if started && cycles % 100 == 0 {
+            progress(cycles, cfg.cycles);
+        }
+        seq += 1;
+    }
+    finish(
+        shell,
+        cfg.stepping,
+        setting,
+        clock.overruns,
+        transport,
+        progress,
+    )
+}
+
+fn finish(
+    shell: Shell,
+    stepping: Stepping,
+    setting: Setting,
+    clock_overruns: u64,
+    mut transport: Vec<f64>,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<RunReport, SimError> {
+    let (mut latencies, invalid, foreign) = {
+        let g = lock(&shell.inbox.0);
+        (g.latencies.clone(), g.invalid, g.foreign)
+    };
+    let outcome = {
+        let mut twin = lock(&shell.twin);
+        let cycles = twin.cycles();
+        progress(cycles, cycles);
+        twin.finish()
+    };
+    Ok(RunReport {
+        report: outcome.report,
+        stepping,
+        setting,
+        robot_errors: outcome.robot_errors,
+        missed_cycles: outcome.missed_cycles,
+        loop_latency_us: Percentiles::of(&mut latencies),
+        loop_transport_us: Percentiles::of(&mut transport),
+        invalid_samples: invalid,
+        clock_overruns,
+        foreign_commands: foreign,
+        final_q: outcome.final_state.q.into(),
+        final_dq: outcome.final_state.dq.into(),
+        final_mode: outcome.final_mode,
+    })
+}
+
+/// Asks the twin at `prefix` to clear its reflex; the reply says whether it did.
+pub fn request_recovery(
+    session: &Session,
+    prefix: &Prefix,
+    timeout: Duration,
+) -> Result<Option<RecoveryReply>, BusError> {
+    twin_bus::query(session, prefix, &topics::ROBOT_RECOVER, timeout)
+}

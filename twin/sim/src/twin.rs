@@ -1,0 +1,207 @@
+//! The one robot loop, pure: the simulated Panda ([`SimRobot`]) in its scenario's world, with
+//! the kinematics computed once per cycle and the report recorded as it runs. The zenoh node
+//! and the ideal-arm runner both drive it, so they cannot disagree on what a cycle does.
+
+use nalgebra::UnitQuaternion;
+use serde::{Deserialize, Serialize};
+use twin_model::{Kinematics, Link, MotionState, Panda, Vector7};
+use twin_protocol::{Diagnostics, FrankaError, RobotMode, RobotState, Stamp, Stepping};
+use twin_world::{CycleRecord, Report, ReportBuilder, Scenario, ScenarioError, WorldFrame};
+
+use crate::robot::{RecoverError, SimConfig, SimRobot, TickEvent};
+
+/// A reflex the robot raised.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotErrorEvent {
+    /// Scenario time (s).
+    pub t: f64,
+    /// libfranka's name.
+    pub error: FrankaError,
+}
+
+/// What a finished twin hands over.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwinOutcome {
+    pub report: Report,
+    /// Reflexes raised, in order.
+    pub robot_errors: Vec<RobotErrorEvent>,
+    /// Cycles in which the moving robot got no command and extrapolated.
+    pub missed_cycles: u64,
+    pub final_state: MotionState,
+    pub final_mode: RobotMode,
+}
+
+/// The twin of one scenario.
+pub struct Twin {
+    scenario: Scenario,
+    robot: SimRobot,
+    panda: Panda,
+    /// Kinematics of the robot's current positions.
+    kin: Kinematics,
+    world: WorldFrame,
+    started: bool,
+    report: ReportBuilder,
+    robot_errors: Vec<RobotErrorEvent>,
+    missed_cycles: u64,
+}
+
+impl Twin {
+    /// The robot at rest at the scenario's start pose, with the scenario's bounds; room in the
+    /// report for `expected_cycles`, or an endless run (`None`: metrics only, no time series).
+    pub fn new(
+        scenario: &Scenario,
+        reflexes: bool,
+        expected_cycles: Option<usize>,
+    ) -> Result<Self, ScenarioError> {
+        let cfg = SimConfig {
+            limits: scenario.limits()?,
+            reflexes,
+            ..SimConfig::default()
+        };
+        let q0 = Vector7::from(scenario.start);
+        let panda = Panda::default();
+        let kin = panda.forward_kinematics(&q0);
+        let report = match expected_cycles {
+            Some(n) => ReportBuilder::new(scenario, &kin, n),
+            None => ReportBuilder::new(scenario, &kin, 0).without_time_series(),
+        };
+        Ok(Twin {
+            world: scenario.world_at(0.0),
+            scenario: scenario.clone(),
+            robot: SimRobot::new(q0, cfg),
+            panda,
+            kin,
+            started: false,
+            report,
+            robot_errors: Vec::with_capacity(16),
+            missed_cycles: 0,
+        })
+    }
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    pub fn robot(&self) -> &SimRobot {
+        &self.robot
+    }
+
+    /// Kinematics of the current positions (computed once per cycle, for everyone).
+    pub fn kinematics(&self) -> &Kinematics {
+        &self.kin
+    }
+
+    /// The world of the current cycle.
+    pub fn world(&self) -> &WorldFrame {
+        &self.world
+    }
+
+    /// Scenario time of the current cycle (s); it starts when a controller first commands.
+    pub fn time_s(&self) -> f64 {
+        self.world.time_s
+    }
+
+    /// Whether a controller has commanded yet.
+    pub fn started(&self) -> bool {
+        self.started
+    }
+
+    /// Cycles run since the start.
+    pub fn cycles(&self) -> usize {
+        self.report.cycles()
+    }
+
+    /// The robot state message of the current cycle.
+    pub fn state_message(&self, seq: u64, stepping: Stepping, last_command_seq: u64) -> RobotState {
+        let s = self.robot.state();
+        let flange = self.kin.frame(Link::Flange);
+        let quat = UnitQuaternion::from_rotation_matrix(&flange.rotation);
+        RobotState {
+            seq,
+            stamp: Stamp::now(),
+            time_s: self.world.time_s,
+            q: s.q.into(),
+            dq: s.dq.into(),
+            dq_c: s.dq.into(),
+            ddq_c: s.ddq.into(),
+            flange_position: flange.translation.vector.into(),
+            flange_orientation: [quat.i, quat.j, quat.k, quat.w],
+            mode: self.robot.mode(),
+            error: self.robot.error(),
+            stepping,
+            missed_cycles: self.robot.missed(),
+            last_command_seq,
+        }
+    }
+
+    /// One cycle: the command that arrived for it (if any) with the controller's diagnostics
+    /// of it and its computation time (us). Allocation-free but for a raised reflex.
+    pub fn step(
+        &mut self,
+        command: Option<&Vector7>,
+        diagnostics: Option<&Diagnostics>,
+        cycle_us: f64,
+    ) -> TickEvent {
+        let before = *self.robot.state();
+        let mode = self.robot.mode();
+        let event = self.robot.tick(command);
+        if !self.started && event == TickEvent::Idle {
+            return event;
+        }
+        self.started = true;
+        if command.is_none() && mode == RobotMode::Move {
+            self.missed_cycles += 1;
+        }
+        let violation = match event {
+            TickEvent::Raised(e) => {
+                self.robot_errors.push(RobotErrorEvent {
+                    t: self.world.time_s,
+                    error: e,
+                });
+                (e != FrankaError::CommunicationConstraintsViolation).then_some(e)
+            }
+            TickEvent::Violated(e) => Some(e),
+            _ => None,
+        };
+        let applied = command.is_some()
+            && matches!(
+                event,
+                TickEvent::Applied | TickEvent::Raised(_) | TickEvent::Violated(_)
+            );
+        let kin_next = self.panda.forward_kinematics(&self.robot.state().q);
+        self.report.record(&CycleRecord {
+            t: self.world.time_s,
+            kin: &self.kin,
+            kin_next: &kin_next,
+            q: &before.q,
+            executed: &self.robot.state().dq,
+            world: &self.world,
+            control: if applied { diagnostics } else { None },
+            violation,
+            cycle_us,
+        });
+        self.kin = kin_next;
+        self.world = self
+            .scenario
+            .world_at(self.report.cycles() as f64 * self.robot.period());
+        event
+    }
+
+    /// Clears a reflex once the robot stands still (libfranka's `automaticErrorRecovery`).
+    pub fn recover(&mut self) -> Result<FrankaError, RecoverError> {
+        self.robot.recover()
+    }
+
+    /// The report and what the robot went through; the twin goes on with an empty report
+    /// (a node's services may still hold it).
+    pub fn finish(&mut self) -> TwinOutcome {
+        let fresh = ReportBuilder::new(&self.scenario, &self.kin, 0).without_time_series();
+        TwinOutcome {
+            final_state: *self.robot.state(),
+            final_mode: self.robot.mode(),
+            report: std::mem::replace(&mut self.report, fresh).finish(),
+            robot_errors: std::mem::take(&mut self.robot_errors),
+            missed_cycles: self.missed_cycles,
+        }
+    }
+}

@@ -1,0 +1,126 @@
+//! Command lines shared by the `twin` binary and the runs that start its nodes as child
+//! processes: each is parsed by clap and written back by `to_args`, so a split run's children
+//! get exactly the options their parser reads (a test parses every `to_args` back).
+
+use std::ffi::OsString;
+use std::path::PathBuf;
+
+use twin_bus::ZenohArgs;
+
+/// `twin sim`: the simulated Panda node.
+#[derive(Debug, Clone, PartialEq, clap::Args)]
+pub struct SimArgs {
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+    /// Scenario whose start pose, bounds and world to simulate (and to serve to the other
+    /// nodes); default plane-nsbm.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Wait for each cycle's command instead of ticking at 1 kHz.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Cycles to run once a controller has taken control (default: the scenario's);
+    /// 0 runs until Ctrl-C (the report then has no time series).
+    #[arg(long)]
+    pub cycles: Option<usize>,
+    /// Seconds to wait for a controller.
+    #[arg(long, default_value_t = 60.0)]
+    pub wait_s: f64,
+    /// Write the JSON report here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl SimArgs {
+    /// The command line that parses back into these options.
+    pub fn to_args(&self) -> Vec<OsString> {
+        let mut a = self.zenoh.to_args();
+        if let Some(p) = &self.scenario {
+            a.extend(["--scenario".into(), p.into()]);
+        }
+        if self.lockstep {
+            a.push("--lockstep".into());
+        }
+        if let Some(c) = self.cycles {
+            a.extend(["--cycles".into(), c.to_string().into()]);
+        }
+        a.extend(["--wait-s".into(), self.wait_s.to_string().into()]);
+        if let Some(p) = &self.report {
+            a.extend(["--report".into(), p.into()]);
+        }
+        if self.quiet {
+            a.push("--quiet".into());
+        }
+        a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+    use controller::node::ControllerArgs;
+
+    #[derive(Parser)]
+    struct Sim {
+        #[command(flatten)]
+        args: SimArgs,
+    }
+
+    #[derive(Parser)]
+    struct Ctl {
+        #[command(flatten)]
+        args: ControllerArgs,
+    }
+
+    fn zenoh() -> ZenohArgs {
+        ZenohArgs {
+            connect: vec!["tcp/127.0.0.1:1".into(), "tcp/127.0.0.1:2".into()],
+            listen: vec!["tcp/127.0.0.1:3".into()],
+            mode: Some(twin_bus::Mode::Client),
+            zenoh_config: Some("/tmp/z config.json5".into()),
+            prefix: "lab/twin2".into(),
+        }
+    }
+
+    #[test]
+    fn child_command_lines_parse_back_into_the_same_options() {
+        let sim = SimArgs {
+            zenoh: zenoh(),
+            scenario: Some("data/scenarios/welding-nsbm.toml".into()),
+            lockstep: true,
+            cycles: Some(0),
+            wait_s: 12.5,
+            report: Some("/tmp/r.json".into()),
+            quiet: true,
+        };
+        let argv = std::iter::once(OsString::from("sim")).chain(sim.to_args());
+        assert_eq!(Sim::parse_from(argv).args, sim);
+        let bare = SimArgs {
+            zenoh: ZenohArgs {
+                prefix: "twin".into(),
+                ..ZenohArgs::default()
+            },
+            scenario: None,
+            lockstep: false,
+            cycles: None,
+            wait_s: 60.0,
+            report: None,
+            quiet: false,
+        };
+        assert_eq!(Sim::parse_from(["sim"]).args, bare);
+
+        let ctl = ControllerArgs {
+            zenoh: zenoh(),
+            scenario: None,
+            deadline_ms: 2.5,
+            allow_unbounded_gpm: true,
+            wait_s: 3.0,
+        };
+        let argv = std::iter::once(OsString::from("controller")).chain(ctl.to_args());
+        assert_eq!(Ctl::parse_from(argv).args, ctl);
+    }
+}

@@ -1,0 +1,35 @@
+//! The world every node shares, below the controller and the twin: the scenario schema with
+//! its validation ([`scenario`]), what the world holds at each instant ([`timeline`]: obstacle
+//! planes and the wrench now, people and the operator as they arrive), what the scenario asks
+//! of the controller as plain data ([`control`]), and the run report's metrics ([`report`]).
+//!
+//! Pure: no zenoh, no clock. The twin publishes the world a scenario describes; the
+//! controller reads it back from the wire into the same types; the report measures the run
+//! against it.
+//!
+//! ```
+//! use twin_world::Scenario;
+//! let s = twin_world::load_or_default(None).unwrap();
+//! let frame = s.world_at(0.5);
+//! // the thesis's plane, x = -0.5 m moving at 0.4 m/s
+//! assert!((frame.planes[0].offset + 0.3).abs() < 1e-12);
+//! let again = Scenario::from_toml_str(&s.to_toml(), "served").unwrap();
+//! assert_eq!(again, s);
+//! ```
+
+pub mod control;
+pub mod counts;
+pub mod report;
+pub mod scenario;
+pub mod timeline;
+
+pub use control::{Activation, AdmittanceMode, Method, SolverChoice};
+pub use counts::{CountKey, Counts};
+pub use report::{
+    push_window, CycleRecord, CycleStatus, Percentiles, Report, ReportBuilder, Sample,
+};
+pub use scenario::{
+    load_or_default, BoundOverride, CostSpec, EeCommand, Obstacle, Scenario, ScenarioError,
+    TaskPreset, TaskSpec, DEFAULT_SCENARIO,
+};
+pub use timeline::WorldFrame;

@@ -1,0 +1,399 @@
+//! Scenarios (TOML, shipped in `data/scenarios/`): the start pose, the task, what the end
+//! effector is asked to do, the world's obstacles, the null-space cost and method. Loaded in
+//! three steps (`from_file` -> `from_toml_str` -> `validate`), every error naming the field.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+use twin_model::{Bound, JointLimits, Link, TaskFrame, TaskSelection, Vector7};
+
+use crate::control::{Activation, AdmittanceMode, Method, SolverChoice};
+
+/// The default scenario (the thesis's plane case with NSBM), embedded so every command works
+/// from any directory.
+pub const DEFAULT_SCENARIO: &str = include_str!("../../../data/scenarios/plane-nsbm.toml");
+
+/// Loads `path`, or the embedded default when none is given.
+pub fn load_or_default(path: Option<&Path>) -> Result<Scenario, ScenarioError> {
+    match path {
+        Some(p) => Scenario::from_file(p),
+        None => Scenario::from_toml_str(DEFAULT_SCENARIO, "embedded plane-nsbm.toml"),
+    }
+}
+
+/// Why a scenario could not be loaded.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ScenarioError {
+    #[error("cannot read scenario {path}: {message}")]
+    Io { path: String, message: String },
+    #[error("scenario {source_name}: {message}")]
+    Parse {
+        source_name: String,
+        message: String,
+    },
+    /// A number outside the range its field allows.
+    #[error("scenario {source_name}: `{field}` must be in {allowed}, got {got}")]
+    OutOfRange {
+        source_name: String,
+        field: String,
+        allowed: &'static str,
+        got: f64,
+    },
+    /// A field that contradicts the model or another field.
+    #[error("scenario {source_name}: `{field}`: {message}")]
+    Invalid {
+        source_name: String,
+        field: String,
+        message: String,
+    },
+}
+
+/// The named task presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskPreset {
+    /// The full 6-D twist (the end effector holds position and orientation).
+    Full,
+    /// 5-D: the welding tip may spin about the tool's y (thesis case study 2).
+    Welding,
+}
+
+/// Task rows: a preset or explicit rows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged, try_from = "RawTask")]
+pub enum TaskSpec {
+    /// `"full"` or `"welding"`.
+    Preset(TaskPreset),
+    /// Explicit rows (vx, vy, vz, wx, wy, wz) and frame.
+    Rows {
+        rows: [bool; 6],
+        #[serde(default)]
+        frame: TaskFrame,
+    },
+}
+
+/// A task as written, before its preset name is checked (so an unknown name gets a message
+/// that lists the known ones, not serde's "did not match any variant").
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawTask {
+    Name(String),
+    Rows {
+        rows: [bool; 6],
+        #[serde(default)]
+        frame: TaskFrame,
+    },
+}
+
+impl TryFrom<RawTask> for TaskSpec {
+    type Error = String;
+    fn try_from(raw: RawTask) -> Result<Self, String> {
+        match raw {
+            RawTask::Name(n) => match n.as_str() {
+                "full" => Ok(TaskSpec::Preset(TaskPreset::Full)),
+                "welding" => Ok(TaskSpec::Preset(TaskPreset::Welding)),
+                other => Err(format!(
+                    "unknown task preset `{other}` (use \"full\", \"welding\" or {{ rows = [...], frame = ... }})"
+                )),
+            },
+            RawTask::Rows { rows, frame } => Ok(TaskSpec::Rows { rows, frame }),
+        }
+    }
+}
+
+impl TaskSpec {
+    /// The task rows this names.
+    pub fn selection(&self) -> TaskSelection {
+        match self {
+            TaskSpec::Preset(TaskPreset::Full) => TaskSelection::full(),
+            TaskSpec::Preset(TaskPreset::Welding) => TaskSelection::welding(),
+            TaskSpec::Rows { rows, frame } => TaskSelection {
+                rows: *rows,
+                frame: *frame,
+            },
+        }
+    }
+}
+
+/// What the end effector is asked to do.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum EeCommand {
+    /// Hold position and orientation (the case studies).
+    Hold,
+    /// A constant base-frame twist (m/s, rad/s) from `from_s` to `to_s`.
+    Twist {
+        twist: [f64; 6],
+        #[serde(default)]
+        from_s: f64,
+        #[serde(default = "infinity")]
+        to_s: f64,
+    },
+    /// Admittance control on a constant wrench (sensor frame = flange) from `from_s` to `to_s`.
+    Admittance {
+        mode: AdmittanceMode,
+        wrench: [f64; 6],
+        #[serde(default)]
+        from_s: f64,
+        #[serde(default = "infinity")]
+        to_s: f64,
+    },
+}
+
+fn infinity() -> f64 {
+    f64::INFINITY
+}
+
+/// The moving obstacle of the world.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Obstacle {
+    None,
+    /// A plane `normal . x = offset`, its offset moving at `speed` from `start_offset` until it
+    /// reaches `stop_offset` (thesis section 3.3: x = -0.5 m to -0.1 m at 0.4 m/s).
+    Plane {
+        normal: [f64; 3],
+        start_offset: f64,
+        speed: f64,
+        stop_offset: f64,
+    },
+}
+
+/// The null-space cost.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum CostSpec {
+    None,
+    /// Distance of a link's origin to the obstacle plane (default link 4, as the thesis).
+    PlaneDistance {
+        #[serde(default = "default_link")]
+        link: Link,
+    },
+    JointLimits,
+    Manipulability,
+}
+
+fn default_link() -> Link {
+    Link::Link4
+}
+
+/// One bound overridden: joint (1-based), which bound, new value.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BoundOverride {
+    pub joint: usize,
+    pub bound: Bound,
+    pub value: f64,
+}
+
+/// A scenario file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub duration_s: f64,
+    /// Start pose (rad), at rest.
+    pub start: [f64; 7],
+    pub method: Method,
+    #[serde(default = "default_task")]
+    pub task: TaskSpec,
+    #[serde(default = "default_ee")]
+    pub ee_command: EeCommand,
+    #[serde(default = "default_obstacle")]
+    pub obstacle: Obstacle,
+    #[serde(default = "default_cost")]
+    pub cost: CostSpec,
+    #[serde(default)]
+    pub activation: Activation,
+    #[serde(default)]
+    pub solver: SolverChoice,
+    #[serde(default)]
+    pub bound_overrides: Vec<BoundOverride>,
+    /// Lost commands in a row the bounds tolerate (see `SafeBoundsConfig::lost_cycles`);
+    /// default 3 as libfranka; 0 gives the thesis's bounds exactly.
+    #[serde(default)]
+    pub lost_cycles: Option<f64>,
+}
+
+fn default_task() -> TaskSpec {
+    TaskSpec::Preset(TaskPreset::Full)
+}
+fn default_ee() -> EeCommand {
+    EeCommand::Hold
+}
+fn default_obstacle() -> Obstacle {
+    Obstacle::None
+}
+fn default_cost() -> CostSpec {
+    CostSpec::None
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Parses and validates TOML text; `source_name` names it in errors.
+    pub fn from_toml_str(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
+        let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            source_name: source_name.into(),
+            message: e.to_string(),
+        })?;
+        s.validate(source_name)?;
+        Ok(s)
+    }
+
+    /// The scenario as TOML (what the twin serves to the nodes that fetch it).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# not representable as TOML: {e}"))
+    }
+
+    /// Checks every field against its range and the model; `source_name` names the file.
+    pub fn validate(&self, source_name: &str) -> Result<(), ScenarioError> {
+        let range = |field: &str, allowed: &'static str, got: f64| ScenarioError::OutOfRange {
+            source_name: source_name.into(),
+            field: field.into(),
+            allowed,
+            got,
+        };
+        let invalid = |field: &str, message: String| ScenarioError::Invalid {
+            source_name: source_name.into(),
+            field: field.into(),
+            message,
+        };
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0 && self.duration_s <= 3600.0) {
+            return Err(range("duration_s", "(0, 3600] s", self.duration_s));
+        }
+        self.task
+            .selection()
+            .validate()
+            .map_err(|e| invalid("task", e.to_string()))?;
+        let limits = self.limits_in(source_name)?;
+        limits
+            .validate()
+            .map_err(|e| invalid("bound_overrides", e.to_string()))?;
+        if let Err(v) = limits.check_position(&Vector7::from(self.start)) {
+            return Err(invalid("start", v.to_string()));
+        }
+        if let Some(n) = self.lost_cycles {
+            if !(n.is_finite() && (0.0..=20.0).contains(&n)) {
+                return Err(range("lost_cycles", "[0, 20]", n));
+            }
+        }
+        let a = self.activation;
+        if !(a.on.is_finite() && a.off.is_finite() && a.on < a.off) {
+            return Err(invalid(
+                "activation",
+                format!("needs finite on < off, got on = {}, off = {}", a.on, a.off),
+            ));
+        }
+        if let Method::Gpm { gain, .. } = self.method {
+            if !gain.is_finite() {
+                return Err(range("method.gain", "finite numbers", gain));
+            }
+        }
+        self.validate_commands(source_name)?;
+        if let Obstacle::Plane {
+            normal,
+            start_offset,
+            speed,
+            stop_offset,
+        } = &self.obstacle
+        {
+            for (i, v) in normal.iter().enumerate() {
+                if !v.is_finite() {
+                    return Err(range(
+                        &format!("obstacle.normal[{i}]"),
+                        "finite numbers",
+                        *v,
+                    ));
+                }
+            }
+            let n = (normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2]).sqrt();
+            if n < 1e-9 {
+                return Err(invalid("obstacle.normal", "must not be zero".into()));
+            }
+            for (field, v) in [
+                ("obstacle.start_offset", start_offset),
+                ("obstacle.speed", speed),
+                ("obstacle.stop_offset", stop_offset),
+            ] {
+                if !v.is_finite() {
+                    return Err(range(field, "finite numbers", *v));
+                }
+            }
+        }
+        if matches!(self.cost, CostSpec::PlaneDistance { .. }) && self.obstacle == Obstacle::None {
+            return Err(invalid(
+                "cost",
+                "plane_distance needs an obstacle of kind plane".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_commands(&self, source_name: &str) -> Result<(), ScenarioError> {
+        let (values, field): (&[f64], &str) = match &self.ee_command {
+            EeCommand::Hold => return Ok(()),
+            EeCommand::Twist { twist, .. } => (twist, "ee_command.twist"),
+            EeCommand::Admittance { wrench, .. } => (wrench, "ee_command.wrench"),
+        };
+        for (i, v) in values.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(ScenarioError::OutOfRange {
+                    source_name: source_name.into(),
+                    field: format!("{field}[{i}]"),
+                    allowed: "finite numbers",
+                    got: *v,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Table 3.1 with the scenario's overrides.
+    pub fn limits(&self) -> Result<JointLimits, ScenarioError> {
+        self.limits_in(&self.name)
+    }
+
+    fn limits_in(&self, source_name: &str) -> Result<JointLimits, ScenarioError> {
+        let mut l = JointLimits::panda();
+        for (k, o) in self.bound_overrides.iter().enumerate() {
+            if !(1..=7).contains(&o.joint) {
+                return Err(ScenarioError::OutOfRange {
+                    source_name: source_name.into(),
+                    field: format!("bound_overrides[{k}].joint"),
+                    allowed: "1..=7",
+                    got: o.joint as f64,
+                });
+            }
+            let i = o.joint - 1;
+            match o.bound {
+                Bound::Velocity => l.dq_max[i] = o.value,
+                Bound::Acceleration => l.ddq_max[i] = o.value,
+                Bound::Jerk => l.dddq_max[i] = o.value,
+                Bound::Position => {
+                    return Err(ScenarioError::Invalid {
+                        source_name: source_name.into(),
+                        field: format!("bound_overrides[{k}].bound"),
+                        message: "position bounds cannot be overridden, only rates".into(),
+                    })
+                }
+            }
+        }
+        Ok(l)
+    }
+
+    /// The task rows.
+    pub fn task_selection(&self) -> TaskSelection {
+        self.task.selection()
+    }
+}
