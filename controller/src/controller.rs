@@ -5,52 +5,17 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 use twin_model::{
-    JointLimits, Kinematics, Matrix7, MotionState, NullSpaceBasis, Panda, TaskJacobian,
-    TaskSelection, Vector6, Vector7,
+    Kinematics, Matrix7, MotionState, NullSpaceBasis, Panda, TaskJacobian, Vector6, Vector7,
 };
 
+pub use crate::config::ControllerConfig;
 use crate::cost::{Cost, CostEval};
+use crate::projection::nearest_in_null_space;
 use crate::solver::{
     solve_interval, NullProblem, NullSolver, Objective, SolveStatus, SolverKind, MAX_VARS,
 };
-use twin_model::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};
+use twin_model::{safe_bounds, stop_command, SafeBounds};
 pub use twin_world::{Activation, Method, SolverChoice};
-
-/// Controller settings; every field has the thesis's default.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ControllerConfig {
-    /// Null-space method; default NSBM.
-    pub method: Method,
-    /// Task rows; default the full 6-D twist.
-    pub task: TaskSelection,
-    /// Joint bounds; default Table 3.1.
-    pub limits: JointLimits,
-    /// Safe-bound settings.
-    pub bounds: SafeBoundsConfig,
-    /// Activation thresholds.
-    pub activation: Activation,
-    /// Solver selection; default exact solvers where they exist.
-    pub solver: SolverChoice,
-    /// Manipulability under which the damped pseudo-inverse is used (default 0.01).
-    pub damping_threshold: f64,
-    /// Damping factor lambda of the damped pseudo-inverse (default 0.05).
-    pub damping: f64,
-}
-
-impl Default for ControllerConfig {
-    fn default() -> Self {
-        ControllerConfig {
-            method: Method::Nsbm,
-            task: TaskSelection::full(),
-            limits: JointLimits::panda(),
-            bounds: SafeBoundsConfig::default(),
-            activation: Activation::default(),
-            solver: SolverChoice::Auto,
-            damping_threshold: 0.01,
-            damping: 0.05,
-        }
-    }
-}
 
 /// An input the controller refused; the cycle then commands the jerk-limited stop.
 #[derive(Debug, Clone, Copy, PartialEq, Error, Serialize, Deserialize)]
@@ -531,61 +496,4 @@ impl Controller {
         let x = nearest_in_null_space(t, &columns, vars, bounds);
         Some(finish(&x, t, diag))
     }
-}
-
-/// The x minimising the squared distance of `t + N x` to the box `[lo, hi]`: a convex
-/// piecewise quadratic, solved exactly by active-set Gauss-Newton (each step is the least
-/// squares on the rows outside the box; a few steps settle the active set).
-fn nearest_in_null_space(
-    t: &Vector7,
-    columns: &Matrix7,
-    vars: usize,
-    bounds: &SafeBounds,
-) -> [f64; MAX_VARS] {
-    let mid = (bounds.lo + bounds.hi) * 0.5;
-    // start from the projection of the box centre onto the affine null space
-    let mut x = [0.0; MAX_VARS];
-    let start = columns.tr_mul(&(mid - t));
-    x[..vars].copy_from_slice(&start.as_slice()[..vars]);
-    for _ in 0..12 {
-        let v = (0..vars).fold(*t, |acc, j| acc + columns.column(j) * x[j]);
-        let mut h = nalgebra::Matrix6::<f64>::zeros();
-        let mut g = nalgebra::Vector6::<f64>::zeros();
-        let mut any = false;
-        for i in 0..7 {
-            let r = if v[i] > bounds.hi[i] {
-                v[i] - bounds.hi[i]
-            } else if v[i] < bounds.lo[i] {
-                v[i] - bounds.lo[i]
-            } else {
-                continue;
-            };
-            any = true;
-            for a in 0..vars {
-                g[a] += columns[(i, a)] * r;
-                for b in 0..vars {
-                    h[(a, b)] += columns[(i, a)] * columns[(i, b)];
-                }
-            }
-        }
-        if !any {
-            break;
-        }
-        for a in vars..6 {
-            h[(a, a)] = 1.0;
-        }
-        for a in 0..vars {
-            h[(a, a)] += 1e-12;
-        }
-        let Some(step) = h.cholesky().map(|c| c.solve(&g)) else {
-            break;
-        };
-        for a in 0..vars {
-            x[a] -= step[a];
-        }
-        if step.norm() < 1e-12 {
-            break;
-        }
-    }
-    x
 }

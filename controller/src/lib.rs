@@ -20,8 +20,10 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod admittance;
+mod config;
 pub mod controller;
 pub mod cost;
+mod projection;
 pub mod scenario;
 pub mod solver;
 pub mod wire;

@@ -5,7 +5,7 @@
 //!
 //! Exact solvers handle one variable (interval intersection) and two (vertex enumeration of a
 //! polygon with at most 18 edges); clarabel handles any size, built once per size and updated in
-//! place each cycle (presolve off, structural zeros kept, REFERENCE.md section 6).
+//! place each cycle (presolve off, structural zeros kept; `docs/conventions.md`, "Solvers").
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{

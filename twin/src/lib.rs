@@ -1,6 +1,6 @@
 //! The digital twin's launcher: runs that wire the nodes together ([`run`]: the simulated
 //! Panda of `twin-sim` and the controller node, in one process or several), the ideal-arm
-//! runner without zenoh ([`ideal`]), and tools ([`echo`], [`bench`]). The `twin` binary is a
+//! runner without zenoh ([`ideal`]), and tools ([`echo`], [`bench`](mod@bench)). The `twin` binary is a
 //! thin command line over these; this is the one crate that depends on every other.
 
 pub mod bench;

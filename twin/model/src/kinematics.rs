@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::{EndEffector, JointLimits, Matrix3x7, Matrix6x7, Pose, Vector7};
 
 /// One row of the modified-DH table: `T(i-1 -> i) = RotX(alpha) TransX(a) RotZ(theta_i) TransZ(d)`
-/// (thesis (2.2)-(2.4); REFERENCE.md section 1).
+/// (thesis (2.2)-(2.4); the table and its conventions are in `docs/conventions.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DH {
     /// Link length a_{i-1} along the previous x axis (m).

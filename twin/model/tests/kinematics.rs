@@ -141,7 +141,7 @@ fn five_row_welding_task_has_a_two_dimensional_null_space() {
     }
 }
 
-/// REFERENCE.md section 1: for w = -(x4 - x_plane) the gradient at q0 is [0, -0.2818, 0, ...];
+/// `docs/conventions.md` (the thesis start pose): for w = -(x4 - x_plane) the gradient at q0 is [0, -0.2818, 0, ...];
 /// its projection on the 6-D task's null space vanishes at q1 = 0 and is about 1.5e-2 at q1 = 0.1,
 /// so GPM cannot move from q0 whatever its gain.
 #[test]

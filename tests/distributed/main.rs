@@ -1,0 +1,164 @@
+//! The nodes as separate processes over zenoh: the real `twin` binary (built by cargo for this
+//! test) running `twin sim` and `twin controller`, joined over TCP on loopback, against the
+//! same scenario in one process; a controller killed mid-run; a robot driven past each bound;
+//! two network namespaces joined by a veth pair where the machine lets us create them.
+//!
+//! Compiled as an integration test of the `twin` package (see twin/Cargo.toml) so that cargo
+//! builds the binary and hands its path over in `CARGO_BIN_EXE_twin`.
+
+mod faults;
+mod lifecycle;
+mod lockstep;
+mod network;
+
+pub(crate) use std::io::Write;
+pub(crate) use std::path::{Path, PathBuf};
+pub(crate) use std::process::{Child, Command, Stdio};
+pub(crate) use std::time::{Duration, Instant};
+
+pub(crate) use twin_bus::zenoh::{Session, Wait};
+pub(crate) use twin_bus::{config_with, free_loopback_endpoint, open, Pub, Received, Sub};
+pub(crate) use twin_model::{JointLimits, MotionCheck, MotionState, Vector7};
+pub(crate) use twin_protocol::{
+    topics, FrankaError, JointVelocityCommand, Prefix, RobotMode, RobotState, Stamp,
+};
+pub(crate) use twin_sim::{RunReport, Setting};
+
+pub(crate) const TWIN: &str = env!("CARGO_BIN_EXE_twin");
+
+/// Tests that run the twin on its real-time clock take turns: the machine has two cores, and
+/// a stall of 20 ms is a `communication_constraints_violation` by design.
+pub(crate) static REAL_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+pub(crate) fn real_time_turn() -> std::sync::MutexGuard<'static, ()> {
+    REAL_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Kills the process when the test ends, passed or not.
+pub(crate) struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+pub(crate) fn spawn(args: &[&str]) -> Proc {
+    Proc(
+        Command::new(TWIN)
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("twin binary"),
+    )
+}
+
+pub(crate) fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("twin-tests-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+pub(crate) fn wait(p: &mut Proc, limit: Duration) -> std::process::ExitStatus {
+    let until = Instant::now() + limit;
+    loop {
+        if let Some(s) = p.0.try_wait().unwrap() {
+            return s;
+        }
+        assert!(Instant::now() < until, "process did not end in {limit:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+pub(crate) fn read_report(path: &Path) -> RunReport {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Runs `twin ARGS --quiet --report FILE` to its end and reads the report.
+pub(crate) fn twin_report(name: &str, args: &[&str]) -> RunReport {
+    let path = tmp(name);
+    let mut p = spawn(&[args, &["--quiet", "--report", path.to_str().unwrap()]].concat());
+    assert!(
+        wait(&mut p, Duration::from_secs(120)).success(),
+        "twin {args:?}"
+    );
+    read_report(&path)
+}
+
+/// Everything that depends on the motion, not on timing.
+pub(crate) fn assert_same_motion(a: &RunReport, b: &RunReport) {
+    assert_same_report_motion(&a.report, &b.report);
+    assert_eq!(a.robot_errors, b.robot_errors);
+    assert_eq!(a.missed_cycles, b.missed_cycles);
+    assert_eq!(a.final_q, b.final_q);
+}
+
+/// The motion and the metrics that follow from it, cycle by cycle, bit for bit.
+pub(crate) fn assert_same_report_motion(ra: &twin_world::Report, rb: &twin_world::Report) {
+    assert_eq!(ra.scenario, rb.scenario);
+    assert_eq!(ra.cycles, rb.cycles);
+    assert_eq!(ra.status_counts, rb.status_counts);
+    assert_eq!(ra.solver_counts, rb.solver_counts);
+    assert_eq!(ra.min_distance_m, rb.min_distance_m);
+    assert_eq!(ra.min_capsule_distance_m, rb.min_capsule_distance_m);
+    assert_eq!(ra.ee_drift_position_m, rb.ee_drift_position_m);
+    assert_eq!(ra.ee_drift_orientation_rad, rb.ee_drift_orientation_rad);
+    assert_eq!(ra.mean_distance_increase_m, rb.mean_distance_increase_m);
+    assert_eq!(ra.time_series.len(), rb.time_series.len());
+    for (sa, sb) in ra.time_series.iter().zip(&rb.time_series) {
+        assert_eq!(sa.t, sb.t);
+        assert_eq!(sa.q, sb.q, "q at t = {}", sa.t);
+        assert_eq!(sa.dq, sb.dq, "dq at t = {}", sa.t);
+        assert_eq!(sa.distance, sb.distance, "distance at t = {}", sa.t);
+        assert_eq!(
+            sa.coefficients, sb.coefficients,
+            "coefficients at t = {}",
+            sa.t
+        );
+        assert_eq!(sa.status, sb.status);
+    }
+}
+
+pub(crate) fn shipped(name: &str) -> String {
+    format!(
+        "{}/../data/scenarios/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+/// A test session on the twin's endpoint that records robot states.
+pub(crate) fn observer(ep: &str) -> (Session, Sub<RobotState>) {
+    let s = open(config_with(&[], &[ep.to_string()]).unwrap()).unwrap();
+    let sub = Sub::<RobotState>::new(&s, &Prefix::default(), &topics::ROBOT_STATE).unwrap();
+    (s, sub)
+}
+
+pub(crate) fn next_state(sub: &mut Sub<RobotState>, limit: Duration) -> RobotState {
+    let until = Instant::now() + limit;
+    loop {
+        match sub.recv_timeout(Duration::from_millis(100)) {
+            Received::Message(m) => return m,
+            Received::Invalid(e) => panic!("invalid robot state: {e}"),
+            Received::Timeout => assert!(Instant::now() < until, "no robot state in {limit:?}"),
+        }
+    }
+}
+
+/// A slow, steady end-effector motion: the arm moves, far from every bound.
+pub(crate) fn slow_scenario() -> PathBuf {
+    let path = tmp("slow.toml");
+    let mut f = std::fs::File::create(&path).unwrap();
+    writeln!(
+        f,
+        r#"name = "slow-line"
+duration_s = 20.0
+start = [0.0, -0.7854, 0.0, -2.3562, 0.0, 2.0071, 0.0]
+method = {{ kind = "none" }}
+ee_command = {{ kind = "twist", twist = [0.0, 0.02, 0.0, 0.0, 0.0, 0.0] }}
+"#
+    )
+    .unwrap();
+    path
+}

@@ -1,0 +1,177 @@
+//! Networks: twin echo from outside, two network namespaces, nodes meeting through a router.
+
+use super::*;
+
+#[test]
+fn twin_echo_prints_live_decoded_states_of_a_run() {
+    let _turn = real_time_turn();
+    let ep = free_loopback_endpoint().unwrap();
+    let _run = spawn(&["run", "--quiet", "--listen", &ep, "--cycles", "20000"]);
+    let out = Command::new(TWIN)
+        .args([
+            "echo",
+            "twin/robot/state",
+            "--connect",
+            &ep,
+            "--count",
+            "3",
+            "--timeout-s",
+            "60",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3, "{text}");
+    for l in &lines {
+        assert_eq!(l["key"], "twin/robot/state");
+        assert_eq!(l["message"]["type"], "RobotState");
+        assert_eq!(l["message"]["q"].as_array().unwrap().len(), 7);
+    }
+}
+
+/// Network namespaces joined by a veth pair: the twin in one, the controller in the other.
+struct Netns(Vec<String>);
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        for n in &self.0 {
+            let _ = Command::new("ip").args(["netns", "del", n]).status();
+        }
+    }
+}
+
+fn ip(args: &[&str]) -> Result<(), String> {
+    let out = Command::new("ip")
+        .args(args)
+        .output()
+        .map_err(|e| format!("cannot run ip: {e}"))?;
+    if out.status.success() {
+        Ok(())
+    } else {
+        Err(format!(
+            "ip {}: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&out.stderr).trim()
+        ))
+    }
+}
+
+fn make_namespaces(a: &str, b: &str) -> Result<Netns, String> {
+    let guard = Netns(vec![a.into(), b.into()]);
+    ip(&["netns", "add", a])?;
+    ip(&["netns", "add", b])?;
+    let (va, vb) = (format!("{a}v"), format!("{b}v"));
+    ip(&["link", "add", &va, "type", "veth", "peer", "name", &vb])?;
+    ip(&["link", "set", &va, "netns", a])?;
+    ip(&["link", "set", &vb, "netns", b])?;
+    ip(&["-n", a, "addr", "add", "10.77.0.1/24", "dev", &va])?;
+    ip(&["-n", b, "addr", "add", "10.77.0.2/24", "dev", &vb])?;
+    for (ns, dev) in [(a, &va), (b, &vb)] {
+        ip(&["-n", ns, "link", "set", dev, "up"])?;
+        ip(&["-n", ns, "link", "set", "lo", "up"])?;
+    }
+    Ok(guard)
+}
+
+#[test]
+fn twin_and_controller_in_two_network_namespaces() {
+    let id = std::process::id() % 100_000;
+    let (a, b) = (format!("twa{id}"), format!("twb{id}"));
+    let _ns = match make_namespaces(&a, &b) {
+        Ok(ns) => ns,
+        Err(reason) => {
+            println!("SKIPPED: network namespaces unavailable here ({reason})");
+            return;
+        }
+    };
+    let report = tmp("netns.json");
+    let mut sim = Proc(
+        Command::new("ip")
+            .args(["netns", "exec", &a, TWIN, "sim", "--lockstep", "--quiet"])
+            .args([
+                "--listen",
+                "tcp/10.77.0.1:7447",
+                "--scenario",
+                &shipped("welding-nsbm"),
+                "--cycles",
+                "800",
+                "--report",
+            ])
+            .arg(&report)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let _ctl = Proc(
+        Command::new("ip")
+            .args([
+                "netns",
+                "exec",
+                &b,
+                TWIN,
+                "controller",
+                "--connect",
+                "tcp/10.77.0.1:7447",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    assert!(wait(&mut sim, Duration::from_secs(120)).success());
+    let r = read_report(&report);
+    assert_eq!(r.report.cycles, 800);
+    assert_eq!(r.missed_cycles, 0);
+    assert!(r.robot_errors.is_empty());
+
+    // the controller in the other namespace fetched the welding case from the twin, and the
+    // same 800 cycles in one process move the arm identically
+    assert_eq!(r.report.scenario, "welding-nsbm");
+    let local = twin_report(
+        "netns-local.json",
+        &[
+            "run",
+            &shipped("welding-nsbm"),
+            "--lockstep",
+            "--cycles",
+            "800",
+        ],
+    );
+    assert_same_motion(&local, &r);
+}
+
+#[test]
+fn nodes_meet_through_a_twin_router() {
+    let ep = free_loopback_endpoint().unwrap();
+    let _router = spawn(&["router", "--listen", &ep]);
+    let report = tmp("router.json");
+    // both nodes are clients of the router: neither listens, the router joins them
+    let mut sim = spawn(&[
+        "sim",
+        "--lockstep",
+        "--quiet",
+        "--mode",
+        "client",
+        "--connect",
+        &ep,
+        "--cycles",
+        "500",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let _ctl = spawn(&["controller", "--mode", "client", "--connect", &ep]);
+    assert!(wait(&mut sim, Duration::from_secs(120)).success());
+    let r = read_report(&report);
+    assert_eq!(r.report.cycles, 500);
+    assert_eq!(r.missed_cycles, 0);
+    assert!(r.loop_latency_us.p50 > 0.0);
+}

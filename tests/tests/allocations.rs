@@ -1,0 +1,128 @@
+//! The 1 kHz path allocates nothing in the pure cores (the controller, the twin's robot loop,
+//! the report), counted by a global allocator over 1000 cycles after warm-up; and how many
+//! allocations remain per cycle in the zenoh shells of a lockstep run on a shared session.
+//!
+//! One test in this binary, so no other test's allocations are counted.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+use controller::{wire, ScenarioController};
+use twin_sim::Twin;
+use twin_world::Scenario;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn shipped(name: &str) -> Scenario {
+    let path = format!(
+        "{}/../data/scenarios/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    Scenario::from_file(&path).unwrap()
+}
+
+/// Allocations of `cycles` cycles of the pure loop, after `warmup` cycles.
+fn pure_loop_allocations(scenario: &Scenario, warmup: usize, cycles: usize) -> u64 {
+    let mut ctl = ScenarioController::new(scenario).unwrap();
+    let mut twin = Twin::new(scenario, true, Some(warmup + cycles)).unwrap();
+    let method = scenario.method;
+    let mut counted = 0;
+    for k in 0..warmup + cycles {
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let q = twin.robot().state().q;
+        let cycle = ctl.step_with(twin.kinematics(), &q, twin.world());
+        let d = wire::to_wire(k as u64, &method, &cycle, 1.0);
+        twin.step(Some(&cycle.out.dq), Some(&d), 1.0);
+        let _message = twin.state_message(k as u64, twin_protocol::Stepping::Lockstep, k as u64);
+        if k >= warmup {
+            counted += ALLOCATIONS.load(Ordering::Relaxed) - before;
+        }
+    }
+    assert!(twin.started());
+    counted
+}
+
+#[test]
+fn the_pure_cores_allocate_nothing_per_cycle_and_the_shells_little() {
+    // the plane case (1-D null space, exact solver), the welding case (2-D, exact polygon)
+    // and the welding case with clarabel for every size, and admittance
+    for name in [
+        "plane-nsbm",
+        "welding-nsbm",
+        "plane-ogpm",
+        "welding-ogpm",
+        "admittance-translational",
+    ] {
+        let n = pure_loop_allocations(&shipped(name), 200, 1000);
+        assert_eq!(n, 0, "{name}: {n} allocations in 1000 cycles");
+    }
+    // clarabel (null spaces above 2-D, or chosen) allocates inside its own `solve`, about
+    // once a solve; our side of it (updates in place) allocates nothing
+    let mut s = shipped("welding-nsbm");
+    s.solver = twin_world::SolverChoice::Clarabel;
+    let n = pure_loop_allocations(&s, 200, 1000);
+    println!(
+        "clarabel for every solve: {:.2} allocations per cycle",
+        n as f64 / 1000.0
+    );
+    assert!(n <= 2000, "{n} allocations in 1000 clarabel cycles");
+
+    // the same loop as zenoh nodes on one shared session, counted between cycles 100 and 1100
+    let opts = twin::run::RunOptions {
+        scenario_path: Some(
+            format!(
+                "{}/../data/scenarios/welding-nsbm.toml",
+                env!("CARGO_MANIFEST_DIR")
+            )
+            .into(),
+        ),
+        stepping: twin_protocol::Stepping::Lockstep,
+        setting: twin::run::Setting::Shared,
+        listen: vec![],
+        prefix: twin_protocol::Prefix::default(),
+        cycles: Some(1200),
+        exe: None,
+    };
+    let marks = std::sync::Mutex::new((0u64, 0u64));
+    let progress = |k: usize, _n: usize| {
+        let now = ALLOCATIONS.load(Ordering::Relaxed);
+        let mut m = marks.lock().unwrap();
+        match k {
+            100 => m.0 = now,
+            1100 => m.1 = now,
+            _ => {}
+        }
+    };
+    let report = twin::run::run(&opts, progress, &AtomicBool::new(false)).unwrap();
+    assert_eq!(report.report.cycles, 1200);
+    let (a, b) = *marks.lock().unwrap();
+    let per_cycle = (b - a) as f64 / 1000.0;
+    println!(
+        "zenoh shells (twin + controller, shared session): {per_cycle:.1} allocations per cycle"
+    );
+    // what zenoh does per put and per delivered sample; a regression guard, not a target
+    assert!(per_cycle < 200.0, "{per_cycle} allocations per cycle");
+}
