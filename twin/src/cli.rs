@@ -6,6 +6,65 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 
 use twin_bus::ZenohArgs;
+use twin_protocol::{Prefix, Stepping};
+
+use crate::run::{RunOptions, Setting};
+
+/// `twin run`: a scenario on the twin with the controller node.
+#[derive(Debug, Clone, PartialEq, clap::Args)]
+pub struct RunArgs {
+    /// Scenario file (TOML); default the embedded data/scenarios/plane-nsbm.toml.
+    pub file: Option<PathBuf>,
+    /// Step as fast as the CPU allows, the twin waiting for each cycle's command.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// One zenoh session per node, joined over loopback TCP.
+    #[arg(long, conflicts_with = "split")]
+    pub isolated: bool,
+    /// Each node in its own process, joined over loopback TCP.
+    #[arg(long)]
+    pub split: bool,
+    /// Also listen here, so outside tools (twin echo, Python) can join the run.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Key prefix.
+    #[arg(long, default_value = "twin")]
+    pub prefix: String,
+    /// Write the JSON report here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Cycles to run instead of the scenario's duration.
+    #[arg(long)]
+    pub cycles: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl RunArgs {
+    /// The run these options ask for.
+    pub fn options(&self) -> Result<RunOptions, twin_protocol::PrefixError> {
+        Ok(RunOptions {
+            scenario_path: self.file.clone(),
+            stepping: if self.lockstep {
+                Stepping::Lockstep
+            } else {
+                Stepping::RealTime
+            },
+            setting: if self.split {
+                Setting::Split
+            } else if self.isolated {
+                Setting::Isolated
+            } else {
+                Setting::Shared
+            },
+            listen: self.listen.clone(),
+            prefix: Prefix::new(&self.prefix)?,
+            cycles: self.cycles,
+            exe: None,
+        })
+    }
+}
 
 /// `twin sim`: the simulated Panda node.
 #[derive(Debug, Clone, PartialEq, clap::Args)]

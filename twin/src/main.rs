@@ -9,11 +9,11 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use twin::cli::SimArgs;
-use twin::run::{RunOptions, Setting};
+use twin::cli::{RunArgs, SimArgs};
+use twin::run::Setting;
 use twin_bus::{Mode, Role, ZenohArgs};
 use twin_model::{JointLimits, Vector7, Q_START};
-use twin_protocol::{Prefix, Stepping};
+use twin_protocol::Stepping;
 use twin_sim::SimNodeConfig;
 
 #[derive(Parser)]
@@ -45,32 +45,8 @@ enum Command {
     /// Run a scenario on the twin with the controller node over zenoh (default: the embedded
     /// plane-nsbm, in real time, every node in one process on one shared session).
     Run {
-        /// Scenario file (TOML); default the embedded data/scenarios/plane-nsbm.toml.
-        file: Option<PathBuf>,
-        /// Step as fast as the CPU allows, the twin waiting for each cycle's command.
-        #[arg(long)]
-        lockstep: bool,
-        /// One zenoh session per node, joined over loopback TCP.
-        #[arg(long, conflicts_with = "split")]
-        isolated: bool,
-        /// Each node in its own process, joined over loopback TCP.
-        #[arg(long)]
-        split: bool,
-        /// Also listen here, so outside tools (twin echo, Python) can join the run.
-        #[arg(long, value_name = "ENDPOINT")]
-        listen: Vec<String>,
-        /// Key prefix.
-        #[arg(long, default_value = "twin")]
-        prefix: String,
-        /// Write the JSON report here.
-        #[arg(long)]
-        report: Option<PathBuf>,
-        /// Cycles to run instead of the scenario's duration.
-        #[arg(long)]
-        cycles: Option<usize>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        args: RunArgs,
     },
     /// The simulated Panda node: 1 kHz joint-velocity interface, reflexes, the scenario's world;
     /// serves its scenario to the nodes that join it.
@@ -183,85 +159,18 @@ static STOP: AtomicBool = AtomicBool::new(false);
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run {
-            file,
-            lockstep,
-            isolated,
-            split,
-            listen,
-            prefix,
-            report,
-            cycles,
-            quiet,
-        } => {
-            let opts = RunOptions {
-                scenario_path: file,
-                stepping: if lockstep {
-                    Stepping::Lockstep
-                } else {
-                    Stepping::RealTime
-                },
-                setting: if split {
-                    Setting::Split
-                } else if isolated {
-                    Setting::Isolated
-                } else {
-                    Setting::Shared
-                },
-                listen,
-                prefix: Prefix::new(&prefix)?,
-                cycles,
-                exe: None,
-            };
-            let b = twin::progress_bar(quiet, "twin run");
-            let r = twin::run::run(&opts, twin::progress_to(&b), &STOP)?;
-            b.finish_and_clear();
-            finish_run(&r, report.as_ref())?;
-        }
-        Command::Sim { args } => {
-            let sc = twin_world::load_or_default(args.scenario.as_deref())?;
-            let stepping = if args.lockstep {
-                Stepping::Lockstep
-            } else {
-                Stepping::RealTime
-            };
-            let mut cfg = SimNodeConfig::new(sc, args.zenoh.prefix()?, stepping);
-            if let Some(c) = args.cycles {
-                cfg.cycles = c;
-            }
-            cfg.start_timeout = Duration::from_secs_f64(args.wait_s.clamp(0.1, 86_400.0));
-            let session = args.zenoh.open(Role::Listener)?;
-            let b = twin::progress_bar(args.quiet, "twin sim");
-            let r = twin_sim::node::run(
-                &session,
-                &cfg,
-                Setting::External,
-                twin::progress_to(&b),
-                &STOP,
-            )?;
+        Command::Run { args } => {
+            let b = twin::progress_bar(args.quiet, "twin run");
+            let r = twin::run::run(&args.options()?, twin::progress_to(&b), &STOP)?;
             b.finish_and_clear();
             finish_run(&r, args.report.as_ref())?;
         }
+        Command::Sim { args } => sim(&args)?,
         Command::Controller { args } => {
             let stats = controller::node::main_with(&args, &STOP)?;
             eprintln!("{stats}");
         }
-        Command::Recover { zenoh, timeout_s } => {
-            let session = zenoh.open(Role::Connector)?;
-            let prefix = zenoh.prefix()?;
-            let timeout = Duration::from_secs_f64(timeout_s.clamp(0.1, 3600.0));
-            match twin_sim::request_recovery(&session, &prefix, timeout)? {
-                Some(r) if r.recovered => match r.cleared {
-                    twin_protocol::FrankaError::None => println!("no error to clear"),
-                    e => println!("recovered from {}", e.name()),
-                },
-                Some(r) => anyhow::bail!("the robot refused recovery: {}", r.message),
-                None => anyhow::bail!(
-                    "no robot answered on {} within {timeout_s} s",
-                    prefix.service_key(&twin_protocol::topics::ROBOT_RECOVER)
-                ),
-            }
-        }
+        Command::Recover { zenoh, timeout_s } => recover(&zenoh, timeout_s)?,
         Command::Router { mut zenoh } => {
             zenoh.mode = Some(Mode::Router);
             let session = zenoh.open(Role::Listener)?;
@@ -328,6 +237,51 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             scenario_cmd::run(file.as_deref(), report.as_ref(), quiet)?;
         }
+    }
+    Ok(())
+}
+
+/// `twin sim`: the simulated Panda node until its cycles are run or Ctrl-C.
+fn sim(args: &SimArgs) -> Result<()> {
+    let sc = twin_world::load_or_default(args.scenario.as_deref())?;
+    let stepping = if args.lockstep {
+        Stepping::Lockstep
+    } else {
+        Stepping::RealTime
+    };
+    let mut cfg = SimNodeConfig::new(sc, args.zenoh.prefix()?, stepping);
+    if let Some(c) = args.cycles {
+        cfg.cycles = c;
+    }
+    cfg.start_timeout = Duration::from_secs_f64(args.wait_s.clamp(0.1, 86_400.0));
+    let session = args.zenoh.open(Role::Listener)?;
+    let b = twin::progress_bar(args.quiet, "twin sim");
+    let r = twin_sim::node::run(
+        &session,
+        &cfg,
+        Setting::External,
+        twin::progress_to(&b),
+        &STOP,
+    )?;
+    b.finish_and_clear();
+    finish_run(&r, args.report.as_ref())
+}
+
+/// `twin recover`: the recovery query; an error when refused or unanswered.
+fn recover(zenoh: &ZenohArgs, timeout_s: f64) -> Result<()> {
+    let session = zenoh.open(Role::Connector)?;
+    let prefix = zenoh.prefix()?;
+    let timeout = Duration::from_secs_f64(timeout_s.clamp(0.1, 3600.0));
+    match twin_sim::request_recovery(&session, &prefix, timeout)? {
+        Some(r) if r.recovered => match r.cleared {
+            twin_protocol::FrankaError::None => println!("no error to clear"),
+            e => println!("recovered from {}", e.name()),
+        },
+        Some(r) => anyhow::bail!("the robot refused recovery: {}", r.message),
+        None => anyhow::bail!(
+            "no robot answered on {} within {timeout_s} s",
+            prefix.service_key(&twin_protocol::topics::ROBOT_RECOVER)
+        ),
     }
     Ok(())
 }

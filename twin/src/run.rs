@@ -175,7 +175,7 @@ pub fn summary(r: &RunReport) -> String {
             .join(", ")
     };
     format!(
-        "{} ({}, {} {}): {} cycles, {:.3} s\n\
+        "{} ({}, {} {}): {} cycles, {:.3} s in {:.3} s ({:.0}x real time)\n\
          min distance {:.4} m (capsules {}), null space active {:.0} %\n\
          robot errors: {errors}; missed cycles {}\n\
          loop latency p50 {:.0} us, p99 {:.0} us, max {:.0} us; controller p99 {:.1} us",
@@ -185,6 +185,8 @@ pub fn summary(r: &RunReport) -> String {
         label(&r.stepping),
         rep.cycles,
         rep.duration_s,
+        r.wall_time_s,
+        rep.duration_s / r.wall_time_s.max(1e-9),
         rep.min_distance_m,
         rep.min_capsule_distance_m
             .map_or("-".into(), |d| format!("{d:.4} m")),

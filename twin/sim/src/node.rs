@@ -102,6 +102,10 @@ pub struct RunReport {
     pub foreign_commands: u64,
     /// Times the twin's own 1 kHz clock stalled over 5 cycles and was re-based (real time).
     pub clock_overruns: u64,
+    /// Wall-clock time from the first command to the end (s): scenario time over this is the
+    /// run's speed against real time (about 1 in real time; lockstep runs as fast as it can).
+    #[serde(default)]
+    pub wall_time_s: f64,
     /// Joint positions and velocities at the end.
     pub final_q: [f64; 7],
     pub final_dq: [f64; 7],
@@ -365,6 +369,7 @@ pub fn run(
     let mut clock = Clock::new();
     let mut transport = Vec::with_capacity(cfg.cycles.clamp(1, 1 << 20));
     let waiting_since = Instant::now();
+    let mut started_at: Option<Instant> = None;
     let (mut seq, mut last_command_seq) = (0u64, 0u64);
     loop {
         let (state, published) = shell.publish(seq, cfg.stepping, last_command_seq)?;
@@ -413,26 +418,24 @@ pub fn run(
         if !started && waiting_since.elapsed() > cfg.start_timeout {
             return Err(SimError::NoController(cfg.start_timeout));
         }
+        if started && started_at.is_none() {
+            started_at = Some(Instant::now());
+        }
         if started && cycles % 100 == 0 {
             progress(cycles, cfg.cycles);
         }
         seq += 1;
     }
-    finish(
-        shell,
-        cfg.stepping,
-        setting,
-        clock.overruns,
-        transport,
-        progress,
-    )
+    let wall_time_s = started_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    let clock = (clock.overruns, wall_time_s);
+    finish(shell, cfg.stepping, setting, clock, transport, progress)
 }
 
 fn finish(
     shell: Shell,
     stepping: Stepping,
     setting: Setting,
-    clock_overruns: u64,
+    (clock_overruns, wall_time_s): (u64, f64),
     mut transport: Vec<f64>,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<RunReport, SimError> {
@@ -456,6 +459,7 @@ fn finish(
         loop_transport_us: Percentiles::of(&mut transport),
         invalid_samples: invalid,
         clock_overruns,
+        wall_time_s,
         foreign_commands: foreign,
         final_q: outcome.final_state.q.into(),
         final_dq: outcome.final_state.dq.into(),
