@@ -284,3 +284,29 @@ fn a_second_controller_is_refused_and_changes_nothing() {
     assert_eq!(one.foreign_commands, 0);
     assert_same_motion(&one, &two);
 }
+
+/// A reflex in lockstep: raw GPM with k = 50 breaks a bound (thesis Figure 3.3: it jumps far
+/// over the velocity bound, so the first command already breaks the acceleration bound); the
+/// robot brakes to a stop and the run goes on to its end instead of waiting for commands that
+/// no controller sends in reflex (it used to wait 500 ms a cycle: 25 minutes for this run).
+#[test]
+fn a_lockstep_run_whose_robot_is_in_reflex_runs_to_its_end() {
+    let r = twin_report(
+        "reflex-lockstep.json",
+        &["run", &shipped("plane-gpm-k50"), "--lockstep"],
+    );
+    assert_eq!(r.report.cycles, 3000);
+    let first = r.robot_errors.first().map(|e| e.error);
+    assert!(
+        matches!(
+            first,
+            Some(
+                FrankaError::JointMotionGeneratorVelocityDiscontinuity
+                    | FrankaError::JointMotionGeneratorVelocityLimitsViolation
+            )
+        ),
+        "{first:?}"
+    );
+    assert_eq!(r.final_mode, RobotMode::Reflex);
+    assert!(r.final_dq.iter().all(|v| *v == 0.0), "braked to a stop");
+}
