@@ -1,6 +1,13 @@
-//! The human tracker: replays a 17-IMU suit recording as a body of capsules and computes
-//! robot-human distances with parry for the null-space cost.
+//! The human tracker: a 17-IMU suit (Xsens MVN / Shadow style) as a body of capsules for the
+//! robot to keep away from.
 //!
-//! Not built yet: this crate holds the place the design gives it in the workspace. Its work
-//! arrives with the human-tracker issue; the controller's `Cost` trait is where its distance
-//! cost will plug in.
+//! Built so far, pure and tested: the body model ([`body`]: the 17 instrumented segments as a
+//! kinematic tree, lengths and radii from the person's height) and the BVH reader with its
+//! forward kinematics ([`bvh`]). The suit recording (MCAP), the importers' name presets, MVNX,
+//! orientation fusion and the replay node follow (see the human-tracker issue).
+
+pub mod body;
+pub mod bvh;
+
+pub use body::{BodyModel, Segment, SEGMENTS};
+pub use bvh::{Bvh, BvhError, Channel, Joint};
