@@ -107,3 +107,17 @@ fn lockstep_gives_the_same_motion_in_one_process_and_as_separate_processes() {
     );
     assert_same_motion(&shared, &isolated);
 }
+
+/// `twin run --split`: the twin and the controller as child processes whose command lines the
+/// run writes from the same clap types that parse them; the controller gets no scenario file
+/// and runs the one the twin serves.
+#[test]
+fn a_split_run_moves_as_the_shared_one() {
+    let path = shipped("welding-nsbm");
+    let args = ["run", path.as_str(), "--lockstep", "--cycles", "800"];
+    let split = twin_report("split-run.json", &[&args[..], &["--split"]].concat());
+    assert_eq!(split.setting, Setting::Split);
+    assert_eq!(split.report.scenario, "welding-nsbm");
+    let shared = twin_report("shared-run.json", &args);
+    assert_same_motion(&shared, &split);
+}
