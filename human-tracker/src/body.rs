@@ -16,11 +16,12 @@
 //! Computing the capsules of a frame allocates nothing.
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 /// The 17 instrumented segments, in the suit's order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Segment {
     Pelvis,
@@ -305,21 +306,37 @@ impl BodyModel {
         orientations: &[UnitQuaternion<f64>; 17],
         out: &mut [BodyCapsule; 17],
     ) {
-        let mut origins = [Vector3::zeros(); 17];
-        for (i, g) in self.segments.iter().enumerate() {
-            let origin = match g.segment.parent() {
-                None => *root,
-                Some(p) => origins[p.index()] + orientations[p.index()] * g.origin_in_parent,
-            };
-            origins[i] = origin;
-            let r = &orientations[i];
-            out[i] = BodyCapsule {
-                segment: g.segment,
-                a: placement * Point3::from(origin + r * g.a),
-                b: placement * Point3::from(origin + r * g.b),
-                radius: g.radius,
-            };
+        let frame = crate::recording::SuitFrame::from_orientations(self, 0.0, *root, *orientations);
+        crate::recording::capsules_of(self, &frame, placement, out);
+    }
+
+    /// A body of explicit geometry (from a recording's own skeleton), checked: finite, radii
+    /// positive, a capsule's ends apart or together but never NaN.
+    pub fn from_segments(height: f64, segments: [SegmentGeometry; 17]) -> Result<Self, BodyError> {
+        if !(height.is_finite() && (0.5..=2.5).contains(&height)) {
+            return Err(BodyError::Height(height));
         }
+        for (i, g) in segments.iter().enumerate() {
+            let finite = [g.origin_in_parent, g.a, g.b]
+                .iter()
+                .all(|v| v.iter().all(|x| x.is_finite()));
+            let message = if g.segment != SEGMENTS[i] {
+                Some(format!("stands at index {i}, which is {:?}'s", SEGMENTS[i]))
+            } else if !finite {
+                Some("geometry is not finite".to_string())
+            } else if !(g.radius.is_finite() && g.radius > 0.0) {
+                Some(format!("radius must be positive, got {}", g.radius))
+            } else {
+                None
+            };
+            if let Some(message) = message {
+                return Err(BodyError::Segment {
+                    segment: g.segment,
+                    message,
+                });
+            }
+        }
+        Ok(BodyModel { height, segments })
     }
 
     /// The pelvis origin of the N-pose in the suit frame (standing on the floor).

@@ -8,6 +8,12 @@
 
 pub mod body;
 pub mod bvh;
+pub mod import;
+pub mod preset;
+pub mod recording;
 
 pub use body::{BodyModel, Segment, SEGMENTS};
 pub use bvh::{Bvh, BvhError, Channel, Joint};
+pub use import::{import_bvh, ImportError, ImportOptions, ImportSummary, Units, Up};
+pub use preset::Preset;
+pub use recording::{SuitFrame, SuitRecording};
