@@ -9,6 +9,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use crate::body::{BodyError, BodyModel, Segment, SEGMENTS};
 use crate::bvh::{Bvh, BvhError};
+use crate::imu::{field, synthesize, SensorNoise};
 use crate::preset::Preset;
 use crate::recording::{SuitFrame, SuitRecording};
 
@@ -64,6 +65,10 @@ pub struct ImportOptions {
     pub preset: Option<Preset>,
     pub units: Units,
     pub up: Up,
+    /// Noise and bias of the synthetic raw channels (default none: the ideal sensors).
+    pub noise: SensorNoise,
+    /// Inclination of the magnetic field below the horizontal (rad; default 60 degrees).
+    pub inclination: f64,
 }
 
 impl Default for ImportOptions {
@@ -72,6 +77,8 @@ impl Default for ImportOptions {
             preset: None,
             units: Units::Auto,
             up: Up::Y,
+            noise: SensorNoise::none(),
+            inclination: 60f64.to_radians(),
         }
     }
 }
@@ -244,11 +251,13 @@ pub fn import_bvh(
             .collect(),
         derived: derived.clone(),
     };
+    let raw = synthesize(&body, &frames, &field(options.inclination), &options.noise);
     let recording = SuitRecording {
         rate_hz: 1.0 / bvh.frame_time,
         body,
         frames,
         derived,
+        raw: Some(raw),
         source: format!("{source_name} (BVH)"),
     };
     Ok((recording, summary))

@@ -9,6 +9,7 @@
 pub mod body;
 pub mod bvh;
 pub mod import;
+pub mod imu;
 pub mod preset;
 pub mod recording;
 

@@ -7,6 +7,7 @@ use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::body::{BodyCapsule, BodyModel, Segment, SEGMENTS};
+use crate::imu::ImuSample;
 
 /// One frame of the suit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -53,6 +54,8 @@ pub struct SuitRecording {
     pub frames: Vec<SuitFrame>,
     /// Segments the source lacked, which follow their parent segment.
     pub derived: Vec<Segment>,
+    /// The 17 sensors' raw readings per frame, where the recording has them.
+    pub raw: Option<Vec<[ImuSample; 17]>>,
     /// Where the recording came from (file and format).
     pub source: String,
 }

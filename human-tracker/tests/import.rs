@@ -53,6 +53,12 @@ fn the_shipped_capture_imports_with_the_files_own_kinematics() {
         }
     }
     assert!(worst < 1e-9, "positions off by {worst} m");
+    // the raw channels come with it: standing still at the start, the pelvis reads about g up
+    let raw = rec.raw.as_ref().unwrap();
+    assert_eq!(raw.len(), 455);
+    let up = rec.frames[1].orientations[0].inverse() * Vector3::z();
+    let along_up = raw[1][0].acc.dot(&up);
+    assert!((along_up - 9.81).abs() < 1.0, "{along_up}");
 }
 
 #[test]
