@@ -5,7 +5,7 @@
 //! and the sensor's position p(t) in the suit frame (z up):
 //! - accelerometer = R^T (p'' - g), the specific force, g = (0, 0, -9.81) m/s^2, so a still
 //!   sensor reads +9.81 along the world's up in its own axes;
-//! - gyroscope = the body angular rate w, [w]x = R^T R';
+//! - gyroscope = the body angular rate w, `[w]x = R^T R'`;
 //! - magnetometer = R^T m, m the local field (unit strength, inclination 60 degrees down towards
 //!   the suit's +x, as in central Europe);
 //!
@@ -191,8 +191,8 @@ mod tests {
         let f = frames(5, 0.01, |_| (Vector3::new(0.0, 0.0, 0.2), r));
         let m = field(60f64.to_radians());
         let imu = synthesize(&body, &f, &m, &SensorNoise::none());
-        for k in 0..5 {
-            for s in &imu[k] {
+        for frame in &imu {
+            for s in frame {
                 // world up (+z) is the sensor's r^-1 z
                 assert!((s.acc - r.inverse() * Vector3::new(0.0, 0.0, GRAVITY)).norm() < 1e-9);
                 assert!(s.gyro.norm() < 1e-12);
