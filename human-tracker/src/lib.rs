@@ -12,8 +12,9 @@ pub mod import;
 pub mod imu;
 pub mod preset;
 pub mod recording;
+pub mod suit_file;
 
-pub use body::{BodyModel, Segment, SEGMENTS};
+pub use body::{BodyCapsule, BodyModel, Segment, SEGMENTS};
 pub use bvh::{Bvh, BvhError, Channel, Joint};
 pub use import::{import_bvh, ImportError, ImportOptions, ImportSummary, Units, Up};
 pub use preset::Preset;
