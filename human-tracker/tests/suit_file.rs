@@ -78,3 +78,25 @@ fn bad_files_are_named_with_frame_and_field() {
         "{e}"
     );
 }
+
+/// The shipped suit recording is the import of the shipped BVH: re-import after a change to the
+/// importer or the layout and ship the new file (`human-tracker import
+/// data/humans/test_mocapbank.bvh --out data/humans/test_mocapbank.suit.mcap`).
+#[test]
+fn the_shipped_suit_recording_is_the_import_of_the_shipped_capture() {
+    let file = suit_file::read_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../data/humans/test_mocapbank.suit.mcap"
+    ))
+    .unwrap();
+    let fresh = shipped();
+    assert_eq!(file.frames.len(), fresh.frames.len());
+    assert_eq!(file.body, fresh.body);
+    assert_eq!(file.derived, fresh.derived);
+    for (a, b) in file.frames.iter().zip(&fresh.frames) {
+        assert_eq!(a.positions, b.positions);
+        for i in 0..17 {
+            assert!(a.orientations[i].angle_to(&b.orientations[i]) < 1e-12);
+        }
+    }
+}
