@@ -11,7 +11,7 @@
 
 use std::path::Path;
 
-use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use thiserror::Error;
 
 /// Why a BVH file could not be read.
@@ -332,38 +332,25 @@ impl Bvh {
         out
     }
 
-    /// The rest pose (every channel zero, offsets only): origins of every joint and End Site.
-    pub fn rest_points(&self) -> Vec<Vector3<f64>> {
-        let mut global: Vec<Vector3<f64>> = Vec::with_capacity(self.joints.len());
-        let mut points = Vec::with_capacity(2 * self.joints.len());
+    /// Every joint's origin in the rest pose (every channel zero, offsets only), file frame.
+    pub fn rest_origins(&self) -> Vec<Vector3<f64>> {
+        let mut origins: Vec<Vector3<f64>> = Vec::with_capacity(self.joints.len());
         for joint in &self.joints {
-            let base = joint.parent.map_or(Vector3::zeros(), |p| global[p]);
-            let o = base + Vector3::from(joint.offset);
-            global.push(o);
-            points.push(o);
-            if let Some(e) = joint.end_site {
-                points.push(o + Vector3::from(e));
-            }
+            let base = joint.parent.map_or(Vector3::zeros(), |p| origins[p]);
+            origins.push(base + Vector3::from(joint.offset));
         }
-        points
+        origins
     }
 
-    /// A joint's rotation at `frame` relative to its parent, as the file's channels compose it.
-    pub fn local_rotation(&self, joint: usize, frame: usize) -> Rotation3<f64> {
-        let j = &self.joints[joint];
-        let values = self.frame(frame);
-        let mut r = Rotation3::identity();
-        for (k, c) in j.channels.iter().enumerate() {
-            if c.is_rotation() {
-                let axis = match c.axis() {
-                    0 => Vector3::x_axis(),
-                    1 => Vector3::y_axis(),
-                    _ => Vector3::z_axis(),
-                };
-                r *= Rotation3::from_axis_angle(&axis, values[j.first_channel + k].to_radians());
-            }
-        }
-        r
+    /// The rest pose's points: every joint's origin and every End Site.
+    pub fn rest_points(&self) -> Vec<Vector3<f64>> {
+        let origins = self.rest_origins();
+        let ends = self
+            .joints
+            .iter()
+            .zip(&origins)
+            .filter_map(|(j, o)| j.end_site.map(|e| o + Vector3::from(e)));
+        origins.iter().copied().chain(ends).collect()
     }
 }
 

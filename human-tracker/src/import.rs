@@ -201,10 +201,9 @@ pub fn import_bvh(
     };
     let table = BodyModel::from_height(height).map_err(body_err)?;
     let to_m = |p: Vector3<f64>| to_suit * p * scale;
-    // rest poses of the joints: every channel zero
-    let mut rest_poses = vec![Isometry3::identity(); bvh.joints.len()];
-    rest_pose(bvh, &mut rest_poses);
-    let joint_rest = |j: usize| to_m(rest_poses[j].translation.vector);
+    // the joints' origins with every channel zero
+    let rest_origins = bvh.rest_origins();
+    let joint_rest = |j: usize| to_m(rest_origins[j]);
     let body = skeleton_body(bvh, &map, &table, &joint_rest, &to_m, height).map_err(body_err)?;
 
     let conj = UnitQuaternion::from_rotation_matrix(&to_suit);
@@ -261,17 +260,6 @@ pub fn import_bvh(
         source: format!("{source_name} (BVH)"),
     };
     Ok((recording, summary))
-}
-
-/// Every joint's pose with all channels zero (offsets only).
-fn rest_pose(bvh: &Bvh, out: &mut [Isometry3<f64>]) {
-    for (j, joint) in bvh.joints.iter().enumerate() {
-        let local = Isometry3::translation(joint.offset[0], joint.offset[1], joint.offset[2]);
-        out[j] = match joint.parent {
-            Some(p) => out[p] * local,
-            None => local,
-        };
-    }
 }
 
 /// The body's geometry from the skeleton's rest pose: segment origins at their joints,

@@ -258,17 +258,7 @@ fn garbage_commands_are_refused_and_counted_and_the_run_goes_on() {
 fn a_second_controller_is_refused_and_changes_nothing() {
     let ep = free_loopback_endpoint().unwrap();
     let report = tmp("two-controllers.json");
-    let mut sim = spawn(&[
-        "sim",
-        "--lockstep",
-        "--quiet",
-        "--listen",
-        &ep,
-        "--cycles",
-        "8000",
-        "--report",
-        report.to_str().unwrap(),
-    ]);
+    let mut sim = spawn_lockstep_sim(&ep, "8000", &report, &[]);
     let (_s, mut states) = observer(&ep);
     let _first = spawn(&["controller", "--connect", &ep]);
     // the second joins once the first has taken the robot

@@ -35,19 +35,8 @@ fn the_ideal_arm_runner_moves_exactly_as_the_lockstep_twin() {
 fn a_bare_controller_runs_the_scenario_the_twin_serves() {
     let ep = free_loopback_endpoint().unwrap();
     let report = tmp("served.json");
-    let mut sim = spawn(&[
-        "sim",
-        "--lockstep",
-        "--quiet",
-        "--listen",
-        &ep,
-        "--scenario",
-        &shipped("welding-nsbm"),
-        "--cycles",
-        "1500",
-        "--report",
-        report.to_str().unwrap(),
-    ]);
+    let scenario = shipped("welding-nsbm");
+    let mut sim = spawn_lockstep_sim(&ep, "1500", &report, &["--scenario", &scenario]);
     let _ctl = spawn(&["controller", "--connect", &ep]);
     assert!(wait(&mut sim, Duration::from_secs(120)).success());
     let served = read_report(&report);
@@ -83,17 +72,7 @@ fn lockstep_gives_the_same_motion_in_one_process_and_as_separate_processes() {
     // the twin and the controller as two processes over loopback TCP
     let ep = free_loopback_endpoint().unwrap();
     let split = tmp("split.json");
-    let mut sim = spawn(&[
-        "sim",
-        "--lockstep",
-        "--quiet",
-        "--listen",
-        &ep,
-        "--cycles",
-        cycles,
-        "--report",
-        split.to_str().unwrap(),
-    ]);
+    let mut sim = spawn_lockstep_sim(&ep, cycles, &split, &[]);
     let _ctl = spawn(&["controller", "--connect", &ep]);
     assert!(wait(&mut sim, Duration::from_secs(120)).success());
     let split = read_report(&split);

@@ -55,6 +55,22 @@ pub(crate) fn spawn(args: &[&str]) -> Proc {
     )
 }
 
+/// `twin sim --lockstep --quiet --listen EP --cycles N --report FILE` and any `extra` options.
+pub(crate) fn spawn_lockstep_sim(ep: &str, cycles: &str, report: &Path, extra: &[&str]) -> Proc {
+    let base = [
+        "sim",
+        "--lockstep",
+        "--quiet",
+        "--listen",
+        ep,
+        "--cycles",
+        cycles,
+        "--report",
+        report.to_str().unwrap(),
+    ];
+    spawn(&[&base[..], extra].concat())
+}
+
 pub(crate) fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("twin-tests-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
