@@ -31,6 +31,9 @@ pub mod wire;
 /// The zenoh node (feature `node`, on by default): a thin shell over [`scenario::ScenarioController`].
 #[cfg(feature = "node")]
 pub mod node;
+/// The node's inbox of tracked people (feature `node`).
+#[cfg(feature = "node")]
+pub mod people;
 
 pub use admittance::{
     admittance_step, wrench_to_base, AdmittanceMode, AdmittanceParams, AdmittanceState,

@@ -21,6 +21,7 @@ use twin_protocol::{
 };
 use twin_world::{Method, Scenario, ScenarioError, WorldFrame};
 
+use crate::people::People;
 use crate::scenario::ScenarioController;
 use crate::wire;
 
@@ -93,14 +94,16 @@ pub struct NodeStats {
     pub engagements: u64,
     /// Cycles where the robot had extrapolated and the controller continued from its motion.
     pub resyncs: u64,
+    /// Body-capsule messages received from the human trackers.
+    pub human_frames: u64,
 }
 
 impl std::fmt::Display for NodeStats {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "controller: {} commands, {} stale states refused, {} invalid samples",
-            self.commands, self.stale_states, self.invalid_samples
+            "controller: {} commands, {} stale states refused, {} invalid samples, {} body frames",
+            self.commands, self.stale_states, self.invalid_samples, self.human_frames
         )
     }
 }
@@ -126,6 +129,7 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         diagnostics: Pub::new(session, p, &topics::CONTROLLER_DIAGNOSTICS)?,
         obstacles: Latest::new(session, p, &topics::WORLD_OBSTACLES)?,
         wrench: Latest::new(session, p, &topics::ROBOT_WRENCH)?,
+        people: People::new(session, p)?,
         method: cfg.scenario.method,
         deadline: cfg.deadline,
         lag: cfg.obstacle_lag_cycles,
@@ -164,7 +168,8 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         .lock()
         .map_err(|_| BusError::Open("controller state poisoned".into()))?;
     let mut stats = g.stats.clone();
-    stats.invalid_samples += g.obstacles.invalid().0 + g.wrench.invalid().0;
+    stats.invalid_samples += g.obstacles.invalid().0 + g.wrench.invalid().0 + g.people.invalid().0;
+    stats.human_frames = g.people.frames();
     Ok(stats)
 }
 
@@ -177,6 +182,7 @@ struct Shell {
     diagnostics: Pub<Diagnostics>,
     obstacles: Latest<Obstacles>,
     wrench: Latest<Wrench>,
+    people: People,
     needs_plane: bool,
     method: Method,
     deadline: Duration,
@@ -198,6 +204,7 @@ impl Shell {
             self.stats.stale_states += 1;
             let mut d = wire::to_wire(state.seq, &self.method, &self.core.idle_cycle(), 0.0);
             d.status = StatusCode::StaleInput;
+            self.add_people(state, &mut d);
             return self.diagnostics.put(&d);
         }
         self.follow(state);
@@ -225,7 +232,16 @@ impl Shell {
         if let Some(s) = status {
             d.status = s;
         }
+        self.add_people(state, &mut d);
         self.diagnostics.put(&d)
+    }
+
+    /// The tracked people's part of the diagnostics.
+    fn add_people(&self, state: &RobotState, d: &mut Diagnostics) {
+        let (n, age) = self.people.summary(state);
+        d.people = n.min(u8::MAX as usize) as u8;
+        d.human_frames = self.people.frames();
+        d.human_age_s = age;
     }
 
     /// Takes over an idle robot, or continues from what it executed when it extrapolated.

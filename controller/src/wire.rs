@@ -52,5 +52,8 @@ pub fn to_wire(
         twist: cycle.twist.into(),
         dq: cycle.out.dq.into(),
         dq_task: cycle.out.dq_task.into(),
+        people: 0,
+        human_frames: 0,
+        human_age_s: 0.0,
     }
 }

@@ -1,21 +1,34 @@
 //! The human tracker: a 17-IMU suit (Xsens MVN / Shadow style) as a body of capsules for the
 //! robot to keep away from.
 //!
-//! Built so far, pure and tested: the body model ([`body`]: the 17 instrumented segments as a
-//! kinematic tree, lengths and radii from the person's height) and the BVH reader with its
-//! forward kinematics ([`bvh`]). The suit recording (MCAP), the importers' name presets, MVNX,
-//! orientation fusion and the replay node follow (see the human-tracker issue).
+//! - [`body`]: the 17 instrumented segments as a kinematic tree, lengths and radii from the
+//!   person's height or from a recording's skeleton;
+//! - [`bvh`], [`preset`], [`import`]: motion capture (BVH, any channel layout and naming) to a
+//!   suit recording, with the raw IMU channels ([`imu`]) synthesised from the motion;
+//! - [`mvnx`]: Xsens MVNX exports, read and written;
+//! - [`suit_file`]: suit recordings as MCAP;
+//! - [`fusion`]: orientation from raw IMU samples (Mahony's filter);
+//! - [`replay`]: the frame due at a time and its capsules in the robot's base frame;
+//! - [`node`] and [`cli`]: the zenoh node and the `human-tracker` command line.
 
 pub mod body;
 pub mod bvh;
+pub mod cli;
+pub mod fusion;
 pub mod import;
 pub mod imu;
+pub mod load;
+pub mod mvnx;
+pub mod node;
 pub mod preset;
 pub mod recording;
+pub mod replay;
 pub mod suit_file;
 
 pub use body::{BodyCapsule, BodyModel, Segment, SEGMENTS};
 pub use bvh::{Bvh, BvhError, Channel, Joint};
 pub use import::{import_bvh, ImportError, ImportOptions, ImportSummary, Units, Up};
+pub use load::{load_recording, LoadError};
 pub use preset::Preset;
 pub use recording::{SuitFrame, SuitRecording};
+pub use replay::{Placement, Replay};

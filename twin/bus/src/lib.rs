@@ -240,7 +240,12 @@ pub struct Pub<M> {
 impl<M: Message> Pub<M> {
     /// Declares the publisher of `topic` under `prefix`.
     pub fn new(session: &Session, prefix: &Prefix, topic: &Topic<M>) -> Result<Self, BusError> {
-        let key = prefix.key(topic);
+        Self::at(session, prefix.key(topic))
+    }
+
+    /// Declares a publisher of `M` on an explicit key (a topic with one key per source, such as
+    /// one person's body at [`Prefix::person_key`]).
+    pub fn at(session: &Session, key: String) -> Result<Self, BusError> {
         let publisher = session
             .declare_publisher(key.clone())
             .encoding(encoding::<M>())
@@ -290,7 +295,15 @@ pub fn on_message<M: Message>(
     topic: &Topic<M>,
     on: impl Fn(Result<M, DecodeError>, Instant) + Send + Sync + 'static,
 ) -> Result<Subscriber<()>, BusError> {
-    let key = prefix.key(topic);
+    on_key::<M>(session, prefix.key(topic), on)
+}
+
+/// Like [`on_message`], on an explicit key expression (`prefix/human/capsules/*`: every person).
+pub fn on_key<M: Message>(
+    session: &Session,
+    key: String,
+    on: impl Fn(Result<M, DecodeError>, Instant) + Send + Sync + 'static,
+) -> Result<Subscriber<()>, BusError> {
     let expected = Encoding::from(encoding::<M>());
     session
         .declare_subscriber(key.clone())

@@ -52,6 +52,8 @@ pub enum PrefixError {
     Empty,
     #[error("key prefix `{0}`: must not start or end with `/` or contain an empty chunk")]
     Slashes(String),
-    #[error("key prefix `{0}`: `{1}` is a wildcard or reserved character of key expressions")]
+    #[error("key `{0}`: `{1}` is a wildcard or reserved character of key expressions")]
     Reserved(String, char),
+    #[error("person id `{0}`: must be 1 to 64 characters")]
+    Person(String),
 }

@@ -357,11 +357,18 @@ pub struct Diagnostics {
     /// The commanded velocity and its task-only part (without null-space motion).
     pub dq: [f64; 7],
     pub dq_task: [f64; 7],
+    /// People the controller tracks this cycle.
+    pub people: u8,
+    /// Body-capsule messages the controller has received since it started (all people).
+    pub human_frames: u64,
+    /// Age of the oldest tracked person's newest capsules (s; 0 with nobody tracked): on the
+    /// twin's clock in lockstep, by the wall-clock stamps in real time.
+    pub human_age_s: f64,
 }
 
 impl Message for Diagnostics {
     const TYPE: &'static str = "twin.Diagnostics";
-    const VERSION: u16 = 1;
+    const VERSION: u16 = 2;
     const ROS2_PREFIX: Option<&'static str> = None;
 
     fn write(&self, w: &mut Writer<'_>) {
@@ -382,6 +389,9 @@ impl Message for Diagnostics {
         w.f64s(&self.twist);
         w.f64s(&self.dq);
         w.f64s(&self.dq_task);
+        w.u8(self.people);
+        w.u64(self.human_frames);
+        w.f64(self.human_age_s);
     }
 
     fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
@@ -403,6 +413,9 @@ impl Message for Diagnostics {
             twist: r.f64s()?,
             dq: r.f64s()?,
             dq_task: r.f64s()?,
+            people: r.u8()?,
+            human_frames: r.u64()?,
+            human_age_s: r.f64()?,
         };
         if m.null_dim > 6 {
             return Err(DecodeError::InvalidEnum {
@@ -415,4 +428,7 @@ impl Message for Diagnostics {
 }
 
 pub use crate::services::{RecoveryReply, ScenarioReply};
-pub use crate::world::{BodyCapsules, Capsule, Obstacles, Plane, Planes, MAX_PLANES};
+pub use crate::world::{
+    BodyCapsules, Capsule, Obstacles, Plane, Planes, MAX_BODY_CAPSULES, MAX_PERSON_ID, MAX_PLANES,
+    SEGMENT_NAMES,
+};

@@ -41,6 +41,26 @@ impl Prefix {
         format!("{}/{}", self.0, topic.name)
     }
 
+    /// The key of one tracked person's body (`prefix/human/capsules/<person>`); the person id
+    /// is one key chunk: not empty, no `/`, wildcard or reserved character.
+    pub fn person_key(&self, person: &str) -> Result<String, PrefixError> {
+        if person.is_empty() || person.len() > crate::world::MAX_PERSON_ID {
+            return Err(PrefixError::Person(person.into()));
+        }
+        if let Some(c) = person
+            .chars()
+            .find(|c| matches!(c, '/' | '*' | '$' | '?' | '#' | ' '))
+        {
+            return Err(PrefixError::Reserved(person.into(), c));
+        }
+        Ok(format!("{}/{}/{person}", self.0, HUMAN_CAPSULES.name))
+    }
+
+    /// The key expression matching every tracked person's body.
+    pub fn people_key_expr(&self) -> String {
+        format!("{}/{}/*", self.0, HUMAN_CAPSULES.name)
+    }
+
     /// The full key of a service under this prefix.
     pub fn service_key<R>(&self, service: &Service<R>) -> String {
         format!("{}/{}", self.0, service.name)
@@ -87,7 +107,8 @@ pub const ROBOT_WRENCH: Topic<Wrench> = Topic::new("robot/wrench");
 pub const CONTROLLER_DIAGNOSTICS: Topic<Diagnostics> = Topic::new("controller/diagnostics");
 /// Obstacles of the simulated world.
 pub const WORLD_OBSTACLES: Topic<Obstacles> = Topic::new("world/obstacles");
-/// The tracked human body.
+/// The tracked human bodies, one key per person below it (`human/capsules/<person>`, see
+/// [`Prefix::person_key`]).
 pub const HUMAN_CAPSULES: Topic<BodyCapsules> = Topic::new("human/capsules");
 /// Clears a reflex error once the robot has stopped (libfranka's `automaticErrorRecovery`).
 pub const ROBOT_RECOVER: Service<RecoveryReply> = Service::new("robot/recover");
@@ -119,6 +140,11 @@ mod tests {
         assert_eq!(Prefix::new(""), Err(PrefixError::Empty));
         assert!(matches!(Prefix::new("a//b"), Err(PrefixError::Slashes(_))));
         assert!(matches!(Prefix::new("/a"), Err(PrefixError::Slashes(_))));
+        let p = Prefix::new("lab").unwrap();
+        assert_eq!(p.person_key("alice").unwrap(), "lab/human/capsules/alice");
+        assert_eq!(p.people_key_expr(), "lab/human/capsules/*");
+        assert!(matches!(p.person_key("a/b"), Err(PrefixError::Reserved(_, '/'))));
+        assert!(matches!(p.person_key(""), Err(PrefixError::Person(_))));
         assert!(matches!(
             Prefix::new("a/*"),
             Err(PrefixError::Reserved(_, '*'))

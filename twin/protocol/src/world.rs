@@ -90,33 +90,84 @@ impl Message for Obstacles {
     }
 }
 
+/// The body segments a tracked person's capsules name, in the suit's order (Xsens MVN's names
+/// of the 17 instrumented segments); [`Capsule::segment`] indexes this list.
+pub const SEGMENT_NAMES: [&str; 17] = [
+    "Pelvis",
+    "T8",
+    "Head",
+    "RightShoulder",
+    "RightUpperArm",
+    "RightForeArm",
+    "RightHand",
+    "LeftShoulder",
+    "LeftUpperArm",
+    "LeftForeArm",
+    "LeftHand",
+    "RightUpperLeg",
+    "RightLowerLeg",
+    "RightFoot",
+    "LeftUpperLeg",
+    "LeftLowerLeg",
+    "LeftFoot",
+];
+
+/// Capsules one body message may carry (17 segments, room for split torsos and props).
+pub const MAX_BODY_CAPSULES: usize = 64;
+
+/// Longest person id (a key-expression chunk).
+pub const MAX_PERSON_ID: usize = 64;
+
 /// One capsule of the tracked human body: the segment `a`-`b` (base frame, m) swept by a
 /// sphere of `radius`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Capsule {
-    /// Body segment index (the human-tracker's skeleton numbering).
+    /// Body segment: an index into [`SEGMENT_NAMES`].
     pub segment: u8,
     pub a: [f64; 3],
     pub b: [f64; 3],
     pub radius: f64,
 }
 
-/// The human body as capsules, for the distance cost (filled by the human tracker).
+impl Capsule {
+    /// The segment's name (`"RightForeArm"`, ...).
+    pub fn segment_name(&self) -> &'static str {
+        SEGMENT_NAMES
+            .get(self.segment as usize)
+            .copied()
+            .unwrap_or("?")
+    }
+}
+
+/// One tracked person's body as capsules in the base frame, for the distance cost (published
+/// by the human tracker on `human/capsules/<person>`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BodyCapsules {
+    /// Frames this person's tracker has published before this one.
     pub seq: u64,
+    /// Wall clock when the frame was measured (for ages across machines).
     pub stamp: Stamp,
+    /// Who: the tracker's person id (a key-expression chunk).
+    pub person: String,
+    /// When the frame was measured, on the twin's clock (the robot state's `time_s`) when the
+    /// tracker follows the twin, else seconds since the tracker started.
+    pub time_s: f64,
+    /// Position in the source recording (s).
+    pub recording_time_s: f64,
     pub capsules: Vec<Capsule>,
 }
 
 impl Message for BodyCapsules {
     const TYPE: &'static str = "twin.BodyCapsules";
-    const VERSION: u16 = 1;
+    const VERSION: u16 = 2;
     const ROS2_PREFIX: Option<&'static str> = None;
 
     fn write(&self, w: &mut Writer<'_>) {
         write_header(w, &self.stamp, BASE_FRAME);
         w.u64(self.seq);
+        w.str(&self.person);
+        w.f64(self.time_s);
+        w.f64(self.recording_time_s);
         w.u32(self.capsules.len() as u32);
         for c in &self.capsules {
             w.u8(c.segment);
@@ -129,7 +180,25 @@ impl Message for BodyCapsules {
     fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
         let stamp = read_header(r)?;
         let seq = r.u64()?;
+        let person = r.str()?.to_string();
+        if person.is_empty() || person.len() > MAX_PERSON_ID {
+            return Err(DecodeError::TooMany {
+                field: "person",
+                len: person.len(),
+                max: MAX_PERSON_ID,
+            });
+        }
+        let time_s = r.f64()?;
+        let recording_time_s = r.f64()?;
+        check_finite(Self::TYPE, "time_s", &[time_s, recording_time_s])?;
         let n = r.seq_len(56)?;
+        if n > MAX_BODY_CAPSULES {
+            return Err(DecodeError::TooMany {
+                field: "capsules",
+                len: n,
+                max: MAX_BODY_CAPSULES,
+            });
+        }
         let mut capsules = Vec::with_capacity(n);
         for _ in 0..n {
             let c = Capsule {
@@ -138,6 +207,12 @@ impl Message for BodyCapsules {
                 b: r.f64s()?,
                 radius: r.f64()?,
             };
+            if c.segment as usize >= SEGMENT_NAMES.len() {
+                return Err(DecodeError::InvalidEnum {
+                    field: "capsules.segment",
+                    value: c.segment,
+                });
+            }
             check_finite(Self::TYPE, "capsules.a", &c.a)?;
             check_finite(Self::TYPE, "capsules.b", &c.b)?;
             if !(c.radius.is_finite() && c.radius >= 0.0) {
@@ -151,6 +226,9 @@ impl Message for BodyCapsules {
         Ok(BodyCapsules {
             seq,
             stamp,
+            person,
+            time_s,
+            recording_time_s,
             capsules,
         })
     }

@@ -193,7 +193,7 @@ prop_compose! {
                   dq in prop::array::uniform7(finite()), dq_task in prop::array::uniform7(finite())) -> Diagnostics {
         Diagnostics { seq, stamp: Stamp::default(), method, status, solver, activation: v[0], gain: v[1], null_dim,
             coefficients: v, task_scale: v[2], solve_time_us: v[3], cost: v[4], clearance: v[5], manipulability: v[0],
-            twist: v, dq, dq_task }
+            twist: v, dq, dq_task, people: null_dim, human_frames: seq / 3, human_age_s: v[1] }
     }
 }
 
@@ -218,8 +218,9 @@ proptest! {
         caps in prop::collection::vec((any::<u8>(), prop::array::uniform3(finite()), prop::array::uniform3(finite()), 0.0f64..1.0), 0..20)) {
         round_trip(&Obstacles { seq, stamp: Stamp::default(), time_s: 1.5,
             planes: planes.into_iter().map(|(normal, offset)| Plane { normal, offset }).collect() })?;
-        round_trip(&BodyCapsules { seq, stamp: Stamp::default(),
-            capsules: caps.into_iter().map(|(segment, a, b, radius)| Capsule { segment, a, b, radius }).collect() })?;
+        round_trip(&BodyCapsules { seq, stamp: Stamp::default(), person: format!("p{seq}"), time_s: 2.5,
+            recording_time_s: 0.25,
+            capsules: caps.into_iter().map(|(segment, a, b, radius)| Capsule { segment: segment % 17, a, b, radius }).collect() })?;
     }
 
     #[test]

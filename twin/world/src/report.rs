@@ -197,7 +197,63 @@ pub struct Report {
     /// Cycles per status and per solver.
     pub status_counts: Counts<CycleStatus>,
     pub solver_counts: Counts<SolverCode>,
+    /// The tracked people as the controller received their capsules (`None`: none arrived).
+    #[serde(default)]
+    pub human: Option<HumanArrivals>,
     pub time_series: Vec<Sample>,
+}
+
+/// How the human trackers' capsules reached the controller, from its diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HumanArrivals {
+    /// Most people tracked at once.
+    pub people: u8,
+    /// Body messages the controller received during the run.
+    pub frames: u64,
+    /// Messages per second of twin time, from the first to the last arrival (all people).
+    pub rate_hz: f64,
+    /// Largest age of a person's newest capsules on any cycle (s).
+    pub max_age_s: f64,
+}
+
+/// First and latest arrival seen in the diagnostics: (time, frame count).
+#[derive(Debug, Clone, Copy, Default)]
+struct ArrivalTrack {
+    first: Option<(f64, u64)>,
+    last: (f64, u64),
+    people: u8,
+    max_age_s: f64,
+}
+
+impl ArrivalTrack {
+    fn add(&mut self, t: f64, d: &Diagnostics) {
+        if d.human_frames == 0 {
+            return;
+        }
+        if self.first.is_none() {
+            self.first = Some((t, d.human_frames));
+        }
+        if d.human_frames != self.last.1 {
+            self.last = (t, d.human_frames);
+        }
+        self.people = self.people.max(d.people);
+        self.max_age_s = self.max_age_s.max(d.human_age_s);
+    }
+
+    fn finish(&self) -> Option<HumanArrivals> {
+        let (t0, f0) = self.first?;
+        let (t1, f1) = self.last;
+        Some(HumanArrivals {
+            people: self.people,
+            frames: f1 - f0 + 1,
+            rate_hz: if t1 > t0 {
+                (f1 - f0) as f64 / (t1 - t0)
+            } else {
+                0.0
+            },
+            max_age_s: self.max_age_s,
+        })
+    }
 }
 
 /// What the report needs of one executed cycle.
@@ -236,6 +292,7 @@ pub struct ReportBuilder {
     weight: f64,
     ref_pos: Vector3<f64>,
     ref_rot: Rotation3<f64>,
+    arrivals: ArrivalTrack,
     keep_time_series: bool,
 }
 
@@ -269,6 +326,7 @@ impl ReportBuilder {
                 cycle_time_us: Percentiles::default(),
                 status_counts: Counts::default(),
                 solver_counts: Counts::default(),
+                human: None,
                 time_series: Vec::with_capacity(room),
             },
             cycle_us: Vec::with_capacity(room),
@@ -277,6 +335,7 @@ impl ReportBuilder {
             weight: 0.0,
             ref_pos: kin0.tcp.translation.vector,
             ref_rot: kin0.tcp.rotation,
+            arrivals: ArrivalTrack::default(),
             keep_time_series: true,
         }
     }
@@ -320,6 +379,7 @@ impl ReportBuilder {
                     self.report.solver_counts.add(d.solver);
                 }
                 push_window(&mut self.cycle_us, c.cycle_us);
+                self.arrivals.add(c.t, d);
                 // the reference motion integrates the executed task twist
                 let x = Vector3::new(d.twist[0], d.twist[1], d.twist[2]) * d.task_scale;
                 let w = Vector3::new(d.twist[3], d.twist[4], d.twist[5]) * d.task_scale;
@@ -395,6 +455,7 @@ impl ReportBuilder {
             0.0
         };
         self.report.cycle_time_us = Percentiles::of(&mut self.cycle_us);
+        self.report.human = self.arrivals.finish();
         self.report
     }
 }

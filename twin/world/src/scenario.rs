@@ -215,6 +215,32 @@ pub struct Scenario {
     /// default 3 as libfranka; 0 gives the thesis's bounds exactly.
     #[serde(default)]
     pub lost_cycles: Option<f64>,
+    /// People beside the robot, each replayed by a human tracker (`[[people]]` tables).
+    #[serde(default)]
+    pub people: Vec<PersonSpec>,
+}
+
+/// A person of the scenario: who, which recording, and where the suit's frame stands.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PersonSpec {
+    /// The tracker's `--person` id (one key chunk: letters, digits, `-`, `_`, `.`).
+    pub id: String,
+    /// The recording (`.mcap` suit recording, `.bvh` or `.mvnx`), relative to the scenario
+    /// file; trackers started by hand give their own file.
+    #[serde(default)]
+    pub file: Option<String>,
+    /// The suit frame's origin (its floor point) in the robot's base frame (m): a robot on a
+    /// 0.75 m table has the floor at z = -0.75.
+    pub at: [f64; 3],
+    /// The suit frame's heading about the base's z axis (deg; 180 faces a person at +x toward
+    /// the robot).
+    #[serde(default = "default_yaw")]
+    pub yaw_deg: f64,
+}
+
+fn default_yaw() -> f64 {
+    180.0
 }
 
 fn default_task() -> TaskSpec {
@@ -328,6 +354,36 @@ impl Scenario {
             ] {
                 if !v.is_finite() {
                     return Err(range(field, "finite numbers", *v));
+                }
+            }
+        }
+        for (k, p) in self.people.iter().enumerate() {
+            let ok = !p.id.is_empty()
+                && p.id.len() <= 64
+                && p
+                    .id
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+            if !ok {
+                return Err(invalid(
+                    &format!("people[{k}].id"),
+                    format!("`{}` must be 1 to 64 letters, digits, `-`, `_` or `.`", p.id),
+                ));
+            }
+            if self.people[..k].iter().any(|q| q.id == p.id) {
+                return Err(invalid(
+                    &format!("people[{k}].id"),
+                    format!("`{}` names two people", p.id),
+                ));
+            }
+            for (i, v) in p.at.iter().chain([&p.yaw_deg]).enumerate() {
+                if !v.is_finite() {
+                    let field = if i < 3 {
+                        format!("people[{k}].at[{i}]")
+                    } else {
+                        format!("people[{k}].yaw_deg")
+                    };
+                    return Err(range(&field, "finite numbers", *v));
                 }
             }
         }

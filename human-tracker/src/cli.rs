@@ -1,0 +1,387 @@
+//! The `human-tracker` command line (also `twin human-tracker ...`): `import`, `info` and the
+//! replay node, each a thin shell over the library.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::{bail, Context, Result};
+use clap::{Subcommand, ValueEnum};
+use twin_bus::{Role, ZenohArgs};
+
+use crate::imu::SensorNoise;
+use crate::node::{Clock, ReplayConfig};
+use crate::replay::Placement;
+use crate::{fusion, load_recording, suit_file, ImportOptions, Preset, SuitRecording, Units, Up};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum UnitArg {
+    M,
+    Cm,
+    Mm,
+    In,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum UpArg {
+    Y,
+    Z,
+}
+
+/// How to read a capture that is not a suit recording yet (BVH).
+#[derive(Debug, Clone, PartialEq, clap::Args)]
+pub struct ImportArgs {
+    /// Joint names: mocapbank, cmu, mixamo or rigify (default: detected).
+    #[arg(long, conflicts_with = "map")]
+    pub preset: Option<String>,
+    /// A joint map (TOML: `left_upper_arm = "LeftArm"`, ...).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// The file's length unit (default: from the skeleton's height).
+    #[arg(long, value_enum)]
+    pub units: Option<UnitArg>,
+    /// The file's up axis.
+    #[arg(long, value_enum, default_value = "y")]
+    pub up: UpArg,
+    /// Add MEMS-like noise and bias to the raw channels, drawn from this seed.
+    #[arg(long)]
+    pub noise_seed: Option<u64>,
+}
+
+impl ImportArgs {
+    pub fn options(&self) -> Result<ImportOptions> {
+        let preset = match (&self.preset, &self.map) {
+            (Some(p), _) => match Preset::from_name(p) {
+                Some(p) => Some(p),
+                None => bail!("unknown preset `{p}` (mocapbank, cmu, mixamo, rigify)"),
+            },
+            (None, Some(m)) => Some(Preset::from_map_file(m)?),
+            (None, None) => None,
+        };
+        Ok(ImportOptions {
+            preset,
+            units: match self.units {
+                None => Units::Auto,
+                Some(UnitArg::M) => Units::Metres,
+                Some(UnitArg::Cm) => Units::Centimetres,
+                Some(UnitArg::Mm) => Units::Millimetres,
+                Some(UnitArg::In) => Units::Inches,
+            },
+            up: match self.up {
+                UpArg::Y => Up::Y,
+                UpArg::Z => Up::Z,
+            },
+            noise: self.noise_seed.map_or(SensorNoise::none(), SensorNoise::mems),
+            ..ImportOptions::default()
+        })
+    }
+
+    /// The command line that parses back into these options.
+    pub fn to_args(&self) -> Vec<std::ffi::OsString> {
+        let mut a: Vec<std::ffi::OsString> = Vec::new();
+        if let Some(p) = &self.preset {
+            a.extend(["--preset".into(), p.into()]);
+        }
+        if let Some(m) = &self.map {
+            a.extend(["--map".into(), m.into()]);
+        }
+        if let Some(u) = self.units {
+            let u = match u {
+                UnitArg::M => "m",
+                UnitArg::Cm => "cm",
+                UnitArg::Mm => "mm",
+                UnitArg::In => "in",
+            };
+            a.extend(["--units".into(), u.into()]);
+        }
+        let up = match self.up {
+            UpArg::Y => "y",
+            UpArg::Z => "z",
+        };
+        a.extend(["--up".into(), up.into()]);
+        if let Some(s) = self.noise_seed {
+            a.extend(["--noise-seed".into(), s.to_string().into()]);
+        }
+        a
+    }
+}
+
+/// `human-tracker replay`: one person's recording published as body capsules.
+#[derive(Debug, Clone, PartialEq, clap::Args)]
+pub struct ReplayArgs {
+    /// The recording: a suit recording (.mcap), or a .bvh / .mvnx imported on the fly.
+    pub file: PathBuf,
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+    #[command(flatten)]
+    pub import: ImportArgs,
+    /// This person's id (the key `PREFIX/human/capsules/ID`); several people are several nodes.
+    #[arg(long, default_value = "person1")]
+    pub person: String,
+    /// The suit frame's origin (its floor point) in the robot's base frame, X,Y,Z in m
+    /// (default: the scenario's place for this person, else 1,0,-0.75).
+    #[arg(long, allow_hyphen_values = true)]
+    pub at: Option<String>,
+    /// The suit frame's heading about the base's z axis (deg; default 180: facing the robot).
+    #[arg(long, allow_hyphen_values = true)]
+    pub yaw_deg: Option<f64>,
+    /// Follow the twin's clock (its robot states' time) instead of the wall clock.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Orientations from the raw IMU channels through the Mahony filter, not the recorded ones.
+    #[arg(long)]
+    pub fuse: bool,
+    /// Start again at the end instead of stopping.
+    #[arg(long = "loop")]
+    pub looped: bool,
+    /// Stop after this many frames.
+    #[arg(long)]
+    pub max_frames: Option<u64>,
+    /// Seconds to wait for the twin's scenario when --at is not given (0: do not ask).
+    #[arg(long, default_value_t = 2.0)]
+    pub wait_s: f64,
+}
+
+impl ReplayArgs {
+    /// The command line that parses back into these options (`twin run --split`'s child).
+    pub fn to_args(&self) -> Vec<std::ffi::OsString> {
+        let mut a: Vec<std::ffi::OsString> = vec![self.file.clone().into()];
+        a.extend(self.zenoh.to_args());
+        a.extend(self.import.to_args());
+        a.extend(["--person".into(), (&self.person).into()]);
+        if let Some(at) = &self.at {
+            a.extend(["--at".into(), at.into()]);
+        }
+        if let Some(y) = self.yaw_deg {
+            a.extend(["--yaw-deg".into(), y.to_string().into()]);
+        }
+        for (on, flag) in [
+            (self.lockstep, "--lockstep"),
+            (self.fuse, "--fuse"),
+            (self.looped, "--loop"),
+        ] {
+            if on {
+                a.push(flag.into());
+            }
+        }
+        if let Some(m) = self.max_frames {
+            a.extend(["--max-frames".into(), m.to_string().into()]);
+        }
+        a.extend(["--wait-s".into(), self.wait_s.to_string().into()]);
+        a
+    }
+
+    /// The recording these options replay: loaded, checked, fused if asked.
+    pub fn recording(&self) -> Result<SuitRecording> {
+        let rec = load_recording(&self.file, &self.import.options()?)?;
+        if self.fuse {
+            return Ok(fusion::fuse_recording(&rec, &fusion::MahonyParams::default())?);
+        }
+        Ok(rec)
+    }
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Import a capture (.bvh, .mvnx) as a suit recording (MCAP), raw IMU channels included.
+    Import {
+        /// The capture.
+        file: PathBuf,
+        /// The suit recording to write (.mcap).
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        import: ImportArgs,
+    },
+    /// Frames, rate, duration, segments, height, derived segments and raw channels of a
+    /// recording (.mcap, .bvh, .mvnx).
+    Info {
+        file: PathBuf,
+        /// One JSON object instead of lines.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Publish one person's recording as body capsules in the robot's base frame
+    /// (`PREFIX/human/capsules/PERSON`), in real time or following the twin's clock.
+    Replay {
+        #[command(flatten)]
+        args: ReplayArgs,
+    },
+}
+
+/// Runs a subcommand; `stop` ends the replay (the binaries set it on Ctrl-C).
+pub fn run(command: Command, stop: &AtomicBool) -> Result<()> {
+    match command {
+        Command::Import { file, out, import } => {
+            let options = import.options()?;
+            let name = file.display().to_string();
+            let is_bvh = file
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("bvh"));
+            let (rec, summary) = if is_bvh {
+                let bvh = crate::Bvh::from_file(&file)?;
+                let (rec, s) = crate::import_bvh(&bvh, &name, &options)?;
+                (rec, Some(s))
+            } else {
+                (load_recording(&file, &options)?, None)
+            };
+            suit_file::write_file(&rec, &out)
+                .with_context(|| format!("writing {}", out.display()))?;
+            println!(
+                "{name}: {} frames at {:.1} Hz, {:.2} m tall -> {}",
+                rec.frames.len(),
+                rec.rate_hz,
+                rec.body.height,
+                out.display()
+            );
+            if let Some(summary) = summary {
+                println!("  {} names, {} m per unit", summary.preset, summary.scale);
+                for (s, joint) in &summary.mapped {
+                    println!("  {:<14} <- {joint}", s.mvn_name());
+                }
+            }
+            if !rec.derived.is_empty() {
+                let d: Vec<_> = rec.derived.iter().map(|s| s.mvn_name()).collect();
+                println!("  derived (follow their parent): {}", d.join(", "));
+            }
+        }
+        Command::Info { file, json } => {
+            let rec = load_recording(&file, &ImportOptions::default())?;
+            print_info(&rec, json)?;
+        }
+        Command::Replay { args } => {
+            let stats = replay(&args, stop)?;
+            eprintln!("{stats}");
+        }
+    }
+    Ok(())
+}
+
+/// `human-tracker replay`: the recording is read and checked in full before the session opens,
+/// so a bad file publishes nothing.
+pub fn replay(args: &ReplayArgs, stop: &AtomicBool) -> Result<crate::node::ReplayStats> {
+    let rec = args.recording()?;
+    let prefix = args.zenoh.prefix()?;
+    let person_key = prefix.person_key(&args.person)?;
+    let session = args.zenoh.open(Role::Connector)?;
+    let mut placement = match &args.at {
+        Some(at) => Placement::parse(at).map_err(|e| anyhow::anyhow!("--at {e}"))?,
+        None => scenario_placement(&session, &prefix, &args.person, args.wait_s)?
+            .unwrap_or_default(),
+    };
+    if let Some(y) = args.yaw_deg {
+        if !y.is_finite() {
+            bail!("--yaw-deg must be a finite number, got {y}");
+        }
+        placement.yaw_deg = y;
+    }
+    let cfg = ReplayConfig {
+        prefix,
+        person: args.person.clone(),
+        placement,
+        clock: if args.lockstep {
+            Clock::Twin
+        } else {
+            Clock::Wall
+        },
+        looped: args.looped,
+        max_frames: args.max_frames,
+    };
+    eprintln!(
+        "human-tracker: {} ({} frames at {:.1} Hz) on {person_key}, at {:?} yaw {} deg",
+        rec.source,
+        rec.frames.len(),
+        rec.rate_hz,
+        cfg.placement.at,
+        cfg.placement.yaw_deg
+    );
+    Ok(crate::node::run(&session, rec, &cfg, stop)?)
+}
+
+/// The twin's scenario's place for `person`, if a twin answers within `wait_s`.
+fn scenario_placement(
+    session: &twin_bus::zenoh::Session,
+    prefix: &twin_protocol::Prefix,
+    person: &str,
+    wait_s: f64,
+) -> Result<Option<Placement>> {
+    if !(wait_s > 0.0) {
+        return Ok(None);
+    }
+    let until = std::time::Instant::now() + std::time::Duration::from_secs_f64(wait_s.min(3600.0));
+    let reply = loop {
+        let r = twin_bus::query(
+            session,
+            prefix,
+            &twin_protocol::topics::SCENARIO,
+            std::time::Duration::from_millis(250),
+        )?;
+        if r.is_some() || std::time::Instant::now() >= until {
+            break r;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    let Some(reply) = reply else { return Ok(None) };
+    let sc = twin_world::Scenario::from_toml_str(&reply.toml, "the twin's scenario")?;
+    Ok(sc
+        .people
+        .iter()
+        .find(|p| p.id == person)
+        .map(|p| Placement {
+            at: p.at,
+            yaw_deg: p.yaw_deg,
+        }))
+}
+
+fn print_info(rec: &SuitRecording, json: bool) -> Result<()> {
+    let segments: Vec<_> = crate::SEGMENTS
+        .iter()
+        .map(|s| s.mvn_name())
+        .collect();
+    let derived: Vec<_> = rec.derived.iter().map(|s| s.mvn_name()).collect();
+    let raw: Vec<&str> = if rec.raw.is_some() {
+        vec!["acc", "gyro", "mag"]
+    } else {
+        vec![]
+    };
+    if json {
+        let v = serde_json::json!({
+            "frames": rec.frames.len(),
+            "rate_hz": rec.rate_hz,
+            "duration_s": rec.duration_s(),
+            "segments": segments,
+            "height_m": rec.body.height,
+            "derived": derived,
+            "raw_channels": raw,
+            "source": rec.source,
+        });
+        println!("{v}");
+    } else {
+        println!(
+            "{} frames at {:.2} Hz, {:.2} s; height {:.3} m; source {}",
+            rec.frames.len(),
+            rec.rate_hz,
+            rec.duration_s(),
+            rec.body.height,
+            rec.source
+        );
+        println!("segments: {}", segments.join(", "));
+        println!(
+            "derived: {}",
+            if derived.is_empty() {
+                "none".into()
+            } else {
+                derived.join(", ")
+            }
+        );
+        println!(
+            "raw channels: {}",
+            if raw.is_empty() {
+                "none".into()
+            } else {
+                raw.join(", ")
+            }
+        );
+    }
+    Ok(())
+}

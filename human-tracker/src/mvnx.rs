@@ -1,0 +1,703 @@
+//! Xsens MVNX, the XML export of MVN (layout of MVNX version 4, as the MVN user manual's MVNX
+//! section describes it): `<mvnx><subject frameRate segmentCount>` holding `<segments>` (23,
+//! by label), `<sensors>` (the 17 instrumented segments), `<joints>` and `<frames>`. Frames of
+//! type `identity`, `tpose` and `tpose-isb` hold calibration poses; each `normal` frame has
+//! space-separated lists, per segment `orientation` (w x y z, segment to global) and `position`
+//! (m), `velocity`, `acceleration`, `angularVelocity` (global frame, rad/s) and
+//! `angularAcceleration`, `footContacts`, and per sensor `sensorFreeAcceleration` (global
+//! frame, gravity removed, m/s^2), `sensorMagneticField` (sensor axes, a.u.) and
+//! `sensorOrientation`. The global frame is MVN's: x forward at the reset, y left, z up, which
+//! is the suit frame of [`crate::recording`].
+//!
+//! Reading takes the 17 instrumented segments by label (the other six are ignored), the body's
+//! geometry from the identity frame (or the first frame, turned back into each parent's axes),
+//! and the raw channels where the file has them, turned into segment axes: specific force
+//! R^T (a_free + g up), the segment's angular rate R^T w, the field R^T R_sensor m.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use quick_xml::events::Event;
+
+use crate::body::{BodyError, BodyModel, Segment, SEGMENTS};
+use crate::imu::{ImuSample, GRAVITY};
+use crate::recording::{SuitFrame, SuitRecording};
+
+/// The 23 segments of MVN, in its order.
+pub const MVN_SEGMENTS: [&str; 23] = [
+    "Pelvis",
+    "L5",
+    "L3",
+    "T12",
+    "T8",
+    "Neck",
+    "Head",
+    "RightShoulder",
+    "RightUpperArm",
+    "RightForeArm",
+    "RightHand",
+    "LeftShoulder",
+    "LeftUpperArm",
+    "LeftForeArm",
+    "LeftHand",
+    "RightUpperLeg",
+    "RightLowerLeg",
+    "RightFoot",
+    "RightToe",
+    "LeftUpperLeg",
+    "LeftLowerLeg",
+    "LeftFoot",
+    "LeftToe",
+];
+
+/// MVN's 22 joints: label, parent segment and point, child segment and point.
+const MVN_JOINTS: [(&str, &str, &str); 22] = [
+    ("jL5S1", "Pelvis", "L5"),
+    ("jL4L3", "L5", "L3"),
+    ("jL1T12", "L3", "T12"),
+    ("jT9T8", "T12", "T8"),
+    ("jT1C7", "T8", "Neck"),
+    ("jC1Head", "Neck", "Head"),
+    ("jRightT4Shoulder", "T8", "RightShoulder"),
+    ("jRightShoulder", "RightShoulder", "RightUpperArm"),
+    ("jRightElbow", "RightUpperArm", "RightForeArm"),
+    ("jRightWrist", "RightForeArm", "RightHand"),
+    ("jLeftT4Shoulder", "T8", "LeftShoulder"),
+    ("jLeftShoulder", "LeftShoulder", "LeftUpperArm"),
+    ("jLeftElbow", "LeftUpperArm", "LeftForeArm"),
+    ("jLeftWrist", "LeftForeArm", "LeftHand"),
+    ("jRightHip", "Pelvis", "RightUpperLeg"),
+    ("jRightKnee", "RightUpperLeg", "RightLowerLeg"),
+    ("jRightAnkle", "RightLowerLeg", "RightFoot"),
+    ("jRightBallFoot", "RightFoot", "RightToe"),
+    ("jLeftHip", "Pelvis", "LeftUpperLeg"),
+    ("jLeftKnee", "LeftUpperLeg", "LeftLowerLeg"),
+    ("jLeftAnkle", "LeftLowerLeg", "LeftFoot"),
+    ("jLeftBallFoot", "LeftFoot", "LeftToe"),
+];
+
+/// Why an MVNX file could not be read or written.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MvnxError {
+    #[error("{path}: {message}")]
+    Io { path: String, message: String },
+    #[error("{path}: not well-formed XML at byte {position}: {message}")]
+    Xml {
+        path: String,
+        position: u64,
+        message: String,
+    },
+    #[error("{path}: no {what} (is it an MVNX export?)")]
+    Missing { path: String, what: String },
+    #[error("{path}: the segments {missing:?} are not in the file, which has {found:?}")]
+    Segments {
+        path: String,
+        missing: Vec<&'static str>,
+        found: Vec<String>,
+    },
+    #[error("{path}: frame {frame}, `{field}`: {message}")]
+    Frame {
+        path: String,
+        frame: String,
+        field: String,
+        message: String,
+    },
+    #[error("{path}: {source}")]
+    Body { path: String, source: BodyError },
+}
+
+/// One `<frame>` as read: its attributes and lists.
+#[derive(Default)]
+struct RawFrame {
+    kind: String,
+    time: String,
+    index: String,
+    lists: Vec<(String, String)>,
+}
+
+impl RawFrame {
+    fn list(&self, name: &str) -> Option<&str> {
+        self.lists
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_str())
+    }
+}
+
+/// Reads an MVNX file.
+pub fn read_file(path: impl AsRef<Path>) -> Result<SuitRecording, MvnxError> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|e| MvnxError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    read_str(&text, &path.display().to_string())
+}
+
+/// Reads MVNX text; `name` names it in errors and in the recording.
+pub fn read_str(text: &str, name: &str) -> Result<SuitRecording, MvnxError> {
+    let xml_err = |r: &quick_xml::Reader<&[u8]>, e: &dyn std::fmt::Display| MvnxError::Xml {
+        path: name.into(),
+        position: r.buffer_position(),
+        message: e.to_string(),
+    };
+    let mut r = quick_xml::Reader::from_str(text);
+    let mut rate: Option<f64> = None;
+    let mut segments: Vec<String> = Vec::new();
+    let mut sensors: Vec<String> = Vec::new();
+    let mut frames: Vec<RawFrame> = Vec::new();
+    let mut path: Vec<String> = Vec::new();
+    let mut text_of: Option<String> = None;
+    let mut saw_root = false;
+    loop {
+        let ev = r.read_event().map_err(|e| xml_err(&r, &e))?;
+        match ev {
+            Event::Start(ref e) | Event::Empty(ref e) => {
+                let tag = String::from_utf8_lossy(e.local_name().as_ref()).into_owned();
+                let attr = |key: &str| -> Result<Option<String>, MvnxError> {
+                    for a in e.attributes() {
+                        let a = a.map_err(|err| xml_err(&r, &err))?;
+                        if a.key.local_name().as_ref() == key.as_bytes() {
+                            let v = a.unescape_value().map_err(|err| xml_err(&r, &err))?;
+                            return Ok(Some(v.into_owned()));
+                        }
+                    }
+                    Ok(None)
+                };
+                let parent = path.last().map(String::as_str);
+                match (parent, tag.as_str()) {
+                    (None, "mvnx") => saw_root = true,
+                    (Some("mvnx"), "subject") => {
+                        if let Some(fr) = attr("frameRate")? {
+                            rate = fr.trim().parse().ok();
+                        }
+                    }
+                    (Some("segments"), "segment") => {
+                        segments.push(attr("label")?.unwrap_or_default());
+                    }
+                    (Some("sensors"), "sensor") => {
+                        sensors.push(attr("label")?.unwrap_or_default());
+                    }
+                    (Some("frames"), "frame") => frames.push(RawFrame {
+                        kind: attr("type")?.unwrap_or_else(|| "normal".into()),
+                        time: attr("time")?.unwrap_or_default(),
+                        index: attr("index")?.unwrap_or_default(),
+                        lists: Vec::new(),
+                    }),
+                    (Some("frame"), _) => text_of = Some(String::new()),
+                    _ => {}
+                }
+                if matches!(ev, Event::Start(_)) {
+                    path.push(tag);
+                } else if let (Some("frame"), Some(t)) = (parent, text_of.take()) {
+                    if let Some(f) = frames.last_mut() {
+                        f.lists.push((tag, t));
+                    }
+                }
+            }
+            Event::Text(t) => {
+                if let Some(buf) = text_of.as_mut() {
+                    buf.push_str(&t.unescape().map_err(|e| xml_err(&r, &e))?);
+                }
+            }
+            Event::End(_) => {
+                let tag = path.pop().unwrap_or_default();
+                if path.last().map(String::as_str) == Some("frame") {
+                    if let (Some(t), Some(f)) = (text_of.take(), frames.last_mut()) {
+                        f.lists.push((tag, t));
+                    }
+                }
+            }
+            Event::Eof => {
+                if !path.is_empty() {
+                    return Err(MvnxError::Xml {
+                        path: name.into(),
+                        position: r.buffer_position(),
+                        message: format!("the file ends inside <{}> (truncated?)", path.join("><")),
+                    });
+                }
+                break;
+            }
+            _ => {}
+        }
+    }
+    let missing = |what: &str| MvnxError::Missing {
+        path: name.into(),
+        what: what.into(),
+    };
+    if !saw_root {
+        return Err(missing("<mvnx> root element"));
+    }
+    let rate = rate
+        .filter(|r| r.is_finite() && *r > 0.0)
+        .ok_or_else(|| missing("valid subject frameRate"))?;
+    if segments.is_empty() {
+        return Err(missing("<segments>"));
+    }
+    // the 17 instrumented segments, by label
+    let seg_index: Vec<Option<usize>> = SEGMENTS
+        .iter()
+        .map(|s| segments.iter().position(|l| l == s.mvn_name()))
+        .collect();
+    let absent: Vec<&'static str> = SEGMENTS
+        .iter()
+        .zip(&seg_index)
+        .filter(|(_, i)| i.is_none())
+        .map(|(s, _)| s.mvn_name())
+        .collect();
+    if !absent.is_empty() {
+        return Err(MvnxError::Segments {
+            path: name.into(),
+            missing: absent,
+            found: segments,
+        });
+    }
+    let seg_index: Vec<usize> = seg_index.into_iter().flatten().collect();
+    let sensor_index: Vec<Option<usize>> = SEGMENTS
+        .iter()
+        .map(|s| sensors.iter().position(|l| l == s.mvn_name()))
+        .collect();
+    let nseg = segments.len();
+    let nsens = sensors.len();
+
+    let normal: Vec<&RawFrame> = frames.iter().filter(|f| f.kind == "normal").collect();
+    if normal.is_empty() {
+        return Err(missing("frame of type normal"));
+    }
+    let calib = frames
+        .iter()
+        .find(|f| f.kind == "identity")
+        .unwrap_or(normal[0]);
+    let pose = |f: &RawFrame| -> Result<([UnitQuaternion<f64>; 17], [Vector3<f64>; 17]), MvnxError> {
+        let label = frame_label(f);
+        let q = numbers(f, "orientation", nseg * 4, name, &label)?;
+        let p = numbers(f, "position", nseg * 3, name, &label)?;
+        let mut orientations = [UnitQuaternion::identity(); 17];
+        let mut positions = [Vector3::zeros(); 17];
+        for (i, &k) in seg_index.iter().enumerate() {
+            let raw = Quaternion::new(q[4 * k], q[4 * k + 1], q[4 * k + 2], q[4 * k + 3]);
+            orientations[i] = unit(raw, name, &label, "orientation", SEGMENTS[i])?;
+            positions[i] = Vector3::new(p[3 * k], p[3 * k + 1], p[3 * k + 2]);
+        }
+        Ok((orientations, positions))
+    };
+    let (cq, cp) = pose(calib)?;
+    let body = calibration_body(&cq, &cp).map_err(|source| MvnxError::Body {
+        path: name.into(),
+        source,
+    })?;
+
+    let has_raw = sensor_index.iter().all(Option::is_some)
+        && ["sensorFreeAcceleration", "sensorMagneticField", "angularVelocity"]
+            .iter()
+            .all(|l| normal[0].list(l).is_some());
+    let mut out_frames = Vec::with_capacity(normal.len());
+    let mut raw = has_raw.then(|| Vec::with_capacity(normal.len()));
+    let t0 = frame_time(normal[0], rate, 0, name)?;
+    for (k, f) in normal.iter().enumerate() {
+        let (orientations, positions) = pose(f)?;
+        let time_s = frame_time(f, rate, k, name)? - t0;
+        out_frames.push(SuitFrame {
+            time_s,
+            orientations,
+            positions,
+        });
+        if let Some(raw) = raw.as_mut() {
+            let label = frame_label(f);
+            let acc = numbers(f, "sensorFreeAcceleration", nsens * 3, name, &label)?;
+            let mag = numbers(f, "sensorMagneticField", nsens * 3, name, &label)?;
+            let w = numbers(f, "angularVelocity", nseg * 3, name, &label)?;
+            let sensor_q = match f.list("sensorOrientation") {
+                Some(_) => Some(numbers(f, "sensorOrientation", nsens * 4, name, &label)?),
+                None => None,
+            };
+            let mut samples = [ImuSample::default(); 17];
+            for i in 0..17 {
+                let s = sensor_index[i].unwrap_or(0);
+                let k = seg_index[i];
+                let rt = orientations[i].inverse();
+                let v3 = |v: &[f64], j: usize| Vector3::new(v[3 * j], v[3 * j + 1], v[3 * j + 2]);
+                let m_sensor = v3(&mag, s);
+                let m_global = match &sensor_q {
+                    Some(sq) => {
+                        let raw = Quaternion::new(sq[4 * s], sq[4 * s + 1], sq[4 * s + 2], sq[4 * s + 3]);
+                        unit(raw, name, &label, "sensorOrientation", SEGMENTS[i])? * m_sensor
+                    }
+                    None => orientations[i] * m_sensor,
+                };
+                samples[i] = ImuSample {
+                    acc: rt * (v3(&acc, s) + Vector3::new(0.0, 0.0, GRAVITY)),
+                    gyro: rt * v3(&w, k),
+                    mag: rt * m_global,
+                };
+            }
+            raw.push(samples);
+        }
+    }
+    for w in out_frames.windows(2) {
+        if !(w[1].time_s > w[0].time_s) {
+            return Err(MvnxError::Frame {
+                path: name.into(),
+                frame: format!("at {} s", w[1].time_s),
+                field: "time".into(),
+                message: "frame times must increase".into(),
+            });
+        }
+    }
+    Ok(SuitRecording {
+        rate_hz: rate,
+        body,
+        frames: out_frames,
+        derived: Vec::new(),
+        raw,
+        source: format!("{name} (MVNX)"),
+    })
+}
+
+fn frame_label(f: &RawFrame) -> String {
+    if f.index.is_empty() {
+        format!("{} (time {})", f.kind, f.time)
+    } else {
+        f.index.clone()
+    }
+}
+
+/// A frame's time (s): MVNX's `time` attribute is milliseconds from the start; without it the
+/// frame's position at the subject's rate.
+fn frame_time(f: &RawFrame, rate: f64, k: usize, name: &str) -> Result<f64, MvnxError> {
+    if f.time.trim().is_empty() {
+        return Ok(k as f64 / rate);
+    }
+    match f.time.trim().parse::<f64>() {
+        Ok(ms) if ms.is_finite() => Ok(ms / 1000.0),
+        _ => Err(MvnxError::Frame {
+            path: name.into(),
+            frame: frame_label(f),
+            field: "time".into(),
+            message: format!("`{}` is not a number of milliseconds", f.time),
+        }),
+    }
+}
+
+fn numbers(
+    f: &RawFrame,
+    field: &str,
+    expected: usize,
+    name: &str,
+    label: &str,
+) -> Result<Vec<f64>, MvnxError> {
+    let err = |message: String| MvnxError::Frame {
+        path: name.into(),
+        frame: label.into(),
+        field: field.into(),
+        message,
+    };
+    let text = f
+        .list(field)
+        .ok_or_else(|| err("missing".into()))?;
+    let mut v = Vec::with_capacity(expected);
+    for (i, tok) in text.split_ascii_whitespace().enumerate() {
+        match tok.parse::<f64>() {
+            Ok(x) if x.is_finite() => v.push(x),
+            _ => return Err(err(format!("value {i} `{tok}` is not a finite number"))),
+        }
+    }
+    if v.len() != expected {
+        return Err(err(format!("{} values, expected {expected}", v.len())));
+    }
+    Ok(v)
+}
+
+fn unit(
+    q: Quaternion<f64>,
+    name: &str,
+    label: &str,
+    field: &str,
+    segment: Segment,
+) -> Result<UnitQuaternion<f64>, MvnxError> {
+    let n = q.norm();
+    if (n - 1.0).abs() > 1e-3 {
+        return Err(MvnxError::Frame {
+            path: name.into(),
+            frame: label.into(),
+            field: format!("{field} of {}", segment.mvn_name()),
+            message: format!("not a unit quaternion (norm {n})"),
+        });
+    }
+    Ok(UnitQuaternion::new_normalize(q))
+}
+
+/// The segment whose origin ends a chain segment's capsule.
+fn distal(s: Segment) -> Option<Segment> {
+    use Segment::*;
+    Some(match s {
+        T8 => Head,
+        RightShoulder => RightUpperArm,
+        LeftShoulder => LeftUpperArm,
+        RightUpperArm => RightForeArm,
+        LeftUpperArm => LeftForeArm,
+        RightForeArm => RightHand,
+        LeftForeArm => LeftHand,
+        RightUpperLeg => RightLowerLeg,
+        LeftUpperLeg => LeftLowerLeg,
+        RightLowerLeg => RightFoot,
+        LeftLowerLeg => LeftFoot,
+        _ => return None,
+    })
+}
+
+/// The body from one pose: each origin in its parent's axes, each chain capsule to its distal
+/// segment's origin, the pelvis across the hips; hands, feet and head keep the height table's
+/// shapes. The height follows from the legs (thigh + shank = 0.491 H, Drillis and Contini's
+/// fractions as in [`crate::body`]).
+pub fn calibration_body(
+    q: &[UnitQuaternion<f64>; 17],
+    p: &[Vector3<f64>; 17],
+) -> Result<BodyModel, BodyError> {
+    use Segment::*;
+    let leg = |u: Segment, l: Segment, f: Segment| {
+        (p[l.index()] - p[u.index()]).norm() + (p[f.index()] - p[l.index()]).norm()
+    };
+    let legs = 0.5
+        * (leg(RightUpperLeg, RightLowerLeg, RightFoot) + leg(LeftUpperLeg, LeftLowerLeg, LeftFoot));
+    let height = legs / (0.245 + 0.246);
+    let table = BodyModel::from_height(height)?;
+    let mut segments = table.segments;
+    for s in SEGMENTS {
+        let i = s.index();
+        let local = |v: Vector3<f64>| q[i].inverse() * v;
+        let g = &mut segments[i];
+        g.origin_in_parent = match s.parent() {
+            Some(par) => q[par.index()].inverse() * (p[i] - p[par.index()]),
+            None => p[i],
+        };
+        if s == Pelvis {
+            g.a = local(p[RightUpperLeg.index()] - p[i]);
+            g.b = local(p[LeftUpperLeg.index()] - p[i]);
+        } else if let Some(d) = distal(s) {
+            g.a = Vector3::zeros();
+            g.b = local(p[d.index()] - p[i]);
+        }
+    }
+    BodyModel::from_segments(height, segments)
+}
+
+/// Writes `rec` as MVNX 4 text: the 23 segments (the six without a sensor, L5, L3, T12, Neck
+/// and the toes, placed along their neighbours), the identity frame from the body model, and
+/// per frame the lists MVN writes up to `sensorOrientation` (velocities and accelerations by
+/// central differences, angular accelerations zero; foot contacts estimated from the feet's
+/// height and speed; the sensor lists where the recording has raw channels). Times are whole
+/// milliseconds, as MVNX writes them.
+pub fn write_string(rec: &SuitRecording) -> String {
+    let mut x = String::with_capacity(4096 + rec.frames.len() * 4096);
+    let rate = rec.rate_hz;
+    let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8" standalone="yes"?>"#);
+    let _ = writeln!(x, r#"<mvnx version="4">"#);
+    let _ = writeln!(
+        x,
+        r#"<mvn version="2022.0.0" build="twin human-tracker {}"/>"#,
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = writeln!(x, "<comment>{}</comment>", escape(&rec.source));
+    let _ = writeln!(
+        x,
+        r##"<subject label="{}" torsoColor="#ea6852" frameRate="{rate}" segmentCount="23" recDate="" originalFilename="{}" configuration="FullBody" userScenario="noLevel" processingQuality="HD">"##,
+        escape(&rec.source),
+        escape(&rec.source)
+    );
+    x.push_str("<comment></comment>\n<segments>\n");
+    for (i, label) in MVN_SEGMENTS.iter().enumerate() {
+        let _ = writeln!(
+            x,
+            r#"<segment label="{label}" id="{}"><points><point label="pOrigin"><pos_b>0 0 0</pos_b></point></points></segment>"#,
+            i + 1
+        );
+    }
+    x.push_str("</segments>\n<sensors>\n");
+    for s in SEGMENTS {
+        let _ = writeln!(x, r#"<sensor label="{}"/>"#, s.mvn_name());
+    }
+    x.push_str("</sensors>\n<joints>\n");
+    for (label, a, b) in MVN_JOINTS {
+        let _ = writeln!(
+            x,
+            "<joint label=\"{label}\"><connector1>{a}/{label}</connector1><connector2>{b}/{label}</connector2></joint>"
+        );
+    }
+    x.push_str("</joints>\n<ergonomicJointAngles></ergonomicJointAngles>\n<footContactDefinition></footContactDefinition>\n");
+    x.push_str("<frames segmentCount=\"23\" sensorCount=\"17\" jointCount=\"22\">\n");
+    // calibration frames: the identity pose from the body model
+    let rest = SuitFrame::from_orientations(
+        &rec.body,
+        0.0,
+        rec.body.rest_root(),
+        [UnitQuaternion::identity(); 17],
+    );
+    let (rq, rp) = all_segments(&rest, &rec.body);
+    for kind in ["identity", "tpose", "tpose-isb"] {
+        let _ = write!(x, r#"<frame time="0" type="{kind}">"#);
+        list(&mut x, "orientation", rq.iter().flat_map(quat));
+        list(&mut x, "position", rp.iter().flat_map(|p| p.iter().copied()));
+        x.push_str("</frame>\n");
+    }
+    let poses: Vec<_> = rec.frames.iter().map(|f| all_segments(f, &rec.body)).collect();
+    let n = poses.len();
+    let dt = 1.0 / rate;
+    let at = |k: isize| poses[k.clamp(0, n as isize - 1) as usize].clone();
+    for (k, f) in rec.frames.iter().enumerate() {
+        let k_i = k as isize;
+        let (q, p) = &poses[k];
+        let (qa, pa) = at(k_i - 1);
+        let (qb, pb) = at(k_i + 1);
+        let span = if k == 0 || k + 1 == n { dt } else { 2.0 * dt };
+        let vel: Vec<Vector3<f64>> = (0..23).map(|i| (pb[i] - pa[i]) / span).collect();
+        let acc: Vec<Vector3<f64>> = (0..23)
+            .map(|i| {
+                if n < 3 {
+                    Vector3::zeros()
+                } else {
+                    let (_, pm) = at(k_i - 1);
+                    let (_, pp) = at(k_i + 1);
+                    (pp[i] - 2.0 * p[i] + pm[i]) / (dt * dt)
+                }
+            })
+            .collect();
+        let raw = rec.raw.as_ref().and_then(|r| r.get(k));
+        // the segments' angular rate in the global frame: the measured one where the recording
+        // has raw channels (exact round trip), else by central differences
+        let omega: Vec<Vector3<f64>> = (0..23)
+            .map(|i| {
+                let measured = SEGMENTS
+                    .iter()
+                    .position(|s| s.mvn_name() == MVN_SEGMENTS[i])
+                    .and_then(|s| raw.map(|r| f.orientations[s] * r[s].gyro));
+                measured.unwrap_or_else(|| {
+                    twin_model::rotation_log(&(qb[i] * qa[i].inverse()).to_rotation_matrix())
+                        / span
+                })
+            })
+            .collect();
+        let ms = (f.time_s * 1000.0).round() as i64;
+        let _ = write!(
+            x,
+            r#"<frame time="{ms}" index="{k}" tc="{}" ms="{ms}" type="normal">"#,
+            timecode(f.time_s, rate)
+        );
+        list(&mut x, "orientation", q.iter().flat_map(quat));
+        list(&mut x, "position", p.iter().flat_map(|v| v.iter().copied()));
+        list(&mut x, "velocity", vel.iter().flat_map(|v| v.iter().copied()));
+        list(&mut x, "acceleration", acc.iter().flat_map(|v| v.iter().copied()));
+        list(&mut x, "angularVelocity", omega.iter().flat_map(|v| v.iter().copied()));
+        list(&mut x, "angularAcceleration", (0..69).map(|_| 0.0));
+        list(&mut x, "footContacts", foot_contacts(f, &vel).into_iter());
+        if let Some(raw) = raw {
+            let seg = |s: usize| f.orientations[s];
+            list(
+                &mut x,
+                "sensorFreeAcceleration",
+                (0..17).flat_map(|s| {
+                    let a = seg(s) * raw[s].acc - Vector3::new(0.0, 0.0, GRAVITY);
+                    [a.x, a.y, a.z]
+                }),
+            );
+            list(
+                &mut x,
+                "sensorMagneticField",
+                (0..17).flat_map(|s| [raw[s].mag.x, raw[s].mag.y, raw[s].mag.z]),
+            );
+            list(&mut x, "sensorOrientation", (0..17).flat_map(|s| quat(&seg(s))));
+        }
+        x.push_str("</frame>\n");
+    }
+    x.push_str("</frames>\n</subject>\n<securityCode code=\"\"/>\n</mvnx>\n");
+    x
+}
+
+/// Writes `rec` as an MVNX file.
+pub fn write_file(rec: &SuitRecording, path: impl AsRef<Path>) -> Result<(), MvnxError> {
+    let path = path.as_ref();
+    std::fs::write(path, write_string(rec)).map_err(|e| MvnxError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
+}
+
+fn quat(q: &UnitQuaternion<f64>) -> [f64; 4] {
+    [q.w, q.i, q.j, q.k]
+}
+
+fn list(x: &mut String, tag: &str, values: impl Iterator<Item = f64>) {
+    let _ = write!(x, "<{tag}>");
+    for (i, v) in values.enumerate() {
+        if i > 0 {
+            x.push(' ');
+        }
+        let _ = write!(x, "{v}");
+    }
+    let _ = write!(x, "</{tag}>");
+}
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+fn timecode(t: f64, rate: f64) -> String {
+    let whole = t.max(0.0).floor() as u64;
+    let frame = ((t - whole as f64) * rate).round() as u64;
+    format!(
+        "{:02}:{:02}:{:02}:{:02}",
+        whole / 3600,
+        (whole / 60) % 60,
+        whole % 60,
+        frame
+    )
+}
+
+/// The 23 MVN segments of a frame: the 17 measured, the spine's L5, L3, T12 along pelvis to
+/// T8, the neck between T8 and head, the toes at the foot capsule's far end.
+fn all_segments(f: &SuitFrame, body: &BodyModel) -> (Vec<UnitQuaternion<f64>>, Vec<Vector3<f64>>) {
+    use Segment::*;
+    let (q, p) = (&f.orientations, &f.positions);
+    let mut oq = Vec::with_capacity(23);
+    let mut op = Vec::with_capacity(23);
+    let lerp = |a: Segment, b: Segment, t: f64| p[a.index()] * (1.0 - t) + p[b.index()] * t;
+    let toe = |s: Segment| p[s.index()] + q[s.index()] * body.segments[s.index()].b;
+    for label in MVN_SEGMENTS {
+        let (rot, pos) = match label {
+            "L5" => (q[Pelvis.index()], lerp(Pelvis, T8, 0.25)),
+            "L3" => (q[Pelvis.index()], lerp(Pelvis, T8, 0.5)),
+            "T12" => (q[T8.index()], lerp(Pelvis, T8, 0.75)),
+            "Neck" => (q[T8.index()], lerp(T8, Head, 0.75)),
+            "RightToe" => (q[RightFoot.index()], toe(RightFoot)),
+            "LeftToe" => (q[LeftFoot.index()], toe(LeftFoot)),
+            other => {
+                let s = SEGMENTS
+                    .iter()
+                    .find(|s| s.mvn_name() == other)
+                    .copied()
+                    .unwrap_or(Pelvis);
+                (q[s.index()], p[s.index()])
+            }
+        };
+        oq.push(rot);
+        op.push(pos);
+    }
+    (oq, op)
+}
+
+/// Heel and toe contacts (left heel, left toe, right heel, right toe; 1 or 0): a foot within
+/// 5 cm of the lower foot's height and slower than 0.3 m/s.
+fn foot_contacts(f: &SuitFrame, vel: &[Vector3<f64>]) -> [f64; 4] {
+    let (l, r) = (Segment::LeftFoot.index(), Segment::RightFoot.index());
+    let low = f.positions[l].z.min(f.positions[r].z);
+    // the feet's indices among the 23: LeftFoot 21, RightFoot 17
+    let on = |s: usize, v: usize| {
+        f64::from(u8::from(f.positions[s].z < low + 0.05 && vel[v].norm() < 0.3))
+    };
+    let (lc, rc) = (on(l, 21), on(r, 17));
+    [lc, lc, rc, rc]
+}

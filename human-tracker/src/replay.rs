@@ -1,0 +1,146 @@
+//! Replaying a suit recording: which frame is due at a time, and that frame's capsules in the
+//! robot's base frame as the wire message. Pure: the node drives it from a clock.
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use twin_protocol::{BodyCapsules, Capsule, Stamp};
+
+use crate::body::BodyCapsule;
+use crate::recording::{capsules_of, SuitRecording};
+
+/// Where the suit's frame (x forward, y left, z up, origin on the floor) stands in the robot's
+/// base frame: a translation and a heading about the base's z axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// The suit frame's origin in the base frame (m); a robot on a 0.75 m table has the floor at
+    /// z = -0.75.
+    pub at: [f64; 3],
+    /// The suit frame's heading: its x axis turned this far from the base's x about z (deg).
+    pub yaw_deg: f64,
+}
+
+impl Default for Placement {
+    /// A person 1 m in front of a robot on a 0.75 m table, facing it.
+    fn default() -> Self {
+        Placement {
+            at: [1.0, 0.0, -0.75],
+            yaw_deg: 180.0,
+        }
+    }
+}
+
+impl Placement {
+    pub fn isometry(&self) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::from(Vector3::from(self.at)),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.yaw_deg.to_radians()),
+        )
+    }
+
+    /// Parses `X,Y,Z` or `X,Y,Z,YAW_DEG` (the command lines' form).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let v: Result<Vec<f64>, _> = text.split(',').map(|s| s.trim().parse::<f64>()).collect();
+        let v = v.map_err(|e| format!("`{text}`: {e} (expected X,Y,Z or X,Y,Z,YAW_DEG)"))?;
+        if !(v.len() == 3 || v.len() == 4) || v.iter().any(|x| !x.is_finite()) {
+            return Err(format!(
+                "`{text}`: expected 3 or 4 finite numbers, X,Y,Z (m) and optionally YAW_DEG"
+            ));
+        }
+        Ok(Placement {
+            at: [v[0], v[1], v[2]],
+            yaw_deg: v.get(3).copied().unwrap_or(180.0),
+        })
+    }
+}
+
+/// A recording being replayed: the frame due at a time and its capsules.
+pub struct Replay {
+    rec: SuitRecording,
+    placement: Isometry3<f64>,
+    looped: bool,
+    /// Replay period when looping (s): the recording's span plus one frame.
+    period: f64,
+    caps: [BodyCapsule; 17],
+}
+
+/// The frame due at a time: its index and its time in the recording (s from the first frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Due {
+    pub frame: usize,
+    pub recording_time_s: f64,
+    /// Times the recording has wrapped around (with looping).
+    pub lap: u64,
+}
+
+impl Replay {
+    /// `None` for a recording without frames.
+    pub fn new(rec: SuitRecording, placement: &Placement, looped: bool) -> Option<Self> {
+        rec.frames.first()?;
+        let period = rec.duration_s() + 1.0 / rec.rate_hz.max(1e-3);
+        let caps = [BodyCapsule::default(); 17];
+        Some(Replay {
+            placement: placement.isometry(),
+            looped,
+            period,
+            caps,
+            rec,
+        })
+    }
+
+    pub fn recording(&self) -> &SuitRecording {
+        &self.rec
+    }
+
+    /// The frame due `t` seconds after the replay started: the last frame whose time is not
+    /// after `t`; `None` past the end without looping.
+    pub fn due(&self, t: f64) -> Option<Due> {
+        let t0 = self.rec.frames[0].time_s;
+        let t = t.max(0.0);
+        let (lap, t) = if self.looped {
+            let lap = (t / self.period).floor();
+            (lap as u64, t - lap * self.period)
+        } else if t > self.rec.duration_s() + 0.5 / self.rec.rate_hz.max(1e-3) {
+            return None;
+        } else {
+            (0, t)
+        };
+        let frames = &self.rec.frames;
+        let k = frames
+            .partition_point(|f| f.time_s - t0 <= t + 1e-9)
+            .saturating_sub(1);
+        Some(Due {
+            frame: k,
+            recording_time_s: frames[k].time_s - t0,
+            lap,
+        })
+    }
+
+    /// Fills `out` with frame `due`'s capsules in the base frame (reusing its capsule buffer).
+    pub fn body_into(&mut self, due: &Due, out: &mut BodyCapsules) {
+        capsules_of(
+            &self.rec.body,
+            &self.rec.frames[due.frame],
+            &self.placement,
+            &mut self.caps,
+        );
+        out.recording_time_s = due.recording_time_s;
+        out.capsules.clear();
+        out.capsules.extend(self.caps.iter().map(|c| Capsule {
+            segment: c.segment.index() as u8,
+            a: c.a.coords.into(),
+            b: c.b.coords.into(),
+            radius: c.radius,
+        }));
+    }
+
+    /// An empty body message for `person`, with room for every capsule.
+    pub fn message(person: &str) -> BodyCapsules {
+        BodyCapsules {
+            seq: 0,
+            stamp: Stamp::default(),
+            person: person.into(),
+            time_s: 0.0,
+            recording_time_s: 0.0,
+            capsules: Vec::with_capacity(17),
+        }
+    }
+}
