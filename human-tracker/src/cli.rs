@@ -47,6 +47,19 @@ pub struct ImportArgs {
     pub noise_seed: Option<u64>,
 }
 
+impl Default for ImportArgs {
+    /// What the command line gives without flags.
+    fn default() -> Self {
+        ImportArgs {
+            preset: None,
+            map: None,
+            units: None,
+            up: UpArg::Y,
+            noise_seed: None,
+        }
+    }
+}
+
 impl ImportArgs {
     pub fn options(&self) -> Result<ImportOptions> {
         let preset = match (&self.preset, &self.map) {

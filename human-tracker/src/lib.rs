@@ -7,7 +7,8 @@
 //!   suit recording, with the raw IMU channels ([`imu`]) synthesised from the motion;
 //! - [`mvnx`]: Xsens MVNX exports, read and written;
 //! - [`suit_file`]: suit recordings as MCAP;
-//! - [`fusion`]: orientation from raw IMU samples (Mahony's filter);
+//! - [`fusion`]: orientation from raw IMU samples (Mahony's filter), validated on real foot
+//!   IMUs against motion capture by [`validate`];
 //! - [`replay`]: the frame due at a time and its capsules in the robot's base frame;
 //! - [`node`] and [`cli`]: the zenoh node and the `human-tracker` command line.
 
@@ -24,6 +25,7 @@ pub mod preset;
 pub mod recording;
 pub mod replay;
 pub mod suit_file;
+pub mod validate;
 
 pub use body::{BodyCapsule, BodyModel, Segment, SEGMENTS};
 pub use bvh::{Bvh, BvhError, Channel, Joint};

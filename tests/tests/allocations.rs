@@ -105,6 +105,7 @@ fn the_pure_cores_allocate_nothing_per_cycle_and_the_shells_little() {
         prefix: twin_protocol::Prefix::default(),
         cycles: Some(1200),
         exe: None,
+        people: None,
     };
     let marks = std::sync::Mutex::new((0u64, 0u64));
     let progress = |k: usize, _n: usize| {

@@ -144,6 +144,7 @@ pub fn loop_vs_ping_pong(cycles: usize, exe: Option<PathBuf>) -> Result<Vec<Row>
             prefix: prefix.clone(),
             cycles: Some(cycles),
             exe: Some(exe.clone()),
+            people: None,
         };
         let r = crate::run::run(&opts, |_, _| {}, &std::sync::atomic::AtomicBool::new(false))?;
         Ok((r.loop_latency_us, r.loop_transport_us))

@@ -39,11 +39,39 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// A person's recording (.mcap suit recording, .bvh or .mvnx), replayed by a human tracker
+    /// node in place of the scenario's people (repeat for several people).
+    #[arg(long, value_name = "FILE")]
+    pub human: Vec<PathBuf>,
+    /// Where the matching --human stands: the suit frame's origin (its floor point) in the
+    /// robot's base frame and heading, X,Y,Z[,YAW_DEG] (m, deg; default 1,0,-0.75,180).
+    #[arg(long, value_name = "X,Y,Z[,YAW_DEG]", allow_hyphen_values = true)]
+    pub human_at: Vec<String>,
 }
 
 impl RunArgs {
     /// The run these options ask for.
-    pub fn options(&self) -> Result<RunOptions, twin_protocol::PrefixError> {
+    pub fn options(&self) -> anyhow::Result<RunOptions> {
+        if self.human_at.len() > self.human.len() {
+            anyhow::bail!(
+                "{} --human-at for {} --human: each place needs its person",
+                self.human_at.len(),
+                self.human.len()
+            );
+        }
+        let mut people = Vec::new();
+        for (k, file) in self.human.iter().enumerate() {
+            let placement = match self.human_at.get(k) {
+                Some(at) => human_tracker::Placement::parse(at)
+                    .map_err(|e| anyhow::anyhow!("--human-at {e}"))?,
+                None => human_tracker::Placement::default(),
+            };
+            people.push(crate::run::PersonRun {
+                id: format!("person{}", k + 1),
+                file: file.clone(),
+                placement,
+            });
+        }
         Ok(RunOptions {
             scenario_path: self.file.clone(),
             stepping: if self.lockstep {
@@ -62,6 +90,7 @@ impl RunArgs {
             prefix: Prefix::new(&self.prefix)?,
             cycles: self.cycles,
             exe: None,
+            people: (!self.human.is_empty()).then_some(people),
         })
     }
 }

@@ -42,8 +42,9 @@ enum Command {
         #[arg(long)]
         allow_out_of_bounds: bool,
     },
-    /// Run a scenario on the twin with the controller node over zenoh (default: the embedded
-    /// plane-nsbm, in real time, every node in one process on one shared session).
+    /// Run a scenario on the twin with the controller node (and a human tracker per person)
+    /// over zenoh (default: the embedded plane-nsbm, in real time, every node in one process on
+    /// one shared session).
     Run {
         #[command(flatten)]
         args: RunArgs,
@@ -58,6 +59,12 @@ enum Command {
     Controller {
         #[command(flatten)]
         args: controller::node::ControllerArgs,
+    },
+    /// The human tracker (the same as the `human-tracker` binary): import captures, describe
+    /// recordings, replay a person as body capsules.
+    HumanTracker {
+        #[command(subcommand)]
+        command: human_tracker::cli::Command,
     },
     /// Ask the robot to clear its reflex once it stands still (libfranka's
     /// automaticErrorRecovery); exits non-zero if it refuses or nobody answers.
@@ -170,6 +177,7 @@ fn run(cli: Cli) -> Result<()> {
             let stats = controller::node::main_with(&args, &STOP)?;
             eprintln!("{stats}");
         }
+        Command::HumanTracker { command } => human_tracker::cli::run(command, &STOP)?,
         Command::Recover { zenoh, timeout_s } => recover(&zenoh, timeout_s)?,
         Command::Router { mut zenoh } => {
             zenoh.mode = Some(Mode::Router);

@@ -1,6 +1,6 @@
-//! `twin run`: the twin and the controller for one scenario, in one process on one shared
-//! zenoh session (default), on isolated sessions over loopback TCP (`--isolated`), or as
-//! separate processes (`--split`).
+//! `twin run`: the twin, the controller and a human tracker per person for one scenario, in one
+//! process on one shared zenoh session (default), on isolated sessions over loopback TCP
+//! (`--isolated`), or as separate processes (`--split`).
 
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
@@ -9,11 +9,15 @@ use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
 use controller::node::{ControllerArgs, NodeConfig, NodeStats};
+use human_tracker::cli::{ImportArgs, ReplayArgs};
+use human_tracker::node::{Clock, ReplayConfig};
+pub use human_tracker::Placement;
+use human_tracker::{load_recording, ImportOptions, SuitRecording};
 use twin_bus::{config_with, free_loopback_endpoint, open, ZenohArgs};
 use twin_protocol::{Prefix, Stepping};
 pub use twin_sim::Setting;
 use twin_sim::{RunReport, SimNodeConfig};
-use twin_world::Scenario;
+use twin_world::{PersonSpec, Scenario};
 
 use crate::cli::SimArgs;
 
@@ -31,6 +35,75 @@ pub struct RunOptions {
     pub cycles: Option<usize>,
     /// The `twin` executable for `--split` (default: this one).
     pub exe: Option<PathBuf>,
+    /// People replayed by human trackers, in place of the scenario's (`None`: the scenario's
+    /// people that name a file).
+    pub people: Option<Vec<PersonRun>>,
+}
+
+/// One person of a run: a human tracker node replaying `file` at `placement`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PersonRun {
+    pub id: String,
+    pub file: PathBuf,
+    pub placement: Placement,
+}
+
+/// The run's people: the options' or the scenario's (files relative to the scenario file), and
+/// the scenario with exactly those people (what the twin serves).
+fn people_of(opts: &RunOptions, scenario: &mut Scenario) -> Vec<PersonRun> {
+    let people = match &opts.people {
+        Some(p) => p.clone(),
+        None => {
+            let base = opts
+                .scenario_path
+                .as_deref()
+                .and_then(|p| p.parent())
+                .map(PathBuf::from)
+                .unwrap_or_default();
+            scenario
+                .people
+                .iter()
+                .filter_map(|p| {
+                    Some(PersonRun {
+                        id: p.id.clone(),
+                        file: base.join(p.file.as_ref()?),
+                        placement: Placement {
+                            at: p.at,
+                            yaw_deg: p.yaw_deg,
+                        },
+                    })
+                })
+                .collect()
+        }
+    };
+    if opts.people.is_some() {
+        scenario.people = people
+            .iter()
+            .map(|p| PersonSpec {
+                id: p.id.clone(),
+                file: Some(p.file.display().to_string()),
+                at: p.placement.at,
+                yaw_deg: p.placement.yaw_deg,
+            })
+            .collect();
+    }
+    people
+}
+
+/// The human trackers' configuration for a run.
+fn tracker_cfg(p: &PersonRun, opts: &RunOptions) -> ReplayConfig {
+    ReplayConfig {
+        prefix: opts.prefix.clone(),
+        person: p.id.clone(),
+        placement: p.placement,
+        clock: match opts.stepping {
+            Stepping::Lockstep => Clock::Twin,
+            Stepping::RealTime => Clock::Wall,
+        },
+        // a person stays for the whole run
+        looped: true,
+        max_frames: None,
+    }
 }
 
 /// Runs a scenario on the twin with the controller node; `progress(cycle, total)`.
@@ -40,7 +113,16 @@ pub fn run(
     progress: impl FnMut(usize, usize),
     stop: &AtomicBool,
 ) -> Result<RunReport> {
-    let scenario = twin_world::load_or_default(opts.scenario_path.as_deref())?;
+    let mut scenario = twin_world::load_or_default(opts.scenario_path.as_deref())?;
+    let people = people_of(opts, &mut scenario);
+    // every recording is read and checked before any node starts
+    let mut recordings = Vec::with_capacity(people.len());
+    for p in &people {
+        recordings.push(
+            load_recording(&p.file, &ImportOptions::default())
+                .with_context(|| format!("person `{}`", p.id))?,
+        );
+    }
     let mut sim_cfg = SimNodeConfig::new(scenario.clone(), opts.prefix.clone(), opts.stepping);
     if let Some(c) = opts.cycles {
         sim_cfg.cycles = c;
@@ -49,31 +131,79 @@ pub fn run(
         Setting::Shared => {
             let session =
                 open(config_with(&opts.listen, &[])?).context("opening the shared session")?;
-            in_process(&session, &session, scenario, &sim_cfg, opts, progress, stop)
+            let sessions = vec![session.clone(); people.len()];
+            let trackers = Trackers::new(&people, recordings, sessions);
+            in_process(&session, &session, scenario, &sim_cfg, opts, trackers, progress, stop)
         }
         Setting::Isolated => {
             let ep = free_loopback_endpoint()?;
             let mut listen = vec![ep.clone()];
             listen.extend(opts.listen.iter().cloned());
             let twin = open(config_with(&listen, &[])?).context("opening the twin's session")?;
-            let ctl = open(config_with(&[], &[ep])?).context("opening the controller's session")?;
-            in_process(&twin, &ctl, scenario, &sim_cfg, opts, progress, stop)
+            let ctl = open(config_with(&[], &[ep.clone()])?)
+                .context("opening the controller's session")?;
+            let mut sessions = Vec::new();
+            for p in &people {
+                sessions.push(
+                    open(config_with(&[], &[ep.clone()])?)
+                        .with_context(|| format!("opening the session of person `{}`", p.id))?,
+                );
+            }
+            let trackers = Trackers::new(&people, recordings, sessions);
+            in_process(&twin, &ctl, scenario, &sim_cfg, opts, trackers, progress, stop)
         }
-        Setting::Split => split(opts, &sim_cfg),
+        Setting::Split => split(opts, &scenario, &people, &sim_cfg),
         Setting::External => bail!("a run starts its own nodes: use `twin sim` for a twin alone"),
     }
 }
 
+/// The in-process human trackers to start: each person's recording and session.
+struct Trackers<'a> {
+    people: &'a [PersonRun],
+    recordings: Vec<SuitRecording>,
+    sessions: Vec<twin_bus::zenoh::Session>,
+}
+
+impl<'a> Trackers<'a> {
+    fn new(
+        people: &'a [PersonRun],
+        recordings: Vec<SuitRecording>,
+        sessions: Vec<twin_bus::zenoh::Session>,
+    ) -> Self {
+        Trackers {
+            people,
+            recordings,
+            sessions,
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)] // the run's parts, each once
 fn in_process(
     twin: &twin_bus::zenoh::Session,
     ctl: &twin_bus::zenoh::Session,
     scenario: Scenario,
     sim_cfg: &SimNodeConfig,
     opts: &RunOptions,
+    trackers: Trackers<'_>,
     progress: impl FnMut(usize, usize),
     stop_run: &AtomicBool,
 ) -> Result<RunReport> {
     let stop = Arc::new(AtomicBool::new(false));
+    let mut threads = Vec::new();
+    for ((p, rec), session) in trackers
+        .people
+        .iter()
+        .zip(trackers.recordings)
+        .zip(trackers.sessions)
+    {
+        let (cfg, s2) = (tracker_cfg(p, opts), stop.clone());
+        threads.push(
+            std::thread::Builder::new()
+                .name(format!("human-tracker {}", p.id))
+                .spawn(move || human_tracker::node::run(&session, rec, &cfg, &s2))?,
+        );
+    }
     let mut node_cfg = NodeConfig::new(scenario, opts.prefix.clone());
     node_cfg.allow_unbounded_gpm = true; // the twin is where raw GPM may be tried
     let (session, s2) = (ctl.clone(), stop.clone());
@@ -86,6 +216,14 @@ fn in_process(
         Ok(r) => r?,
         Err(_) => bail!("the controller thread panicked"),
     };
+    for (t, p) in threads.into_iter().zip(trackers.people) {
+        match t.join() {
+            Ok(r) => {
+                r.with_context(|| format!("the human tracker of `{}`", p.id))?;
+            }
+            Err(_) => bail!("the human tracker of `{}` panicked", p.id),
+        }
+    }
     let mut report = result?;
     report.invalid_samples += stats.invalid_samples;
     Ok(report)
@@ -101,7 +239,12 @@ impl Drop for ChildGuard {
     }
 }
 
-fn split(opts: &RunOptions, sim_cfg: &SimNodeConfig) -> Result<RunReport> {
+fn split(
+    opts: &RunOptions,
+    scenario: &Scenario,
+    people: &[PersonRun],
+    sim_cfg: &SimNodeConfig,
+) -> Result<RunReport> {
     let exe = match &opts.exe {
         Some(e) => e.clone(),
         None => std::env::current_exe().context("finding the twin executable")?,
@@ -118,9 +261,19 @@ fn split(opts: &RunOptions, sim_cfg: &SimNodeConfig) -> Result<RunReport> {
     };
     let mut listen = vec![ep.clone()];
     listen.extend(opts.listen.iter().cloned());
+    // the twin serves the run's scenario: with people given on the command line that is not
+    // the file's, so it gets its own copy
+    let scenario_path = if opts.people.is_some() {
+        let path = dir.join("scenario.toml");
+        std::fs::write(&path, scenario.to_toml())
+            .with_context(|| format!("writing {}", path.display()))?;
+        Some(path)
+    } else {
+        opts.scenario_path.clone()
+    };
     let sim_args = SimArgs {
         zenoh: zenoh(listen, vec![]),
-        scenario: opts.scenario_path.clone(),
+        scenario: scenario_path,
         lockstep: opts.stepping == Stepping::Lockstep,
         cycles: Some(sim_cfg.cycles),
         wait_s: 60.0,
@@ -129,7 +282,7 @@ fn split(opts: &RunOptions, sim_cfg: &SimNodeConfig) -> Result<RunReport> {
     };
     // the controller runs the scenario the twin serves: no file of its own
     let ctl_args = ControllerArgs {
-        zenoh: zenoh(vec![], vec![ep]),
+        zenoh: zenoh(vec![], vec![ep.clone()]),
         scenario: None,
         deadline_ms: 5.0,
         allow_unbounded_gpm: true,
@@ -150,6 +303,31 @@ fn split(opts: &RunOptions, sim_cfg: &SimNodeConfig) -> Result<RunReport> {
             .spawn()
             .with_context(|| format!("starting {} controller", exe.display()))?,
     );
+    let mut _trackers = Vec::new();
+    for p in people {
+        let cfg = tracker_cfg(p, opts);
+        let args = ReplayArgs {
+            file: p.file.clone(),
+            zenoh: zenoh(vec![], vec![ep.clone()]),
+            import: ImportArgs::default(),
+            person: p.id.clone(),
+            at: Some(format!("{},{},{}", p.placement.at[0], p.placement.at[1], p.placement.at[2])),
+            yaw_deg: Some(p.placement.yaw_deg),
+            lockstep: cfg.clock == Clock::Twin,
+            fuse: false,
+            looped: cfg.looped,
+            max_frames: None,
+            wait_s: 0.0,
+        };
+        let mut cmd = Command::new(&exe);
+        cmd.args(["human-tracker", "replay"]).args(args.to_args());
+        _trackers.push(ChildGuard(
+            cmd.stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .with_context(|| format!("starting {} human-tracker for `{}`", exe.display(), p.id))?,
+        ));
+    }
     let status = twin.0.wait()?;
     if !status.success() {
         bail!("the twin process failed ({status})");
@@ -178,7 +356,7 @@ pub fn summary(r: &RunReport) -> String {
         "{} ({}, {} {}): {} cycles, {:.3} s in {:.3} s ({:.0}x real time)\n\
          min distance {:.4} m (capsules {}), null space active {:.0} %\n\
          robot errors: {errors}; missed cycles {}\n\
-         loop latency p50 {:.0} us, p99 {:.0} us, max {:.0} us; controller p99 {:.1} us",
+         loop latency p50 {:.0} us, p99 {:.0} us, max {:.0} us; controller p99 {:.1} us{}",
         rep.scenario,
         label(&rep.method),
         label(&r.setting),
@@ -196,6 +374,17 @@ pub fn summary(r: &RunReport) -> String {
         r.loop_latency_us.p99,
         r.loop_latency_us.max,
         rep.cycle_time_us.p99,
+        match &rep.human {
+            Some(h) => format!(
+                "\nhuman: {} people, {} body frames reached the controller at {:.1} Hz, \
+                 oldest {:.0} ms",
+                h.people,
+                h.frames,
+                h.rate_hz,
+                1e3 * h.max_age_s
+            ),
+            None => String::new(),
+        },
     )
 }
 

@@ -185,6 +185,15 @@ impl ZenohArgs {
                 (Role::Local, _) => {}
             }
         }
+        if listen.is_empty() && !connect.is_empty() && mode == Mode::Peer {
+            // peers form a mesh: one that only connects also listens on a free port, so the
+            // peers it learns of by gossip (a tracker, a recorder) can reach it; on loopback
+            // when everything it connects to is local
+            let local = connect
+                .iter()
+                .all(|e| e.contains("127.0.0.1") || e.contains("[::1]") || e.contains("localhost"));
+            listen.push(if local { "tcp/127.0.0.1:0" } else { "tcp/[::]:0" }.into());
+        }
         if !listen.is_empty() || self.zenoh_config.is_none() {
             set(&mut config, "listen/endpoints", endpoints(&listen))?;
         }
