@@ -59,32 +59,34 @@ impl People {
         }));
         let frames = Arc::new(AtomicU64::new(0));
         let (s2, f2) = (slots.clone(), frames.clone());
-        let subscriber = on_key::<BodyCapsules>(session, prefix.people_key_expr(), move |m, now| {
-            let Ok(mut g) = s2.lock() else { return };
-            match m {
-                Ok(body) => {
-                    g.frames += 1;
-                    f2.store(g.frames, Ordering::Relaxed);
-                    if let Some(p) = g.people.iter_mut().find(|p| p.body.person == body.person) {
-                        p.body = body;
-                        p.arrived = now;
-                        p.frames += 1;
-                    } else if g.people.len() < MAX_PEOPLE {
-                        g.people.push(Seen {
-                            body,
-                            arrived: now,
-                            frames: 1,
-                        });
-                    } else {
-                        g.dropped += 1;
+        let subscriber =
+            on_key::<BodyCapsules>(session, prefix.people_key_expr(), move |m, now| {
+                let Ok(mut g) = s2.lock() else { return };
+                match m {
+                    Ok(body) => {
+                        g.frames += 1;
+                        f2.store(g.frames, Ordering::Relaxed);
+                        if let Some(p) = g.people.iter_mut().find(|p| p.body.person == body.person)
+                        {
+                            p.body = body;
+                            p.arrived = now;
+                            p.frames += 1;
+                        } else if g.people.len() < MAX_PEOPLE {
+                            g.people.push(Seen {
+                                body,
+                                arrived: now,
+                                frames: 1,
+                            });
+                        } else {
+                            g.dropped += 1;
+                        }
+                    }
+                    Err(e) => {
+                        g.invalid += 1;
+                        g.last_error = Some(e);
                     }
                 }
-                Err(e) => {
-                    g.invalid += 1;
-                    g.last_error = Some(e);
-                }
-            }
-        })?;
+            })?;
         Ok(People {
             slots,
             frames,

@@ -83,7 +83,9 @@ impl ImportArgs {
                 UpArg::Y => Up::Y,
                 UpArg::Z => Up::Z,
             },
-            noise: self.noise_seed.map_or(SensorNoise::none(), SensorNoise::mems),
+            noise: self
+                .noise_seed
+                .map_or(SensorNoise::none(), SensorNoise::mems),
             ..ImportOptions::default()
         })
     }
@@ -187,7 +189,10 @@ impl ReplayArgs {
     pub fn recording(&self) -> Result<SuitRecording> {
         let rec = load_recording(&self.file, &self.import.options()?)?;
         if self.fuse {
-            return Ok(fusion::fuse_recording(&rec, &fusion::MahonyParams::default())?);
+            return Ok(fusion::fuse_recording(
+                &rec,
+                &fusion::MahonyParams::default(),
+            )?);
         }
         Ok(rec)
     }
@@ -279,8 +284,9 @@ pub fn replay(args: &ReplayArgs, stop: &AtomicBool) -> Result<crate::node::Repla
     let session = args.zenoh.open(Role::Connector)?;
     let mut placement = match &args.at {
         Some(at) => Placement::parse(at).map_err(|e| anyhow::anyhow!("--at {e}"))?,
-        None => scenario_placement(&session, &prefix, &args.person, args.wait_s)?
-            .unwrap_or_default(),
+        None => {
+            scenario_placement(&session, &prefix, &args.person, args.wait_s)?.unwrap_or_default()
+        }
     };
     if let Some(y) = args.yaw_deg {
         if !y.is_finite() {
@@ -318,7 +324,7 @@ fn scenario_placement(
     person: &str,
     wait_s: f64,
 ) -> Result<Option<Placement>> {
-    if !(wait_s > 0.0) {
+    if wait_s.is_nan() || wait_s <= 0.0 {
         return Ok(None);
     }
     let until = std::time::Instant::now() + std::time::Duration::from_secs_f64(wait_s.min(3600.0));
@@ -347,10 +353,7 @@ fn scenario_placement(
 }
 
 fn print_info(rec: &SuitRecording, json: bool) -> Result<()> {
-    let segments: Vec<_> = crate::SEGMENTS
-        .iter()
-        .map(|s| s.mvn_name())
-        .collect();
+    let segments: Vec<_> = crate::SEGMENTS.iter().map(|s| s.mvn_name()).collect();
     let derived: Vec<_> = rec.derived.iter().map(|s| s.mvn_name()).collect();
     let raw: Vec<&str> = if rec.raw.is_some() {
         vec!["acc", "gyro", "mag"]

@@ -125,7 +125,9 @@ pub fn initial_orientation(s: &ImuSample, use_mag: bool) -> UnitQuaternion<f64> 
 /// Why a recording could not be fused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FusionError {
-    #[error("{source_name}: no raw IMU channels to fuse (record them, or import with raw channels)")]
+    #[error(
+        "{source_name}: no raw IMU channels to fuse (record them, or import with raw channels)"
+    )]
     NoRaw { source_name: String },
     #[error("{source_name}: {raw} raw samples for {frames} frames")]
     Length {
@@ -156,7 +158,8 @@ pub fn fuse_recording(
     let Some(first) = raw.first() else {
         return Ok(out);
     };
-    let mut filters: [Mahony; 17] = std::array::from_fn(|i| Mahony::from_sample(&first[i], *params));
+    let mut filters: [Mahony; 17] =
+        std::array::from_fn(|i| Mahony::from_sample(&first[i], *params));
     for (k, samples) in raw.iter().enumerate() {
         if k > 0 {
             let dt = rec.frames[k].time_s - rec.frames[k - 1].time_s;
@@ -166,8 +169,12 @@ pub fn fuse_recording(
         }
         let orientations = std::array::from_fn(|i| filters[i].q);
         let root = rec.frames[k].positions[0];
-        out.frames[k] = SuitFrame::from_orientations(&rec.body, rec.frames[k].time_s, root, orientations);
+        out.frames[k] =
+            SuitFrame::from_orientations(&rec.body, rec.frames[k].time_s, root, orientations);
     }
-    out.source = format!("{} (fused, Mahony kp {} ki {})", rec.source, params.kp, params.ki);
+    out.source = format!(
+        "{} (fused, Mahony kp {} ki {})",
+        rec.source, params.kp, params.ki
+    );
     Ok(out)
 }

@@ -107,6 +107,9 @@ pub enum MvnxError {
     Body { path: String, source: BodyError },
 }
 
+/// The 17 segments' orientations and positions of one frame.
+type Pose17 = ([UnitQuaternion<f64>; 17], [Vector3<f64>; 17]);
+
 /// One `<frame>` as read: its attributes and lists.
 #[derive(Default)]
 struct RawFrame {
@@ -269,7 +272,7 @@ pub fn read_str(text: &str, name: &str) -> Result<SuitRecording, MvnxError> {
         .iter()
         .find(|f| f.kind == "identity")
         .unwrap_or(normal[0]);
-    let pose = |f: &RawFrame| -> Result<([UnitQuaternion<f64>; 17], [Vector3<f64>; 17]), MvnxError> {
+    let pose = |f: &RawFrame| -> Result<Pose17, MvnxError> {
         let label = frame_label(f);
         let q = numbers(f, "orientation", nseg * 4, name, &label)?;
         let p = numbers(f, "position", nseg * 3, name, &label)?;
@@ -289,9 +292,13 @@ pub fn read_str(text: &str, name: &str) -> Result<SuitRecording, MvnxError> {
     })?;
 
     let has_raw = sensor_index.iter().all(Option::is_some)
-        && ["sensorFreeAcceleration", "sensorMagneticField", "angularVelocity"]
-            .iter()
-            .all(|l| normal[0].list(l).is_some());
+        && [
+            "sensorFreeAcceleration",
+            "sensorMagneticField",
+            "angularVelocity",
+        ]
+        .iter()
+        .all(|l| normal[0].list(l).is_some());
     let mut out_frames = Vec::with_capacity(normal.len());
     let mut raw = has_raw.then(|| Vec::with_capacity(normal.len()));
     let t0 = frame_time(normal[0], rate, 0, name)?;
@@ -321,7 +328,8 @@ pub fn read_str(text: &str, name: &str) -> Result<SuitRecording, MvnxError> {
                 let m_sensor = v3(&mag, s);
                 let m_global = match &sensor_q {
                     Some(sq) => {
-                        let raw = Quaternion::new(sq[4 * s], sq[4 * s + 1], sq[4 * s + 2], sq[4 * s + 3]);
+                        let raw =
+                            Quaternion::new(sq[4 * s], sq[4 * s + 1], sq[4 * s + 2], sq[4 * s + 3]);
                         unit(raw, name, &label, "sensorOrientation", SEGMENTS[i])? * m_sensor
                     }
                     None => orientations[i] * m_sensor,
@@ -336,7 +344,7 @@ pub fn read_str(text: &str, name: &str) -> Result<SuitRecording, MvnxError> {
         }
     }
     for w in out_frames.windows(2) {
-        if !(w[1].time_s > w[0].time_s) {
+        if w[1].time_s <= w[0].time_s {
             return Err(MvnxError::Frame {
                 path: name.into(),
                 frame: format!("at {} s", w[1].time_s),
@@ -393,9 +401,7 @@ fn numbers(
         field: field.into(),
         message,
     };
-    let text = f
-        .list(field)
-        .ok_or_else(|| err("missing".into()))?;
+    let text = f.list(field).ok_or_else(|| err("missing".into()))?;
     let mut v = Vec::with_capacity(expected);
     for (i, tok) in text.split_ascii_whitespace().enumerate() {
         match tok.parse::<f64>() {
@@ -460,7 +466,8 @@ pub fn calibration_body(
         (p[l.index()] - p[u.index()]).norm() + (p[f.index()] - p[l.index()]).norm()
     };
     let legs = 0.5
-        * (leg(RightUpperLeg, RightLowerLeg, RightFoot) + leg(LeftUpperLeg, LeftLowerLeg, LeftFoot));
+        * (leg(RightUpperLeg, RightLowerLeg, RightFoot)
+            + leg(LeftUpperLeg, LeftLowerLeg, LeftFoot));
     let height = legs / (0.245 + 0.246);
     let table = BodyModel::from_height(height)?;
     let mut segments = table.segments;
@@ -492,7 +499,10 @@ pub fn calibration_body(
 pub fn write_string(rec: &SuitRecording) -> String {
     let mut x = String::with_capacity(4096 + rec.frames.len() * 4096);
     let rate = rec.rate_hz;
-    let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8" standalone="yes"?>"#);
+    let _ = writeln!(
+        x,
+        r#"<?xml version="1.0" encoding="UTF-8" standalone="yes"?>"#
+    );
     let _ = writeln!(x, r#"<mvnx version="4">"#);
     let _ = writeln!(
         x,
@@ -538,10 +548,18 @@ pub fn write_string(rec: &SuitRecording) -> String {
     for kind in ["identity", "tpose", "tpose-isb"] {
         let _ = write!(x, r#"<frame time="0" type="{kind}">"#);
         list(&mut x, "orientation", rq.iter().flat_map(quat));
-        list(&mut x, "position", rp.iter().flat_map(|p| p.iter().copied()));
+        list(
+            &mut x,
+            "position",
+            rp.iter().flat_map(|p| p.iter().copied()),
+        );
         x.push_str("</frame>\n");
     }
-    let poses: Vec<_> = rec.frames.iter().map(|f| all_segments(f, &rec.body)).collect();
+    let poses: Vec<_> = rec
+        .frames
+        .iter()
+        .map(|f| all_segments(f, &rec.body))
+        .collect();
     let n = poses.len();
     let dt = 1.0 / rate;
     let at = |k: isize| poses[k.clamp(0, n as isize - 1) as usize].clone();
@@ -573,8 +591,7 @@ pub fn write_string(rec: &SuitRecording) -> String {
                     .position(|s| s.mvn_name() == MVN_SEGMENTS[i])
                     .and_then(|s| raw.map(|r| f.orientations[s] * r[s].gyro));
                 measured.unwrap_or_else(|| {
-                    twin_model::rotation_log(&(qb[i] * qa[i].inverse()).to_rotation_matrix())
-                        / span
+                    twin_model::rotation_log(&(qb[i] * qa[i].inverse()).to_rotation_matrix()) / span
                 })
             })
             .collect();
@@ -586,9 +603,21 @@ pub fn write_string(rec: &SuitRecording) -> String {
         );
         list(&mut x, "orientation", q.iter().flat_map(quat));
         list(&mut x, "position", p.iter().flat_map(|v| v.iter().copied()));
-        list(&mut x, "velocity", vel.iter().flat_map(|v| v.iter().copied()));
-        list(&mut x, "acceleration", acc.iter().flat_map(|v| v.iter().copied()));
-        list(&mut x, "angularVelocity", omega.iter().flat_map(|v| v.iter().copied()));
+        list(
+            &mut x,
+            "velocity",
+            vel.iter().flat_map(|v| v.iter().copied()),
+        );
+        list(
+            &mut x,
+            "acceleration",
+            acc.iter().flat_map(|v| v.iter().copied()),
+        );
+        list(
+            &mut x,
+            "angularVelocity",
+            omega.iter().flat_map(|v| v.iter().copied()),
+        );
         list(&mut x, "angularAcceleration", (0..69).map(|_| 0.0));
         list(&mut x, "footContacts", foot_contacts(f, &vel).into_iter());
         if let Some(raw) = raw {
@@ -606,7 +635,11 @@ pub fn write_string(rec: &SuitRecording) -> String {
                 "sensorMagneticField",
                 (0..17).flat_map(|s| [raw[s].mag.x, raw[s].mag.y, raw[s].mag.z]),
             );
-            list(&mut x, "sensorOrientation", (0..17).flat_map(|s| quat(&seg(s))));
+            list(
+                &mut x,
+                "sensorOrientation",
+                (0..17).flat_map(|s| quat(&seg(s))),
+            );
         }
         x.push_str("</frame>\n");
     }
@@ -696,7 +729,9 @@ fn foot_contacts(f: &SuitFrame, vel: &[Vector3<f64>]) -> [f64; 4] {
     let low = f.positions[l].z.min(f.positions[r].z);
     // the feet's indices among the 23: LeftFoot 21, RightFoot 17
     let on = |s: usize, v: usize| {
-        f64::from(u8::from(f.positions[s].z < low + 0.05 && vel[v].norm() < 0.3))
+        f64::from(u8::from(
+            f.positions[s].z < low + 0.05 && vel[v].norm() < 0.3,
+        ))
     };
     let (lc, rc) = (on(l, 21), on(r, 17));
     [lc, lc, rc, rc]

@@ -173,8 +173,11 @@ pub fn foot_pitch(
         .ok_or(ValidateError::NoStrides(foot.name()))?;
 
     // the filter over the walk, started from the mean of the first 50 samples at rest
-    let rest: Vector3<f64> =
-        samples[..50.min(first)].iter().map(|s| s.acc).sum::<Vector3<f64>>() / 50.0;
+    let rest: Vector3<f64> = samples[..50.min(first)]
+        .iter()
+        .map(|s| s.acc)
+        .sum::<Vector3<f64>>()
+        / 50.0;
     let start = ImuSample {
         acc: rest,
         gyro: Vector3::zeros(),
@@ -229,8 +232,16 @@ pub fn foot_pitch(
         Foot::Right => "R_",
     };
     let marker = |m: &str, axis: &str| column(&mocap, &[&format!("{prefix}{m}"), axis], MOCAP);
-    let (tx, ty, tz) = (marker("TOE", "x")?, marker("TOE", "y")?, marker("TOE", "z")?);
-    let (hx, hy, hz) = (marker("FCC", "x")?, marker("FCC", "y")?, marker("FCC", "z")?);
+    let (tx, ty, tz) = (
+        marker("TOE", "x")?,
+        marker("TOE", "y")?,
+        marker("TOE", "z")?,
+    );
+    let (hx, hy, hz) = (
+        marker("FCC", "x")?,
+        marker("FCC", "y")?,
+        marker("FCC", "z")?,
+    );
     let imu_at = |t: f64| -> Option<f64> {
         let x = t * fs;
         let i = x.floor() as usize;
@@ -258,9 +269,9 @@ pub fn foot_pitch(
     let n = errs.len().max(1) as f64;
     let rms = (errs.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
     let max = errs.iter().fold(0.0f64, |m, e| m.max(e.abs()));
-    let range = pairs
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+    let range = pairs.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+        (lo.min(p.1), hi.max(p.1))
+    });
     Ok(FootPitch {
         rms_deg: rms,
         max_deg: max,

@@ -20,8 +20,16 @@ fn the_foot_pitch_follows_motion_capture_within_5_degrees_rms() {
         data("imu/stride_events_sample.csv"),
     );
     for foot in [Foot::Left, Foot::Right] {
-        let r = foot_pitch(&imu, &mocap, &events, foot, 204.8, 100.0, &MahonyParams::default())
-            .unwrap();
+        let r = foot_pitch(
+            &imu,
+            &mocap,
+            &events,
+            foot,
+            204.8,
+            100.0,
+            &MahonyParams::default(),
+        )
+        .unwrap();
         println!(
             "{foot:?} foot: pitch RMS {:.2} deg, max {:.1} deg over {} samples (pitch {:.0}..{:.0} deg)",
             r.rms_deg, r.max_deg, r.samples, r.range_deg.0, r.range_deg.1

@@ -14,6 +14,14 @@ fn shipped() -> SuitRecording {
         .0
 }
 
+/// The error of a read that must fail (without printing a whole recording if it did not).
+fn refused(r: Result<SuitRecording, MvnxError>) -> MvnxError {
+    match r {
+        Ok(rec) => panic!("accepted: {} frames", rec.frames.len()),
+        Err(e) => e,
+    }
+}
+
 #[test]
 fn an_mvnx_file_round_trips() {
     let rec = shipped();
@@ -23,7 +31,12 @@ fn an_mvnx_file_round_trips() {
     assert_eq!(back.frames.len(), rec.frames.len());
     for (a, b) in rec.frames.iter().zip(&back.frames) {
         // MVNX writes whole milliseconds
-        assert!((a.time_s - b.time_s).abs() <= 5e-4, "{} vs {}", a.time_s, b.time_s);
+        assert!(
+            (a.time_s - b.time_s).abs() <= 5e-4,
+            "{} vs {}",
+            a.time_s,
+            b.time_s
+        );
         for i in 0..17 {
             assert!(a.orientations[i].angle_to(&b.orientations[i]) < 1e-12);
             assert_eq!(a.positions[i], b.positions[i]);
@@ -80,7 +93,7 @@ fn bad_mvnx_files_name_what_and_where() {
     let o = text.find("index=\"2\"").unwrap();
     let o = text[o..].find("<orientation>").unwrap() + o + "<orientation>".len();
     let mut bad = text.clone();
-    bad.insert_str(o, "2");
+    bad.insert(o, '2');
     let e = mvnx::read_str(&bad, "norm.mvnx").unwrap_err();
     assert!(e.to_string().contains("not a unit quaternion"), "{e}");
     assert!(e.to_string().contains("frame 2"), "{e}");
@@ -100,11 +113,10 @@ fn bad_mvnx_files_name_what_and_where() {
         "{e}"
     );
     // truncated XML
-    let e = mvnx::read_str(&text[..text.len() / 2], "cut.mvnx").err();
-    let e = e.expect("a truncated file is refused");
+    let e = refused(mvnx::read_str(&text[..text.len() / 2], "cut.mvnx"));
     assert!(e.to_string().contains("truncated?"), "{e}");
     // not MVNX at all
-    let e = mvnx::read_str("<svg></svg>", "pic.mvnx").err().expect("refused");
+    let e = refused(mvnx::read_str("<svg></svg>", "pic.mvnx"));
     assert!(e.to_string().contains("pic.mvnx: no <mvnx>"), "{e}");
 }
 

@@ -7,6 +7,7 @@
 //! builds the binary and hands its path over in `CARGO_BIN_EXE_twin`.
 
 mod faults;
+mod human;
 mod lifecycle;
 mod lockstep;
 mod network;

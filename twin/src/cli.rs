@@ -44,7 +44,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE")]
     pub human: Vec<PathBuf>,
     /// Where the matching --human stands: the suit frame's origin (its floor point) in the
-    /// robot's base frame and heading, X,Y,Z[,YAW_DEG] (m, deg; default 1,0,-0.75,180).
+    /// robot's base frame and heading, `X,Y,Z[,YAW_DEG]` (m, deg; default 1,0,-0.75,180).
     #[arg(long, value_name = "X,Y,Z[,YAW_DEG]", allow_hyphen_values = true)]
     pub human_at: Vec<String>,
 }

@@ -133,24 +133,28 @@ pub fn run(
                 open(config_with(&opts.listen, &[])?).context("opening the shared session")?;
             let sessions = vec![session.clone(); people.len()];
             let trackers = Trackers::new(&people, recordings, sessions);
-            in_process(&session, &session, scenario, &sim_cfg, opts, trackers, progress, stop)
+            in_process(
+                &session, &session, scenario, &sim_cfg, opts, trackers, progress, stop,
+            )
         }
         Setting::Isolated => {
             let ep = free_loopback_endpoint()?;
             let mut listen = vec![ep.clone()];
             listen.extend(opts.listen.iter().cloned());
             let twin = open(config_with(&listen, &[])?).context("opening the twin's session")?;
-            let ctl = open(config_with(&[], &[ep.clone()])?)
+            let ctl = open(config_with(&[], std::slice::from_ref(&ep))?)
                 .context("opening the controller's session")?;
             let mut sessions = Vec::new();
             for p in &people {
                 sessions.push(
-                    open(config_with(&[], &[ep.clone()])?)
+                    open(config_with(&[], std::slice::from_ref(&ep))?)
                         .with_context(|| format!("opening the session of person `{}`", p.id))?,
                 );
             }
             let trackers = Trackers::new(&people, recordings, sessions);
-            in_process(&twin, &ctl, scenario, &sim_cfg, opts, trackers, progress, stop)
+            in_process(
+                &twin, &ctl, scenario, &sim_cfg, opts, trackers, progress, stop,
+            )
         }
         Setting::Split => split(opts, &scenario, &people, &sim_cfg),
         Setting::External => bail!("a run starts its own nodes: use `twin sim` for a twin alone"),
@@ -311,7 +315,10 @@ fn split(
             zenoh: zenoh(vec![], vec![ep.clone()]),
             import: ImportArgs::default(),
             person: p.id.clone(),
-            at: Some(format!("{},{},{}", p.placement.at[0], p.placement.at[1], p.placement.at[2])),
+            at: Some(format!(
+                "{},{},{}",
+                p.placement.at[0], p.placement.at[1], p.placement.at[2]
+            )),
             yaw_deg: Some(p.placement.yaw_deg),
             lockstep: cfg.clock == Clock::Twin,
             fuse: false,
@@ -325,7 +332,9 @@ fn split(
             cmd.stdout(Stdio::null())
                 .stderr(Stdio::null())
                 .spawn()
-                .with_context(|| format!("starting {} human-tracker for `{}`", exe.display(), p.id))?,
+                .with_context(|| {
+                    format!("starting {} human-tracker for `{}`", exe.display(), p.id)
+                })?,
         ));
     }
     let status = twin.0.wait()?;

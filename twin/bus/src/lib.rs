@@ -192,7 +192,14 @@ impl ZenohArgs {
             let local = connect
                 .iter()
                 .all(|e| e.contains("127.0.0.1") || e.contains("[::1]") || e.contains("localhost"));
-            listen.push(if local { "tcp/127.0.0.1:0" } else { "tcp/[::]:0" }.into());
+            listen.push(
+                if local {
+                    "tcp/127.0.0.1:0"
+                } else {
+                    "tcp/[::]:0"
+                }
+                .into(),
+            );
         }
         if !listen.is_empty() || self.zenoh_config.is_none() {
             set(&mut config, "listen/endpoints", endpoints(&listen))?;

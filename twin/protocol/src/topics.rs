@@ -143,7 +143,10 @@ mod tests {
         let p = Prefix::new("lab").unwrap();
         assert_eq!(p.person_key("alice").unwrap(), "lab/human/capsules/alice");
         assert_eq!(p.people_key_expr(), "lab/human/capsules/*");
-        assert!(matches!(p.person_key("a/b"), Err(PrefixError::Reserved(_, '/'))));
+        assert!(matches!(
+            p.person_key("a/b"),
+            Err(PrefixError::Reserved(_, '/'))
+        ));
         assert!(matches!(p.person_key(""), Err(PrefixError::Person(_))));
         assert!(matches!(
             Prefix::new("a/*"),

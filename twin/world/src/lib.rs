@@ -26,11 +26,11 @@ pub mod timeline;
 pub use control::{Activation, AdmittanceMode, Method, SolverChoice};
 pub use counts::{CountKey, Counts};
 pub use report::{
-    HumanArrivals,
-    push_window, CycleRecord, CycleStatus, Percentiles, Report, ReportBuilder, Sample,
+    push_window, CycleRecord, CycleStatus, HumanArrivals, Percentiles, Report, ReportBuilder,
+    Sample,
 };
 pub use scenario::{
-    load_or_default, BoundOverride, PersonSpec, CostSpec, EeCommand, Obstacle, Scenario, ScenarioError,
-    TaskPreset, TaskSpec, DEFAULT_SCENARIO,
+    load_or_default, BoundOverride, CostSpec, EeCommand, Obstacle, PersonSpec, Scenario,
+    ScenarioError, TaskPreset, TaskSpec, DEFAULT_SCENARIO,
 };
 pub use timeline::WorldFrame;

@@ -360,14 +360,16 @@ impl Scenario {
         for (k, p) in self.people.iter().enumerate() {
             let ok = !p.id.is_empty()
                 && p.id.len() <= 64
-                && p
-                    .id
+                && p.id
                     .chars()
                     .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
             if !ok {
                 return Err(invalid(
                     &format!("people[{k}].id"),
-                    format!("`{}` must be 1 to 64 letters, digits, `-`, `_` or `.`", p.id),
+                    format!(
+                        "`{}` must be 1 to 64 letters, digits, `-`, `_` or `.`",
+                        p.id
+                    ),
                 ));
             }
             if self.people[..k].iter().any(|q| q.id == p.id) {

@@ -1,0 +1,114 @@
+//! The human tracker as the run's third node: its body capsules reach the controller at the
+//! recording's rate (30 Hz for the shipped capture), measured from the controller's own
+//! diagnostics, in one process and with every node its own process.
+
+use super::*;
+
+fn humans(file: &str) -> String {
+    format!("{}/../data/humans/{file}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn assert_recording_rate(r: &RunReport, min_frames: u64) {
+    let h = r
+        .report
+        .human
+        .expect("body capsules reached the controller");
+    assert_eq!(h.people, 1);
+    assert!(h.frames >= min_frames, "{h:?}");
+    assert!((h.rate_hz - 30.0).abs() < 0.5, "{h:?}");
+    // never older than a frame period and a little
+    assert!(h.max_age_s < 0.1, "{h:?}");
+}
+
+#[test]
+fn a_person_reaches_the_controller_at_the_recording_rate_in_one_process() {
+    let suit = humans("test_mocapbank.suit.mcap");
+    let r = twin_report(
+        "human-shared.json",
+        &[
+            "run",
+            "--lockstep",
+            "--cycles",
+            "6000",
+            "--human",
+            &suit,
+            "--human-at",
+            "1.0,0.2,-0.75,180",
+        ],
+    );
+    // 6 s of twin time at 30 Hz
+    assert_recording_rate(&r, 175);
+    assert_eq!(r.setting, Setting::Shared);
+}
+
+#[test]
+fn a_person_reaches_the_controller_at_the_recording_rate_across_processes() {
+    // the BVH, imported on the fly by the tracker's own process
+    let bvh = humans("test_mocapbank.bvh");
+    let r = twin_report(
+        "human-split.json",
+        &[
+            "run",
+            "--lockstep",
+            "--split",
+            "--cycles",
+            "8000",
+            "--human",
+            &bvh,
+        ],
+    );
+    assert_eq!(r.setting, Setting::Split);
+    // the tracker's process may join a little after the twin starts
+    assert_recording_rate(&r, 60);
+}
+
+#[test]
+fn a_person_in_real_time_arrives_at_the_recording_rate() {
+    let _turn = real_time_turn();
+    let suit = humans("test_mocapbank.suit.mcap");
+    let r = twin_report(
+        "human-rt.json",
+        &["run", "--cycles", "2500", "--human", &suit],
+    );
+    let h = r.report.human.expect("bodies arrived");
+    // 2.5 s on the wall clock: the rate within the clock's jitter
+    assert!(h.frames >= 60, "{h:?}");
+    assert!((h.rate_hz - 30.0).abs() < 2.0, "{h:?}");
+}
+
+#[test]
+fn people_flags_must_pair_up() {
+    let out = Command::new(TWIN)
+        .args(["run", "--human-at", "1,0,0", "--cycles", "10"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("each place needs its person"));
+    let out = Command::new(TWIN)
+        .args(["run", "--human", "nowhere.mcap", "--cycles", "10"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("person `person1`") && err.contains("nowhere.mcap"),
+        "{err}"
+    );
+}
+
+#[test]
+fn twin_human_tracker_is_the_human_tracker() {
+    let out = Command::new(TWIN)
+        .args([
+            "human-tracker",
+            "info",
+            &humans("test_mocapbank.suit.mcap"),
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["frames"], 455);
+    assert_eq!(v["rate_hz"].as_f64().unwrap().round(), 30.0);
+}
