@@ -401,3 +401,50 @@ fn print_info(rec: &SuitRecording, json: bool) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Replay {
+        #[command(flatten)]
+        args: ReplayArgs,
+    }
+
+    #[test]
+    fn the_replay_command_line_parses_back_into_the_same_options() {
+        let full = ReplayArgs {
+            file: "/data/a b.bvh".into(),
+            zenoh: ZenohArgs {
+                connect: vec!["tcp/127.0.0.1:7447".into()],
+                listen: vec!["tcp/127.0.0.1:0".into()],
+                mode: Some(twin_bus::Mode::Peer),
+                zenoh_config: None,
+                prefix: "lab/t2".into(),
+            },
+            import: ImportArgs {
+                preset: Some("rigify".into()),
+                map: None,
+                units: Some(UnitArg::Cm),
+                up: UpArg::Z,
+                noise_seed: Some(9),
+            },
+            person: "alice".into(),
+            at: Some("-1,0.5,-0.75".into()),
+            yaw_deg: Some(-90.0),
+            lockstep: true,
+            fuse: true,
+            looped: true,
+            max_frames: Some(12),
+            wait_s: 0.0,
+        };
+        let argv = std::iter::once("replay".into()).chain(full.to_args());
+        assert_eq!(Replay::parse_from(argv).args, full);
+        let bare = Replay::parse_from(["replay", "x.mcap"]).args;
+        let argv = std::iter::once("replay".into()).chain(bare.to_args());
+        assert_eq!(Replay::parse_from(argv).args, bare);
+        assert_eq!(bare.import, ImportArgs::default());
+    }
+}

@@ -42,6 +42,34 @@ fn a_person_reaches_the_controller_at_the_recording_rate_in_one_process() {
 }
 
 #[test]
+fn two_people_are_two_trackers_on_one_key_space() {
+    let (suit, bvh) = (
+        humans("test_mocapbank.suit.mcap"),
+        humans("test_mocapbank.bvh"),
+    );
+    let r = twin_report(
+        "human-two.json",
+        &[
+            "run",
+            "--lockstep",
+            "--cycles",
+            "4000",
+            "--human",
+            &suit,
+            "--human",
+            &bvh,
+            "--human-at",
+            "1.0,0.5,-0.75",
+            "--human-at",
+            "0.0,-1.0,-0.75,90",
+        ],
+    );
+    let h = r.report.human.expect("bodies arrived");
+    assert_eq!(h.people, 2);
+    assert!((h.rate_hz - 60.0).abs() < 1.0, "{h:?}");
+}
+
+#[test]
 fn a_person_reaches_the_controller_at_the_recording_rate_across_processes() {
     // the BVH, imported on the fly by the tracker's own process
     let bvh = humans("test_mocapbank.bvh");
