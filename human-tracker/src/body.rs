@@ -91,6 +91,26 @@ impl Segment {
         })
     }
 
+    /// The segment whose origin ends this one's capsule, for the chain segments (thorax to
+    /// head, limbs to their next segment); `None` for the pelvis, head, hands and feet.
+    pub fn distal(self) -> Option<Segment> {
+        use Segment::*;
+        Some(match self {
+            T8 => Head,
+            RightShoulder => RightUpperArm,
+            LeftShoulder => LeftUpperArm,
+            RightUpperArm => RightForeArm,
+            LeftUpperArm => LeftForeArm,
+            RightForeArm => RightHand,
+            LeftForeArm => LeftHand,
+            RightUpperLeg => RightLowerLeg,
+            LeftUpperLeg => LeftLowerLeg,
+            RightLowerLeg => RightFoot,
+            LeftLowerLeg => LeftFoot,
+            _ => return None,
+        })
+    }
+
     /// Xsens MVN's name of the segment (`Pelvis`, `T8`, `RightUpperArm`, ...).
     pub fn mvn_name(self) -> &'static str {
         use Segment::*;

@@ -131,25 +131,6 @@ const REQUIRED: [Segment; 9] = [
     Segment::LeftLowerLeg,
 ];
 
-/// The segment whose origin ends a segment's capsule, for chain segments.
-fn distal(s: Segment) -> Option<Segment> {
-    use Segment::*;
-    Some(match s {
-        T8 => Head,
-        RightShoulder => RightUpperArm,
-        LeftShoulder => LeftUpperArm,
-        RightUpperArm => RightForeArm,
-        LeftUpperArm => LeftForeArm,
-        RightForeArm => RightHand,
-        LeftForeArm => LeftHand,
-        RightUpperLeg => RightLowerLeg,
-        LeftUpperLeg => LeftLowerLeg,
-        RightLowerLeg => RightFoot,
-        LeftLowerLeg => LeftFoot,
-        _ => return None,
-    })
-}
-
 /// Imports `bvh` (named `source_name` in errors and in the recording).
 pub fn import_bvh(
     bvh: &Bvh,
@@ -295,7 +276,8 @@ fn skeleton_body(
             Some(p) => origin[i] - origin[p.index()],
             None => origin[i],
         };
-        let far = distal(s)
+        let far = s
+            .distal()
             .and_then(|d| map[d.index()].map(joint_rest))
             .or_else(|| map[i].and_then(end));
         if s == Segment::Pelvis {

@@ -434,25 +434,6 @@ fn unit(
     Ok(UnitQuaternion::new_normalize(q))
 }
 
-/// The segment whose origin ends a chain segment's capsule.
-fn distal(s: Segment) -> Option<Segment> {
-    use Segment::*;
-    Some(match s {
-        T8 => Head,
-        RightShoulder => RightUpperArm,
-        LeftShoulder => LeftUpperArm,
-        RightUpperArm => RightForeArm,
-        LeftUpperArm => LeftForeArm,
-        RightForeArm => RightHand,
-        LeftForeArm => LeftHand,
-        RightUpperLeg => RightLowerLeg,
-        LeftUpperLeg => LeftLowerLeg,
-        RightLowerLeg => RightFoot,
-        LeftLowerLeg => LeftFoot,
-        _ => return None,
-    })
-}
-
 /// The body from one pose: each origin in its parent's axes, each chain capsule to its distal
 /// segment's origin, the pelvis across the hips; hands, feet and head keep the height table's
 /// shapes. The height follows from the legs (thigh + shank = 0.491 H, Drillis and Contini's
@@ -482,7 +463,7 @@ pub fn calibration_body(
         if s == Pelvis {
             g.a = local(p[RightUpperLeg.index()] - p[i]);
             g.b = local(p[LeftUpperLeg.index()] - p[i]);
-        } else if let Some(d) = distal(s) {
+        } else if let Some(d) = s.distal() {
             g.a = Vector3::zeros();
             g.b = local(p[d.index()] - p[i]);
         }
