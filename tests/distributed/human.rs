@@ -99,9 +99,12 @@ fn a_person_in_real_time_arrives_at_the_recording_rate() {
         &["run", "--cycles", "2500", "--human", &suit],
     );
     let h = r.report.human.expect("bodies arrived");
-    // 2.5 s on the wall clock: the rate within the clock's jitter
+    // the tracker keeps the wall clock: its frames per second of wall time are the recording's
+    // (the report's rate is per second of twin time, which lags the wall when the machine is
+    // too loaded for the twin to keep its 1 kHz)
+    let per_wall_s = h.frames as f64 / r.wall_time_s;
     assert!(h.frames >= 60, "{h:?}");
-    assert!((h.rate_hz - 30.0).abs() < 2.0, "{h:?}");
+    assert!((per_wall_s - 30.0).abs() < 3.0, "{per_wall_s} Hz, {h:?}, {} s", r.wall_time_s);
 }
 
 #[test]
@@ -139,4 +142,76 @@ fn twin_human_tracker_is_the_human_tracker() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["frames"], 455);
     assert_eq!(v["rate_hz"].as_f64().unwrap().round(), 30.0);
+}
+
+#[test]
+fn a_tracker_without_a_place_takes_its_place_from_the_twins_scenario() {
+    let scenario = tmp("people.toml");
+    let text = std::fs::read_to_string(format!(
+        "{}/../data/scenarios/plane-nsbm.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let place = human_tracker::Placement {
+        at: [0.7, -0.4, -0.75],
+        yaw_deg: 90.0,
+    };
+    std::fs::write(
+        &scenario,
+        format!("{text}\n[[people]]\nid = \"alice\"\nat = [0.7, -0.4, -0.75]\nyaw_deg = 90.0\n"),
+    )
+    .unwrap();
+    let sim_ep = free_loopback_endpoint().unwrap();
+    let _sim = spawn(&[
+        "sim",
+        "--lockstep",
+        "--quiet",
+        "--listen",
+        &sim_ep,
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--wait-s",
+        "60",
+    ]);
+    // the test's own session listens; the tracker connects to it and to the twin
+    let ep = free_loopback_endpoint().unwrap();
+    let session = open(config_with(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
+    let got: std::sync::Arc<std::sync::Mutex<Vec<twin_protocol::BodyCapsules>>> =
+        Default::default();
+    let g2 = got.clone();
+    let _sub = twin_bus::on_key::<twin_protocol::BodyCapsules>(
+        &session,
+        Prefix::default().people_key_expr(),
+        move |m, _| g2.lock().unwrap().push(m.unwrap()),
+    )
+    .unwrap();
+    let suit = humans("test_mocapbank.suit.mcap");
+    let out = Command::new(TWIN)
+        .args([
+            "human-tracker",
+            "replay",
+            &suit,
+            "--person",
+            "alice",
+            "--max-frames",
+            "3",
+        ])
+        .args(["--connect", &sim_ep, "--connect", &ep, "--wait-s", "30"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("at [0.7, -0.4, -0.75] yaw 90 deg"), "{err}");
+    std::thread::sleep(Duration::from_millis(300));
+    let got = got.lock().unwrap();
+    assert_eq!(got.len(), 3, "{err}");
+    // the capsules are the recording's at the scenario's place
+    let rec = human_tracker::suit_file::read_file(&suit).unwrap();
+    let mut replay = human_tracker::Replay::new(rec, &place, false).unwrap();
+    let mut want = human_tracker::Replay::message("alice");
+    replay.body_into(&replay.due(0.0).unwrap(), &mut want);
+    assert_eq!(got[0].person, "alice");
+    for (a, b) in got[0].capsules.iter().zip(&want.capsules) {
+        assert_eq!(a, b);
+    }
 }

@@ -210,7 +210,8 @@ pub struct HumanArrivals {
     pub people: u8,
     /// Body messages the controller received during the run.
     pub frames: u64,
-    /// Messages per second of twin time, from the first to the last arrival (all people).
+    /// Messages per second of twin time from the first arrival to the last (all people); in a
+    /// real-time run that keeps its 1 kHz, per second of wall time.
     pub rate_hz: f64,
     /// Largest age of a person's newest capsules on any cycle (s).
     pub max_age_s: f64,
