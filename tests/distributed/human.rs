@@ -104,7 +104,11 @@ fn a_person_in_real_time_arrives_at_the_recording_rate() {
     // too loaded for the twin to keep its 1 kHz)
     let per_wall_s = h.frames as f64 / r.wall_time_s;
     assert!(h.frames >= 60, "{h:?}");
-    assert!((per_wall_s - 30.0).abs() < 3.0, "{per_wall_s} Hz, {h:?}, {} s", r.wall_time_s);
+    assert!(
+        (per_wall_s - 30.0).abs() < 3.0,
+        "{per_wall_s} Hz, {h:?}, {} s",
+        r.wall_time_s
+    );
 }
 
 #[test]
