@@ -1,10 +1,12 @@
 //! Null-space costs w(q) (thesis (3.1)): a value to minimise, its gradient, and the clearance
 //! on which the activation factor s of (3.21) is computed.
 
+use arrayvec::ArrayVec;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use twin_model::{Kinematics, Link, Panda, TaskJacobian, TaskSelection, Vector7};
-use twin_protocol::Plane;
+use twin_model::proximity::{lower_bound, RobotCapsules, WorldCapsule};
+use twin_model::{capsule_distance, Kinematics, Link, Panda, TaskJacobian, TaskSelection, Vector7};
+use twin_protocol::{Capsule, Plane};
 
 /// A cost evaluated at one configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -18,7 +20,7 @@ pub struct CostEval {
     pub clearance: f64,
 }
 
-/// A null-space cost. The human-distance cost of the human tracker implements this too.
+/// A null-space cost ([`HumanDistance`] keeps the arm away from tracked people).
 pub trait Cost {
     /// Evaluates w at `q`, whose kinematics `kin` the controller has already computed.
     fn evaluate(&self, panda: &Panda, kin: &Kinematics, q: &Vector7) -> CostEval;
@@ -127,6 +129,261 @@ impl Cost for Manipulability {
             value: -value,
             gradient,
             clearance: value,
+        }
+    }
+}
+
+/// Body capsules the human-distance cost holds at most (ten people of 17 segments, and room).
+pub const MAX_BODY_CAPSULES: usize = 256;
+
+/// People the human-distance cost holds at most.
+pub const MAX_PEOPLE: usize = 16;
+
+/// One body capsule of the human-distance cost: where it is, and whose segment it is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyPart {
+    pub capsule: WorldCapsule,
+    /// The person's index (in the order they were added) and the segment
+    /// (`twin_protocol::SEGMENT_NAMES`).
+    pub person: u8,
+    pub segment: u8,
+}
+
+/// The closest robot-human pair of one configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClosestPair {
+    /// Surface distance (m), negative in penetration.
+    pub distance: f64,
+    /// The robot capsule's link, and the body part.
+    pub link: Link,
+    pub part: BodyPart,
+}
+
+/// w(q) = -(smooth minimum of the robot-human capsule distances): the whole arm kept away from
+/// tracked people. The smooth minimum is `-ln(sum exp(-beta d_i)) / beta` over every pair
+/// within `cutoff` (beta the `sharpness`, 1/m; it tends to the minimum as beta grows), and its
+/// gradient is exact: `sum softmax_i n_i^T J_p(p_i)` with n_i the pair's normal and J_p the
+/// positional Jacobian at the robot-side axis point p_i (the distance's derivative along any
+/// motion of the link is the normal's component of that point's velocity). The clearance on
+/// which the activation (3.20)-(3.21) runs is the smallest distance itself. The base capsule
+/// (link 0) cannot move and is left out of the cost; the report counts it.
+#[derive(Debug, Clone)]
+pub struct HumanDistance {
+    robot: RobotCapsules,
+    parts: ArrayVec<BodyPart, MAX_BODY_CAPSULES>,
+    /// Per person: a sphere holding all its capsules, and its range in `parts`.
+    groups: ArrayVec<(WorldCapsule, usize, usize), MAX_PEOPLE>,
+    people: u8,
+    /// Smooth-minimum sharpness beta (1/m).
+    pub sharpness: f64,
+    /// Pairs whose bounding spheres are farther apart than this (m) are skipped.
+    pub cutoff: f64,
+}
+
+impl Default for HumanDistance {
+    fn default() -> Self {
+        Self::new(RobotCapsules::panda())
+    }
+}
+
+impl HumanDistance {
+    /// No people yet; sharpness 40 /m (pairs 5 cm farther than the closest weigh e^-2 as much),
+    /// cut-off 0.6 m (beyond the activation's default 0.25 m).
+    pub fn new(robot: RobotCapsules) -> Self {
+        HumanDistance {
+            robot,
+            parts: ArrayVec::new(),
+            groups: ArrayVec::new(),
+            people: 0,
+            sharpness: 40.0,
+            cutoff: 0.6,
+        }
+    }
+
+    /// Forgets every person (keeps the room).
+    pub fn clear(&mut self) {
+        self.parts.clear();
+        self.groups.clear();
+        self.people = 0;
+    }
+
+    /// Adds one person's capsules (base frame); returns false, adding what fits, past
+    /// [`MAX_BODY_CAPSULES`].
+    pub fn push_person(&mut self, capsules: &[Capsule]) -> bool {
+        let person = self.people;
+        self.people = self.people.saturating_add(1);
+        let start = self.parts.len();
+        let mut fits = true;
+        for c in capsules {
+            let part = BodyPart {
+                capsule: WorldCapsule {
+                    a: Vector3::from(c.a),
+                    b: Vector3::from(c.b),
+                    radius: c.radius,
+                },
+                person,
+                segment: c.segment,
+            };
+            if self.parts.try_push(part).is_err() {
+                fits = false;
+                break;
+            }
+        }
+        // the person's bounding sphere (as a capsule of zero length) for a cull in bulk
+        let mine = &self.parts[start..];
+        if !mine.is_empty() {
+            let n = mine.len() as f64;
+            let c = mine
+                .iter()
+                .map(|p| (p.capsule.a + p.capsule.b) * 0.5)
+                .sum::<Vector3<f64>>()
+                / n;
+            let r = mine
+                .iter()
+                .map(|p| {
+                    ((p.capsule.a - c).norm().max((p.capsule.b - c).norm())) + p.capsule.radius
+                })
+                .fold(0.0, f64::max);
+            let sphere = WorldCapsule {
+                a: c,
+                b: c,
+                radius: r,
+            };
+            let _ = self.groups.try_push((sphere, start, self.parts.len()));
+        }
+        fits
+    }
+
+    /// The body parts held.
+    pub fn parts(&self) -> &[BodyPart] {
+        &self.parts
+    }
+
+    /// The robot's capsules placed at `kin`, the fixed base left out of the cost when `moving`.
+    fn placed(&self, kin: &Kinematics) -> RobotCapsules {
+        let mut r = self.robot.clone();
+        r.update(kin);
+        r
+    }
+
+    /// The closest robot-human pair at `kin` over every capsule, the base included (exact, no
+    /// cut-off); `None` with nobody tracked.
+    pub fn closest(&self, kin: &Kinematics) -> Option<ClosestPair> {
+        let r = self.placed(kin);
+        let mut best: Option<ClosestPair> = None;
+        for (i, rc) in r.world().iter().enumerate() {
+            for part in &self.parts {
+                let d = capsule_distance(rc, &part.capsule).distance;
+                if best.is_none_or(|b| d < b.distance) {
+                    best = Some(ClosestPair {
+                        distance: d,
+                        link: r.link(i),
+                        part: *part,
+                    });
+                }
+            }
+        }
+        best
+    }
+}
+
+/// Pairs weighing less than e^-WEIGHT_SPAN of the closest in the smooth minimum are left out
+/// (their share is below 3e-9).
+const WEIGHT_SPAN: f64 = 20.0;
+
+/// Pairs within the cut-off kept between the two passes without recomputing them.
+const PAIR_ROOM: usize = 1024;
+
+impl Cost for HumanDistance {
+    fn evaluate(&self, _: &Panda, kin: &Kinematics, _: &Vector7) -> CostEval {
+        let r = self.placed(kin);
+        let beta = self.sharpness.max(1e-6);
+        // pass 1: every pair within the cut-off, exactly, kept (up to PAIR_ROOM) for pass 2
+        let (mut m, mut bound) = (f64::INFINITY, f64::INFINITY);
+        let mut kept: ArrayVec<(f64, Vector3<f64>, Vector3<f64>, u8), PAIR_ROOM> = ArrayVec::new();
+        let mut overflow = false;
+        for (i, rc) in r.world().iter().enumerate() {
+            let joints = r.link(i).moving_joints();
+            if joints == 0 {
+                continue;
+            }
+            for (sphere, from, to) in &self.groups {
+                let lb = lower_bound(rc, sphere);
+                if lb > self.cutoff {
+                    bound = bound.min(lb);
+                    continue;
+                }
+                for part in &self.parts[*from..*to] {
+                    let lb = lower_bound(rc, &part.capsule);
+                    if lb > self.cutoff {
+                        bound = bound.min(lb);
+                        continue;
+                    }
+                    let pair = capsule_distance(rc, &part.capsule);
+                    m = m.min(pair.distance);
+                    let entry = (pair.distance, pair.normal, pair.axis_first, joints as u8);
+                    overflow |= kept.try_push(entry).is_err();
+                }
+            }
+        }
+        if !m.is_finite() {
+            // nobody within the cut-off: no pull, the clearance a lower bound
+            return CostEval {
+                value: -bound.min(1e3),
+                gradient: Vector7::zeros(),
+                clearance: bound,
+            };
+        }
+        // pass 2: the weights exp(-beta (d - m)) of the pairs that count, and per link depth the
+        // weighted sums of n and p x n, from which the gradient follows in one sweep:
+        // (z_j x (p - o_j)) . n = z_j . (p x n) - z_j . (o_j x n)
+        let span = m + WEIGHT_SPAN / beta;
+        let mut sum = 0.0;
+        let mut by_joints = [(Vector3::zeros(), Vector3::zeros()); 8];
+        let mut add = |d: f64, n: &Vector3<f64>, p: &Vector3<f64>, joints: usize| {
+            if d > span {
+                return;
+            }
+            let w = (-beta * (d - m)).exp();
+            sum += w;
+            by_joints[joints].0 += n * w;
+            by_joints[joints].1 += p.cross(n) * w;
+        };
+        if overflow {
+            // more pairs than the room: compute them again
+            for (i, rc) in r.world().iter().enumerate() {
+                let joints = r.link(i).moving_joints();
+                if joints == 0 {
+                    continue;
+                }
+                for part in &self.parts {
+                    if lower_bound(rc, &part.capsule) > span.min(self.cutoff) {
+                        continue;
+                    }
+                    let pair = capsule_distance(rc, &part.capsule);
+                    add(pair.distance, &pair.normal, &pair.axis_first, joints);
+                }
+            }
+        } else {
+            for (d, n, p, joints) in &kept {
+                add(*d, n, p, *joints as usize);
+            }
+        }
+        let mut grad = Vector7::zeros();
+        // joint j moves every link that j or more joints move: sum from the tip down
+        let (mut n_sum, mut pn_sum) = (Vector3::zeros(), Vector3::zeros());
+        for j in (1..=7).rev() {
+            n_sum += by_joints[j].0;
+            pn_sum += by_joints[j].1;
+            let z = kin.joint_axis(j);
+            let o = kin.frames[j].translation.vector;
+            grad[j - 1] = z.dot(&pn_sum) - z.dot(&o.cross(&n_sum));
+        }
+        let soft_min = m - sum.ln() / beta;
+        CostEval {
+            value: -soft_min,
+            gradient: -(grad / sum),
+            clearance: m,
         }
     }
 }

@@ -42,7 +42,9 @@ pub use controller::{
     Activation, ConfigError, Controller, ControllerConfig, Diagnostics, InputError, Method,
     StepOutput, StepStatus,
 };
-pub use cost::{Cost, CostEval, JointLimitDistance, Manipulability, NoCost, PlaneDistance};
+pub use cost::{
+    Cost, CostEval, HumanDistance, JointLimitDistance, Manipulability, NoCost, PlaneDistance,
+};
 pub use scenario::{controller_config, ControlCycle, ScenarioController};
 pub use solver::{SolveStatus, SolverChoice, SolverKind};
 pub use twin_model::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};

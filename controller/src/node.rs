@@ -211,6 +211,18 @@ impl Shell {
         let q = Vector7::from(state.q);
         let world = self.world(state);
         let started = Instant::now();
+        let tracked = self.people.with(|seen| !seen.is_empty());
+        if tracked {
+            // the people as last seen (a tracker that stopped leaves its person in place)
+            let (core, people) = (&mut self.core, &self.people);
+            let cost = core.people_mut();
+            cost.clear();
+            people.with(|seen| {
+                for p in seen {
+                    cost.push_person(&p.body.capsules);
+                }
+            });
+        }
         let (cycle, status) = if self.needs_plane && world.planes.is_empty() {
             // the obstacle is stale or missing: slow to a stop within the jerk bounds
             self.stats.stale_obstacles += 1;
@@ -233,6 +245,15 @@ impl Shell {
             d.status = s;
         }
         self.add_people(state, &mut d);
+        if tracked {
+            // the closest pair over every capsule, whatever the cost (the evaluation's figure)
+            let kin = self.core.controller().panda().forward_kinematics(&q);
+            if let Some(c) = self.core.people().closest(&kin) {
+                d.human_distance_m = c.distance;
+                d.closest_link = c.link.index() as u8;
+                d.closest_segment = c.part.segment;
+            }
+        }
         self.diagnostics.put(&d)
     }
 

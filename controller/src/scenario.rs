@@ -8,7 +8,9 @@ use twin_world::{AdmittanceMode, CostSpec, EeCommand, Scenario, ScenarioError, W
 
 use crate::admittance::{admittance_step, wrench_to_base, AdmittanceParams, AdmittanceState};
 use crate::controller::{Controller, ControllerConfig, Diagnostics, StepOutput, StepStatus};
-use crate::cost::{Cost, CostEval, JointLimitDistance, Manipulability, NoCost, PlaneDistance};
+use crate::cost::{
+    Cost, CostEval, HumanDistance, JointLimitDistance, Manipulability, NoCost, PlaneDistance,
+};
 use crate::solver::{SolverKind, MAX_VARS};
 
 /// The controller settings a scenario asks for.
@@ -28,17 +30,19 @@ pub fn controller_config(scenario: &Scenario) -> Result<ControllerConfig, Scenar
 }
 
 /// The scenario's cost for one cycle, without boxing.
-enum ScenarioCost {
+enum ScenarioCost<'a> {
     None(NoCost),
+    Human(&'a HumanDistance),
     Plane(PlaneDistance),
     JointLimits(JointLimitDistance),
     Manipulability(Manipulability),
 }
 
-impl Cost for ScenarioCost {
+impl Cost for ScenarioCost<'_> {
     fn evaluate(&self, panda: &Panda, kin: &Kinematics, q: &Vector7) -> CostEval {
         match self {
             ScenarioCost::None(c) => c.evaluate(panda, kin, q),
+            ScenarioCost::Human(c) => c.evaluate(panda, kin, q),
             ScenarioCost::Plane(c) => c.evaluate(panda, kin, q),
             ScenarioCost::JointLimits(c) => c.evaluate(panda, kin, q),
             ScenarioCost::Manipulability(c) => c.evaluate(panda, kin, q),
@@ -53,6 +57,8 @@ pub struct ScenarioController {
     admittance: AdmittanceState,
     params: AdmittanceParams,
     period: f64,
+    /// The people of the human-distance cost, filled by whoever feeds the cycle.
+    human: Box<HumanDistance>,
 }
 
 /// One cycle of [`ScenarioController`]: the command and the task twist it was asked for.
@@ -90,7 +96,31 @@ impl ScenarioController {
             admittance: AdmittanceState::new(kin0.tcp.rotation),
             params,
             period,
+            human: Box::new(match scenario.cost {
+                CostSpec::HumanDistance { sharpness, cutoff } => {
+                    let mut h = HumanDistance::default();
+                    h.sharpness = sharpness;
+                    h.cutoff = cutoff;
+                    h
+                }
+                _ => HumanDistance::default(),
+            }),
         })
+    }
+
+    /// Whether the scenario's cost keeps the arm away from tracked people.
+    pub fn needs_people(&self) -> bool {
+        matches!(self.scenario.cost, CostSpec::HumanDistance { .. })
+    }
+
+    /// The people the next cycles keep away from (clear and refill each cycle; no allocation).
+    pub fn people_mut(&mut self) -> &mut HumanDistance {
+        &mut self.human
+    }
+
+    /// The people as last given.
+    pub fn people(&self) -> &HumanDistance {
+        &self.human
     }
 
     pub fn scenario(&self) -> &Scenario {
@@ -171,6 +201,7 @@ impl ScenarioController {
             }),
             (CostSpec::JointLimits, _) => ScenarioCost::JointLimits(JointLimitDistance),
             (CostSpec::Manipulability, _) => ScenarioCost::Manipulability(Manipulability),
+            (CostSpec::HumanDistance { .. }, _) => ScenarioCost::Human(&self.human),
             _ => ScenarioCost::None(NoCost),
         };
         let twist = match &self.scenario.ee_command {

@@ -55,5 +55,8 @@ pub fn to_wire(
         people: 0,
         human_frames: 0,
         human_age_s: 0.0,
+        human_distance_m: f64::INFINITY,
+        closest_link: u8::MAX,
+        closest_segment: u8::MAX,
     }
 }

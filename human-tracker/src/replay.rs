@@ -7,8 +7,10 @@ use twin_protocol::{BodyCapsules, Capsule, Stamp};
 use crate::body::BodyCapsule;
 use crate::recording::{capsules_of, SuitRecording};
 
-/// Where the suit's frame (x forward, y left, z up, origin on the floor) stands in the robot's
-/// base frame: a translation and a heading about the base's z axis.
+/// Where the person stands in the robot's base frame: the floor point under the pelvis at the
+/// recording's first frame goes to `at`, the suit frame's x axis turned by `yaw_deg` about the
+/// base's z. (Captures put their origin anywhere in the room; placing the person's start
+/// makes `at` mean the same for every recording.)
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Placement {
     /// The suit frame's origin in the base frame (m); a robot on a 0.75 m table has the floor at
@@ -74,11 +76,12 @@ pub struct Due {
 impl Replay {
     /// `None` for a recording without frames.
     pub fn new(rec: SuitRecording, placement: &Placement, looped: bool) -> Option<Self> {
-        rec.frames.first()?;
+        let root = rec.frames.first()?.positions[0];
+        let start = Translation3::new(-root.x, -root.y, 0.0);
         let period = rec.duration_s() + 1.0 / rec.rate_hz.max(1e-3);
         let caps = [BodyCapsule::default(); 17];
         Some(Replay {
-            placement: placement.isometry(),
+            placement: placement.isometry() * start,
             looped,
             period,
             caps,

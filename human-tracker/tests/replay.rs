@@ -55,9 +55,12 @@ fn capsules_are_placed_in_the_base_frame() {
     let mut suit = [BodyCapsule::default(); 17];
     rec.capsules_into(due.frame, &nalgebra::Isometry3::identity(), &mut suit);
     assert_eq!(msg.capsules.len(), 17);
+    // the person's start (the floor under the first frame's pelvis) goes to `at`
+    let r0 = rec.frames[0].positions[0];
     for (c, s) in msg.capsules.iter().zip(&suit) {
         // a quarter turn about z: suit x -> base y, suit y -> base -x
-        let turn = |p: &Point3<f64>| Vector3::new(0.9 - p.y, -0.3 + p.x, -0.75 + p.z);
+        let turn =
+            |p: &Point3<f64>| Vector3::new(0.9 - (p.y - r0.y), -0.3 + (p.x - r0.x), -0.75 + p.z);
         assert!((Vector3::from(c.a) - turn(&s.a)).norm() < 1e-12);
         assert!((Vector3::from(c.b) - turn(&s.b)).norm() < 1e-12);
         assert_eq!(c.radius, s.radius);

@@ -12,6 +12,7 @@ fn assert_recording_rate(r: &RunReport, min_frames: u64) {
     let h = r
         .report
         .human
+        .as_ref()
         .expect("body capsules reached the controller");
     assert_eq!(h.people, 1);
     assert!(h.frames >= min_frames, "{h:?}");
@@ -64,7 +65,7 @@ fn two_people_are_two_trackers_on_one_key_space() {
             "0.0,-1.0,-0.75,90",
         ],
     );
-    let h = r.report.human.expect("bodies arrived");
+    let h = r.report.human.clone().expect("bodies arrived");
     assert_eq!(h.people, 2);
     assert!((h.rate_hz - 60.0).abs() < 1.0, "{h:?}");
 }
@@ -98,7 +99,7 @@ fn a_person_in_real_time_arrives_at_the_recording_rate() {
         "human-rt.json",
         &["run", "--cycles", "2500", "--human", &suit],
     );
-    let h = r.report.human.expect("bodies arrived");
+    let h = r.report.human.clone().expect("bodies arrived");
     // the tracker keeps the wall clock: its frames per second of wall time are the recording's
     // (the report's rate is per second of twin time, which lags the wall when the machine is
     // too loaded for the twin to keep its 1 kHz)
@@ -218,4 +219,50 @@ fn a_tracker_without_a_place_takes_its_place_from_the_twins_scenario() {
     for (a, b) in got[0].capsules.iter().zip(&want.capsules) {
         assert_eq!(a, b);
     }
+}
+
+#[test]
+fn nsbm_with_the_human_cost_keeps_the_person_farther_than_no_cost() {
+    let nsbm_file = format!(
+        "{}/../data/scenarios/human-hold-nsbm.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(&nsbm_file).unwrap();
+    // the same scenario with the null space idle, its person file made absolute
+    let idle = tmp("human-idle.toml");
+    let humans_dir = format!("{}/../data/humans/", env!("CARGO_MANIFEST_DIR"));
+    std::fs::write(
+        &idle,
+        text.replace("kind = \"human_distance\"", "kind = \"none\"")
+            .replace("\"../humans/", &format!("\"{humans_dir}")),
+    )
+    .unwrap();
+    let nsbm = twin_report(
+        "human-nsbm.json",
+        &["run", &nsbm_file, "--lockstep", "--cycles", "14000"],
+    );
+    let none = twin_report(
+        "human-none.json",
+        &[
+            "run",
+            idle.to_str().unwrap(),
+            "--lockstep",
+            "--cycles",
+            "14000",
+        ],
+    );
+    let (a, b) = (nsbm.report.human.unwrap(), none.report.human.unwrap());
+    println!(
+        "human-hold: nsbm {:.4} m ({} - {}), no cost {:.4} m",
+        a.min_distance_m, a.closest_link, a.closest_segment, b.min_distance_m
+    );
+    assert!(a.min_distance_m > b.min_distance_m + 0.01, "{a:?} vs {b:?}");
+    assert_eq!(nsbm.report.limit_violations, 0);
+    assert!(nsbm.robot_errors.is_empty());
+    assert!(nsbm.report.null_space_active_fraction > 0.1);
+    assert!(
+        nsbm.report.ee_drift_position_m < 2e-3,
+        "{}",
+        nsbm.report.ee_drift_position_m
+    );
 }

@@ -386,11 +386,15 @@ pub fn summary(r: &RunReport) -> String {
         match &rep.human {
             Some(h) => format!(
                 "\nhuman: {} people, {} body frames reached the controller at {:.1} Hz, \
-                 oldest {:.0} ms",
+                 oldest {:.0} ms; closest {:.4} m ({} - {}) at {:.2} s",
                 h.people,
                 h.frames,
                 h.rate_hz,
-                1e3 * h.max_age_s
+                1e3 * h.max_age_s,
+                h.min_distance_m,
+                h.closest_link,
+                h.closest_segment,
+                h.min_distance_at_s
             ),
             None => String::new(),
         },

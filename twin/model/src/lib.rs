@@ -23,6 +23,7 @@ mod kinematics;
 mod limits;
 mod nullspace;
 mod payload;
+pub mod proximity;
 mod rotation;
 
 pub use bounds::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};
@@ -32,6 +33,7 @@ pub use kinematics::{Kinematics, Link, Panda, DH, FLANGE_D};
 pub use limits::{Bound, JointLimits, LimitViolation, MotionCheck, MotionState};
 pub use nullspace::{NullSpaceBasis, TaskFrame, TaskJacobian, TaskSelection};
 pub use payload::{EndEffector, Payload};
+pub use proximity::{capsule_distance, PairDistance, RobotCapsules, WorldCapsule};
 pub use rotation::{rotation_angle, rotation_error, rotation_log};
 
 use nalgebra::{SMatrix, SVector};

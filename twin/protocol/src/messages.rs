@@ -364,6 +364,12 @@ pub struct Diagnostics {
     /// Age of the oldest tracked person's newest capsules (s; 0 with nobody tracked): on the
     /// twin's clock in lockstep, by the wall-clock stamps in real time.
     pub human_age_s: f64,
+    /// The closest robot-human surface distance this cycle over every capsule (m; negative in
+    /// contact; infinite with nobody tracked), and its pair: the robot link (0-8, the flange 8)
+    /// and the body segment (`SEGMENT_NAMES`), 255 with nobody.
+    pub human_distance_m: f64,
+    pub closest_link: u8,
+    pub closest_segment: u8,
 }
 
 impl Message for Diagnostics {
@@ -392,6 +398,9 @@ impl Message for Diagnostics {
         w.u8(self.people);
         w.u64(self.human_frames);
         w.f64(self.human_age_s);
+        w.f64(self.human_distance_m);
+        w.u8(self.closest_link);
+        w.u8(self.closest_segment);
     }
 
     fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
@@ -416,6 +425,9 @@ impl Message for Diagnostics {
             people: r.u8()?,
             human_frames: r.u64()?,
             human_age_s: r.f64()?,
+            human_distance_m: r.f64()?,
+            closest_link: r.u8()?,
+            closest_segment: r.u8()?,
         };
         if m.null_dim > 6 {
             return Err(DecodeError::InvalidEnum {

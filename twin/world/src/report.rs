@@ -204,7 +204,7 @@ pub struct Report {
 }
 
 /// How the human trackers' capsules reached the controller, from its diagnostics.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HumanArrivals {
     /// Most people tracked at once.
     pub people: u8,
@@ -215,15 +215,35 @@ pub struct HumanArrivals {
     pub rate_hz: f64,
     /// Largest age of a person's newest capsules on any cycle (s).
     pub max_age_s: f64,
+    /// The smallest robot-human surface distance of the run over every capsule (m; negative
+    /// in contact), when it was measured, and its pair: robot link and body segment.
+    #[serde(with = "infinite_as_null")]
+    pub min_distance_m: f64,
+    pub min_distance_at_s: f64,
+    pub closest_link: String,
+    pub closest_segment: String,
 }
 
-/// First and latest arrival seen in the diagnostics: (time, frame count).
-#[derive(Debug, Clone, Copy, Default)]
+/// First and latest arrival seen in the diagnostics: (time, frame count), and the closest pair.
+#[derive(Debug, Clone, Copy)]
 struct ArrivalTrack {
     first: Option<(f64, u64)>,
     last: (f64, u64),
     people: u8,
     max_age_s: f64,
+    min: (f64, f64, u8, u8),
+}
+
+impl Default for ArrivalTrack {
+    fn default() -> Self {
+        ArrivalTrack {
+            first: None,
+            last: (0.0, 0),
+            people: 0,
+            max_age_s: 0.0,
+            min: (f64::INFINITY, 0.0, u8::MAX, u8::MAX),
+        }
+    }
 }
 
 impl ArrivalTrack {
@@ -239,6 +259,9 @@ impl ArrivalTrack {
         }
         self.people = self.people.max(d.people);
         self.max_age_s = self.max_age_s.max(d.human_age_s);
+        if d.human_distance_m < self.min.0 {
+            self.min = (d.human_distance_m, t, d.closest_link, d.closest_segment);
+        }
     }
 
     fn finish(&self) -> Option<HumanArrivals> {
@@ -253,6 +276,16 @@ impl ArrivalTrack {
                 0.0
             },
             max_age_s: self.max_age_s,
+            min_distance_m: self.min.0,
+            min_distance_at_s: self.min.1,
+            closest_link: Link::from_index(self.min.2 as usize)
+                .map_or("-", |l| l.name())
+                .into(),
+            closest_segment: twin_protocol::SEGMENT_NAMES
+                .get(self.min.3 as usize)
+                .copied()
+                .unwrap_or("-")
+                .into(),
         })
     }
 }

@@ -172,6 +172,23 @@ pub enum CostSpec {
     },
     JointLimits,
     Manipulability,
+    /// The whole arm away from the tracked people: minus the smooth minimum of every robot
+    /// link capsule's distance to every body capsule (`sharpness` in 1/m, default 40; pairs
+    /// farther than `cutoff` m skipped, default 0.6).
+    HumanDistance {
+        #[serde(default = "default_sharpness")]
+        sharpness: f64,
+        #[serde(default = "default_cutoff")]
+        cutoff: f64,
+    },
+}
+
+fn default_sharpness() -> f64 {
+    40.0
+}
+
+fn default_cutoff() -> f64 {
+    0.6
 }
 
 fn default_link() -> Link {
@@ -355,6 +372,14 @@ impl Scenario {
                 if !v.is_finite() {
                     return Err(range(field, "finite numbers", *v));
                 }
+            }
+        }
+        if let CostSpec::HumanDistance { sharpness, cutoff } = self.cost {
+            if !(sharpness.is_finite() && sharpness > 0.0) {
+                return Err(range("cost.sharpness", "(0, inf) 1/m", sharpness));
+            }
+            if !(cutoff.is_finite() && cutoff > 0.0) {
+                return Err(range("cost.cutoff", "(0, inf) m", cutoff));
             }
         }
         for (k, p) in self.people.iter().enumerate() {

@@ -1,0 +1,153 @@
+//! The human-distance cost and the NSBM cycle with tracked people, each timed per call (p50 /
+//! p99 over many calls) side by side with a baseline in the same run, and printed as ratios:
+//! - the cost and its gradient for 1 and 10 people (17 capsules each; ten in a workcell, 0.5 m
+//!   to 2.3 m from the base, and ten crowding the arm, every pair within the cut-off) against
+//!   the distances alone of the same pairs by parry's general GJK on capsule shapes (1 person);
+//! - the full NSBM cycle (kinematics, basis, cost, safe bounds, solve; the 5-D drill task) with
+//!   1 and 10 people against the same cycle with the thesis's plane cost.
+//!
+//! `cargo bench -p controller --bench human_cost`
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use controller::{Controller, ControllerConfig, Cost, HumanDistance, Method, PlaneDistance};
+use nalgebra::Vector3;
+use twin_model::{Panda, RobotCapsules, TaskSelection, Vector6, Vector7};
+use twin_protocol::Capsule;
+use twin_world::Percentiles;
+
+/// Person `k`: with `crowded`, every person 0.45 m from the base (the worst case: every pair
+/// within the cut-off); otherwise a workcell, person k at 0.5 + 0.2 k m.
+fn person(k: usize, crowded: bool) -> Vec<Capsule> {
+    let angle = k as f64 * 0.6;
+    let r = if crowded { 0.45 } else { 0.5 + 0.2 * k as f64 };
+    let c = Vector3::new(r * angle.cos() + 0.2, r * angle.sin(), 0.0);
+    (0..17u8)
+        .map(|s| {
+            let a = c + Vector3::new(0.0, 0.0, -0.7 + 0.09 * s as f64);
+            Capsule {
+                segment: s,
+                a: a.into(),
+                b: (a + Vector3::new(0.05, 0.08, 0.15)).into(),
+                radius: 0.05,
+            }
+        })
+        .collect()
+}
+
+fn cost_with(people: usize, crowded: bool) -> HumanDistance {
+    let mut c = HumanDistance::default();
+    for k in 0..people {
+        c.push_person(&person(k, crowded));
+    }
+    c
+}
+
+fn time(n: usize, mut f: impl FnMut(usize)) -> Percentiles {
+    let mut t = Vec::with_capacity(n);
+    for k in 0..n {
+        let s = Instant::now();
+        f(k);
+        t.push(s.elapsed().as_secs_f64() * 1e6);
+    }
+    Percentiles::of(&mut t)
+}
+
+fn main() {
+    let panda = Panda::default();
+    let mut q0 = Vector7::from(twin_model::Q_START);
+    q0[0] = 0.1;
+    let kin = panda.forward_kinematics(&q0);
+    let n = 20_000;
+
+    let one = cost_with(1, false);
+    let ten = cost_with(10, false);
+    let crowd = cost_with(10, true);
+    let cost1 = time(n, |_| {
+        black_box(one.evaluate(&panda, &kin, &q0));
+    });
+    let cost10 = time(n, |_| {
+        black_box(ten.evaluate(&panda, &kin, &q0));
+    });
+    let cost_crowd = time(n / 4, |_| {
+        black_box(crowd.evaluate(&panda, &kin, &q0));
+    });
+    // baseline: parry's GJK distance on capsule shapes, the same robot x body pairs, no gradient
+    let mut robot = RobotCapsules::panda();
+    robot.update(&kin);
+    let to = |v: &[f64; 3]| parry3d_f64::math::Vector::new(v[0], v[1], v[2]);
+    let shapes: Vec<_> = robot
+        .world()
+        .iter()
+        .map(|c| {
+            parry3d_f64::shape::Capsule::new(
+                parry3d_f64::math::Vector::new(c.a.x, c.a.y, c.a.z),
+                parry3d_f64::math::Vector::new(c.b.x, c.b.y, c.b.z),
+                c.radius,
+            )
+        })
+        .collect();
+    let body: Vec<_> = person(0, false)
+        .iter()
+        .map(|c| parry3d_f64::shape::Capsule::new(to(&c.a), to(&c.b), c.radius))
+        .collect();
+    let id = parry3d_f64::math::Pose::IDENTITY;
+    let gjk1 = time(n / 10, |_| {
+        let mut m = f64::INFINITY;
+        for r in &shapes {
+            for b in &body {
+                m = m.min(
+                    parry3d_f64::query::distance(&id, r, &id, b)
+                        .unwrap()
+                        .distance,
+                );
+            }
+        }
+        black_box(m);
+    });
+
+    let config = ControllerConfig {
+        method: Method::Nsbm,
+        task: TaskSelection::welding(),
+        ..ControllerConfig::default()
+    };
+    let cycle = |cost: &dyn Cost| {
+        let mut ctl = Controller::new(config.clone(), panda.clone(), q0).unwrap();
+        let mut q = q0;
+        time(5000, |_| {
+            let out = ctl.step(&q, &Vector6::zeros(), cost);
+            q += out.dq * 1e-3;
+        })
+    };
+    let plane = cycle(&PlaneDistance::thesis(-0.3));
+    let nsbm1 = cycle(&one);
+    let nsbm10 = cycle(&ten);
+    let nsbm_crowd = cycle(&crowd);
+
+    let row = |name: &str, p: &Percentiles| {
+        println!("{name:<44} p50 {:>7.2} us  p99 {:>7.2} us", p.p50, p.p99);
+    };
+    println!(
+        "human-distance cost ({} robot capsules x 17 per person)",
+        robot.len()
+    );
+    row("cost + gradient, 1 person", &cost1);
+    row("cost + gradient, 10 people in a workcell", &cost10);
+    row("cost + gradient, 10 people crowding the arm", &cost_crowd);
+    row("baseline: parry GJK distances, 1 person", &gjk1);
+    println!(
+        "ratio GJK distances / our cost with gradient (1 person): {:.1}x",
+        gjk1.p50 / cost1.p50
+    );
+    println!("NSBM cycle, 5-D drill task");
+    row("baseline: thesis plane cost", &plane);
+    row("1 person", &nsbm1);
+    row("10 people in a workcell", &nsbm10);
+    row("10 people crowding the arm (worst case)", &nsbm_crowd);
+    println!(
+        "ratio to the plane cycle: 1 person {:.2}x, 10 people {:.2}x (p50)",
+        nsbm1.p50 / plane.p50,
+        nsbm10.p50 / plane.p50
+    );
+}

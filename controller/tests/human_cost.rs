@@ -1,0 +1,128 @@
+//! The human-distance cost: its gradient against central finite differences of w(q) on random
+//! poses and people, its clearance the exact smallest distance, and NSBM with it moving the
+//! arm away from a person while the end effector holds still.
+
+use controller::{Controller, ControllerConfig, Cost, HumanDistance, Method};
+use nalgebra::Vector3;
+use proptest::prelude::*;
+use twin_model::{Panda, Vector6, Vector7, Q_START};
+use twin_protocol::Capsule;
+
+/// A person-sized bundle of capsules around `c`, leaning by `tilt`.
+fn person(c: Vector3<f64>, tilt: Vector3<f64>) -> Vec<Capsule> {
+    (0..17u8)
+        .map(|k| {
+            let a = c + tilt * (k as f64 / 17.0) + Vector3::new(0.0, 0.0, 0.1 * k as f64 - 0.8);
+            let b = a + Vector3::new(0.05, 0.1, 0.2);
+            Capsule {
+                segment: k,
+                a: a.into(),
+                b: b.into(),
+                radius: 0.04 + 0.005 * k as f64,
+            }
+        })
+        .collect()
+}
+
+fn joint_q() -> impl Strategy<Value = Vector7> {
+    let l = twin_model::JointLimits::panda();
+    let ranges: Vec<_> = (0..7)
+        .map(|i| (l.q_min[i] + 0.2)..(l.q_max[i] - 0.2))
+        .collect();
+    ranges.prop_map(Vector7::from_iterator)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    #[test]
+    fn the_gradient_matches_central_differences(
+        q in joint_q(),
+        c in prop::array::uniform3(-0.8f64..0.8),
+        tilt in prop::array::uniform3(-0.3f64..0.3),
+        sharpness in 5.0f64..80.0,
+    ) {
+        let panda = Panda::default();
+        let mut cost = HumanDistance::default();
+        cost.sharpness = sharpness;
+        cost.cutoff = 100.0; // every pair, so the set is the same around q
+        cost.push_person(&person(Vector3::from(c), Vector3::from(tilt)));
+        let w = |q: &Vector7| cost.evaluate(&panda, &panda.forward_kinematics(q), q);
+        let e = w(&q);
+        let h = 1e-6;
+        for j in 0..7 {
+            let (mut qp, mut qm) = (q, q);
+            qp[j] += h;
+            qm[j] -= h;
+            let fd = (w(&qp).value - w(&qm).value) / (2.0 * h);
+            prop_assert!((fd - e.gradient[j]).abs() < 1e-5 * (1.0 + fd.abs()),
+                "joint {j}: fd {fd} vs {}", e.gradient[j]);
+        }
+        // the soft minimum lies between the minimum and the minimum less ln(N) / beta
+        let n: f64 = 10.0 * 17.0;
+        prop_assert!(-e.value <= e.clearance + 1e-12);
+        prop_assert!(-e.value >= e.clearance - n.ln() / sharpness - 1e-12);
+    }
+}
+
+#[test]
+fn the_clearance_is_the_smallest_distance_of_the_moving_links() {
+    let panda = Panda::default();
+    let q = Vector7::from(Q_START);
+    let kin = panda.forward_kinematics(&q);
+    let mut cost = HumanDistance::default();
+    cost.push_person(&person(Vector3::new(0.5, 0.3, 0.6), Vector3::zeros()));
+    let e = cost.evaluate(&panda, &kin, &q);
+    let closest = cost.closest(&kin).unwrap();
+    // link 0 cannot move: the cost leaves it out, the closest pair does not
+    if closest.link.moving_joints() > 0 {
+        assert!((e.clearance - closest.distance).abs() < 1e-12);
+    } else {
+        assert!(e.clearance >= closest.distance);
+    }
+    // nobody near: no pull at all
+    let mut far = HumanDistance::default();
+    far.push_person(&person(Vector3::new(5.0, 5.0, 0.0), Vector3::zeros()));
+    let e = far.evaluate(&panda, &kin, &q);
+    assert_eq!(e.gradient, Vector7::zeros());
+    assert!(e.clearance > far.cutoff);
+}
+
+#[test]
+fn nsbm_moves_the_arm_away_from_a_person_while_the_end_effector_holds() {
+    let panda = Panda::default();
+    let mut q0 = Vector7::from(Q_START);
+    q0[0] = 0.1;
+    let kin0 = panda.forward_kinematics(&q0);
+    // a person standing close to the elbow (frame 4), on its -y side
+    let elbow = kin0.frame(twin_model::Link::Link4).translation.vector;
+    let mut body = person(elbow + Vector3::new(0.0, -0.3, 0.0), Vector3::zeros());
+    for c in &mut body {
+        c.a[1] = elbow.y - 0.25;
+        c.b[1] = elbow.y - 0.25;
+    }
+    let mut cost = HumanDistance::default();
+    cost.push_person(&body);
+    let config = ControllerConfig {
+        method: Method::Nsbm,
+        ..ControllerConfig::default()
+    };
+    let mut ctl = Controller::new(config, panda.clone(), q0).unwrap();
+    let d0 = cost.evaluate(&panda, &kin0, &q0).clearance;
+    let mut q = q0;
+    for _ in 0..1500 {
+        let out = ctl.step(&q, &Vector6::zeros(), &cost);
+        q += out.dq * twin_model::CYCLE_S;
+    }
+    let kin = panda.forward_kinematics(&q);
+    let d1 = cost.evaluate(&panda, &kin, &q).clearance;
+    assert!(d1 > d0 + 0.03, "clearance {d0} -> {d1}");
+    let drift = (kin.tcp.translation.vector - kin0.tcp.translation.vector).norm();
+    println!(
+        "clearance {d0:.4} -> {d1:.4} m, end-effector drift {:.2} mm",
+        drift * 1e3
+    );
+    // the hold is open loop here (a zero task twist, the null space exact to first order):
+    // the drift is what 1.5 s of null-space motion at up to the velocity bounds integrates to
+    assert!(drift < 2e-3, "end effector drifted {drift} m");
+}
