@@ -65,6 +65,9 @@ pub struct NodeConfig {
     /// controller then commands a jerk-limited stop.
     pub obstacle_lag_cycles: u64,
     pub allow_unbounded_gpm: bool,
+    /// A person whose newest capsules are older than this is stale: the controller then acts
+    /// as if they stood where last seen, activation full on, the task slowed.
+    pub people_max_age: Duration,
 }
 
 impl NodeConfig {
@@ -75,6 +78,7 @@ impl NodeConfig {
             deadline: Duration::from_millis(5),
             obstacle_lag_cycles: 20,
             allow_unbounded_gpm: false,
+            people_max_age: Duration::from_millis(100),
         }
     }
 }
@@ -130,6 +134,7 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         obstacles: Latest::new(session, p, &topics::WORLD_OBSTACLES)?,
         wrench: Latest::new(session, p, &topics::ROBOT_WRENCH)?,
         people: People::new(session, p)?,
+        people_max_age: cfg.people_max_age.as_secs_f64(),
         method: cfg.scenario.method,
         deadline: cfg.deadline,
         lag: cfg.obstacle_lag_cycles,
@@ -183,6 +188,7 @@ struct Shell {
     obstacles: Latest<Obstacles>,
     wrench: Latest<Wrench>,
     people: People,
+    people_max_age: f64,
     needs_plane: bool,
     method: Method,
     deadline: Duration,
@@ -211,7 +217,14 @@ impl Shell {
         let q = Vector7::from(state.q);
         let world = self.world(state);
         let started = Instant::now();
-        let tracked = self.people.with(|seen| !seen.is_empty());
+        let (tracked, stale) = self.people.with(|seen| {
+            let stale = seen
+                .iter()
+                .filter(|p| p.age_s(state) > self.people_max_age)
+                .count();
+            (!seen.is_empty(), stale)
+        });
+        self.core.set_caution(stale > 0);
         if tracked {
             // the people as last seen (a tracker that stopped leaves its person in place)
             let (core, people) = (&mut self.core, &self.people);
@@ -245,6 +258,7 @@ impl Shell {
             d.status = s;
         }
         self.add_people(state, &mut d);
+        d.stale_people = stale.min(u8::MAX as usize) as u8;
         if tracked {
             // the closest pair over every capsule, whatever the cost (the evaluation's figure)
             let kin = self.core.controller().panda().forward_kinematics(&q);

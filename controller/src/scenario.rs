@@ -32,7 +32,9 @@ pub fn controller_config(scenario: &Scenario) -> Result<ControllerConfig, Scenar
 /// The scenario's cost for one cycle, without boxing.
 enum ScenarioCost<'a> {
     None(NoCost),
-    Human(&'a HumanDistance),
+    /// The people's cost; with `caution` (someone stale) its clearance is taken as zero, so
+    /// the activation is full on whatever the last seen distance.
+    Human(&'a HumanDistance, bool),
     Plane(PlaneDistance),
     JointLimits(JointLimitDistance),
     Manipulability(Manipulability),
@@ -42,7 +44,13 @@ impl Cost for ScenarioCost<'_> {
     fn evaluate(&self, panda: &Panda, kin: &Kinematics, q: &Vector7) -> CostEval {
         match self {
             ScenarioCost::None(c) => c.evaluate(panda, kin, q),
-            ScenarioCost::Human(c) => c.evaluate(panda, kin, q),
+            ScenarioCost::Human(c, caution) => {
+                let mut e = c.evaluate(panda, kin, q);
+                if *caution {
+                    e.clearance = e.clearance.min(0.0);
+                }
+                e
+            }
             ScenarioCost::Plane(c) => c.evaluate(panda, kin, q),
             ScenarioCost::JointLimits(c) => c.evaluate(panda, kin, q),
             ScenarioCost::Manipulability(c) => c.evaluate(panda, kin, q),
@@ -59,7 +67,13 @@ pub struct ScenarioController {
     period: f64,
     /// The people of the human-distance cost, filled by whoever feeds the cycle.
     human: Box<HumanDistance>,
+    /// Someone's capsules are stale: activation full on, task slowed.
+    caution: bool,
 }
+
+/// The task speed while a tracked person is stale (their last seen place is all the
+/// controller knows): a quarter.
+pub const CAUTION_TASK_SCALE: f64 = 0.25;
 
 /// One cycle of [`ScenarioController`]: the command and the task twist it was asked for.
 #[derive(Debug, Clone, Copy)]
@@ -105,7 +119,20 @@ impl ScenarioController {
                 }
                 _ => HumanDistance::default(),
             }),
+            caution: false,
         })
+    }
+
+    /// Marks the people as stale (or fresh again): while stale, the controller acts as if each
+    /// stood at the last seen place with the activation full on, and runs the task at
+    /// [`CAUTION_TASK_SCALE`] of its speed.
+    pub fn set_caution(&mut self, stale: bool) {
+        self.caution = stale;
+    }
+
+    /// Whether the last cycles ran with stale people.
+    pub fn caution(&self) -> bool {
+        self.caution
     }
 
     /// Whether the scenario's cost keeps the arm away from tracked people.
@@ -201,7 +228,7 @@ impl ScenarioController {
             }),
             (CostSpec::JointLimits, _) => ScenarioCost::JointLimits(JointLimitDistance),
             (CostSpec::Manipulability, _) => ScenarioCost::Manipulability(Manipulability),
-            (CostSpec::HumanDistance { .. }, _) => ScenarioCost::Human(&self.human),
+            (CostSpec::HumanDistance { .. }, _) => ScenarioCost::Human(&self.human, self.caution),
             _ => ScenarioCost::None(NoCost),
         };
         let twist = match &self.scenario.ee_command {
@@ -218,6 +245,11 @@ impl ScenarioController {
                 )
             }
             _ => self.scenario.twist_at(world.time_s),
+        };
+        let twist = if self.caution && self.needs_people() {
+            twist * CAUTION_TASK_SCALE
+        } else {
+            twist
         };
         let out = self.controller.step_with(kin, q, &twist, &cost);
         self.admittance.scale(out.diagnostics.task_scale);

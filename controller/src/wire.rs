@@ -58,5 +58,6 @@ pub fn to_wire(
         human_distance_m: f64::INFINITY,
         closest_link: u8::MAX,
         closest_segment: u8::MAX,
+        stale_people: 0,
     }
 }

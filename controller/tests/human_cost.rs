@@ -126,3 +126,36 @@ fn nsbm_moves_the_arm_away_from_a_person_while_the_end_effector_holds() {
     // the drift is what 1.5 s of null-space motion at up to the velocity bounds integrates to
     assert!(drift < 2e-3, "end effector drifted {drift} m");
 }
+
+#[test]
+fn a_stale_person_turns_the_activation_full_on_and_slows_the_task() {
+    use controller::scenario::CAUTION_TASK_SCALE;
+    use controller::ScenarioController;
+    let text = r#"
+        name = "stale"
+        duration_s = 2.0
+        start = [0.1, -0.7854, 0.0, -2.3562, 0.0, 2.0071, 0.0]
+        method = { kind = "nsbm" }
+        task = { rows = [true, true, true, true, true, false], frame = "tool" }
+        ee_command = { kind = "twist", twist = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0] }
+        cost = { kind = "human_distance" }
+        activation = { on = 0.15, off = 0.25 }
+    "#;
+    let scenario = twin_world::Scenario::from_toml_str(text, "stale.toml").unwrap();
+    let mut ctl = ScenarioController::new(&scenario).unwrap();
+    // a person well beyond the activation distance
+    ctl.people_mut()
+        .push_person(&person(Vector3::new(1.2, 0.0, 0.6), Vector3::zeros()));
+    let q = Vector7::from(scenario.start);
+    let world = twin_world::WorldFrame::empty(0.5);
+    let fresh = ctl.step(&q, &world);
+    assert_eq!(fresh.out.diagnostics.activation, 0.0);
+    assert!((fresh.twist[1] - 0.05).abs() < 1e-15);
+    // the same person, stale: as if close, and the task at a quarter of its speed
+    ctl.set_caution(true);
+    let stale = ctl.step(&q, &world);
+    assert_eq!(stale.out.diagnostics.activation, 1.0);
+    assert!((stale.twist[1] - 0.05 * CAUTION_TASK_SCALE).abs() < 1e-15);
+    ctl.set_caution(false);
+    assert_eq!(ctl.step(&q, &world).out.diagnostics.activation, 0.0);
+}

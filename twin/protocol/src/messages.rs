@@ -370,6 +370,9 @@ pub struct Diagnostics {
     pub human_distance_m: f64,
     pub closest_link: u8,
     pub closest_segment: u8,
+    /// Tracked people whose newest capsules are older than the controller's limit: it acts as
+    /// if they stood where last seen, the activation full on and the task slowed.
+    pub stale_people: u8,
 }
 
 impl Message for Diagnostics {
@@ -401,6 +404,7 @@ impl Message for Diagnostics {
         w.f64(self.human_distance_m);
         w.u8(self.closest_link);
         w.u8(self.closest_segment);
+        w.u8(self.stale_people);
     }
 
     fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
@@ -428,6 +432,7 @@ impl Message for Diagnostics {
             human_distance_m: r.f64()?,
             closest_link: r.u8()?,
             closest_segment: r.u8()?,
+            stale_people: r.u8()?,
         };
         if m.null_dim > 6 {
             return Err(DecodeError::InvalidEnum {
