@@ -3,8 +3,11 @@
 //! - the cost and its gradient for 1 and 10 people (17 capsules each; ten in a workcell, 0.5 m
 //!   to 2.3 m from the base, and ten crowding the arm, every pair within the cut-off) against
 //!   the distances alone of the same pairs by parry's general GJK on capsule shapes (1 person);
-//! - the full NSBM cycle (kinematics, basis, cost, safe bounds, solve; the 5-D drill task) with
-//!   1 and 10 people against the same cycle with the thesis's plane cost.
+//! - the NSBM cycle (kinematics, basis, cost, safe bounds, solve; the 5-D drill task) with
+//!   1 and 10 people against the same cycle with the thesis's plane cost;
+//! - the scenario controller's whole cycle on human-path-nsbm (that cycle, plus the tracking
+//!   feedback, the closest pair for the diagnostics and speed and separation monitoring) with 1
+//!   and 10 people, against the same scenario with nobody tracked.
 //!
 //! `cargo bench -p controller --bench human_cost`
 
@@ -125,6 +128,29 @@ fn main() {
     let nsbm10 = cycle(&ten);
     let nsbm_crowd = cycle(&crowd);
 
+    // the whole scenario cycle: circle task, closed loop, closest pair, SSM
+    let path = twin_world::Scenario::from_toml_str(
+        include_str!("../../data/scenarios/human-path-nsbm.toml"),
+        "human-path-nsbm",
+    )
+    .unwrap();
+    let whole = |people: usize, crowded: bool| {
+        let mut ctl = controller::ScenarioController::new(&path).unwrap();
+        for k in 0..people {
+            ctl.people_mut().push_person(&person(k, crowded));
+        }
+        ctl.set_human_speed(0.5);
+        let mut q = Vector7::from(path.start);
+        time(5000, |k| {
+            let world = twin_world::WorldFrame::empty(k as f64 * 1e-3);
+            let c = ctl.step(&q, &world);
+            q += c.out.dq * 1e-3;
+        })
+    };
+    let whole0 = whole(0, false);
+    let whole1 = whole(1, false);
+    let whole10 = whole(10, false);
+
     let row = |name: &str, p: &Percentiles| {
         println!("{name:<44} p50 {:>7.2} us  p99 {:>7.2} us", p.p50, p.p99);
     };
@@ -149,5 +175,14 @@ fn main() {
         "ratio to the plane cycle: 1 person {:.2}x, 10 people {:.2}x (p50)",
         nsbm1.p50 / plane.p50,
         nsbm10.p50 / plane.p50
+    );
+    println!("scenario cycle, human-path-nsbm (closed loop, closest pair, SSM)");
+    row("baseline: nobody tracked", &whole0);
+    row("1 person", &whole1);
+    row("10 people in a workcell", &whole10);
+    println!(
+        "ratio to nobody tracked: 1 person {:.2}x, 10 people {:.2}x (p50)",
+        whole1.p50 / whole0.p50,
+        whole10.p50 / whole0.p50
     );
 }

@@ -107,6 +107,8 @@ pub struct Controller {
     panda: Panda,
     solver: NullSolver,
     last: MotionState,
+    /// Factor on the null-space speed bound this cycle (speed and separation monitoring).
+    null_scale: f64,
 }
 
 impl Controller {
@@ -152,6 +154,7 @@ impl Controller {
             panda,
             solver,
             last: MotionState::at_rest(q0),
+            null_scale: 1.0,
         })
     }
 
@@ -163,6 +166,16 @@ impl Controller {
     /// The arm model (with the configured limits).
     pub fn panda(&self) -> &Panda {
         &self.panda
+    }
+
+    /// Scales the null-space motion's speed bound (3.20) from the next cycle on, in [0, 1]
+    /// (speed and separation monitoring slows the null space where it approaches a person).
+    pub fn set_null_scale(&mut self, scale: f64) {
+        self.null_scale = if scale.is_finite() {
+            scale.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
     }
 
     /// The last commanded motion.
@@ -230,6 +243,21 @@ impl Controller {
         twist: &Vector6,
         cost: &dyn Cost,
     ) -> StepOutput {
+        self.step_corrected(kin, q, twist, &Vector6::zeros(), cost)
+    }
+
+    /// [`Controller::step_with`] with a `correction` twist added to the task (the tracking
+    /// feedback towards the reference pose): where the full task and the null motion fit the
+    /// bounds it is part of the task; where they do not, it is dropped before the task is
+    /// scaled down or the null motion projected.
+    pub fn step_corrected(
+        &mut self,
+        kin: &Kinematics,
+        q: &Vector7,
+        twist: &Vector6,
+        correction: &Vector6,
+        cost: &dyn Cost,
+    ) -> StepOutput {
         let mut diag = Diagnostics {
             status: StepStatus::Optimal,
             solver: SolverKind::None,
@@ -254,7 +282,12 @@ impl Controller {
             );
             return self.stop_output(q, diag);
         }
-        if let Some(index) = twist.iter().position(|v| !v.is_finite()) {
+        if let Some(index) = twist
+            .iter()
+            .chain(correction.iter())
+            .position(|v| !v.is_finite())
+        {
+            let index = index % 6;
             reject(&mut diag, InputError::NonFiniteTwist { index });
             return self.stop_output(q, diag);
         }
@@ -278,7 +311,12 @@ impl Controller {
             0.0
         };
         let pinv = tj.damped_pseudo_inverse(lambda);
-        let t = pinv * self.config.task.select_twist(kin, twist);
+        let t_plain = pinv * self.config.task.select_twist(kin, twist);
+        let t = if correction.iter().any(|c| *c != 0.0) {
+            pinv * self.config.task.select_twist(kin, &(twist + correction))
+        } else {
+            t_plain
+        };
         let basis = tj.null_space_basis();
         let bounds = self.safe_bounds(q);
 
@@ -298,7 +336,9 @@ impl Controller {
                 Some((dq, t))
             }
             Method::None => self.task_only(&t, &bounds, &mut diag),
-            Method::Ogpm | Method::Nsbm => self.null_space(&t, &bounds, &basis, &eval, &mut diag),
+            Method::Ogpm | Method::Nsbm => {
+                self.null_space(&t, &t_plain, &bounds, &basis, &eval, &mut diag)
+            }
         };
         match result {
             Some((dq, dq_task)) if dq.iter().all(|v| v.is_finite()) => {
@@ -359,6 +399,7 @@ impl Controller {
     fn null_space(
         &mut self,
         t: &Vector7,
+        t_plain: &Vector7,
         bounds: &SafeBounds,
         basis: &NullSpaceBasis,
         eval: &CostEval,
@@ -400,6 +441,7 @@ impl Controller {
         };
         let ogpm = self.config.method == Method::Ogpm;
         let s = diag.activation;
+        let speed = self.config.activation.speed.clamp(0.0, 1.0) * self.null_scale;
         let limits = &self.config.limits;
         let problem = |t: &Vector7, activation: bool, objective: Objective| {
             let mut p = NullProblem {
@@ -412,10 +454,11 @@ impl Controller {
                 objective,
             };
             if activation {
-                // (3.20): -s dq_max <= dq_null <= s dq_max
+                // (3.20): -s dq_max <= dq_null <= s dq_max (times the speed fraction)
+                let sv = s * speed;
                 for i in 0..7 {
-                    p.lower[i] = p.lower[i].max(-s * limits.dq_max[i]);
-                    p.upper[i] = p.upper[i].min(s * limits.dq_max[i]);
+                    p.lower[i] = p.lower[i].max(-sv * limits.dq_max[i]);
+                    p.upper[i] = p.upper[i].min(sv * limits.dq_max[i]);
                 }
                 if ogpm {
                     p.x_min[0] = 0.0;
@@ -437,17 +480,23 @@ impl Controller {
             (bounds.clamp(&(t + null)), *t)
         };
 
-        // (A) the method's own problem, full task
+        // (A) the method's own problem, full task; where the correction does not fit, the
+        // same without it (the correction is the first thing to give)
         let stage_a = objective.unwrap_or(Objective::MinNorm);
-        let sol = self.solver.solve(&problem(t, true, stage_a));
-        if sol.status == SolveStatus::Optimal {
-            diag.solver = if objective.is_some() {
-                sol.solver
-            } else {
-                SolverKind::None
-            };
-            return Some(finish(&sol.x, t, diag));
+        let tasks: [&Vector7; 2] = [t, t_plain];
+        let tries = if t == t_plain { 1 } else { 2 };
+        for t in &tasks[..tries] {
+            let sol = self.solver.solve(&problem(t, true, stage_a));
+            if sol.status == SolveStatus::Optimal {
+                diag.solver = if objective.is_some() {
+                    sol.solver
+                } else {
+                    SolverKind::None
+                };
+                return Some(finish(&sol.x, t, diag));
+            }
         }
+        let t = t_plain;
         // (B) activation relaxed: the least null motion the safe bounds allow
         let sol = self.solver.solve(&problem(t, false, Objective::MinNorm));
         if sol.status == SolveStatus::Optimal {

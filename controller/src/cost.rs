@@ -157,6 +157,10 @@ pub struct ClosestPair {
     /// The robot capsule's link, and the body part.
     pub link: Link,
     pub part: BodyPart,
+    /// The closest point of the robot capsule's axis (base frame), and the unit normal from
+    /// the body towards it: the point's velocity along `-normal` is its approach speed.
+    pub robot_point: Vector3<f64>,
+    pub normal: Vector3<f64>,
 }
 
 /// w(q) = -(smooth minimum of the robot-human capsule distances): the whole arm kept away from
@@ -273,12 +277,14 @@ impl HumanDistance {
         let mut best: Option<ClosestPair> = None;
         for (i, rc) in r.world().iter().enumerate() {
             for part in &self.parts {
-                let d = capsule_distance(rc, &part.capsule).distance;
-                if best.is_none_or(|b| d < b.distance) {
+                let pair = capsule_distance(rc, &part.capsule);
+                if best.is_none_or(|b| pair.distance < b.distance) {
                     best = Some(ClosestPair {
-                        distance: d,
+                        distance: pair.distance,
                         link: r.link(i),
                         part: *part,
+                        robot_point: pair.axis_first,
+                        normal: pair.normal,
                     });
                 }
             }

@@ -26,6 +26,7 @@ pub mod cost;
 mod projection;
 pub mod scenario;
 pub mod solver;
+pub mod ssm;
 pub mod wire;
 
 /// The zenoh node (feature `node`, on by default): a thin shell over [`scenario::ScenarioController`].

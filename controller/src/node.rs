@@ -230,11 +230,13 @@ impl Shell {
             let (core, people) = (&mut self.core, &self.people);
             let cost = core.people_mut();
             cost.clear();
-            people.with(|seen| {
+            let speed = people.with(|seen| {
                 for p in seen {
                     cost.push_person(&p.body.capsules);
                 }
+                seen.iter().map(|p| p.speed_m_s).fold(0.0, f64::max)
             });
+            core.set_human_speed(speed);
         }
         let (cycle, status) = if self.needs_plane && world.planes.is_empty() {
             // the obstacle is stale or missing: slow to a stop within the jerk bounds
@@ -259,15 +261,6 @@ impl Shell {
         }
         self.add_people(state, &mut d);
         d.stale_people = stale.min(u8::MAX as usize) as u8;
-        if tracked {
-            // the closest pair over every capsule, whatever the cost (the evaluation's figure)
-            let kin = self.core.controller().panda().forward_kinematics(&q);
-            if let Some(c) = self.core.people().closest(&kin) {
-                d.human_distance_m = c.distance;
-                d.closest_link = c.link.index() as u8;
-                d.closest_segment = c.part.segment;
-            }
-        }
         self.diagnostics.put(&d)
     }
 

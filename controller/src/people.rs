@@ -21,6 +21,8 @@ pub struct Seen {
     pub arrived: Instant,
     /// Messages received from this person.
     pub frames: u64,
+    /// The fastest capsule end point's speed between this person's last two frames (m/s).
+    pub speed_m_s: f64,
 }
 
 impl Seen {
@@ -68,6 +70,12 @@ impl People {
                         f2.store(g.frames, Ordering::Relaxed);
                         if let Some(p) = g.people.iter_mut().find(|p| p.body.person == body.person)
                         {
+                            let dt = body.recording_time_s - p.body.recording_time_s;
+                            if let Some(v) =
+                                crate::ssm::body_speed(&p.body.capsules, &body.capsules, dt)
+                            {
+                                p.speed_m_s = v;
+                            }
                             p.body = body;
                             p.arrived = now;
                             p.frames += 1;
@@ -76,6 +84,7 @@ impl People {
                                 body,
                                 arrived: now,
                                 frames: 1,
+                                speed_m_s: 0.0,
                             });
                         } else {
                             g.dropped += 1;

@@ -2,16 +2,18 @@
 //! the world as the wire delivered it, one command. The controller node is a thin shell around
 //! it, and the ideal-arm runner drives it directly.
 
-use nalgebra::Vector3;
-use twin_model::{Kinematics, Link, MotionState, Panda, Vector6, Vector7};
+use nalgebra::{Rotation3, Vector3};
+use twin_model::{Kinematics, Link, MotionState, Panda, Pose, TaskSelection, Vector6, Vector7};
 use twin_world::{AdmittanceMode, CostSpec, EeCommand, Scenario, ScenarioError, WorldFrame};
 
 use crate::admittance::{admittance_step, wrench_to_base, AdmittanceParams, AdmittanceState};
 use crate::controller::{Controller, ControllerConfig, Diagnostics, StepOutput, StepStatus};
 use crate::cost::{
-    Cost, CostEval, HumanDistance, JointLimitDistance, Manipulability, NoCost, PlaneDistance,
+    ClosestPair, Cost, CostEval, HumanDistance, JointLimitDistance, Manipulability, NoCost,
+    PlaneDistance,
 };
 use crate::solver::{SolverKind, MAX_VARS};
+use crate::ssm::{stop_estimate, Ssm, SsmCycle};
 
 /// The controller settings a scenario asks for.
 pub fn controller_config(scenario: &Scenario) -> Result<ControllerConfig, ScenarioError> {
@@ -69,6 +71,45 @@ pub struct ScenarioController {
     human: Box<HumanDistance>,
     /// Someone's capsules are stale: activation full on, task slowed.
     caution: bool,
+    /// Where the end effector should be: the start pose moved by the executed feedforward.
+    reference: Reference,
+    /// Speed and separation monitoring, when the scenario asks for it.
+    ssm: Option<Ssm>,
+    /// The tracked people's speed (m/s), as the shell measured it from their capsules.
+    human_speed: f64,
+    /// The task part of the last command (for the approach speed SSM attributes to the task).
+    last_dq_task: Vector7,
+}
+
+/// The end effector's reference pose (base frame), integrating the feedforward twist as the
+/// controller executed it (times its task scale), so a slowed task never builds up a lag.
+#[derive(Debug, Clone, Copy)]
+struct Reference {
+    position: Vector3<f64>,
+    rotation: Rotation3<f64>,
+}
+
+impl Reference {
+    fn at(pose: &Pose) -> Self {
+        Reference {
+            position: pose.translation.vector,
+            rotation: pose.rotation,
+        }
+    }
+
+    /// The twist that closes the gap from `tcp` to the reference in `1/gain` seconds (the
+    /// orientation as far as the task constrains it).
+    fn feedback(&self, tcp: &Pose, gain: f64, task: &TaskSelection) -> Vector6 {
+        let dp = (self.position - tcp.translation.vector) * gain;
+        let dr = task.orientation_error(&tcp.rotation, &self.rotation) * gain;
+        Vector6::new(dp[0], dp[1], dp[2], dr[0], dr[1], dr[2])
+    }
+
+    fn advance(&mut self, twist: &Vector6, dt: f64) {
+        self.position += Vector3::new(twist[0], twist[1], twist[2]) * dt;
+        self.rotation =
+            Rotation3::new(Vector3::new(twist[3], twist[4], twist[5]) * dt) * self.rotation;
+    }
 }
 
 /// The task speed while a tracked person is stale (their last seen place is all the
@@ -79,8 +120,14 @@ pub const CAUTION_TASK_SCALE: f64 = 0.25;
 #[derive(Debug, Clone, Copy)]
 pub struct ControlCycle {
     pub out: StepOutput,
-    /// Task twist asked for (base frame, before the task scale).
+    /// Task twist asked for (base frame, before the task scale): the feedforward the reference
+    /// pose integrates (the tracking feedback is not in it).
     pub twist: Vector6,
+    /// The closest robot-human pair at the measured pose, over every capsule and whatever the
+    /// cost (the evaluation's figure); `None` with nobody tracked.
+    pub closest: Option<ClosestPair>,
+    /// What speed and separation monitoring decided (`None` without it or nobody tracked).
+    pub ssm: Option<SsmCycle>,
 }
 
 impl ScenarioController {
@@ -120,6 +167,10 @@ impl ScenarioController {
                 _ => HumanDistance::default(),
             }),
             caution: false,
+            reference: Reference::at(&kin0.tcp),
+            ssm: scenario.ssm.map(Ssm::new),
+            human_speed: 0.0,
+            last_dq_task: Vector7::zeros(),
         })
     }
 
@@ -128,6 +179,12 @@ impl ScenarioController {
     /// [`CAUTION_TASK_SCALE`] of its speed.
     pub fn set_caution(&mut self, stale: bool) {
         self.caution = stale;
+    }
+
+    /// The tracked people's speed (m/s; the fastest), measured by the shell from consecutive
+    /// capsule frames: speed and separation monitoring's v_h unless the scenario fixes it.
+    pub fn set_human_speed(&mut self, v: f64) {
+        self.human_speed = if v.is_finite() { v.max(0.0) } else { 0.0 };
     }
 
     /// Whether the last cycles ran with stale people.
@@ -163,6 +220,11 @@ impl ScenarioController {
     pub fn reset(&mut self, commanded: MotionState) {
         let kin = self.controller.panda().forward_kinematics(&commanded.q);
         self.admittance = AdmittanceState::new(kin.tcp.rotation);
+        self.reference = Reference::at(&kin.tcp);
+        self.last_dq_task = Vector7::zeros();
+        if let Some(ssm) = &mut self.ssm {
+            ssm.reset();
+        }
         self.controller.reset(commanded);
     }
 
@@ -207,6 +269,8 @@ impl ScenarioController {
                 },
             },
             twist: Vector6::zeros(),
+            closest: None,
+            ssm: None,
         }
     }
 
@@ -220,6 +284,15 @@ impl ScenarioController {
     /// [`ScenarioController::step`] with the kinematics of `q` already computed (the twin's,
     /// in the ideal-arm runner): nothing is computed twice.
     pub fn step_with(&mut self, kin: &Kinematics, q: &Vector7, world: &WorldFrame) -> ControlCycle {
+        let closest = if self.human.parts().is_empty() {
+            None
+        } else {
+            self.human.closest(kin)
+        };
+        let ssm = self.ssm_cycle(kin, closest.as_ref());
+        let scale = ssm.map_or(1.0, |s| s.scale);
+        self.controller
+            .set_null_scale(ssm.map_or(1.0, |s| s.null_scale));
         let cost = match (&self.scenario.cost, world.planes.first()) {
             (CostSpec::PlaneDistance { link }, Some(plane)) => ScenarioCost::Plane(PlaneDistance {
                 link: *link,
@@ -231,6 +304,7 @@ impl ScenarioController {
             (CostSpec::HumanDistance { .. }, _) => ScenarioCost::Human(&self.human, self.caution),
             _ => ScenarioCost::None(NoCost),
         };
+        let tracking = !matches!(self.scenario.ee_command, EeCommand::Admittance { .. });
         let twist = match &self.scenario.ee_command {
             EeCommand::Admittance { .. } => {
                 let w = world.wrench.unwrap_or_else(Vector6::zeros);
@@ -251,8 +325,39 @@ impl ScenarioController {
         } else {
             twist
         };
-        let out = self.controller.step_with(kin, q, &twist, &cost);
-        self.admittance.scale(out.diagnostics.task_scale);
-        ControlCycle { out, twist }
+        let twist = twist * scale;
+        let gain = self.scenario.tracking_gain;
+        let out = if tracking && gain > 0.0 {
+            let task = &self.controller.config().task;
+            let correction = self.reference.feedback(&kin.tcp, gain, task) * scale;
+            self.controller
+                .step_corrected(kin, q, &twist, &correction, &cost)
+        } else {
+            self.controller.step_with(kin, q, &twist, &cost)
+        };
+        self.admittance.scale(out.diagnostics.task_scale * scale);
+        self.reference
+            .advance(&(twist * out.diagnostics.task_scale), self.period);
+        self.last_dq_task = out.dq_task;
+        ControlCycle {
+            out,
+            twist,
+            closest,
+            ssm,
+        }
+    }
+
+    /// Speed and separation monitoring for this cycle, from the closest pair and the last
+    /// command's motion: `None` without SSM or nobody tracked.
+    fn ssm_cycle(&mut self, kin: &Kinematics, closest: Option<&ClosestPair>) -> Option<SsmCycle> {
+        let (ssm, c) = (self.ssm.as_mut()?, closest?);
+        let last = self.controller.last_command();
+        let jac = kin.point_jacobian_world(c.link, &c.robot_point);
+        // the distance shrinks at the point's velocity against the normal (body -> robot)
+        let approach = -c.normal.dot(&(jac * last.dq));
+        let task_approach = -c.normal.dot(&(jac * self.last_dq_task));
+        let stop = stop_estimate(&self.controller.config().limits, &last.dq, &last.ddq);
+        let v_h = ssm.human_speed(self.human_speed);
+        Some(ssm.step(c.distance, approach, task_approach, v_h, &stop))
     }
 }

@@ -55,9 +55,14 @@ pub fn to_wire(
         people: 0,
         human_frames: 0,
         human_age_s: 0.0,
-        human_distance_m: f64::INFINITY,
-        closest_link: u8::MAX,
-        closest_segment: u8::MAX,
+        human_distance_m: cycle.closest.map_or(f64::INFINITY, |c| c.distance),
+        closest_link: cycle.closest.map_or(u8::MAX, |c| c.link.index() as u8),
+        closest_segment: cycle.closest.map_or(u8::MAX, |c| c.part.segment),
         stale_people: 0,
+        protective_separation_m: cycle
+            .ssm
+            .map_or(f64::INFINITY, |s| s.protective_separation_m),
+        approach_speed_m_s: cycle.ssm.map_or(0.0, |s| s.approach_speed_m_s),
+        ssm_scale: cycle.ssm.map_or(1.0, |s| s.scale),
     }
 }

@@ -269,7 +269,13 @@ fn a_second_controller_is_refused_and_changes_nothing() {
     assert!(two.foreign_commands > 0, "the second controller was heard");
     let one = twin_report(
         "one-controller.json",
-        &["run", "--lockstep", "--cycles", "8000"],
+        &[
+            "run",
+            &shipped("plane-nsbm"),
+            "--lockstep",
+            "--cycles",
+            "8000",
+        ],
     );
     assert_eq!(one.foreign_commands, 0);
     assert_same_motion(&one, &two);

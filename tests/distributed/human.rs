@@ -227,30 +227,25 @@ fn nsbm_with_the_human_cost_keeps_the_person_farther_than_no_cost() {
         "{}/../data/scenarios/human-hold-nsbm.toml",
         env!("CARGO_MANIFEST_DIR")
     );
-    let text = std::fs::read_to_string(&nsbm_file).unwrap();
-    // the same scenario with the null space idle, its person file made absolute
-    let idle = tmp("human-idle.toml");
-    let humans_dir = format!("{}/../data/humans/", env!("CARGO_MANIFEST_DIR"));
-    std::fs::write(
-        &idle,
-        text.replace("kind = \"human_distance\"", "kind = \"none\"")
-            .replace("\"../humans/", &format!("\"{humans_dir}")),
-    )
-    .unwrap();
     let nsbm = twin_report(
         "human-nsbm.json",
         &["run", &nsbm_file, "--lockstep", "--cycles", "14000"],
     );
+    // the same scenario with the null space idle: `--method` replaces the file's
     let none = twin_report(
         "human-none.json",
         &[
             "run",
-            idle.to_str().unwrap(),
+            &nsbm_file,
+            "--method",
+            "none",
             "--lockstep",
             "--cycles",
             "14000",
         ],
     );
+    assert_eq!(none.report.method, twin_protocol::MethodCode::None);
+    assert_eq!(nsbm.report.method, twin_protocol::MethodCode::Nsbm);
     let (a, b) = (nsbm.report.human.unwrap(), none.report.human.unwrap());
     println!(
         "human-hold: nsbm {:.4} m ({} - {}), no cost {:.4} m",
@@ -260,8 +255,9 @@ fn nsbm_with_the_human_cost_keeps_the_person_farther_than_no_cost() {
     assert_eq!(nsbm.report.limit_violations, 0);
     assert!(nsbm.robot_errors.is_empty());
     assert!(nsbm.report.null_space_active_fraction > 0.1);
+    // the task held in closed loop: micrometres, not the open loop's millimetre
     assert!(
-        nsbm.report.ee_drift_position_m < 2e-3,
+        nsbm.report.ee_drift_position_m < 1e-3,
         "{}",
         nsbm.report.ee_drift_position_m
     );

@@ -18,11 +18,29 @@ fn twin_run_with_no_flags_runs_the_default_scenario_in_real_time() {
         String::from_utf8_lossy(&out.stderr)
     );
     let text = String::from_utf8(out.stdout).unwrap();
+    // the shipped person beside the arm following its circle, NSBM, the tracker a third node
     assert!(
-        text.starts_with("plane-nsbm (nsbm, shared real_time): 1500 cycles"),
+        text.starts_with("human-path-nsbm (nsbm, shared real_time): 1500 cycles"),
         "{text}"
     );
     let r = read_report(&report);
+    let h = r
+        .report
+        .human
+        .clone()
+        .expect("the embedded person reached the controller");
+    assert_eq!(h.people, 1);
+    assert!(h.frames >= 30, "{h:?}");
+    // the summary names the closest pair and its distance
+    let line = format!(
+        "closest {:.4} m ({} - {})",
+        h.min_distance_m, h.closest_link, h.closest_segment
+    );
+    assert!(text.contains(&line), "{line} not in {text}");
+    assert!(
+        h.min_distance_m.is_finite() && h.closest_link.starts_with("link"),
+        "{h:?}"
+    );
     assert_eq!(r.stepping, twin_protocol::Stepping::RealTime);
     assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
     assert_eq!(r.report.limit_violations, 0);

@@ -59,8 +59,13 @@ fn a_bare_controller_runs_the_scenario_the_twin_serves() {
 #[test]
 fn lockstep_gives_the_same_motion_in_one_process_and_as_separate_processes() {
     let cycles = "1500";
+    // the thesis's plane (no person: a tracker's arrivals depend on thread timing)
+    let plane = shipped("plane-nsbm");
     // one process, one shared session
-    let shared = twin_report("shared.json", &["run", "--lockstep", "--cycles", cycles]);
+    let shared = twin_report(
+        "shared.json",
+        &["run", &plane, "--lockstep", "--cycles", cycles],
+    );
     assert_eq!(shared.report.cycles, 1500);
     assert_eq!(shared.setting, Setting::Shared);
     assert!(shared.robot_errors.is_empty(), "{:?}", shared.robot_errors);
@@ -82,7 +87,14 @@ fn lockstep_gives_the_same_motion_in_one_process_and_as_separate_processes() {
     // and isolated sessions in one process
     let isolated = twin_report(
         "isolated.json",
-        &["run", "--lockstep", "--isolated", "--cycles", cycles],
+        &[
+            "run",
+            &plane,
+            "--lockstep",
+            "--isolated",
+            "--cycles",
+            cycles,
+        ],
     );
     assert_same_motion(&shared, &isolated);
 }

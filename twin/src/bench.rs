@@ -135,9 +135,12 @@ pub fn loop_vs_ping_pong(cycles: usize, exe: Option<PathBuf>) -> Result<Vec<Row>
         Some(e) => e,
         None => std::env::current_exe()?,
     };
+    // the thesis's plane case (no person): the loop alone
+    let scenario = std::env::temp_dir().join(format!("twin-bench-{}.toml", std::process::id()));
+    std::fs::write(&scenario, twin_world::DEFAULT_SCENARIO)?;
     let run_loop = |setting: Setting| -> Result<(Percentiles, Percentiles)> {
         let opts = RunOptions {
-            scenario_path: None,
+            scenario_path: Some(scenario.clone()),
             stepping: Stepping::Lockstep,
             setting,
             listen: vec![],
@@ -145,6 +148,7 @@ pub fn loop_vs_ping_pong(cycles: usize, exe: Option<PathBuf>) -> Result<Vec<Row>
             cycles: Some(cycles),
             exe: Some(exe.clone()),
             people: None,
+            method: None,
         };
         let r = crate::run::run(&opts, |_, _| {}, &std::sync::atomic::AtomicBool::new(false))?;
         Ok((r.loop_latency_us, r.loop_transport_us))

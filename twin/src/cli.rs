@@ -13,7 +13,8 @@ use crate::run::{RunOptions, Setting};
 /// `twin run`: a scenario on the twin with the controller node.
 #[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct RunArgs {
-    /// Scenario file (TOML); default the embedded data/scenarios/plane-nsbm.toml.
+    /// Scenario file (TOML); default the embedded data/scenarios/human-path-nsbm.toml with
+    /// the shipped person.
     pub file: Option<PathBuf>,
     /// Step as fast as the CPU allows, the twin waiting for each cycle's command.
     #[arg(long)]
@@ -47,31 +48,16 @@ pub struct RunArgs {
     /// robot's base frame and heading, `X,Y,Z[,YAW_DEG]` (m, deg; default 1,0,-0.75,180).
     #[arg(long, value_name = "X,Y,Z[,YAW_DEG]", allow_hyphen_values = true)]
     pub human_at: Vec<String>,
+    /// The redundancy resolution in place of the scenario's: none, gpm:K (GPM as printed,
+    /// gain K), ogpm or nsbm.
+    #[arg(long, value_name = "none|gpm:K|ogpm|nsbm")]
+    pub method: Option<twin_world::Method>,
 }
 
 impl RunArgs {
     /// The run these options ask for.
     pub fn options(&self) -> anyhow::Result<RunOptions> {
-        if self.human_at.len() > self.human.len() {
-            anyhow::bail!(
-                "{} --human-at for {} --human: each place needs its person",
-                self.human_at.len(),
-                self.human.len()
-            );
-        }
-        let mut people = Vec::new();
-        for (k, file) in self.human.iter().enumerate() {
-            let placement = match self.human_at.get(k) {
-                Some(at) => human_tracker::Placement::parse(at)
-                    .map_err(|e| anyhow::anyhow!("--human-at {e}"))?,
-                None => human_tracker::Placement::default(),
-            };
-            people.push(crate::run::PersonRun {
-                id: format!("person{}", k + 1),
-                file: file.clone(),
-                placement,
-            });
-        }
+        let people = people_args(&self.human, &self.human_at)?;
         Ok(RunOptions {
             scenario_path: self.file.clone(),
             stepping: if self.lockstep {
@@ -90,8 +76,80 @@ impl RunArgs {
             prefix: Prefix::new(&self.prefix)?,
             cycles: self.cycles,
             exe: None,
-            people: (!self.human.is_empty()).then_some(people),
+            people,
+            method: self.method,
         })
+    }
+}
+
+/// The people of `--human FILE --human-at X,Y,Z[,YAW]` pairs (`None` without `--human`).
+fn people_args(
+    human: &[PathBuf],
+    human_at: &[String],
+) -> anyhow::Result<Option<Vec<crate::run::PersonRun>>> {
+    if human_at.len() > human.len() {
+        anyhow::bail!(
+            "{} --human-at for {} --human: each place needs its person",
+            human_at.len(),
+            human.len()
+        );
+    }
+    let mut people = Vec::new();
+    for (k, file) in human.iter().enumerate() {
+        let placement = match human_at.get(k) {
+            Some(at) => human_tracker::Placement::parse(at)
+                .map_err(|e| anyhow::anyhow!("--human-at {e}"))?,
+            None => human_tracker::Placement::default(),
+        };
+        people.push(crate::run::PersonRun {
+            id: format!("person{}", k + 1),
+            file: file.clone(),
+            placement,
+        });
+    }
+    Ok((!human.is_empty()).then_some(people))
+}
+
+/// `twin compare`: the methods side by side on one scenario and recording.
+#[derive(Debug, Clone, PartialEq, clap::Args)]
+pub struct CompareArgs {
+    /// Scenario file (TOML); default the embedded human-path-nsbm with the shipped person.
+    pub file: Option<PathBuf>,
+    /// The methods, comma-separated: none, gpm:K, ogpm, nsbm.
+    #[arg(long, default_value = crate::compare::DEFAULT_METHODS)]
+    pub methods: String,
+    /// A person's recording in place of the scenario's people (repeat for several).
+    #[arg(long, value_name = "FILE")]
+    pub human: Vec<PathBuf>,
+    /// Where the matching --human stands, `X,Y,Z[,YAW_DEG]` in the base frame.
+    #[arg(long, value_name = "X,Y,Z[,YAW_DEG]", allow_hyphen_values = true)]
+    pub human_at: Vec<String>,
+    /// Cycles per method instead of the scenario's duration.
+    #[arg(long)]
+    pub cycles: Option<usize>,
+    /// Folder for compare.md and compare.json.
+    #[arg(long, default_value = "compare")]
+    pub out: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl CompareArgs {
+    /// The run options every method shares, and the methods.
+    pub fn options(&self) -> anyhow::Result<(RunOptions, Vec<twin_world::Method>)> {
+        let opts = RunOptions {
+            scenario_path: self.file.clone(),
+            stepping: Stepping::Lockstep,
+            setting: Setting::Shared,
+            listen: vec![],
+            prefix: Prefix::default(),
+            cycles: self.cycles,
+            exe: None,
+            people: people_args(&self.human, &self.human_at)?,
+            method: None,
+        };
+        Ok((opts, crate::compare::parse_methods(&self.methods)?))
     }
 }
 

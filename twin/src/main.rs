@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use twin::cli::{RunArgs, SimArgs};
+use twin::cli::{CompareArgs, RunArgs, SimArgs};
 use twin::run::Setting;
 use twin_bus::{Mode, Role, ZenohArgs};
 use twin_model::{JointLimits, Vector7, Q_START};
@@ -43,11 +43,17 @@ enum Command {
         allow_out_of_bounds: bool,
     },
     /// Run a scenario on the twin with the controller node (and a human tracker per person)
-    /// over zenoh (default: the embedded plane-nsbm, in real time, every node in one process on
-    /// one shared session).
+    /// over zenoh (default: the embedded human-path-nsbm with the shipped person, in real
+    /// time, every node in one process on one shared session).
     Run {
         #[command(flatten)]
         args: RunArgs,
+    },
+    /// The redundancy resolution methods side by side on one scenario and the same recording
+    /// (lockstep, people replayed in the loop): DIR/compare.md and DIR/compare.json.
+    Compare {
+        #[command(flatten)]
+        args: CompareArgs,
     },
     /// The simulated Panda node: 1 kHz joint-velocity interface, reflexes, the scenario's world;
     /// serves its scenario to the nodes that join it.
@@ -171,6 +177,23 @@ fn run(cli: Cli) -> Result<()> {
             let r = twin::run::run(&args.options()?, twin::progress_to(&b), &STOP)?;
             b.finish_and_clear();
             finish_run(&r, args.report.as_ref())?;
+        }
+        Command::Compare { args } => {
+            let (opts, methods) = args.options()?;
+            let b = twin::progress_bar(args.quiet, "twin compare");
+            let n = methods.len();
+            let c = twin::compare::compare(&opts, &methods, |k, c, total| {
+                b.set_length((n * total) as u64);
+                b.set_position((k * total + c) as u64);
+            })?;
+            b.finish_and_clear();
+            twin::compare::write(&c, &args.out)?;
+            print!("{}", twin::compare::markdown(&c));
+            println!(
+                "\nwrote {} and {}",
+                args.out.join("compare.md").display(),
+                args.out.join("compare.json").display()
+            );
         }
         Command::Sim { args } => sim(&args)?,
         Command::Controller { args } => {

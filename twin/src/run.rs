@@ -17,7 +17,7 @@ use twin_bus::{config_with, free_loopback_endpoint, open, ZenohArgs};
 use twin_protocol::{Prefix, Stepping};
 pub use twin_sim::Setting;
 use twin_sim::{RunReport, SimNodeConfig};
-use twin_world::{PersonSpec, Scenario};
+use twin_world::{Method, PersonSpec, Scenario, DEFAULT_RUN_PERSON, DEFAULT_RUN_SCENARIO};
 
 use crate::cli::SimArgs;
 
@@ -38,6 +38,52 @@ pub struct RunOptions {
     /// People replayed by human trackers, in place of the scenario's (`None`: the scenario's
     /// people that name a file).
     pub people: Option<Vec<PersonRun>>,
+    /// The method in place of the scenario's.
+    pub method: Option<Method>,
+}
+
+/// The shipped person's suit recording, embedded for the default run (no file needed).
+pub const EMBEDDED_PERSON: &[u8] = include_bytes!("../../data/humans/test_mocapbank.suit.mcap");
+
+/// The file name a person of the embedded default scenario gets: it is read from
+/// [`EMBEDDED_PERSON`], not from disk.
+pub const EMBEDDED_PERSON_FILE: &str = "<embedded>/test_mocapbank.suit.mcap";
+
+/// The scenario a run asks for (the file, or the embedded default run), its method replaced
+/// when asked, with its people and their recordings, every recording read and checked.
+pub fn resolve(opts: &RunOptions) -> Result<(Scenario, Vec<PersonRun>, Vec<SuitRecording>)> {
+    let mut scenario = match &opts.scenario_path {
+        Some(p) => Scenario::from_file(p)?,
+        None => Scenario::from_toml_str(DEFAULT_RUN_SCENARIO, "embedded human-path-nsbm.toml")?,
+    };
+    if let Some(m) = opts.method {
+        scenario.method = m;
+        scenario.validate(&scenario.name.clone())?;
+    }
+    let mut people = people_of(opts, &mut scenario);
+    if opts.scenario_path.is_none() && opts.people.is_none() {
+        for p in &mut people {
+            if p.file == std::path::Path::new(DEFAULT_RUN_PERSON) {
+                p.file = EMBEDDED_PERSON_FILE.into();
+            }
+        }
+    }
+    let mut recordings = Vec::with_capacity(people.len());
+    for p in &people {
+        recordings.push(load_person(&p.file).with_context(|| format!("person `{}`", p.id))?);
+    }
+    Ok((scenario, people, recordings))
+}
+
+/// A person's recording: the embedded one, or a file by its extension.
+pub fn load_person(file: &std::path::Path) -> Result<SuitRecording> {
+    if file == std::path::Path::new(EMBEDDED_PERSON_FILE) {
+        return Ok(human_tracker::suit_file::read(
+            EMBEDDED_PERSON,
+            EMBEDDED_PERSON_FILE,
+        )?);
+    }
+    Ok(load_recording(file, &ImportOptions::default())?)
 }
 
 /// One person of a run: a human tracker node replaying `file` at `placement`.
@@ -113,16 +159,7 @@ pub fn run(
     progress: impl FnMut(usize, usize),
     stop: &AtomicBool,
 ) -> Result<RunReport> {
-    let mut scenario = twin_world::load_or_default(opts.scenario_path.as_deref())?;
-    let people = people_of(opts, &mut scenario);
-    // every recording is read and checked before any node starts
-    let mut recordings = Vec::with_capacity(people.len());
-    for p in &people {
-        recordings.push(
-            load_recording(&p.file, &ImportOptions::default())
-                .with_context(|| format!("person `{}`", p.id))?,
-        );
-    }
+    let (scenario, people, recordings) = resolve(opts)?;
     let mut sim_cfg = SimNodeConfig::new(scenario.clone(), opts.prefix.clone(), opts.stepping);
     if let Some(c) = opts.cycles {
         sim_cfg.cycles = c;
@@ -265,16 +302,17 @@ fn split(
     };
     let mut listen = vec![ep.clone()];
     listen.extend(opts.listen.iter().cloned());
-    // the twin serves the run's scenario: with people given on the command line that is not
-    // the file's, so it gets its own copy
-    let scenario_path = if opts.people.is_some() {
-        let path = dir.join("scenario.toml");
-        std::fs::write(&path, scenario.to_toml())
-            .with_context(|| format!("writing {}", path.display()))?;
-        Some(path)
-    } else {
-        opts.scenario_path.clone()
-    };
+    // the twin serves the run's scenario: the embedded default, people or a method given on
+    // the command line are not a file's, so it gets its own copy
+    let scenario_path =
+        if opts.people.is_some() || opts.method.is_some() || opts.scenario_path.is_none() {
+            let path = dir.join("scenario.toml");
+            std::fs::write(&path, scenario.to_toml())
+                .with_context(|| format!("writing {}", path.display()))?;
+            Some(path)
+        } else {
+            opts.scenario_path.clone()
+        };
     let sim_args = SimArgs {
         zenoh: zenoh(listen, vec![]),
         scenario: scenario_path,
@@ -310,8 +348,16 @@ fn split(
     let mut _trackers = Vec::new();
     for p in people {
         let cfg = tracker_cfg(p, opts);
+        let file = if p.file == std::path::Path::new(EMBEDDED_PERSON_FILE) {
+            let path = dir.join(format!("{}.suit.mcap", p.id));
+            std::fs::write(&path, EMBEDDED_PERSON)
+                .with_context(|| format!("writing {}", path.display()))?;
+            path
+        } else {
+            p.file.clone()
+        };
         let args = ReplayArgs {
-            file: p.file.clone(),
+            file,
             zenoh: zenoh(vec![], vec![ep.clone()]),
             import: ImportArgs::default(),
             person: p.id.clone(),

@@ -3,10 +3,16 @@
 //! A task of m rows is stored padded to six rows (the used rows first, the rest zero) so that
 //! every size shares one fixed-size code path and nothing allocates.
 
-use nalgebra::{Cholesky, Matrix6, SMatrix, U6};
+use std::f64::consts::PI;
+
+use nalgebra::{Cholesky, Matrix6, Rotation3, SMatrix, Vector3, U6};
 use serde::{Deserialize, Serialize};
 
-use crate::{Kinematics, Matrix6x7, Matrix7, Matrix7x6, ModelError, Vector6, Vector7};
+use crate::{
+    rotation_error, Kinematics, Matrix6x7, Matrix7, Matrix7x6, ModelError, Vector6, Vector7,
+};
+
+type Vec3Rows = [bool; 3];
 
 /// Frame in which the task's angular rows are expressed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -49,6 +55,39 @@ impl TaskSelection {
         TaskSelection {
             rows: [true, true, true, true, false, true],
             frame: TaskFrame::Tool,
+        }
+    }
+
+    /// The rotation (base frame, axis times angle) from `current` to `reference` as far as the
+    /// task constrains it. With exactly one tool axis's rotation free (the drill's spin, the
+    /// welding tip's y), only that axis's tilt counts: the full error would carry the free spin,
+    /// and the spin skews the tilt's direction by half its angle.
+    pub fn orientation_error(
+        &self,
+        current: &Rotation3<f64>,
+        reference: &Rotation3<f64>,
+    ) -> Vector3<f64> {
+        let free: Vec3Rows = [!self.rows[3], !self.rows[4], !self.rows[5]];
+        match (self.frame, free) {
+            (TaskFrame::Tool, [true, false, false])
+            | (TaskFrame::Tool, [false, true, false])
+            | (TaskFrame::Tool, [false, false, true]) => {
+                let k = free.iter().position(|f| *f).unwrap_or(2);
+                let axis = Vector3::from_fn(|i, _| if i == k { 1.0 } else { 0.0 });
+                let a = current * axis;
+                let b = reference * axis;
+                let c = a.cross(&b);
+                let sin = c.norm();
+                if sin > 1e-12 {
+                    c * (sin.atan2(a.dot(&b)) / sin)
+                } else if a.dot(&b) < 0.0 {
+                    // upside down: any axis normal to `a` turns it back
+                    current * Vector3::from_fn(|i, _| if i == (k + 1) % 3 { PI } else { 0.0 })
+                } else {
+                    Vector3::zeros()
+                }
+            }
+            _ => rotation_error(reference, current),
         }
     }
 
@@ -239,6 +278,29 @@ impl TaskJacobian {
 mod tests {
     use super::*;
     use crate::{Panda, Q_READY};
+
+    #[test]
+    fn a_free_tool_axis_spin_is_no_orientation_error_and_its_tilt_is() {
+        let drill = TaskSelection {
+            rows: [true, true, true, true, true, false],
+            frame: TaskFrame::Tool,
+        };
+        let r = Rotation3::from_euler_angles(0.3, -0.2, 1.1);
+        // spun about its own z by 2 rad: nothing to correct
+        let spun = r * Rotation3::from_axis_angle(&Vector3::z_axis(), 2.0);
+        assert!(drill.orientation_error(&spun, &r).norm() < 1e-12);
+        // and tilted by 0.1 rad about its x: exactly that tilt, whatever the spin
+        let tilted = spun * Rotation3::from_axis_angle(&Vector3::x_axis(), 0.1);
+        let e = drill.orientation_error(&tilted, &r);
+        assert!((e.norm() - 0.1).abs() < 1e-12, "{e}");
+        // the error turns the current tool axis onto the reference's
+        let z = tilted * Vector3::z();
+        let turned = Rotation3::new(e) * z;
+        assert!((turned - r * Vector3::z()).norm() < 1e-12);
+        // a full task sees the spin
+        let full = TaskSelection::full();
+        assert!((full.orientation_error(&spun, &r).norm() - 2.0).abs() < 1e-9);
+    }
 
     #[test]
     fn pseudo_inverse_is_a_right_inverse() {

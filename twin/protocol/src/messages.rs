@@ -373,11 +373,17 @@ pub struct Diagnostics {
     /// Tracked people whose newest capsules are older than the controller's limit: it acts as
     /// if they stood where last seen, the activation full on and the task slowed.
     pub stale_people: u8,
+    /// Speed and separation monitoring (ISO/TS 15066): the protective separation distance S_p
+    /// this cycle (m; infinite without SSM or nobody tracked), the closest point's speed
+    /// towards the person (m/s, negative moving away) and the task scale SSM applied.
+    pub protective_separation_m: f64,
+    pub approach_speed_m_s: f64,
+    pub ssm_scale: f64,
 }
 
 impl Message for Diagnostics {
     const TYPE: &'static str = "twin.Diagnostics";
-    const VERSION: u16 = 2;
+    const VERSION: u16 = 3;
     const ROS2_PREFIX: Option<&'static str> = None;
 
     fn write(&self, w: &mut Writer<'_>) {
@@ -405,6 +411,9 @@ impl Message for Diagnostics {
         w.u8(self.closest_link);
         w.u8(self.closest_segment);
         w.u8(self.stale_people);
+        w.f64(self.protective_separation_m);
+        w.f64(self.approach_speed_m_s);
+        w.f64(self.ssm_scale);
     }
 
     fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
@@ -433,6 +442,9 @@ impl Message for Diagnostics {
             closest_link: r.u8()?,
             closest_segment: r.u8()?,
             stale_people: r.u8()?,
+            protective_separation_m: r.f64()?,
+            approach_speed_m_s: r.f64()?,
+            ssm_scale: r.f64()?,
         };
         if m.null_dim > 6 {
             return Err(DecodeError::InvalidEnum {

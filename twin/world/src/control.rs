@@ -47,6 +47,44 @@ impl Method {
     }
 }
 
+impl std::str::FromStr for Method {
+    type Err = String;
+
+    /// `none`, `gpm:K` (GPM as printed, gain K), `ogpm` or `nsbm`: the command-line form.
+    fn from_str(text: &str) -> Result<Self, String> {
+        let t = text.trim().to_ascii_lowercase();
+        match t.as_str() {
+            "none" => Ok(Method::None),
+            "ogpm" => Ok(Method::Ogpm),
+            "nsbm" => Ok(Method::Nsbm),
+            _ => match t.strip_prefix("gpm:") {
+                Some(k) => match k.trim().parse::<f64>() {
+                    Ok(gain) if gain.is_finite() && gain >= 0.0 => Ok(Method::Gpm {
+                        gain,
+                        enforce_bounds: false,
+                    }),
+                    _ => Err(format!(
+                        "method `{text}`: the gain after gpm: must be a number >= 0, e.g. gpm:10"
+                    )),
+                },
+                None => Err(format!(
+                    "unknown method `{text}` (use none, gpm:K, ogpm or nsbm)"
+                )),
+            },
+        }
+    }
+}
+
+impl Method {
+    /// The command-line form [`std::str::FromStr`] reads (`gpm:10`).
+    pub fn label(&self) -> String {
+        match self {
+            Method::Gpm { gain, .. } => format!("gpm:{gain}"),
+            m => m.name().into(),
+        }
+    }
+}
+
 /// Activation factor s(w) of (3.20)-(3.21) on the cost's clearance: 1 below `on`, 0 above
 /// `off`, linear between. Thesis case study: 0.15 m and 0.25 m.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -55,6 +93,16 @@ pub struct Activation {
     pub on: f64,
     /// w_th2: clearance above which it is off (default 0.25 m).
     pub off: f64,
+    /// The fraction of dq_max that bounds the null-space motion at full activation: (3.20)
+    /// bounds it by s dq_max (1, the default). Below 1 the null space leaves room for braking:
+    /// a fast null motion whose direction turns with the pose cannot be braked inside the
+    /// null space within the jerk bound, and braking outside it moves the end effector.
+    #[serde(default = "one")]
+    pub speed: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Default for Activation {
@@ -62,6 +110,7 @@ impl Default for Activation {
         Activation {
             on: 0.15,
             off: 0.25,
+            speed: 1.0,
         }
     }
 }

@@ -31,6 +31,7 @@ pub use report::{
 };
 pub use scenario::{
     load_or_default, BoundOverride, CostSpec, EeCommand, Obstacle, PersonSpec, Scenario,
-    ScenarioError, TaskPreset, TaskSpec, DEFAULT_SCENARIO,
+    ScenarioError, SsmSpec, TaskPreset, TaskSpec, DEFAULT_RUN_PERSON, DEFAULT_RUN_SCENARIO,
+    DEFAULT_SCENARIO, DEFAULT_TRACKING_GAIN,
 };
-pub use timeline::WorldFrame;
+pub use timeline::{circle_axes, WorldFrame};

@@ -6,9 +6,7 @@
 
 use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
-use twin_model::{
-    rotation_error, Kinematics, Link, LinkCapsules, Pose, TaskFrame, TaskSelection, Vector7,
-};
+use twin_model::{Kinematics, Link, LinkCapsules, Pose, TaskFrame, TaskSelection, Vector7};
 use twin_protocol::{Diagnostics, FrankaError, MethodCode, SolverCode, StatusCode};
 
 use crate::counts::{CountKey, Counts};
@@ -165,7 +163,49 @@ pub struct Sample {
     /// NSBM coefficients (null-space dimension entries).
     pub coefficients: Coefficients,
     pub status: CycleStatus,
+    /// The closest robot-human surface distance (m; null with nobody tracked), its robot link
+    /// and body segment (indices; 255 with nobody), and speed and separation monitoring's S_p
+    /// (m; null without it).
+    #[serde(default = "infinity", with = "infinite_as_null")]
+    pub human_distance: f64,
+    #[serde(default = "none_index")]
+    pub closest_link: u8,
+    #[serde(default = "none_index")]
+    pub closest_segment: u8,
+    #[serde(default = "infinity", with = "infinite_as_null")]
+    pub protective_separation: f64,
+    /// The closest point's speed towards the person (m/s) and the task scale speed and
+    /// separation monitoring applied (1 without it).
+    #[serde(default)]
+    pub approach_speed: f64,
+    #[serde(default = "one")]
+    pub ssm_scale: f64,
+    /// The end effector's deviation from the commanded motion over the task's rows, after
+    /// this cycle (m, rad).
+    #[serde(default)]
+    pub drift_m: f64,
+    #[serde(default)]
+    pub drift_rad: f64,
 }
+
+fn infinity() -> f64 {
+    f64::INFINITY
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn none_index() -> u8 {
+    u8::MAX
+}
+
+/// The closest point's speed towards a person above which the robot counts as moving
+/// towards them (m/s): below S_p only a robot that stands or moves away is allowed.
+pub const MOVING_TOWARDS_M_S: f64 = 1e-3;
+
+/// The distance the evaluation counts time below (m).
+pub const CLOSE_M: f64 = 0.15;
 
 /// The report of a run (JSON).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -222,6 +262,13 @@ pub struct HumanArrivals {
     pub min_distance_at_s: f64,
     pub closest_link: String,
     pub closest_segment: String,
+    /// Time the closest distance was below [`CLOSE_M`] (s).
+    #[serde(default)]
+    pub time_below_0_15_m_s: f64,
+    /// Time the closest distance was below the protective separation S_p while the robot
+    /// moved towards the person faster than [`MOVING_TOWARDS_M_S`] (s; 0 without SSM).
+    #[serde(default)]
+    pub time_below_sp_moving_s: f64,
 }
 
 /// First and latest arrival seen in the diagnostics: (time, frame count), and the closest pair.
@@ -232,6 +279,8 @@ struct ArrivalTrack {
     people: u8,
     max_age_s: f64,
     min: (f64, f64, u8, u8),
+    below_close: usize,
+    below_sp_moving: usize,
 }
 
 impl Default for ArrivalTrack {
@@ -242,6 +291,8 @@ impl Default for ArrivalTrack {
             people: 0,
             max_age_s: 0.0,
             min: (f64::INFINITY, 0.0, u8::MAX, u8::MAX),
+            below_close: 0,
+            below_sp_moving: 0,
         }
     }
 }
@@ -262,9 +313,17 @@ impl ArrivalTrack {
         if d.human_distance_m < self.min.0 {
             self.min = (d.human_distance_m, t, d.closest_link, d.closest_segment);
         }
+        if d.human_distance_m < CLOSE_M {
+            self.below_close += 1;
+        }
+        if d.human_distance_m < d.protective_separation_m
+            && d.approach_speed_m_s > MOVING_TOWARDS_M_S
+        {
+            self.below_sp_moving += 1;
+        }
     }
 
-    fn finish(&self) -> Option<HumanArrivals> {
+    fn finish(&self, period: f64) -> Option<HumanArrivals> {
         let (t0, f0) = self.first?;
         let (t1, f1) = self.last;
         Some(HumanArrivals {
@@ -286,6 +345,8 @@ impl ArrivalTrack {
                 .copied()
                 .unwrap_or("-")
                 .into(),
+            time_below_0_15_m_s: self.below_close as f64 * period,
+            time_below_sp_moving_s: self.below_sp_moving as f64 * period,
         })
     }
 }
@@ -444,6 +505,16 @@ impl ReportBuilder {
             status: c
                 .control
                 .map_or(CycleStatus::Missed, |d| CycleStatus::from(d.status)),
+            human_distance: c.control.map_or(f64::INFINITY, |d| d.human_distance_m),
+            closest_link: c.control.map_or(u8::MAX, |d| d.closest_link),
+            closest_segment: c.control.map_or(u8::MAX, |d| d.closest_segment),
+            protective_separation: c
+                .control
+                .map_or(f64::INFINITY, |d| d.protective_separation_m),
+            approach_speed: c.control.map_or(0.0, |d| d.approach_speed_m_s),
+            ssm_scale: c.control.map_or(1.0, |d| d.ssm_scale),
+            drift_m: dp,
+            drift_rad: dr,
         });
     }
 
@@ -489,7 +560,7 @@ impl ReportBuilder {
             0.0
         };
         self.report.cycle_time_us = Percentiles::of(&mut self.cycle_us);
-        self.report.human = self.arrivals.finish();
+        self.report.human = self.arrivals.finish(self.period);
         self.report
     }
 }
@@ -503,7 +574,7 @@ fn drift(
     ref_rot: &Rotation3<f64>,
 ) -> (f64, f64) {
     let dp = tcp.translation.vector - ref_pos;
-    let dr = rotation_error(&tcp.rotation, ref_rot);
+    let dr = task.orientation_error(&tcp.rotation, ref_rot);
     let (dp, dr) = match task.frame {
         TaskFrame::Base => (dp, dr),
         TaskFrame::Tool => {

@@ -14,6 +14,14 @@ use crate::control::{Activation, AdmittanceMode, Method, SolverChoice};
 /// from any directory.
 pub const DEFAULT_SCENARIO: &str = include_str!("../../../data/scenarios/plane-nsbm.toml");
 
+/// The default of `twin run` and `twin compare`: the shipped person beside the arm as it
+/// follows a circle, NSBM keeping the arm away (its person is the embedded recording
+/// [`DEFAULT_RUN_PERSON`] names).
+pub const DEFAULT_RUN_SCENARIO: &str = include_str!("../../../data/scenarios/human-path-nsbm.toml");
+
+/// The file the default run's person names (relative to the scenarios folder).
+pub const DEFAULT_RUN_PERSON: &str = "../humans/test_mocapbank.suit.mcap";
+
 /// Loads `path`, or the embedded default when none is given.
 pub fn load_or_default(path: Option<&Path>) -> Result<Scenario, ScenarioError> {
     match path {
@@ -130,6 +138,21 @@ pub enum EeCommand {
         #[serde(default = "infinity")]
         to_s: f64,
     },
+    /// A circle through the start position at `speed` m/s (reached over `ramp_s` with a
+    /// half-cosine ramp, so the task's acceleration stays finite), in the plane normal to
+    /// `normal` (base frame; default x, the y-z plane), from `from_s` to `to_s`; orientation held.
+    Circle {
+        radius: f64,
+        speed: f64,
+        #[serde(default = "default_normal")]
+        normal: [f64; 3],
+        #[serde(default = "default_ramp")]
+        ramp_s: f64,
+        #[serde(default)]
+        from_s: f64,
+        #[serde(default = "infinity")]
+        to_s: f64,
+    },
     /// Admittance control on a constant wrench (sensor frame = flange) from `from_s` to `to_s`.
     Admittance {
         mode: AdmittanceMode,
@@ -144,6 +167,23 @@ pub enum EeCommand {
 fn infinity() -> f64 {
     f64::INFINITY
 }
+
+fn default_normal() -> [f64; 3] {
+    [1.0, 0.0, 0.0]
+}
+
+fn default_ramp() -> f64 {
+    0.5
+}
+
+fn default_tracking_gain() -> f64 {
+    DEFAULT_TRACKING_GAIN
+}
+
+/// The task-space feedback gain (1/s) by default: the thesis's resolved-rate law (3.2) is open
+/// loop and leaves the discretisation's drift (about 0.07 mm/s on the hold case study); 10/s
+/// holds it to micrometres while staying far below the 1 kHz loop's bandwidth.
+pub const DEFAULT_TRACKING_GAIN: f64 = 10.0;
 
 /// The moving obstacle of the world.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -235,6 +275,67 @@ pub struct Scenario {
     /// People beside the robot, each replayed by a human tracker (`[[people]]` tables).
     #[serde(default)]
     pub people: Vec<PersonSpec>,
+    /// Task-space feedback (1/s) on the end effector's pose against the reference the command
+    /// integrates (hold, twist, circle): 0 is the thesis's open-loop law (3.2).
+    #[serde(default = "default_tracking_gain")]
+    pub tracking_gain: f64,
+    /// Speed and separation monitoring (ISO/TS 15066) on the tracked people (`[ssm]`; off
+    /// without it).
+    #[serde(default)]
+    pub ssm: Option<SsmSpec>,
+}
+
+/// The parameters of speed and separation monitoring, in ISO/TS 15066:2016's terms (clause
+/// 5.5.4, formula (1)): S_p = S_h + S_r + S_s + C + Z_d + Z_r.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SsmSpec {
+    /// T_r: the time from the person's move to the robot's reaction (s): sensing, the tracker,
+    /// the network and one control cycle.
+    #[serde(default = "default_reaction")]
+    pub reaction_time_s: f64,
+    /// C: how far a body part can reach past the tracked capsules before it is detected (m;
+    /// the capsules already cover the limbs, so small).
+    #[serde(default = "default_intrusion")]
+    pub intrusion_distance_m: f64,
+    /// Z_d: the tracked body's position uncertainty (m).
+    #[serde(default = "default_zd")]
+    pub human_uncertainty_m: f64,
+    /// Z_r: the robot's position uncertainty (m).
+    #[serde(default = "default_zr")]
+    pub robot_uncertainty_m: f64,
+    /// v_h: the person's speed towards the robot (m/s); absent, the speed measured from the
+    /// capsules' motion (at least `min_human_speed_m_s`). ISO 13855's walking speed is 1.6 m/s.
+    #[serde(default)]
+    pub human_speed_m_s: Option<f64>,
+    #[serde(default)]
+    pub min_human_speed_m_s: f64,
+}
+
+fn default_reaction() -> f64 {
+    0.1
+}
+fn default_intrusion() -> f64 {
+    0.0
+}
+fn default_zd() -> f64 {
+    0.02
+}
+fn default_zr() -> f64 {
+    0.005
+}
+
+impl Default for SsmSpec {
+    fn default() -> Self {
+        SsmSpec {
+            reaction_time_s: default_reaction(),
+            intrusion_distance_m: default_intrusion(),
+            human_uncertainty_m: default_zd(),
+            robot_uncertainty_m: default_zr(),
+            human_speed_m_s: None,
+            min_human_speed_m_s: 0.0,
+        }
+    }
 }
 
 /// A person of the scenario: who, which recording, and where the suit's frame stands.
@@ -312,6 +413,27 @@ impl Scenario {
             field: field.into(),
             message,
         };
+        if let Some(ssm) = &self.ssm {
+            for (field, v, max) in [
+                ("ssm.reaction_time_s", ssm.reaction_time_s, 10.0),
+                ("ssm.intrusion_distance_m", ssm.intrusion_distance_m, 2.0),
+                ("ssm.human_uncertainty_m", ssm.human_uncertainty_m, 2.0),
+                ("ssm.robot_uncertainty_m", ssm.robot_uncertainty_m, 2.0),
+                (
+                    "ssm.human_speed_m_s",
+                    ssm.human_speed_m_s.unwrap_or(0.0),
+                    10.0,
+                ),
+                ("ssm.min_human_speed_m_s", ssm.min_human_speed_m_s, 10.0),
+            ] {
+                if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                    return Err(range(field, "finite, from 0 to a plausible bound", v));
+                }
+            }
+        }
+        if !(self.tracking_gain.is_finite() && (0.0..=100.0).contains(&self.tracking_gain)) {
+            return Err(range("tracking_gain", "[0, 100] 1/s", self.tracking_gain));
+        }
         if !(self.duration_s.is_finite() && self.duration_s > 0.0 && self.duration_s <= 3600.0) {
             return Err(range("duration_s", "(0, 3600] s", self.duration_s));
         }
@@ -337,6 +459,9 @@ impl Scenario {
                 "activation",
                 format!("needs finite on < off, got on = {}, off = {}", a.on, a.off),
             ));
+        }
+        if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 1.0) {
+            return Err(range("activation.speed", "(0, 1]", a.speed));
         }
         if let Method::Gpm { gain, .. } = self.method {
             if !gain.is_finite() {
@@ -426,6 +551,47 @@ impl Scenario {
     fn validate_commands(&self, source_name: &str) -> Result<(), ScenarioError> {
         let (values, field): (&[f64], &str) = match &self.ee_command {
             EeCommand::Hold => return Ok(()),
+            EeCommand::Circle {
+                radius,
+                speed,
+                normal,
+                ramp_s,
+                ..
+            } => {
+                let n = normal.iter().map(|v| v * v).sum::<f64>().sqrt();
+                if !(n.is_finite() && n > 1e-9) {
+                    return Err(ScenarioError::Invalid {
+                        source_name: source_name.into(),
+                        field: "ee_command.normal".into(),
+                        message: format!("must be a finite non-zero vector, got {normal:?}"),
+                    });
+                }
+                for (field, v, ok, allowed) in [
+                    (
+                        "radius",
+                        *radius,
+                        *radius > 0.0 && *radius <= 1.0,
+                        "(0, 1] m",
+                    ),
+                    ("speed", *speed, speed.abs() <= 1.0, "[-1, 1] m/s"),
+                    (
+                        "ramp_s",
+                        *ramp_s,
+                        *ramp_s >= 0.0 && *ramp_s <= 60.0,
+                        "[0, 60] s",
+                    ),
+                ] {
+                    if !(v.is_finite() && ok) {
+                        return Err(ScenarioError::OutOfRange {
+                            source_name: source_name.into(),
+                            field: format!("ee_command.{field}"),
+                            allowed,
+                            got: v,
+                        });
+                    }
+                }
+                return Ok(());
+            }
             EeCommand::Twist { twist, .. } => (twist, "ee_command.twist"),
             EeCommand::Admittance { wrench, .. } => (wrench, "ee_command.wrench"),
         };

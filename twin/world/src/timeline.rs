@@ -97,9 +97,48 @@ impl Scenario {
                 from_s,
                 to_s,
             } if t >= *from_s && t < *to_s => Vector6::from(*twist),
+            EeCommand::Circle {
+                radius,
+                speed,
+                normal,
+                ramp_s,
+                from_s,
+                to_s,
+            } if t >= *from_s && t < *to_s => {
+                let (u, v) = circle_axes(normal);
+                let tau = t - from_s;
+                // the speed ramps up as (1 - cos(pi tau / T)) / 2; theta integrates it
+                let (ramp, arc) = if tau < *ramp_s {
+                    let x = std::f64::consts::PI * tau / ramp_s;
+                    (
+                        0.5 * (1.0 - x.cos()),
+                        0.5 * tau - ramp_s / (2.0 * std::f64::consts::PI) * x.sin(),
+                    )
+                } else {
+                    (1.0, tau - 0.5 * ramp_s)
+                };
+                let theta = speed * arc / radius;
+                let vel = (v * theta.cos() - u * theta.sin()) * (speed * ramp);
+                Vector6::new(vel[0], vel[1], vel[2], 0.0, 0.0, 0.0)
+            }
             _ => Vector6::zeros(),
         }
     }
+}
+
+/// The circle's in-plane axes for a plane normal `n`: `u` from the centre to the start point
+/// (base z projected into the plane, or x when the normal is z), and `v = n x u`, the start
+/// direction.
+pub fn circle_axes(n: &[f64; 3]) -> (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>) {
+    let n = nalgebra::Vector3::from(*n).normalize();
+    let z = nalgebra::Vector3::z();
+    let u = z - n * n.dot(&z);
+    let u = if u.norm() > 1e-6 {
+        u.normalize()
+    } else {
+        nalgebra::Vector3::x()
+    };
+    (u, n.cross(&u))
 }
 
 #[cfg(test)]
@@ -117,5 +156,38 @@ mod tests {
         assert_eq!(at(2.5).offset, -0.1);
         assert_eq!(at(2.5).normal, [1.0, 0.0, 0.0]);
         assert_eq!(s.world_at(0.0).wrench, None);
+    }
+
+    #[test]
+    fn the_circle_twist_integrates_to_the_circle_and_back_to_its_start() {
+        let text = include_str!("../../../data/scenarios/human-path-nsbm.toml");
+        let s = Scenario::from_toml_str(text, "human-path-nsbm").unwrap();
+        let (radius, speed, ramp) = (0.1, 0.1, 0.5);
+        let (u, v) = circle_axes(&[1.0, 0.0, 0.0]);
+        assert!((u - nalgebra::Vector3::z()).norm() < 1e-12, "{u}");
+        assert!((v + nalgebra::Vector3::y()).norm() < 1e-12, "{v}");
+        // integrate at 1 kHz: the point stays on the circle about start - r u
+        let dt = 1e-4;
+        let centre = -u * radius;
+        let mut p = nalgebra::Vector3::zeros();
+        let mut t = 0.0;
+        // the ramp loses half its duration of arc
+        let lap = 0.5 * ramp + 2.0 * std::f64::consts::PI * radius / speed;
+        while t < lap {
+            let w = s.twist_at(t);
+            assert_eq!((w[3], w[4], w[5]), (0.0, 0.0, 0.0));
+            assert!(w[0].abs() < 1e-15, "in the y-z plane");
+            p += nalgebra::Vector3::new(w[0], w[1], w[2]) * dt;
+            assert!(
+                ((p - centre).norm() - radius).abs() < 1e-4,
+                "off the circle at {t}"
+            );
+            t += dt;
+        }
+        // ramped up smoothly, at full speed afterwards, back at the start after one lap
+        assert!(s.twist_at(0.0).norm() < 1e-12);
+        assert!((s.twist_at(0.25).norm() - 0.05).abs() < 1e-9);
+        assert!((s.twist_at(3.0).norm() - speed).abs() < 1e-12);
+        assert!(p.norm() < 1e-3, "{p}");
     }
 }

@@ -1,0 +1,295 @@
+//! Speed and separation monitoring (ISO/TS 15066:2016 clause 5.5.4), pure: the protective
+//! separation distance from the person's speed, the robot's speed towards them at the closest
+//! point and the robot's own jerk-limited stop, and the task scale that keeps the separation
+//! above it. It is a second layer beside the null-space avoidance: the avoidance moves the arm
+//! away within the task, SSM slows the task itself.
+
+use twin_model::{JointLimits, Vector7};
+use twin_protocol::Capsule;
+use twin_world::SsmSpec;
+
+/// The robot's stop from a motion, as the twin's jerk-limited stop brakes it: every joint
+/// ramps its deceleration up to the bound at the jerk bound, holds it, and ramps it down.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StopEstimate {
+    /// T_s: until the slowest joint stands (s).
+    pub time_s: f64,
+    /// S_s per m/s of the closest point's speed towards the person (s): the trapezoid's
+    /// velocity profile is point-symmetric about its middle, so the point travels v T_s / 2.
+    pub distance_per_speed_s: f64,
+}
+
+/// T_s and S_s of a stop from joint velocities `dq` and accelerations `ddq`: for each joint
+/// `|ddq|/J` to take back an acceleration in the wrong direction, then `|dq|/A + A/J` for the
+/// jerk-limited trapezoid (A, J the acceleration and jerk bounds of Table 3.1).
+pub fn stop_estimate(limits: &JointLimits, dq: &Vector7, ddq: &Vector7) -> StopEstimate {
+    let mut t: f64 = 0.0;
+    for i in 0..7 {
+        let (a, j) = (limits.ddq_max[i], limits.dddq_max[i]);
+        let wrong = if dq[i] * ddq[i] > 0.0 {
+            ddq[i].abs() / j
+        } else {
+            0.0
+        };
+        let ti = if dq[i].abs() > 1e-9 {
+            wrong + dq[i].abs() / a + a / j
+        } else {
+            0.0
+        };
+        t = t.max(ti);
+    }
+    StopEstimate {
+        time_s: t,
+        distance_per_speed_s: 0.5 * t,
+    }
+}
+
+/// S_p = v_h (T_r + T_s) + v_r T_r + S_s + C + Z_d + Z_r (ISO/TS 15066 formula (1) with
+/// constant speeds), `v_r` the closest point's speed towards the person (only approach counts).
+pub fn protective_separation(spec: &SsmSpec, v_h: f64, v_r: f64, stop: &StopEstimate) -> f64 {
+    let v_r = v_r.max(0.0);
+    v_h.max(0.0) * (spec.reaction_time_s + stop.time_s)
+        + v_r * (spec.reaction_time_s + stop.distance_per_speed_s)
+        + spec.intrusion_distance_m
+        + spec.human_uncertainty_m
+        + spec.robot_uncertainty_m
+}
+
+/// The fastest approach at which `distance` still is at least S_p (m/s; 0 when even a
+/// standing robot is too close).
+pub fn allowed_approach_speed(spec: &SsmSpec, distance: f64, v_h: f64, stop: &StopEstimate) -> f64 {
+    let standing = protective_separation(spec, v_h, 0.0, stop);
+    let per_speed = spec.reaction_time_s + stop.distance_per_speed_s;
+    if distance <= standing {
+        0.0
+    } else if per_speed <= 0.0 {
+        f64::INFINITY
+    } else {
+        (distance - standing) / per_speed
+    }
+}
+
+/// The fastest capsule end point's speed between two frames of one person `dt` seconds apart
+/// (m/s), matching capsules by segment; `None` when `dt` is not a plausible frame step.
+pub fn body_speed(prev: &[Capsule], next: &[Capsule], dt: f64) -> Option<f64> {
+    if !(dt.is_finite() && dt > 1e-4 && dt < 1.0) {
+        return None;
+    }
+    let mut fastest: f64 = 0.0;
+    for n in next {
+        if let Some(p) = prev.iter().find(|p| p.segment == n.segment) {
+            for (x, y) in [(&p.a, &n.a), (&p.b, &n.b)] {
+                let d =
+                    ((x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2) + (x[2] - y[2]).powi(2)).sqrt();
+                fastest = fastest.max(d / dt);
+            }
+        }
+    }
+    fastest.is_finite().then_some(fastest)
+}
+
+/// What SSM decided this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SsmCycle {
+    /// S_p at this cycle's approach speed (m).
+    pub protective_separation_m: f64,
+    /// The closest point's speed towards the person (m/s; negative moving away).
+    pub approach_speed_m_s: f64,
+    /// The person's speed used (m/s).
+    pub human_speed_m_s: f64,
+    /// Factor on the task twist (1: not limited).
+    pub scale: f64,
+    /// Factor on the null-space motion's speed bound (3.20) (1: not limited).
+    pub null_scale: f64,
+}
+
+/// Task-scale recovery per cycle once the separation allows it (full speed back in 0.5 s at
+/// 1 kHz), so a released stop does not step the task.
+pub const SCALE_RECOVERY_PER_CYCLE: f64 = 0.002;
+
+/// Task-scale decrease per cycle at most (full speed to standing in 0.1 s at 1 kHz): a task
+/// stopped in one cycle is beyond the jerk bound, and the bounded stop that follows leaves
+/// the path. The ramp is part of the robot's stop, so S_p counts it in T_s.
+pub const SCALE_DECREASE_PER_CYCLE: f64 = 0.01;
+
+/// Kept above S_p (m) so that a task slowing towards the limit settles before reaching it.
+pub const MARGIN_M: f64 = 0.01;
+
+/// The monitor's state between cycles: the scale it applied last.
+#[derive(Debug, Clone, Copy)]
+pub struct Ssm {
+    pub spec: SsmSpec,
+    scale: f64,
+    null_scale: f64,
+    held_speed: f64,
+}
+
+/// How fast the held peak of the person's measured speed comes down (m/s per s).
+pub const HUMAN_SPEED_DECAY: f64 = 0.5;
+
+impl Ssm {
+    pub fn new(spec: SsmSpec) -> Self {
+        Ssm {
+            spec,
+            scale: 1.0,
+            null_scale: 1.0,
+            held_speed: 0.0,
+        }
+    }
+
+    /// The person's speed to use: the scenario's, or the measured one (at least the floor).
+    /// The measured speed is held at its peak and let down by [`HUMAN_SPEED_DECAY`] per
+    /// second: a person who just moved fast may do so again, and S_p must not drop between
+    /// two frames of a stride.
+    pub fn human_speed(&mut self, measured: f64) -> f64 {
+        let held = (self.held_speed - HUMAN_SPEED_DECAY * twin_model::CYCLE_S).max(0.0);
+        self.held_speed = held.max(measured);
+        self.spec
+            .human_speed_m_s
+            .unwrap_or_else(|| self.held_speed.max(self.spec.min_human_speed_m_s))
+    }
+
+    /// One cycle: `distance` the closest surface distance, `approach` the closest point's
+    /// speed towards the person under the last command, of which `task_approach` came from
+    /// the task (both m/s; the rest is null-space motion), `v_h` the person's speed. Each part
+    /// that approaches is scaled down in proportion to the approach the separation still
+    /// allows (by [`SCALE_DECREASE_PER_CYCLE`] at most); inside the S_p of a standing robot
+    /// both go to zero, a protective stop; they climb back at [`SCALE_RECOVERY_PER_CYCLE`].
+    pub fn step(
+        &mut self,
+        distance: f64,
+        approach: f64,
+        task_approach: f64,
+        v_h: f64,
+        stop: &StopEstimate,
+    ) -> SsmCycle {
+        // the scales ramp down before the joints brake: T_s grows by the ramp still to go
+        let ramp = self.scale.max(self.null_scale) / SCALE_DECREASE_PER_CYCLE * twin_model::CYCLE_S;
+        let stop = &StopEstimate {
+            time_s: stop.time_s + ramp,
+            distance_per_speed_s: 0.5 * (stop.time_s + ramp),
+        };
+        let sp = protective_separation(&self.spec, v_h, approach, stop);
+        let d = distance - MARGIN_M;
+        let standing = protective_separation(&self.spec, v_h, 0.0, stop);
+        let allowed = allowed_approach_speed(&self.spec, d, v_h, stop);
+        let null_approach = approach - task_approach;
+        let (task_target, null_target) = if d <= standing || d.is_nan() {
+            // too close even standing: a protective stop until the person steps back
+            (0.0, 0.0)
+        } else if approach > allowed && approach > 1e-9 {
+            // both parts that approach shrink by the same factor
+            let f = (allowed / approach).clamp(0.0, 1.0);
+            let shrink = |part: f64, scale: f64| if part > 0.0 { scale * f } else { 1.0 };
+            (
+                shrink(task_approach, self.scale),
+                shrink(null_approach, self.null_scale),
+            )
+        } else {
+            (1.0, 1.0)
+        };
+        let follow = |scale: f64, target: f64| {
+            let next = if target < scale {
+                target.max(scale - SCALE_DECREASE_PER_CYCLE)
+            } else {
+                (scale + SCALE_RECOVERY_PER_CYCLE).min(target)
+            };
+            if next.is_finite() {
+                next
+            } else {
+                0.0
+            }
+        };
+        self.scale = follow(self.scale, task_target);
+        self.null_scale = follow(self.null_scale, null_target);
+        SsmCycle {
+            protective_separation_m: sp,
+            approach_speed_m_s: approach,
+            human_speed_m_s: v_h,
+            scale: self.scale,
+            null_scale: self.null_scale,
+        }
+    }
+
+    /// Starts over at full scale (a new run or a recovery).
+    pub fn reset(&mut self) {
+        self.scale = 1.0;
+        self.null_scale = 1.0;
+        self.held_speed = 0.0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_standing_robot_stops_nothing_and_needs_only_the_human_terms() {
+        let spec = SsmSpec::default();
+        let stop = stop_estimate(&JointLimits::panda(), &Vector7::zeros(), &Vector7::zeros());
+        assert_eq!(stop.time_s, 0.0);
+        let sp = protective_separation(&spec, 1.6, 0.0, &stop);
+        assert!((sp - (1.6 * 0.1 + 0.02 + 0.005)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_allowed_approach_speed_makes_the_separation_exactly_the_distance() {
+        let spec = SsmSpec::default();
+        let dq = Vector7::from_element(0.5);
+        let stop = stop_estimate(&JointLimits::panda(), &dq, &Vector7::zeros());
+        assert!(stop.time_s > 0.0);
+        let v = allowed_approach_speed(&spec, 0.6, 0.3, &stop);
+        assert!((protective_separation(&spec, 0.3, v, &stop) - 0.6).abs() < 1e-12);
+        assert_eq!(allowed_approach_speed(&spec, 0.01, 0.3, &stop), 0.0);
+    }
+
+    #[test]
+    fn the_scale_falls_at_once_and_recovers_slowly() {
+        let mut ssm = Ssm::new(SsmSpec::default());
+        let stop = StopEstimate {
+            time_s: 0.2,
+            distance_per_speed_s: 0.1,
+        };
+        // far: full scale
+        assert_eq!(ssm.step(2.0, 0.1, 0.1, 0.5, &stop).scale, 1.0);
+        // close and approaching: the scale ramps down, the ramp counted in the stop
+        let c = ssm.step(0.25, 0.2, 0.2, 0.5, &stop);
+        assert!(
+            (c.scale - (1.0 - SCALE_DECREASE_PER_CYCLE)).abs() < 1e-12,
+            "{c:?}"
+        );
+        let ramp = 1.0 / SCALE_DECREASE_PER_CYCLE * twin_model::CYCLE_S;
+        let longer = StopEstimate {
+            time_s: 0.2 + ramp,
+            distance_per_speed_s: 0.5 * (0.2 + ramp),
+        };
+        let sp = protective_separation(&ssm.spec, 0.5, 0.2, &longer);
+        assert!((c.protective_separation_m - sp).abs() < 1e-12);
+        // a little room: the scale settles where the allowed approach is met
+        let mut s2 = Ssm::new(SsmSpec::default());
+        let mut last = 1.0;
+        for _ in 0..200 {
+            last = s2.step(0.4, 2.0 * last, 2.0 * last, 0.5, &stop).scale;
+        }
+        // the null space did not approach: its scale stays 1 and sets the ramp
+        let ramp = 1.0 / SCALE_DECREASE_PER_CYCLE * twin_model::CYCLE_S;
+        let st = StopEstimate {
+            time_s: 0.2 + ramp,
+            distance_per_speed_s: 0.5 * (0.2 + ramp),
+        };
+        let allowed = allowed_approach_speed(&s2.spec, 0.4 - MARGIN_M, 0.5, &st);
+        assert!(last > 0.0 && last < 1.0, "{last}");
+        assert!(
+            (2.0 * last - allowed).abs() <= allowed * 0.05,
+            "{last} {allowed}"
+        );
+        // too close even standing: down to zero, then back by small steps once far again
+        let mut k = 0;
+        while ssm.step(0.05, 0.0, 0.0, 0.5, &stop).scale > 0.0 {
+            k += 1;
+            assert!(k <= 100);
+        }
+        let back = ssm.step(2.0, 0.0, 0.0, 0.5, &stop).scale;
+        assert!((back - SCALE_RECOVERY_PER_CYCLE).abs() < 1e-12);
+    }
+}

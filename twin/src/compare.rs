@@ -1,0 +1,186 @@
+//! `twin compare`: the redundancy resolution methods side by side on one scenario and the same
+//! recording, each run in lockstep with the people replayed in the loop (deterministic: every
+//! method sees the same frame at the same cycle), as a table (`compare.md`) and JSON
+//! (`compare.json`).
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use twin_world::{Method, Percentiles, Report};
+
+use crate::ideal::InLoopPerson;
+use crate::run::{resolve, RunOptions};
+
+/// The methods compared by default.
+pub const DEFAULT_METHODS: &str = "none,gpm:10,ogpm,nsbm";
+
+/// One method's figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CompareRow {
+    /// The method as `--methods` names it (`gpm:10`).
+    pub method: String,
+    /// The smallest robot-human surface distance over every capsule (m; null with nobody).
+    #[serde(with = "twin_world::report::infinite_as_null")]
+    pub min_distance_m: f64,
+    /// Its pair, `link - segment` (`link7 - RightHand`).
+    pub closest_pair: String,
+    pub time_below_0_15_m_s: f64,
+    pub time_below_sp_moving_s: f64,
+    pub ee_drift_position_m: f64,
+    pub ee_drift_orientation_rad: f64,
+    pub limit_violations: usize,
+    /// The fastest commanded joint speed (rad/s).
+    pub max_abs_joint_velocity: f64,
+    pub null_space_active_fraction: f64,
+    /// The controller's cycle time (us): p50, p99, max.
+    pub cycle_time_us: Percentiles,
+}
+
+/// A comparison: the scenario, who was beside the arm, and one row per method.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    pub scenario: String,
+    pub people: Vec<String>,
+    pub cycles: usize,
+    pub rows: Vec<CompareRow>,
+    /// Each method's full run report (time series included), written as `DIR/<method>.json`.
+    #[serde(skip)]
+    pub reports: Vec<Report>,
+}
+
+/// Parses `none,gpm:10,ogpm,nsbm`.
+pub fn parse_methods(text: &str) -> Result<Vec<Method>> {
+    let methods = text
+        .split(',')
+        .filter(|m| !m.trim().is_empty())
+        .map(|m| m.parse::<Method>().map_err(anyhow::Error::msg))
+        .collect::<Result<Vec<_>>>()?;
+    if methods.is_empty() {
+        anyhow::bail!("--methods names no method (e.g. {DEFAULT_METHODS})");
+    }
+    Ok(methods)
+}
+
+/// The row of one run.
+pub fn row(method: &Method, r: &Report) -> CompareRow {
+    let h = r.human.as_ref();
+    CompareRow {
+        method: method.label(),
+        min_distance_m: h.map_or(f64::INFINITY, |h| h.min_distance_m),
+        closest_pair: h.map_or("-".into(), |h| {
+            format!("{} - {}", h.closest_link, h.closest_segment)
+        }),
+        time_below_0_15_m_s: h.map_or(0.0, |h| h.time_below_0_15_m_s),
+        time_below_sp_moving_s: h.map_or(0.0, |h| h.time_below_sp_moving_s),
+        ee_drift_position_m: r.ee_drift_position_m,
+        ee_drift_orientation_rad: r.ee_drift_orientation_rad,
+        limit_violations: r.limit_violations,
+        max_abs_joint_velocity: r.max_abs_joint_velocity.iter().cloned().fold(0.0, f64::max),
+        null_space_active_fraction: r.null_space_active_fraction,
+        cycle_time_us: r.cycle_time_us,
+    }
+}
+
+/// Runs every method on the run's scenario and people; `progress(method index, cycle, total)`.
+pub fn compare(
+    opts: &RunOptions,
+    methods: &[Method],
+    mut progress: impl FnMut(usize, usize, usize),
+) -> Result<Comparison> {
+    let (scenario, people, recordings) = resolve(opts)?;
+    let mut rows = Vec::with_capacity(methods.len());
+    let mut reports = Vec::with_capacity(methods.len());
+    let mut cycles = 0;
+    for (k, m) in methods.iter().enumerate() {
+        let mut s = scenario.clone();
+        s.method = *m;
+        s.validate(&s.name.clone())
+            .with_context(|| format!("method {}", m.label()))?;
+        let mut in_loop = Vec::with_capacity(people.len());
+        for (p, rec) in people.iter().zip(&recordings) {
+            in_loop.push(
+                InLoopPerson::new(&p.id, rec.clone(), &p.placement)
+                    .with_context(|| format!("person `{}` has no frames", p.id))?,
+            );
+        }
+        let report =
+            crate::ideal::run_with_people(&s, opts.cycles, &mut in_loop, |c, n| progress(k, c, n))?;
+        cycles = report.cycles;
+        rows.push(row(m, &report));
+        reports.push(report);
+    }
+    Ok(Comparison {
+        scenario: scenario.name.clone(),
+        people: people
+            .iter()
+            .map(|p| format!("{} ({})", p.id, p.file.display()))
+            .collect(),
+        cycles,
+        rows,
+        reports,
+    })
+}
+
+/// The comparison as a Markdown table.
+pub fn markdown(c: &Comparison) -> String {
+    let mut s = format!(
+        "# {}: {} cycles ({:.1} s), lockstep, ideal arm\n\npeople: {}\n\n",
+        c.scenario,
+        c.cycles,
+        c.cycles as f64 * twin_model::CYCLE_S,
+        if c.people.is_empty() {
+            "none".into()
+        } else {
+            c.people.join(", ")
+        }
+    );
+    s.push_str(
+        "| method | min distance (m) | closest pair | < 0.15 m (s) | < S_p moving (s) | \
+         drift (mm) | drift (mrad) | limit violations | max abs dq (rad/s) | null space active | \
+         cycle p50 / p99 (us) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in &c.rows {
+        s.push_str(&format!(
+            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {:.3} | {:.0} % | {:.1} / {:.1} |\n",
+            r.method,
+            if r.min_distance_m.is_finite() {
+                format!("{:.4}", r.min_distance_m)
+            } else {
+                "-".into()
+            },
+            r.closest_pair,
+            r.time_below_0_15_m_s,
+            r.time_below_sp_moving_s,
+            1e3 * r.ee_drift_position_m,
+            1e3 * r.ee_drift_orientation_rad,
+            r.limit_violations,
+            r.max_abs_joint_velocity,
+            100.0 * r.null_space_active_fraction,
+            r.cycle_time_us.p50,
+            r.cycle_time_us.p99,
+        ));
+    }
+    s
+}
+
+/// Writes `compare.md`, `compare.json` and each method's run report (`nsbm.json`, `gpm-10.json`,
+/// with its per-cycle time series) into `dir` (created if missing).
+pub fn write(c: &Comparison, dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let md = dir.join("compare.md");
+    std::fs::write(&md, markdown(c)).with_context(|| format!("writing {}", md.display()))?;
+    let json = dir.join("compare.json");
+    let file =
+        std::fs::File::create(&json).with_context(|| format!("writing {}", json.display()))?;
+    serde_json::to_writer_pretty(std::io::BufWriter::new(file), c)
+        .with_context(|| format!("writing {}", json.display()))?;
+    for (row, report) in c.rows.iter().zip(&c.reports) {
+        let path = dir.join(format!("{}.json", row.method.replace(':', "-")));
+        let file =
+            std::fs::File::create(&path).with_context(|| format!("writing {}", path.display()))?;
+        serde_json::to_writer(std::io::BufWriter::new(file), report)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
