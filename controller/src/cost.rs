@@ -276,20 +276,46 @@ impl HumanDistance {
         let r = self.placed(kin);
         let mut best: Option<ClosestPair> = None;
         for (i, rc) in r.world().iter().enumerate() {
-            for part in &self.parts {
-                let pair = capsule_distance(rc, &part.capsule);
-                if best.is_none_or(|b| pair.distance < b.distance) {
-                    best = Some(ClosestPair {
-                        distance: pair.distance,
-                        link: r.link(i),
-                        part: *part,
-                        robot_point: pair.axis_first,
-                        normal: pair.normal,
-                    });
+            for (sphere, from, to) in &self.groups {
+                // a person, then a capsule, whose bounding spheres are farther than the best
+                // pair so far cannot hold a closer one
+                if best.is_some_and(|b| lower_bound(rc, sphere) >= b.distance) {
+                    continue;
                 }
+                for part in &self.parts[*from..*to] {
+                    if best.is_some_and(|b| lower_bound(rc, &part.capsule) >= b.distance) {
+                        continue;
+                    }
+                    self.offer(&mut best, rc, r.link(i), part);
+                }
+            }
+            // capsules past a person's group (beyond MAX_PEOPLE groups) are checked one by one
+            let grouped = self.groups.last().map_or(0, |g| g.2);
+            for part in &self.parts[grouped..] {
+                self.offer(&mut best, rc, r.link(i), part);
             }
         }
         best
+    }
+
+    /// Keeps the pair of `rc` and `part` in `best` if it is closer.
+    fn offer(
+        &self,
+        best: &mut Option<ClosestPair>,
+        rc: &WorldCapsule,
+        link: Link,
+        part: &BodyPart,
+    ) {
+        let pair = capsule_distance(rc, &part.capsule);
+        if best.is_none_or(|b| pair.distance < b.distance) {
+            *best = Some(ClosestPair {
+                distance: pair.distance,
+                link,
+                part: *part,
+                robot_point: pair.axis_first,
+                normal: pair.normal,
+            });
+        }
     }
 }
 

@@ -65,6 +65,43 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// The closest pair, found with the per-person and per-capsule sphere cull, is the
+    /// brute-force minimum over every robot capsule and every body capsule of three people.
+    #[test]
+    fn the_culled_closest_pair_is_the_brute_force_minimum(
+        q in joint_q(),
+        centres in prop::array::uniform3(prop::array::uniform3(-1.5f64..1.5)),
+    ) {
+        let panda = Panda::default();
+        let kin = panda.forward_kinematics(&q);
+        let mut cost = HumanDistance::default();
+        let mut all = Vec::new();
+        for c in centres {
+            let p = person(Vector3::from(c), Vector3::new(0.1, -0.1, 0.0));
+            cost.push_person(&p);
+            all.extend(p);
+        }
+        let mut robot = twin_model::RobotCapsules::panda();
+        robot.update(&kin);
+        let mut brute = f64::INFINITY;
+        for rc in robot.world() {
+            for c in &all {
+                let body = twin_model::WorldCapsule {
+                    a: Vector3::from(c.a),
+                    b: Vector3::from(c.b),
+                    radius: c.radius,
+                };
+                brute = brute.min(twin_model::capsule_distance(rc, &body).distance);
+            }
+        }
+        let closest = cost.closest(&kin).unwrap();
+        prop_assert!((closest.distance - brute).abs() < 1e-12, "{} vs {brute}", closest.distance);
+    }
+}
+
 #[test]
 fn the_clearance_is_the_smallest_distance_of_the_moving_links() {
     let panda = Panda::default();

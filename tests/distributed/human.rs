@@ -262,3 +262,118 @@ fn nsbm_with_the_human_cost_keeps_the_person_farther_than_no_cost() {
         nsbm.report.ee_drift_position_m
     );
 }
+
+/// A tracker that stops (here after 30 frames) leaves its person stale, not gone: the
+/// controller keeps them where last seen, says so in every diagnostics (the report's
+/// `time_stale_s`), and runs the task at a quarter of its speed.
+#[test]
+fn a_tracker_that_stops_leaves_its_person_stale_and_the_task_slowed() {
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp("stale.json");
+    let scenario = shipped("human-path-nsbm");
+    let mut sim = spawn_lockstep_sim(&ep, "4000", &report, &["--scenario", &scenario]);
+    // the tracker first, and the controller once its first body is on the bus: lockstep
+    // runs far faster than a process starts, and the person must be there from the start
+    let watch = open(config_with(&[], std::slice::from_ref(&ep)).unwrap()).unwrap();
+    let bodies = watch
+        .declare_subscriber("twin/human/capsules/person1")
+        .wait()
+        .unwrap();
+    let suit = humans("test_mocapbank.suit.mcap");
+    let _tracker = spawn(&[
+        "human-tracker",
+        "replay",
+        &suit,
+        "--connect",
+        &ep,
+        "--lockstep",
+        "--max-frames",
+        "30",
+    ]);
+    assert!(
+        bodies
+            .recv_timeout(Duration::from_secs(60))
+            .unwrap()
+            .is_some(),
+        "no body from the tracker"
+    );
+    let _ctl = spawn(&["controller", "--connect", &ep]);
+    assert!(wait(&mut sim, Duration::from_secs(120)).success());
+    let r = read_report(&report);
+    let h = r.report.human.clone().expect("bodies arrived");
+    assert!(h.frames <= 30, "{h:?}");
+    // 30 frames are 1 s of the recording; the rest of the 4 s the person is stale
+    assert!(h.time_stale_s > 1.5, "{h:?}");
+    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
+    assert_eq!(r.report.limit_violations, 0);
+    // the end effector's speed along its circle: full while the person is fresh, a quarter
+    // once stale (the medians of each phase, after the first frame and the ramp)
+    let panda = twin_model::Panda::default();
+    let tcp = |q: &[f64; 7]| {
+        panda
+            .forward_kinematics(&Vector7::from(*q))
+            .tcp
+            .translation
+            .vector
+    };
+    let ts = &r.report.time_series;
+    let speed = |k: usize| (tcp(&ts[k + 1].q) - tcp(&ts[k].q)).norm() / 1e-3;
+    let stale_from = ts.len() - (h.time_stale_s * 1000.0).round() as usize;
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let fresh = median((600..stale_from.min(1000)).map(speed).collect());
+    let stale = median((stale_from + 300..ts.len() - 1).map(speed).collect());
+    println!("end effector speed: fresh {fresh:.4} m/s, stale {stale:.4} m/s");
+    assert!(fresh > 0.05, "{fresh}");
+    assert!(
+        stale < 0.4 * fresh && stale > 0.1 * fresh,
+        "{stale} vs {fresh}"
+    );
+}
+
+/// `twin compare` writes the table, the JSON and each method's report; a bad method is named.
+#[test]
+fn twin_compare_writes_its_table_json_and_reports() {
+    let out = tmp("compare");
+    let run = Command::new(TWIN)
+        .args([
+            "compare",
+            &shipped("human-hold-nsbm"),
+            "--methods",
+            "none,nsbm",
+            "--cycles",
+            "2000",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    assert!(md.contains("| nsbm |") && md.contains("| none |"), "{md}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("compare.json")).unwrap()).unwrap();
+    assert_eq!(json["scenario"], "human-hold-nsbm");
+    assert_eq!(json["cycles"], 2000);
+    assert_eq!(json["rows"][1]["method"], "nsbm");
+    assert!(json["rows"][1]["min_distance_m"].as_f64().unwrap() > 0.0);
+    let nsbm: twin_world::Report =
+        serde_json::from_str(&std::fs::read_to_string(out.join("nsbm.json")).unwrap()).unwrap();
+    assert_eq!(nsbm.time_series.len(), 2000);
+
+    let bad = Command::new(TWIN)
+        .args(["compare", "--methods", "nsbm,gpm:fast", "--out"])
+        .arg(tmp("compare-bad"))
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("gpm:fast"), "{err}");
+}

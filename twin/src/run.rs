@@ -432,7 +432,9 @@ pub fn summary(r: &RunReport) -> String {
         match &rep.human {
             Some(h) => format!(
                 "\nhuman: {} people, {} body frames reached the controller at {:.1} Hz, \
-                 oldest {:.0} ms; closest {:.4} m ({} - {}) at {:.2} s",
+                 oldest {:.0} ms; closest {:.4} m ({} - {}) at {:.2} s\n\
+                 below 0.15 m {:.2} s, below S_p while moving towards them {:.3} s, \
+                 someone stale {:.2} s",
                 h.people,
                 h.frames,
                 h.rate_hz,
@@ -440,7 +442,10 @@ pub fn summary(r: &RunReport) -> String {
                 h.min_distance_m,
                 h.closest_link,
                 h.closest_segment,
-                h.min_distance_at_s
+                h.min_distance_at_s,
+                h.time_below_0_15_m_s,
+                h.time_below_sp_moving_s,
+                h.time_stale_s,
             ),
             None => String::new(),
         },

@@ -269,6 +269,10 @@ pub struct HumanArrivals {
     /// moved towards the person faster than [`MOVING_TOWARDS_M_S`] (s; 0 without SSM).
     #[serde(default)]
     pub time_below_sp_moving_s: f64,
+    /// Time with at least one stale person (their newest capsules older than the
+    /// controller's limit: kept where last seen, activation full on, task slowed) (s).
+    #[serde(default)]
+    pub time_stale_s: f64,
 }
 
 /// First and latest arrival seen in the diagnostics: (time, frame count), and the closest pair.
@@ -281,6 +285,7 @@ struct ArrivalTrack {
     min: (f64, f64, u8, u8),
     below_close: usize,
     below_sp_moving: usize,
+    stale: usize,
 }
 
 impl Default for ArrivalTrack {
@@ -293,6 +298,7 @@ impl Default for ArrivalTrack {
             min: (f64::INFINITY, 0.0, u8::MAX, u8::MAX),
             below_close: 0,
             below_sp_moving: 0,
+            stale: 0,
         }
     }
 }
@@ -315,6 +321,9 @@ impl ArrivalTrack {
         }
         if d.human_distance_m < CLOSE_M {
             self.below_close += 1;
+        }
+        if d.stale_people > 0 {
+            self.stale += 1;
         }
         if d.human_distance_m < d.protective_separation_m
             && d.approach_speed_m_s > MOVING_TOWARDS_M_S
@@ -347,6 +356,7 @@ impl ArrivalTrack {
                 .into(),
             time_below_0_15_m_s: self.below_close as f64 * period,
             time_below_sp_moving_s: self.below_sp_moving as f64 * period,
+            time_stale_s: self.stale as f64 * period,
         })
     }
 }
