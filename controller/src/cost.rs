@@ -328,7 +328,51 @@ const PAIR_ROOM: usize = 1024;
 
 impl Cost for HumanDistance {
     fn evaluate(&self, _: &Panda, kin: &Kinematics, _: &Vector7) -> CostEval {
+        self.evaluate_with_closest(kin).0
+    }
+}
+
+impl HumanDistance {
+    /// The cost and, from the same distances, the closest pair over every capsule (what
+    /// [`HumanDistance::closest`] returns): the cost's own pass already has every moving
+    /// link's pairs within the cut-off exactly, so only the fixed base's pairs are added (and
+    /// everything, when no pair is within the cut-off).
+    pub fn evaluate_with_closest(&self, kin: &Kinematics) -> (CostEval, Option<ClosestPair>) {
         let r = self.placed(kin);
+        let mut best: Option<ClosestPair> = None;
+        let eval = self.evaluate_placed(kin, &r, &mut best);
+        let best = match best {
+            // a culled pair (its lower bound past the cut-off) may be closer than one past it
+            Some(b) if b.distance > self.cutoff => self.closest(kin),
+            None if !self.parts.is_empty() => self.closest(kin),
+            found => {
+                // the base's pairs, which the cost leaves out
+                let mut best = found;
+                for (i, rc) in r.world().iter().enumerate() {
+                    if r.link(i).moving_joints() != 0 {
+                        continue;
+                    }
+                    for part in &self.parts {
+                        if best.is_some_and(|b| lower_bound(rc, &part.capsule) >= b.distance) {
+                            continue;
+                        }
+                        self.offer(&mut best, rc, r.link(i), part);
+                    }
+                }
+                best
+            }
+        };
+        (eval, best)
+    }
+
+    /// The cost at the placed robot `r`; `best` gets the closest moving pair within the
+    /// cut-off (none if no pair is within it).
+    fn evaluate_placed(
+        &self,
+        kin: &Kinematics,
+        r: &RobotCapsules,
+        best: &mut Option<ClosestPair>,
+    ) -> CostEval {
         let beta = self.sharpness.max(1e-6);
         // pass 1: every pair within the cut-off, exactly, kept (up to PAIR_ROOM) for pass 2
         let (mut m, mut bound) = (f64::INFINITY, f64::INFINITY);
@@ -353,6 +397,15 @@ impl Cost for HumanDistance {
                     }
                     let pair = capsule_distance(rc, &part.capsule);
                     m = m.min(pair.distance);
+                    if best.is_none_or(|b| pair.distance < b.distance) {
+                        *best = Some(ClosestPair {
+                            distance: pair.distance,
+                            link: r.link(i),
+                            part: *part,
+                            robot_point: pair.axis_first,
+                            normal: pair.normal,
+                        });
+                    }
                     let entry = (pair.distance, pair.normal, pair.axis_first, joints as u8);
                     overflow |= kept.try_push(entry).is_err();
                 }

@@ -36,7 +36,7 @@ enum ScenarioCost<'a> {
     None(NoCost),
     /// The people's cost; with `caution` (someone stale) its clearance is taken as zero, so
     /// the activation is full on whatever the last seen distance.
-    Human(&'a HumanDistance, bool),
+    Human(&'a HumanDistance, Option<CostEval>, bool),
     Plane(PlaneDistance),
     JointLimits(JointLimitDistance),
     Manipulability(Manipulability),
@@ -46,8 +46,12 @@ impl Cost for ScenarioCost<'_> {
     fn evaluate(&self, panda: &Panda, kin: &Kinematics, q: &Vector7) -> CostEval {
         match self {
             ScenarioCost::None(c) => c.evaluate(panda, kin, q),
-            ScenarioCost::Human(c, caution) => {
-                let mut e = c.evaluate(panda, kin, q);
+            ScenarioCost::Human(c, done, caution) => {
+                // evaluated already, with the closest pair, at these kinematics
+                let mut e = match done {
+                    Some(e) => *e,
+                    None => c.evaluate(panda, kin, q),
+                };
                 if *caution {
                     e.clearance = e.clearance.min(0.0);
                 }
@@ -284,10 +288,14 @@ impl ScenarioController {
     /// [`ScenarioController::step`] with the kinematics of `q` already computed (the twin's,
     /// in the ideal-arm runner): nothing is computed twice.
     pub fn step_with(&mut self, kin: &Kinematics, q: &Vector7, world: &WorldFrame) -> ControlCycle {
-        let closest = if self.human.parts().is_empty() {
-            None
+        // the cost and the closest pair from one pass over the distances
+        let (human_eval, closest) = if self.human.parts().is_empty() {
+            (None, None)
+        } else if self.needs_people() {
+            let (e, c) = self.human.evaluate_with_closest(kin);
+            (Some(e), c)
         } else {
-            self.human.closest(kin)
+            (None, self.human.closest(kin))
         };
         let ssm = self.ssm_cycle(kin, closest.as_ref());
         let scale = ssm.map_or(1.0, |s| s.scale);
@@ -301,7 +309,9 @@ impl ScenarioController {
             }),
             (CostSpec::JointLimits, _) => ScenarioCost::JointLimits(JointLimitDistance),
             (CostSpec::Manipulability, _) => ScenarioCost::Manipulability(Manipulability),
-            (CostSpec::HumanDistance { .. }, _) => ScenarioCost::Human(&self.human, self.caution),
+            (CostSpec::HumanDistance { .. }, _) => {
+                ScenarioCost::Human(&self.human, human_eval, self.caution)
+            }
             _ => ScenarioCost::None(NoCost),
         };
         let tracking = !matches!(self.scenario.ee_command, EeCommand::Admittance { .. });

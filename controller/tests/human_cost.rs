@@ -99,6 +99,10 @@ proptest! {
         }
         let closest = cost.closest(&kin).unwrap();
         prop_assert!((closest.distance - brute).abs() < 1e-12, "{} vs {brute}", closest.distance);
+        // and the cost's own pass finds the same pair, with the same cost
+        let (eval, shared) = cost.evaluate_with_closest(&kin);
+        prop_assert_eq!(shared, Some(closest));
+        prop_assert_eq!(eval, cost.evaluate(&panda, &kin, &q));
     }
 }
 

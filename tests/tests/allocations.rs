@@ -46,12 +46,29 @@ fn shipped(name: &str) -> Scenario {
 
 /// Allocations of `cycles` cycles of the pure loop, after `warmup` cycles.
 fn pure_loop_allocations(scenario: &Scenario, warmup: usize, cycles: usize) -> u64 {
+    pure_loop_with_people(scenario, &[], warmup, cycles)
+}
+
+/// The same with `body` refilled as the one tracked person before every cycle, as the
+/// controller node does from its inbox.
+fn pure_loop_with_people(
+    scenario: &Scenario,
+    body: &[twin_protocol::Capsule],
+    warmup: usize,
+    cycles: usize,
+) -> u64 {
     let mut ctl = ScenarioController::new(scenario).unwrap();
     let mut twin = Twin::new(scenario, true, Some(warmup + cycles)).unwrap();
     let method = scenario.method;
     let mut counted = 0;
     for k in 0..warmup + cycles {
         let before = ALLOCATIONS.load(Ordering::Relaxed);
+        if !body.is_empty() {
+            let people = ctl.people_mut();
+            people.clear();
+            people.push_person(body);
+            ctl.set_human_speed(0.3);
+        }
         let q = twin.robot().state().q;
         let cycle = ctl.step_with(twin.kinematics(), &q, twin.world());
         let d = wire::to_wire(k as u64, &method, &cycle, 1.0);
@@ -79,6 +96,27 @@ fn the_pure_cores_allocate_nothing_per_cycle_and_the_shells_little() {
         let n = pure_loop_allocations(&shipped(name), 200, 1000);
         assert_eq!(n, 0, "{name}: {n} allocations in 1000 cycles");
     }
+    // the human-aware path: a person beside the arm following its circle, the human-distance
+    // cost, the closest pair, SSM and the closed loop, all without allocating
+    let rec = twin::run::load_person(std::path::Path::new(&format!(
+        "{}/../data/humans/test_mocapbank.suit.mcap",
+        env!("CARGO_MANIFEST_DIR")
+    )))
+    .unwrap();
+    // where the scenario puts them: pairs within the cost's cut-off, activation full on
+    let placement = human_tracker::Placement {
+        at: [0.75, 0.0, -0.75],
+        yaw_deg: 180.0,
+    };
+    let mut replay = human_tracker::Replay::new(rec, &placement, true).unwrap();
+    let mut body = human_tracker::Replay::message("person1");
+    let due = replay.due(3.0).unwrap();
+    replay.body_into(&due, &mut body);
+    let mut path = shipped("human-path-nsbm");
+    path.people.clear();
+    let n = pure_loop_with_people(&path, &body.capsules, 200, 1000);
+    assert_eq!(n, 0, "human-path-nsbm: {n} allocations in 1000 cycles");
+
     // clarabel (null spaces above 2-D, or chosen) allocates inside its own `solve`, about
     // once a solve; our side of it (updates in place) allocates nothing
     let mut s = shipped("welding-nsbm");
