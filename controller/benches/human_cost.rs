@@ -166,23 +166,29 @@ fn main() {
         "ratio GJK distances / our cost with gradient (1 person): {:.1}x",
         gjk1.p50 / cost1.p50
     );
-    println!("NSBM cycle, 5-D drill task");
-    row("baseline: thesis plane cost", &plane);
-    row("1 person", &nsbm1);
-    row("10 people in a workcell", &nsbm10);
-    row("10 people crowding the arm (worst case)", &nsbm_crowd);
-    println!(
-        "ratio to the plane cycle: 1 person {:.2}x, 10 people {:.2}x (p50)",
-        nsbm1.p50 / plane.p50,
-        nsbm10.p50 / plane.p50
+    let group = |title: &str, baseline: (&str, &Percentiles), rows: [(&str, &Percentiles); 2]| {
+        println!("{title}");
+        row(&format!("baseline: {}", baseline.0), baseline.1);
+        for (name, p) in rows {
+            row(name, p);
+        }
+        println!(
+            "ratio to the baseline: {} {:.2}x, {} {:.2}x (p50)",
+            rows[0].0,
+            rows[0].1.p50 / baseline.1.p50,
+            rows[1].0,
+            rows[1].1.p50 / baseline.1.p50
+        );
+    };
+    group(
+        "NSBM cycle, 5-D drill task",
+        ("thesis plane cost", &plane),
+        [("1 person", &nsbm1), ("10 people in a workcell", &nsbm10)],
     );
-    println!("scenario cycle, human-path-nsbm (closed loop, closest pair, SSM)");
-    row("baseline: nobody tracked", &whole0);
-    row("1 person", &whole1);
-    row("10 people in a workcell", &whole10);
-    println!(
-        "ratio to nobody tracked: 1 person {:.2}x, 10 people {:.2}x (p50)",
-        whole1.p50 / whole0.p50,
-        whole10.p50 / whole0.p50
+    row("10 people crowding the arm (worst case)", &nsbm_crowd);
+    group(
+        "scenario cycle, human-path-nsbm (closed loop, closest pair, SSM)",
+        ("nobody tracked", &whole0),
+        [("1 person", &whole1), ("10 people in a workcell", &whole10)],
     );
 }

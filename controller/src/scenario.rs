@@ -367,7 +367,7 @@ impl ScenarioController {
         let approach = -c.normal.dot(&(jac * last.dq));
         let task_approach = -c.normal.dot(&(jac * self.last_dq_task));
         let stop = stop_estimate(&self.controller.config().limits, &last.dq, &last.ddq);
-        let v_h = ssm.human_speed(self.human_speed);
+        let v_h = ssm.track_human_speed(self.human_speed);
         Some(ssm.step(c.distance, approach, task_approach, v_h, &stop))
     }
 }

@@ -14,9 +14,14 @@ use twin_world::SsmSpec;
 pub struct StopEstimate {
     /// T_s: until the slowest joint stands (s).
     pub time_s: f64,
+}
+
+impl StopEstimate {
     /// S_s per m/s of the closest point's speed towards the person (s): the trapezoid's
     /// velocity profile is point-symmetric about its middle, so the point travels v T_s / 2.
-    pub distance_per_speed_s: f64,
+    pub fn distance_per_speed_s(&self) -> f64 {
+        0.5 * self.time_s
+    }
 }
 
 /// T_s and S_s of a stop from joint velocities `dq` and accelerations `ddq`: for each joint
@@ -38,10 +43,7 @@ pub fn stop_estimate(limits: &JointLimits, dq: &Vector7, ddq: &Vector7) -> StopE
         };
         t = t.max(ti);
     }
-    StopEstimate {
-        time_s: t,
-        distance_per_speed_s: 0.5 * t,
-    }
+    StopEstimate { time_s: t }
 }
 
 /// S_p = v_h (T_r + T_s) + v_r T_r + S_s + C + Z_d + Z_r (ISO/TS 15066 formula (1) with
@@ -49,7 +51,7 @@ pub fn stop_estimate(limits: &JointLimits, dq: &Vector7, ddq: &Vector7) -> StopE
 pub fn protective_separation(spec: &SsmSpec, v_h: f64, v_r: f64, stop: &StopEstimate) -> f64 {
     let v_r = v_r.max(0.0);
     v_h.max(0.0) * (spec.reaction_time_s + stop.time_s)
-        + v_r * (spec.reaction_time_s + stop.distance_per_speed_s)
+        + v_r * (spec.reaction_time_s + stop.distance_per_speed_s())
         + spec.intrusion_distance_m
         + spec.human_uncertainty_m
         + spec.robot_uncertainty_m
@@ -59,7 +61,7 @@ pub fn protective_separation(spec: &SsmSpec, v_h: f64, v_r: f64, stop: &StopEsti
 /// standing robot is too close).
 pub fn allowed_approach_speed(spec: &SsmSpec, distance: f64, v_h: f64, stop: &StopEstimate) -> f64 {
     let standing = protective_separation(spec, v_h, 0.0, stop);
-    let per_speed = spec.reaction_time_s + stop.distance_per_speed_s;
+    let per_speed = spec.reaction_time_s + stop.distance_per_speed_s();
     if distance <= standing {
         0.0
     } else if per_speed <= 0.0 {
@@ -141,7 +143,7 @@ impl Ssm {
     /// The measured speed is held at its peak and let down by [`HUMAN_SPEED_DECAY`] per
     /// second: a person who just moved fast may do so again, and S_p must not drop between
     /// two frames of a stride.
-    pub fn human_speed(&mut self, measured: f64) -> f64 {
+    pub fn track_human_speed(&mut self, measured: f64) -> f64 {
         let held = (self.held_speed - HUMAN_SPEED_DECAY * twin_model::CYCLE_S).max(0.0);
         self.held_speed = held.max(measured);
         self.spec
@@ -167,7 +169,6 @@ impl Ssm {
         let ramp = self.scale.max(self.null_scale) / SCALE_DECREASE_PER_CYCLE * twin_model::CYCLE_S;
         let stop = &StopEstimate {
             time_s: stop.time_s + ramp,
-            distance_per_speed_s: 0.5 * (stop.time_s + ramp),
         };
         let sp = protective_separation(&self.spec, v_h, approach, stop);
         let d = distance - MARGIN_M;
@@ -246,10 +247,7 @@ mod tests {
     #[test]
     fn the_scale_falls_at_once_and_recovers_slowly() {
         let mut ssm = Ssm::new(SsmSpec::default());
-        let stop = StopEstimate {
-            time_s: 0.2,
-            distance_per_speed_s: 0.1,
-        };
+        let stop = StopEstimate { time_s: 0.2 };
         // far: full scale
         assert_eq!(ssm.step(2.0, 0.1, 0.1, 0.5, &stop).scale, 1.0);
         // close and approaching: the scale ramps down, the ramp counted in the stop
@@ -259,10 +257,7 @@ mod tests {
             "{c:?}"
         );
         let ramp = 1.0 / SCALE_DECREASE_PER_CYCLE * twin_model::CYCLE_S;
-        let longer = StopEstimate {
-            time_s: 0.2 + ramp,
-            distance_per_speed_s: 0.5 * (0.2 + ramp),
-        };
+        let longer = StopEstimate { time_s: 0.2 + ramp };
         let sp = protective_separation(&ssm.spec, 0.5, 0.2, &longer);
         assert!((c.protective_separation_m - sp).abs() < 1e-12);
         // a little room: the scale settles where the allowed approach is met
@@ -273,10 +268,7 @@ mod tests {
         }
         // the null space did not approach: its scale stays 1 and sets the ramp
         let ramp = 1.0 / SCALE_DECREASE_PER_CYCLE * twin_model::CYCLE_S;
-        let st = StopEstimate {
-            time_s: 0.2 + ramp,
-            distance_per_speed_s: 0.5 * (0.2 + ramp),
-        };
+        let st = StopEstimate { time_s: 0.2 + ramp };
         let allowed = allowed_approach_speed(&s2.spec, 0.4 - MARGIN_M, 0.5, &st);
         assert!(last > 0.0 && last < 1.0, "{last}");
         assert!(

@@ -19,6 +19,8 @@ use twin_world::{Report, Scenario, ScenarioError};
 pub struct InLoopPerson {
     replay: Replay,
     body: BodyCapsules,
+    /// The frame before `body`'s capsules (for the person's speed), its buffer reused.
+    prev: Vec<twin_protocol::Capsule>,
     /// (frame, lap) last delivered.
     last: Option<(usize, u64)>,
     /// Twin time the last frame was delivered at (s).
@@ -32,6 +34,7 @@ impl InLoopPerson {
         Some(InLoopPerson {
             replay: Replay::new(rec, placement, true)?,
             body: Replay::message(id),
+            prev: Vec::with_capacity(17),
             last: None,
             delivered_at: 0.0,
             speed: 0.0,
@@ -47,12 +50,12 @@ impl InLoopPerson {
             return false;
         }
         let prev_time = self.body.recording_time_s;
-        let prev = std::mem::take(&mut self.body.capsules);
-        self.body.capsules = Vec::with_capacity(prev.len().max(17));
+        // the two buffers swap: nothing is allocated per frame
+        std::mem::swap(&mut self.prev, &mut self.body.capsules);
         self.replay.body_into(&due, &mut self.body);
         if self.last.is_some() {
             let dt = self.body.recording_time_s - prev_time;
-            if let Some(v) = controller::ssm::body_speed(&prev, &self.body.capsules, dt) {
+            if let Some(v) = controller::ssm::body_speed(&self.prev, &self.body.capsules, dt) {
                 self.speed = v;
             }
         }

@@ -22,6 +22,7 @@ pub mod counts;
 pub mod report;
 pub mod scenario;
 pub mod timeline;
+mod validate;
 
 pub use control::{Activation, AdmittanceMode, Method, SolverChoice};
 pub use counts::{CountKey, Counts};

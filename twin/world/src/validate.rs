@@ -1,0 +1,250 @@
+//! A scenario's checks: every field against its range and the model, each error naming the
+//! field (`Scenario::validate`), and the joint bounds with the scenario's overrides.
+
+use twin_model::{Bound, JointLimits, Vector7};
+
+use crate::control::Method;
+use crate::scenario::{CostSpec, EeCommand, Obstacle, Scenario, ScenarioError};
+
+impl Scenario {
+    /// Checks every field against its range and the model; `source_name` names the file.
+    pub fn validate(&self, source_name: &str) -> Result<(), ScenarioError> {
+        let range = |field: &str, allowed: &'static str, got: f64| ScenarioError::OutOfRange {
+            source_name: source_name.into(),
+            field: field.into(),
+            allowed,
+            got,
+        };
+        let invalid = |field: &str, message: String| ScenarioError::Invalid {
+            source_name: source_name.into(),
+            field: field.into(),
+            message,
+        };
+        if let Some(ssm) = &self.ssm {
+            for (field, v, max) in [
+                ("ssm.reaction_time_s", ssm.reaction_time_s, 10.0),
+                ("ssm.intrusion_distance_m", ssm.intrusion_distance_m, 2.0),
+                ("ssm.human_uncertainty_m", ssm.human_uncertainty_m, 2.0),
+                ("ssm.robot_uncertainty_m", ssm.robot_uncertainty_m, 2.0),
+                (
+                    "ssm.human_speed_m_s",
+                    ssm.human_speed_m_s.unwrap_or(0.0),
+                    10.0,
+                ),
+                ("ssm.min_human_speed_m_s", ssm.min_human_speed_m_s, 10.0),
+            ] {
+                if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                    return Err(range(field, "finite, from 0 to a plausible bound", v));
+                }
+            }
+        }
+        if !(self.tracking_gain.is_finite() && (0.0..=100.0).contains(&self.tracking_gain)) {
+            return Err(range("tracking_gain", "[0, 100] 1/s", self.tracking_gain));
+        }
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0 && self.duration_s <= 3600.0) {
+            return Err(range("duration_s", "(0, 3600] s", self.duration_s));
+        }
+        self.task
+            .selection()
+            .validate()
+            .map_err(|e| invalid("task", e.to_string()))?;
+        let limits = self.limits_in(source_name)?;
+        limits
+            .validate()
+            .map_err(|e| invalid("bound_overrides", e.to_string()))?;
+        if let Err(v) = limits.check_position(&Vector7::from(self.start)) {
+            return Err(invalid("start", v.to_string()));
+        }
+        if let Some(n) = self.lost_cycles {
+            if !(n.is_finite() && (0.0..=20.0).contains(&n)) {
+                return Err(range("lost_cycles", "[0, 20]", n));
+            }
+        }
+        let a = self.activation;
+        if !(a.on.is_finite() && a.off.is_finite() && a.on < a.off) {
+            return Err(invalid(
+                "activation",
+                format!("needs finite on < off, got on = {}, off = {}", a.on, a.off),
+            ));
+        }
+        if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 1.0) {
+            return Err(range("activation.speed", "(0, 1]", a.speed));
+        }
+        if let Method::Gpm { gain, .. } = self.method {
+            if !gain.is_finite() {
+                return Err(range("method.gain", "finite numbers", gain));
+            }
+        }
+        self.validate_commands(source_name)?;
+        if let Obstacle::Plane {
+            normal,
+            start_offset,
+            speed,
+            stop_offset,
+        } = &self.obstacle
+        {
+            for (i, v) in normal.iter().enumerate() {
+                if !v.is_finite() {
+                    return Err(range(
+                        &format!("obstacle.normal[{i}]"),
+                        "finite numbers",
+                        *v,
+                    ));
+                }
+            }
+            let n = (normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2]).sqrt();
+            if n < 1e-9 {
+                return Err(invalid("obstacle.normal", "must not be zero".into()));
+            }
+            for (field, v) in [
+                ("obstacle.start_offset", start_offset),
+                ("obstacle.speed", speed),
+                ("obstacle.stop_offset", stop_offset),
+            ] {
+                if !v.is_finite() {
+                    return Err(range(field, "finite numbers", *v));
+                }
+            }
+        }
+        if let CostSpec::HumanDistance { sharpness, cutoff } = self.cost {
+            if !(sharpness.is_finite() && sharpness > 0.0) {
+                return Err(range("cost.sharpness", "(0, inf) 1/m", sharpness));
+            }
+            if !(cutoff.is_finite() && cutoff > 0.0) {
+                return Err(range("cost.cutoff", "(0, inf) m", cutoff));
+            }
+        }
+        for (k, p) in self.people.iter().enumerate() {
+            let ok = !p.id.is_empty()
+                && p.id.len() <= 64
+                && p.id
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+            if !ok {
+                return Err(invalid(
+                    &format!("people[{k}].id"),
+                    format!(
+                        "`{}` must be 1 to 64 letters, digits, `-`, `_` or `.`",
+                        p.id
+                    ),
+                ));
+            }
+            if self.people[..k].iter().any(|q| q.id == p.id) {
+                return Err(invalid(
+                    &format!("people[{k}].id"),
+                    format!("`{}` names two people", p.id),
+                ));
+            }
+            for (i, v) in p.at.iter().chain([&p.yaw_deg]).enumerate() {
+                if !v.is_finite() {
+                    let field = if i < 3 {
+                        format!("people[{k}].at[{i}]")
+                    } else {
+                        format!("people[{k}].yaw_deg")
+                    };
+                    return Err(range(&field, "finite numbers", *v));
+                }
+            }
+        }
+        if matches!(self.cost, CostSpec::PlaneDistance { .. }) && self.obstacle == Obstacle::None {
+            return Err(invalid(
+                "cost",
+                "plane_distance needs an obstacle of kind plane".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_commands(&self, source_name: &str) -> Result<(), ScenarioError> {
+        let (values, field): (&[f64], &str) = match &self.ee_command {
+            EeCommand::Hold => return Ok(()),
+            EeCommand::Circle {
+                radius,
+                speed,
+                normal,
+                ramp_s,
+                ..
+            } => {
+                let n = normal.iter().map(|v| v * v).sum::<f64>().sqrt();
+                if !(n.is_finite() && n > 1e-9) {
+                    return Err(ScenarioError::Invalid {
+                        source_name: source_name.into(),
+                        field: "ee_command.normal".into(),
+                        message: format!("must be a finite non-zero vector, got {normal:?}"),
+                    });
+                }
+                for (field, v, ok, allowed) in [
+                    (
+                        "radius",
+                        *radius,
+                        *radius > 0.0 && *radius <= 1.0,
+                        "(0, 1] m",
+                    ),
+                    ("speed", *speed, speed.abs() <= 1.0, "[-1, 1] m/s"),
+                    (
+                        "ramp_s",
+                        *ramp_s,
+                        *ramp_s >= 0.0 && *ramp_s <= 60.0,
+                        "[0, 60] s",
+                    ),
+                ] {
+                    if !(v.is_finite() && ok) {
+                        return Err(ScenarioError::OutOfRange {
+                            source_name: source_name.into(),
+                            field: format!("ee_command.{field}"),
+                            allowed,
+                            got: v,
+                        });
+                    }
+                }
+                return Ok(());
+            }
+            EeCommand::Twist { twist, .. } => (twist, "ee_command.twist"),
+            EeCommand::Admittance { wrench, .. } => (wrench, "ee_command.wrench"),
+        };
+        for (i, v) in values.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(ScenarioError::OutOfRange {
+                    source_name: source_name.into(),
+                    field: format!("{field}[{i}]"),
+                    allowed: "finite numbers",
+                    got: *v,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Table 3.1 with the scenario's overrides.
+    pub fn limits(&self) -> Result<JointLimits, ScenarioError> {
+        self.limits_in(&self.name)
+    }
+
+    fn limits_in(&self, source_name: &str) -> Result<JointLimits, ScenarioError> {
+        let mut l = JointLimits::panda();
+        for (k, o) in self.bound_overrides.iter().enumerate() {
+            if !(1..=7).contains(&o.joint) {
+                return Err(ScenarioError::OutOfRange {
+                    source_name: source_name.into(),
+                    field: format!("bound_overrides[{k}].joint"),
+                    allowed: "1..=7",
+                    got: o.joint as f64,
+                });
+            }
+            let i = o.joint - 1;
+            match o.bound {
+                Bound::Velocity => l.dq_max[i] = o.value,
+                Bound::Acceleration => l.ddq_max[i] = o.value,
+                Bound::Jerk => l.dddq_max[i] = o.value,
+                Bound::Position => {
+                    return Err(ScenarioError::Invalid {
+                        source_name: source_name.into(),
+                        field: format!("bound_overrides[{k}].bound"),
+                        message: "position bounds cannot be overridden, only rates".into(),
+                    })
+                }
+            }
+        }
+        Ok(l)
+    }
+}
