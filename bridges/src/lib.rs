@@ -1,5 +1,40 @@
-//! Bridges between the twin's Zenoh traffic and the outside world: MCAP recording and replay,
-//! Foxglove, plots, Python and ROS 2.
+//! The twin and the outside world. Today: MCAP recording of every message of the contract as
+//! it travels (ROS 2 CDR with `ros2msg` schemas, readable by Foxglove and the Python `mcap`
+//! packages with no code of ours), the repair of a recording cut short, and its replay over
+//! zenoh with its timing or in lockstep against a controller.
 //!
-//! Not built yet: this crate holds the place the design gives it in the workspace; its work
-//! arrives with the bridges issue.
+//! - [`record`]: the pure core, samples into an MCAP writer, sequence numbers checked.
+//! - [`node`]: the recorder node, a bounded queue between zenoh and the disk.
+//! - [`repair`]: a recording killed mid-run, rewritten complete from its readable chunks.
+//! - [`replay`]: a recording published back.
+
+pub mod node;
+pub mod record;
+pub mod repair;
+pub mod replay;
+
+use std::path::PathBuf;
+
+pub use node::{Overflow, RecordConfig, Recording};
+pub use record::{KeyStats, RecordStats, Recorder};
+
+/// What went wrong recording, repairing or replaying, naming the file or key.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{0}: {1}")]
+    Io(PathBuf, #[source] std::io::Error),
+    #[error("MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+    #[error("{0}: not a readable MCAP file: {1}")]
+    Unreadable(PathBuf, String),
+    #[error("subscribing to `{0}`: {1}")]
+    Subscribe(String, String),
+    #[error("publishing on `{0}`: {1}")]
+    Publish(String, String),
+    #[error("no command answered robot state {seq} within {timeout_s} s (is a controller running in lockstep on this prefix?)")]
+    NoCommand { seq: u64, timeout_s: f64 },
+    #[error("nobody subscribed to `{key}` within {timeout_s} s (is a controller running on this prefix?)")]
+    NoSubscriber { key: String, timeout_s: f64 },
+    #[error("the recorder's thread panicked")]
+    Panicked,
+}

@@ -11,6 +11,7 @@ mod human;
 mod lifecycle;
 mod lockstep;
 mod network;
+mod record;
 
 pub(crate) use std::io::Write;
 pub(crate) use std::path::{Path, PathBuf};

@@ -27,6 +27,7 @@ fn options(scenario: Option<PathBuf>, cycles: Option<usize>) -> RunOptions {
         exe: None,
         people: None,
         method: None,
+        record: None,
     }
 }
 

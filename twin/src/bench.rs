@@ -149,6 +149,7 @@ pub fn loop_vs_ping_pong(cycles: usize, exe: Option<PathBuf>) -> Result<Vec<Row>
             exe: Some(exe.clone()),
             people: None,
             method: None,
+            record: None,
         };
         let r = crate::run::run(&opts, |_, _| {}, &std::sync::atomic::AtomicBool::new(false))?;
         Ok((r.loop_latency_us, r.loop_transport_us))

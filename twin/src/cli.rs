@@ -52,6 +52,9 @@ pub struct RunArgs {
     /// gain K), ogpm or nsbm.
     #[arg(long, value_name = "none|gpm:K|ogpm|nsbm")]
     pub method: Option<twin_world::Method>,
+    /// Record every message of the run into this MCAP file (ROS 2 CDR, ros2msg schemas).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 impl RunArgs {
@@ -78,6 +81,7 @@ impl RunArgs {
             exe: None,
             people,
             method: self.method,
+            record: self.record.clone(),
         })
     }
 }
@@ -148,6 +152,7 @@ impl CompareArgs {
             exe: None,
             people: people_args(&self.human, &self.human_at)?,
             method: None,
+            record: None,
         };
         Ok((opts, crate::compare::parse_methods(&self.methods)?))
     }

@@ -1,6 +1,7 @@
 //! `twin`: the digital twin's launcher. Each subcommand is a thin shell over the libraries.
 
 mod fk;
+mod record_cmd;
 mod scenario_cmd;
 
 use std::path::PathBuf;
@@ -99,6 +100,18 @@ enum Command {
         /// Exit after this many seconds.
         #[arg(long)]
         timeout_s: Option<f64>,
+    },
+    /// Record every message under the prefix (or of the given key expressions) into MCAP:
+    /// ROS 2 CDR with ros2msg schemas, chunked and indexed; `--repair` mends a cut file.
+    Record {
+        #[command(flatten)]
+        args: record_cmd::RecordArgs,
+    },
+    /// Publish an MCAP recording back over zenoh: at its pace, as fast as possible, or in
+    /// lockstep against a live controller (`--step`); serves the recorded scenario.
+    Replay {
+        #[command(flatten)]
+        args: record_cmd::ReplayArgs,
     },
     /// Scenarios: the controller against a moving obstacle on an ideal arm.
     Scenario {
@@ -210,6 +223,8 @@ fn run(cli: Cli) -> Result<()> {
                 std::thread::sleep(Duration::from_millis(100));
             }
         }
+        Command::Record { args } => record_cmd::record(&args, &STOP)?,
+        Command::Replay { args } => record_cmd::replay(&args, &STOP)?,
         Command::Echo {
             key_expr,
             zenoh,

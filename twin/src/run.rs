@@ -40,6 +40,8 @@ pub struct RunOptions {
     pub people: Option<Vec<PersonRun>>,
     /// The method in place of the scenario's.
     pub method: Option<Method>,
+    /// Record every message of the run into this MCAP file.
+    pub record: Option<PathBuf>,
 }
 
 /// The shipped person's suit recording, embedded for the default run (no file needed).
@@ -168,11 +170,14 @@ pub fn run(
         Setting::Shared => {
             let session =
                 open(config_with(&opts.listen, &[])?).context("opening the shared session")?;
+            let recording = start_recording(&session, opts, &scenario)?;
             let sessions = vec![session.clone(); people.len()];
             let trackers = Trackers::new(&people, recordings, sessions);
-            in_process(
+            let r = in_process(
                 &session, &session, scenario, &sim_cfg, opts, trackers, progress, stop,
-            )
+            );
+            finish_recording(recording)?;
+            r
         }
         Setting::Isolated => {
             let ep = free_loopback_endpoint()?;
@@ -188,14 +193,57 @@ pub fn run(
                         .with_context(|| format!("opening the session of person `{}`", p.id))?,
                 );
             }
+            let recording = start_recording(&twin, opts, &scenario)?;
             let trackers = Trackers::new(&people, recordings, sessions);
-            in_process(
+            let r = in_process(
                 &twin, &ctl, scenario, &sim_cfg, opts, trackers, progress, stop,
-            )
+            );
+            finish_recording(recording)?;
+            r
         }
+        Setting::Split if opts.record.is_some() => bail!(
+            "--record records on the run's own session: with --split, run `twin record \
+             --connect ENDPOINT` beside the run (it joins the run's --listen endpoint)"
+        ),
         Setting::Split => split(opts, &scenario, &people, &sim_cfg),
         Setting::External => bail!("a run starts its own nodes: use `twin sim` for a twin alone"),
     }
+}
+
+/// Starts recording the run on `session` when asked: the scenario attached, nothing dropped
+/// in lockstep (the run waits for the disk), drops counted in real time.
+fn start_recording(
+    session: &twin_bus::zenoh::Session,
+    opts: &RunOptions,
+    scenario: &Scenario,
+) -> Result<Option<bridges::Recording>> {
+    let Some(out) = &opts.record else {
+        return Ok(None);
+    };
+    let mut cfg = bridges::RecordConfig::new(out, opts.prefix.clone());
+    cfg.overflow = match opts.stepping {
+        Stepping::Lockstep => bridges::Overflow::Block,
+        Stepping::RealTime => bridges::Overflow::Drop,
+    };
+    cfg.scenario = Some(twin_protocol::ScenarioReply {
+        stamp: twin_protocol::Stamp::now(),
+        name: scenario.name.clone(),
+        toml: scenario.to_toml(),
+    });
+    let r = bridges::Recording::start(session, cfg)
+        .with_context(|| format!("recording into {}", out.display()))?;
+    Ok(Some(r))
+}
+
+/// Ends a run's recording and says what it holds.
+fn finish_recording(recording: Option<bridges::Recording>) -> Result<()> {
+    let Some(r) = recording else { return Ok(()) };
+    let path = r.path().to_path_buf();
+    let stats = r
+        .stop()
+        .with_context(|| format!("finishing {}", path.display()))?;
+    eprintln!("{}", bridges::node::summary_line(&stats, &path));
+    Ok(())
 }
 
 /// The in-process human trackers to start: each person's recording and session.

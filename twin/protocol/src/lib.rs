@@ -23,6 +23,7 @@
 pub mod cdr;
 mod error;
 mod messages;
+pub mod ros2;
 mod services;
 pub mod topics;
 mod world;
@@ -154,6 +155,33 @@ pub enum AnyMessage {
 }
 
 impl AnyMessage {
+    /// The message's sequence number (per publisher and key), `None` for service replies.
+    pub fn seq(&self) -> Option<u64> {
+        match self {
+            AnyMessage::RobotState(m) => Some(m.seq),
+            AnyMessage::JointVelocityCommand(m) => Some(m.seq),
+            AnyMessage::Wrench(m) => Some(m.seq),
+            AnyMessage::Diagnostics(m) => Some(m.seq),
+            AnyMessage::Obstacles(m) => Some(m.seq),
+            AnyMessage::BodyCapsules(m) => Some(m.seq),
+            AnyMessage::RecoveryReply(_) | AnyMessage::ScenarioReply(_) => None,
+        }
+    }
+
+    /// The source timestamp.
+    pub fn stamp(&self) -> Stamp {
+        match self {
+            AnyMessage::RobotState(m) => m.stamp,
+            AnyMessage::JointVelocityCommand(m) => m.stamp,
+            AnyMessage::Wrench(m) => m.stamp,
+            AnyMessage::Diagnostics(m) => m.stamp,
+            AnyMessage::Obstacles(m) => m.stamp,
+            AnyMessage::BodyCapsules(m) => m.stamp,
+            AnyMessage::RecoveryReply(m) => m.stamp,
+            AnyMessage::ScenarioReply(m) => m.stamp,
+        }
+    }
+
     /// Decodes by the schema named in the sample's encoding.
     pub fn decode(schema: &str, bytes: &[u8]) -> Result<Self, DecodeError> {
         let (name, _) = parse_schema(schema)?;

@@ -1,0 +1,222 @@
+//! The recorder node: subscribes to key expressions on a zenoh session, queues every sample
+//! in a bounded queue (zenoh's callback never waits on the disk) and writes them from its own
+//! thread into MCAP, a chunk flushed at least every second.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use twin_bus::zenoh::{Session, Wait};
+use twin_protocol::topics::SCENARIO;
+use twin_protocol::{Prefix, ScenarioReply};
+
+use crate::record::{RecordStats, Recorder};
+use crate::RecordError;
+
+/// What to do when the queue is full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Overflow {
+    /// Drop the sample and count it (real time: the robot's loop never waits on the disk).
+    Drop,
+    /// Wait for room (lockstep: the run slows down, nothing is lost).
+    Block,
+}
+
+/// A recording's options.
+#[derive(Debug, Clone)]
+pub struct RecordConfig {
+    pub out: PathBuf,
+    pub prefix: Prefix,
+    /// Key expressions to record; empty: everything under the prefix.
+    pub keys: Vec<String>,
+    /// Samples the queue holds (default 65536: a minute of a 1 kHz run).
+    pub queue: usize,
+    pub overflow: Overflow,
+    /// The scenario to attach; `None` asks the twin's `scenario` service once samples arrive.
+    pub scenario: Option<ScenarioReply>,
+    /// A chunk is flushed at least this often.
+    pub flush_every: Duration,
+}
+
+impl RecordConfig {
+    pub fn new(out: impl Into<PathBuf>, prefix: Prefix) -> Self {
+        RecordConfig {
+            out: out.into(),
+            prefix,
+            keys: Vec::new(),
+            queue: 1 << 16,
+            overflow: Overflow::Drop,
+            scenario: None,
+            flush_every: Duration::from_secs(1),
+        }
+    }
+
+    /// The key expressions recorded.
+    pub fn key_exprs(&self) -> Vec<String> {
+        if self.keys.is_empty() {
+            vec![format!("{}/**", self.prefix.as_str())]
+        } else {
+            self.keys.clone()
+        }
+    }
+}
+
+struct Sample {
+    key: String,
+    encoding: String,
+    payload: Vec<u8>,
+    log_time_ns: u64,
+}
+
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// A recorder running on its own thread until [`Recording::stop`].
+pub struct Recording {
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<Result<RecordStats, RecordError>>>,
+    out: PathBuf,
+}
+
+impl Recording {
+    /// Subscribes on `session` and starts writing `cfg.out`; returns once subscribed, so
+    /// that what is published after this call is recorded.
+    pub fn start(session: &Session, cfg: RecordConfig) -> Result<Self, RecordError> {
+        let file = File::create(&cfg.out).map_err(|e| RecordError::Io(cfg.out.clone(), e))?;
+        let recorder = Recorder::new(BufWriter::with_capacity(1 << 20, file))?;
+        let (tx, rx) = sync_channel::<Sample>(cfg.queue.max(1));
+        let dropped = Arc::new(AtomicU64::new(0));
+        let mut subscribers = Vec::new();
+        for key in cfg.key_exprs() {
+            let tx: SyncSender<Sample> = tx.clone();
+            let dropped = dropped.clone();
+            let overflow = cfg.overflow;
+            let sub = session
+                .declare_subscriber(key.clone())
+                .callback(move |s| {
+                    let sample = Sample {
+                        key: s.key_expr().as_str().to_string(),
+                        encoding: s.encoding().to_string(),
+                        payload: s.payload().to_bytes().into_owned(),
+                        log_time_ns: now_ns(),
+                    };
+                    let lost = match overflow {
+                        Overflow::Drop => matches!(tx.try_send(sample), Err(TrySendError::Full(_))),
+                        // an error means the recording ended: nothing to keep it for
+                        Overflow::Block => {
+                            let _ = tx.send(sample);
+                            false
+                        }
+                    };
+                    if lost {
+                        dropped.fetch_add(1, Ordering::Relaxed);
+                    }
+                })
+                .wait()
+                .map_err(|e| RecordError::Subscribe(key.clone(), e.to_string()))?;
+            subscribers.push(sub);
+        }
+        drop(tx);
+        let stop = Arc::new(AtomicBool::new(false));
+        let stop_w = stop.clone();
+        let session = session.clone();
+        let out = cfg.out.clone();
+        let thread = std::thread::Builder::new()
+            .name("twin-record".into())
+            .spawn(move || {
+                let mut recorder = recorder;
+                let mut asked = false;
+                if let Some(sc) = &cfg.scenario {
+                    recorder.attach_scenario(&sc.toml, now_ns())?;
+                    asked = true;
+                }
+                let mut last_flush = Instant::now();
+                loop {
+                    match rx.recv_timeout(Duration::from_millis(50)) {
+                        Ok(s) => {
+                            if !asked {
+                                asked = true;
+                                let scenario = twin_bus::query(
+                                    &session,
+                                    &cfg.prefix,
+                                    &SCENARIO,
+                                    Duration::from_millis(500),
+                                )
+                                .ok()
+                                .flatten();
+                                if let Some(sc) = &scenario {
+                                    recorder.attach_scenario(&sc.toml, now_ns())?;
+                                }
+                            }
+                            recorder.write(&s.key, &s.encoding, &s.payload, s.log_time_ns)?;
+                        }
+                        Err(RecvTimeoutError::Timeout) => {}
+                        Err(RecvTimeoutError::Disconnected) => break,
+                    }
+                    if last_flush.elapsed() >= cfg.flush_every {
+                        recorder.flush()?;
+                        last_flush = Instant::now();
+                    }
+                    if stop_w.load(Ordering::Relaxed) {
+                        // what is queued already is kept
+                        drop(subscribers);
+                        while let Ok(s) = rx.try_recv() {
+                            recorder.write(&s.key, &s.encoding, &s.payload, s.log_time_ns)?;
+                        }
+                        break;
+                    }
+                }
+                recorder.add_dropped(dropped.load(Ordering::Relaxed));
+                let mut extra = BTreeMap::new();
+                extra.insert("prefix".into(), cfg.prefix.as_str().to_string());
+                extra.insert("key_exprs".into(), cfg.key_exprs().join(","));
+                recorder.finish(&extra)
+            })
+            .map_err(|e| RecordError::Io(out.clone(), e))?;
+        Ok(Recording {
+            stop,
+            thread: Some(thread),
+            out,
+        })
+    }
+
+    /// Stops subscribing, writes what is queued, the metadata and the summary.
+    pub fn stop(mut self) -> Result<RecordStats, RecordError> {
+        self.stop.store(true, Ordering::Relaxed);
+        let t = self.thread.take().expect("joined once");
+        t.join().unwrap_or(Err(RecordError::Panicked))
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.out
+    }
+}
+
+impl Drop for Recording {
+    fn drop(&mut self) {
+        if let Some(t) = self.thread.take() {
+            self.stop.store(true, Ordering::Relaxed);
+            let _ = t.join();
+        }
+    }
+}
+
+/// One line on what a recording holds: `recorded N messages on K keys (G gaps, D dropped) into FILE`.
+pub fn summary_line(stats: &RecordStats, path: &Path) -> String {
+    format!(
+        "recorded {} messages on {} keys ({} gaps, {} dropped) into {}",
+        stats.messages(),
+        stats.keys.len(),
+        stats.gaps(),
+        stats.dropped,
+        path.display()
+    )
+}

@@ -1,0 +1,243 @@
+//! The recorder's core, no zenoh: messages of the contract into MCAP as they travelled (CDR,
+//! with their ROS 2 definitions as `ros2msg` schemas), chunked and indexed, every key's
+//! sequence numbers checked, and what it saw summed up in the file's metadata.
+
+use std::collections::{BTreeMap, HashMap};
+use std::io::{Seek, Write};
+
+use mcap::records::MessageHeader;
+use mcap::{Compression, WriteOptions};
+use twin_protocol::{parse_schema, ros2, AnyMessage};
+
+use crate::RecordError;
+
+/// MCAP metadata record the recorder writes at the end: counts, gaps and drops.
+pub const METADATA_NAME: &str = "twin.recording";
+/// Attachment holding the scenario the recorded twin served (TOML), when it served one.
+pub const SCENARIO_ATTACHMENT: &str = "scenario.toml";
+/// Channel metadata keys: the zenoh key the message travelled on and its zenoh encoding.
+pub const KEY_META: &str = "zenoh_key";
+pub const ENCODING_META: &str = "zenoh_encoding";
+/// The profile of the files (MCAP's `ros2` profile: ROS 2 CDR, `ros2msg` schemas).
+pub const PROFILE: &str = "ros2";
+/// Chunk size: a chunk every ~0.1 s at 1 kHz with people, so a kill loses little.
+pub const CHUNK_BYTES: u64 = 256 * 1024;
+
+/// What one key carried.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct KeyStats {
+    pub messages: u64,
+    /// Sequence numbers skipped (sum of the holes).
+    pub gaps: u64,
+    /// Sequence numbers that went back or repeated (a restarted publisher).
+    pub out_of_order: u64,
+    pub first_seq: Option<u64>,
+    pub last_seq: Option<u64>,
+    /// Messages that did not decode as their schema (recorded all the same).
+    pub undecodable: u64,
+}
+
+impl KeyStats {
+    fn see(&mut self, seq: Option<u64>) {
+        self.messages += 1;
+        let Some(s) = seq else { return };
+        match self.last_seq {
+            Some(l) if s == l.wrapping_add(1) => {}
+            Some(l) if s > l => self.gaps += s - l - 1,
+            Some(_) => self.out_of_order += 1,
+            None => self.first_seq = Some(s),
+        }
+        self.last_seq = Some(s);
+    }
+}
+
+/// What a recording holds, per key.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RecordStats {
+    pub keys: BTreeMap<String, KeyStats>,
+    /// Samples the recorder's queue had no room for.
+    pub dropped: u64,
+}
+
+impl RecordStats {
+    pub fn messages(&self) -> u64 {
+        self.keys.values().map(|k| k.messages).sum()
+    }
+
+    pub fn gaps(&self) -> u64 {
+        self.keys.values().map(|k| k.gaps).sum()
+    }
+
+    /// As MCAP metadata (`twin.recording`): totals, then `KEY.messages`, `KEY.gaps`, ...
+    pub fn to_metadata(&self) -> BTreeMap<String, String> {
+        let mut m = BTreeMap::new();
+        m.insert("messages".into(), self.messages().to_string());
+        m.insert("gaps".into(), self.gaps().to_string());
+        m.insert("dropped".into(), self.dropped.to_string());
+        for (key, k) in &self.keys {
+            m.insert(format!("{key}.messages"), k.messages.to_string());
+            m.insert(format!("{key}.gaps"), k.gaps.to_string());
+            m.insert(format!("{key}.out_of_order"), k.out_of_order.to_string());
+            m.insert(format!("{key}.undecodable"), k.undecodable.to_string());
+            if let (Some(f), Some(l)) = (k.first_seq, k.last_seq) {
+                m.insert(format!("{key}.first_seq"), f.to_string());
+                m.insert(format!("{key}.last_seq"), l.to_string());
+            }
+        }
+        m
+    }
+}
+
+/// An MCAP file being written.
+pub struct Recorder<W: Write + Seek> {
+    writer: mcap::Writer<W>,
+    channels: HashMap<(String, String), u16>,
+    stats: RecordStats,
+    sequence: u32,
+}
+
+/// The MCAP options every recording uses: chunked, indexed, zstd.
+pub fn write_options() -> WriteOptions {
+    WriteOptions::new()
+        .profile(PROFILE)
+        .library(concat!("panda-twin bridges ", env!("CARGO_PKG_VERSION")))
+        .compression(Some(Compression::Zstd))
+        .chunk_size(Some(CHUNK_BYTES))
+}
+
+impl<W: Write + Seek> Recorder<W> {
+    pub fn new(w: W) -> Result<Self, RecordError> {
+        Ok(Recorder {
+            writer: write_options().create(w)?,
+            channels: HashMap::new(),
+            stats: RecordStats::default(),
+            sequence: 0,
+        })
+    }
+
+    /// The channel of `key` with `encoding` (`application/cdr;twin.Type/V`), added on first
+    /// use: a contract type gets its ROS 2 schema and `cdr`; anything else is kept as bytes
+    /// with no schema, its zenoh encoding in the channel's metadata.
+    fn channel(&mut self, key: &str, encoding: &str) -> Result<u16, RecordError> {
+        if let Some(id) = self.channels.get(&(key.to_string(), encoding.to_string())) {
+            return Ok(*id);
+        }
+        let schema = encoding
+            .strip_prefix("application/cdr;")
+            .and_then(|s| parse_schema(s).ok())
+            .and_then(|(name, _)| ros2::schema_of(name));
+        let (schema_id, message_encoding) = match schema {
+            Some(s) => (
+                self.writer
+                    .add_schema(s.name, "ros2msg", s.definition.as_bytes())?,
+                "cdr",
+            ),
+            None => (0, "application/octet-stream"),
+        };
+        let mut meta = BTreeMap::new();
+        meta.insert(KEY_META.to_string(), key.to_string());
+        meta.insert(ENCODING_META.to_string(), encoding.to_string());
+        let id = self
+            .writer
+            .add_channel(schema_id, &topic_of(key), message_encoding, &meta)?;
+        self.channels
+            .insert((key.to_string(), encoding.to_string()), id);
+        Ok(id)
+    }
+
+    /// Records one sample received at `log_time_ns` (ns since the epoch). The message's
+    /// sequence number is checked against the key's last one; a sample that does not decode
+    /// is recorded all the same and counted.
+    pub fn write(
+        &mut self,
+        key: &str,
+        encoding: &str,
+        payload: &[u8],
+        log_time_ns: u64,
+    ) -> Result<(), RecordError> {
+        let channel_id = self.channel(key, encoding)?;
+        let schema = encoding.split_once(';').map_or(encoding, |(_, s)| s);
+        let decoded = AnyMessage::decode(schema, payload).ok();
+        let publish_time = decoded.as_ref().map_or(log_time_ns, |m| {
+            let s = m.stamp();
+            (s.sec.max(0) as u64) * 1_000_000_000 + s.nanosec as u64
+        });
+        let stats = self.stats.keys.entry(key.to_string()).or_default();
+        stats.see(decoded.as_ref().and_then(AnyMessage::seq));
+        if decoded.is_none() {
+            stats.undecodable += 1;
+        }
+        self.sequence = self.sequence.wrapping_add(1);
+        self.writer.write_to_known_channel(
+            &MessageHeader {
+                channel_id,
+                sequence: self.sequence,
+                log_time: log_time_ns,
+                publish_time,
+            },
+            payload,
+        )?;
+        Ok(())
+    }
+
+    /// Samples lost before they reached the recorder (its queue was full).
+    pub fn add_dropped(&mut self, n: u64) {
+        self.stats.dropped += n;
+    }
+
+    /// Attaches the scenario the twin served.
+    pub fn attach_scenario(&mut self, toml: &str, log_time_ns: u64) -> Result<(), RecordError> {
+        self.writer.attach(&mcap::Attachment {
+            log_time: log_time_ns,
+            create_time: log_time_ns,
+            name: SCENARIO_ATTACHMENT.into(),
+            media_type: "application/toml".into(),
+            data: std::borrow::Cow::Borrowed(toml.as_bytes()),
+        })?;
+        Ok(())
+    }
+
+    /// Ends the current chunk and flushes it to the file: everything so far survives a kill.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.writer.flush()?;
+        Ok(())
+    }
+
+    pub fn stats(&self) -> &RecordStats {
+        &self.stats
+    }
+
+    /// Writes the metadata, the summary and the footer.
+    pub fn finish(mut self, extra: &BTreeMap<String, String>) -> Result<RecordStats, RecordError> {
+        let mut metadata = self.stats.to_metadata();
+        metadata.extend(extra.iter().map(|(k, v)| (k.clone(), v.clone())));
+        self.writer.write_metadata(&mcap::records::Metadata {
+            name: METADATA_NAME.into(),
+            metadata,
+        })?;
+        self.writer.finish()?;
+        Ok(self.stats)
+    }
+}
+
+/// The MCAP topic of a zenoh key: the key with a leading `/`, as ROS 2 names topics.
+pub fn topic_of(key: &str) -> String {
+    format!("/{key}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sequence_numbers_count_holes_and_restarts() {
+        let mut k = KeyStats::default();
+        for s in [5, 6, 7, 10, 11, 3, 4] {
+            k.see(Some(s));
+        }
+        assert_eq!(k.messages, 7);
+        assert_eq!(k.gaps, 2);
+        assert_eq!(k.out_of_order, 1);
+        assert_eq!((k.first_seq, k.last_seq), (Some(5), Some(4)));
+    }
+}

@@ -1,0 +1,84 @@
+//! A recording cut short (the recorder killed, the disk full) has no summary and may end in a
+//! half-written chunk; every chunk before it is whole. [`repair`] reads the file from the
+//! start up to where it stops making sense and writes a complete, indexed copy.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+use enumset::EnumSet;
+use mcap::read::{LinearReader, Options};
+use mcap::records::Record;
+use mcap::MessageStream;
+
+use crate::record::{RecordStats, Recorder, ENCODING_META, KEY_META, SCENARIO_ATTACHMENT};
+use crate::RecordError;
+
+/// What a repair kept.
+#[derive(Debug, Clone)]
+pub struct Repaired {
+    pub stats: RecordStats,
+    /// Why the input's reading stopped before its end (`None`: it was complete).
+    pub cut: Option<String>,
+}
+
+/// Reads `input` up to its last whole chunk and writes everything readable to `output`: the
+/// messages with their channels and schemas, the scenario, and fresh metadata (`repaired`
+/// says what ended the input).
+pub fn repair(input: &Path, output: &Path) -> Result<Repaired, RecordError> {
+    let bytes = std::fs::read(input).map_err(|e| RecordError::Io(input.into(), e))?;
+    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
+        return Err(RecordError::Unreadable(
+            input.into(),
+            "it does not start with the MCAP magic".into(),
+        ));
+    }
+    let opts: EnumSet<Options> = Options::IgnoreEndMagic.into();
+    let out = File::create(output).map_err(|e| RecordError::Io(output.into(), e))?;
+    let mut recorder = Recorder::new(BufWriter::new(out))?;
+    let mut cut = None;
+    // attachments (the scenario) are top-level records
+    for record in LinearReader::new_with_options(&bytes, opts)? {
+        match record {
+            Ok(Record::Attachment { header, data, .. }) if header.name == SCENARIO_ATTACHMENT => {
+                if let Ok(toml) = std::str::from_utf8(&data) {
+                    recorder.attach_scenario(toml, header.log_time)?;
+                }
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    for m in MessageStream::new_with_options(&bytes, opts)? {
+        match m {
+            Ok(m) => {
+                let key = m
+                    .channel
+                    .metadata
+                    .get(KEY_META)
+                    .cloned()
+                    .unwrap_or_else(|| m.channel.topic.trim_start_matches('/').to_string());
+                let encoding = m
+                    .channel
+                    .metadata
+                    .get(ENCODING_META)
+                    .cloned()
+                    .unwrap_or_default();
+                recorder.write(&key, &encoding, &m.data, m.log_time)?;
+            }
+            Err(e) => {
+                cut = Some(e.to_string());
+                break;
+            }
+        }
+    }
+    let mut extra = BTreeMap::new();
+    extra.insert(
+        "repaired".to_string(),
+        cut.clone()
+            .unwrap_or_else(|| "the input was complete".into()),
+    );
+    let stats = recorder.finish(&extra)?;
+    Ok(Repaired { stats, cut })
+}

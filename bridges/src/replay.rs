@@ -1,0 +1,368 @@
+//! A recording published back over zenoh: at its recorded pace (or a multiple of it), as fast
+//! as possible, or in lockstep against a live controller, each recorded robot state held
+//! until the controller has answered it, so that its commands can be compared with the
+//! recorded ones.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+use enumset::EnumSet;
+use mcap::read::{LinearReader, Options};
+use mcap::records::Record;
+use mcap::MessageStream;
+use twin_bus::zenoh::key_expr::KeyExpr;
+use twin_bus::zenoh::{Session, Wait};
+use twin_protocol::topics::{
+    self, CONTROLLER_DIAGNOSTICS, HUMAN_CAPSULES, ROBOT_COMMAND, SCENARIO,
+};
+use twin_protocol::{
+    decode, parse_schema, AnyMessage, JointVelocityCommand, Message, Prefix, RobotState,
+    ScenarioReply, Stamp,
+};
+
+use crate::record::{ENCODING_META, KEY_META, SCENARIO_ATTACHMENT};
+use crate::RecordError;
+
+/// How fast to publish.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pace {
+    /// The recorded timing, times `rate` (2: twice as fast).
+    Recorded { rate: f64 },
+    /// No waiting between messages.
+    AsFastAsPossible,
+    /// Lockstep against a live controller: after each recorded robot state that was answered
+    /// in the recording, wait (up to `timeout`) for the live controller's command answering
+    /// it; recorded commands and diagnostics are not published.
+    Step { timeout: Duration },
+}
+
+/// A replay's options.
+#[derive(Debug, Clone)]
+pub struct ReplayConfig {
+    pub file: PathBuf,
+    /// Key expressions of the recording to publish (empty: all).
+    pub keys: Vec<String>,
+    pub pace: Pace,
+    /// Publish under this prefix instead of the recorded one.
+    pub prefix: Option<Prefix>,
+    /// Answer `scenario` queries with the recorded scenario (when the file has one).
+    pub serve_scenario: bool,
+}
+
+/// What a replay did.
+#[derive(Debug, Clone, Default)]
+pub struct ReplayStats {
+    pub published: BTreeMap<String, u64>,
+    /// Step pace: the live controller's commands, one per answered state, in order.
+    pub commands: Vec<JointVelocityCommand>,
+    /// Why the file's reading stopped early (a cut recording), if it did.
+    pub cut: Option<String>,
+}
+
+/// The recorded key's prefix and topic: the key minus one of the contract's topic names (or
+/// a person's capsules key).
+pub fn split_prefix(key: &str) -> Option<(&str, &str)> {
+    for (name, _) in topics::all() {
+        if let Some(p) = key.strip_suffix(name).and_then(|p| p.strip_suffix('/')) {
+            return Some((p, &key[p.len() + 1..]));
+        }
+    }
+    let at = key.find(&format!("/{}/", HUMAN_CAPSULES.name))?;
+    Some((&key[..at], &key[at + 1..]))
+}
+
+#[derive(Default)]
+struct Answers {
+    by_seq: BTreeMap<u64, JointVelocityCommand>,
+}
+
+/// Publishes the recording on `session` until its end or `stop`.
+pub fn replay(
+    session: &Session,
+    cfg: &ReplayConfig,
+    stop: &AtomicBool,
+) -> Result<ReplayStats, RecordError> {
+    let bytes = std::fs::read(&cfg.file).map_err(|e| RecordError::Io(cfg.file.clone(), e))?;
+    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
+        return Err(RecordError::Unreadable(
+            cfg.file.clone(),
+            "it does not start with the MCAP magic".into(),
+        ));
+    }
+    let opts: EnumSet<Options> = Options::IgnoreEndMagic.into();
+    let filters = cfg
+        .keys
+        .iter()
+        .map(|k| {
+            KeyExpr::try_from(k.as_str())
+                .map(KeyExpr::into_owned)
+                .map_err(|e| RecordError::Subscribe(k.clone(), e.to_string()))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let rename = |key: &str| -> String {
+        match (&cfg.prefix, split_prefix(key)) {
+            (Some(p), Some((_, topic))) => format!("{}/{topic}", p.as_str()),
+            _ => key.to_string(),
+        }
+    };
+
+    // the scenario, and (lockstep) which recorded states a command answered
+    let mut scenario = None;
+    for record in LinearReader::new_with_options(&bytes, opts)? {
+        match record {
+            Ok(Record::Attachment { header, data, .. }) if header.name == SCENARIO_ATTACHMENT => {
+                scenario = std::str::from_utf8(&data).ok().map(str::to_string);
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    let step = matches!(cfg.pace, Pace::Step { .. });
+    let wanted = |key: &str| {
+        let topic = split_prefix(key).map(|(_, t)| t);
+        let skipped = step
+            && matches!(topic, Some(t) if t == ROBOT_COMMAND.name || t == CONTROLLER_DIAGNOSTICS.name);
+        !skipped
+            && (filters.is_empty()
+                || KeyExpr::try_from(key).is_ok_and(|k| filters.iter().any(|f| f.intersects(&k))))
+    };
+    // the keys to publish, and (lockstep) which recorded states a command answered
+    let mut answered = BTreeSet::new();
+    let mut command_prefix = None;
+    let mut publishers = HashMap::new();
+    for m in MessageStream::new_with_options(&bytes, opts)?.map_while(Result::ok) {
+        let key = channel_key(&m.channel);
+        if let Some((p, t)) = split_prefix(&key) {
+            if step && t == ROBOT_COMMAND.name {
+                command_prefix.get_or_insert_with(|| p.to_string());
+                if let Ok(c) = decode::<JointVelocityCommand>(None, &m.data) {
+                    answered.insert(c.seq);
+                }
+            }
+        }
+        if !publishers.contains_key(&key) && wanted(&key) {
+            let out = rename(&key);
+            let publisher = session
+                .declare_publisher(out.clone())
+                .wait()
+                .map_err(|e| RecordError::Publish(out, e.to_string()))?;
+            publishers.insert(key, publisher);
+        }
+    }
+
+    let mut stats = ReplayStats::default();
+    let _scenario_service = match (&scenario, cfg.serve_scenario) {
+        (Some(toml), true) => {
+            let prefix = match &cfg.prefix {
+                Some(p) => p.clone(),
+                None => recorded_prefix(&bytes, opts)
+                    .and_then(|p| Prefix::new(&p).ok())
+                    .unwrap_or_default(),
+            };
+            let name = scenario_name(toml);
+            let toml = toml.clone();
+            Some(
+                twin_bus::serve(session, &prefix, &SCENARIO, move || ScenarioReply {
+                    stamp: Stamp::now(),
+                    name: name.clone(),
+                    toml: toml.clone(),
+                })
+                .map_err(|e| RecordError::Publish(prefix.service_key(&SCENARIO), e.to_string()))?,
+            )
+        }
+        _ => None,
+    };
+
+    // lockstep: the live controller's commands, by the state seq they answer
+    let answers = Arc::new((Mutex::new(Answers::default()), Condvar::new()));
+    let _commands = if step {
+        let prefix = cfg
+            .prefix
+            .as_ref()
+            .map(|p| p.as_str().to_string())
+            .or(command_prefix)
+            .unwrap_or_else(|| Prefix::default().as_str().to_string());
+        let key = format!("{prefix}/{}", ROBOT_COMMAND.name);
+        let a = answers.clone();
+        Some(
+            session
+                .declare_subscriber(key.clone())
+                .callback(move |s| {
+                    let bytes = s.payload().to_bytes();
+                    if let Ok(c) = decode::<JointVelocityCommand>(None, &bytes) {
+                        let (m, cv) = &*a;
+                        m.lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .by_seq
+                            .insert(c.seq, c);
+                        cv.notify_all();
+                    }
+                })
+                .wait()
+                .map_err(|e| RecordError::Subscribe(key, e.to_string()))?,
+        )
+    } else {
+        None
+    };
+
+    if let Pace::Step { timeout } = cfg.pace {
+        // the controller listens to every key before the first state goes out: a state it
+        // missed would never be answered
+        let until = Instant::now() + timeout;
+        for p in publishers.values() {
+            while !p.matching_status().wait().is_ok_and(|m| m.matching()) {
+                if Instant::now() > until || stop.load(Ordering::Relaxed) {
+                    return Err(RecordError::NoSubscriber {
+                        key: p.key_expr().to_string(),
+                        timeout_s: timeout.as_secs_f64(),
+                    });
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    }
+
+    let started = Instant::now();
+    let mut first_log = None;
+    for m in MessageStream::new_with_options(&bytes, opts)? {
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                stats.cut = Some(e.to_string());
+                break;
+            }
+        };
+        let key = channel_key(&m.channel);
+        let Some(publisher) = publishers.get(&key) else {
+            continue;
+        };
+        if let Pace::Recorded { rate } = cfg.pace {
+            let first = *first_log.get_or_insert(m.log_time);
+            let due = Duration::from_nanos(m.log_time.saturating_sub(first))
+                .div_f64(rate.clamp(1e-3, 1e6));
+            if let Some(wait) = due.checked_sub(started.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+        let encoding = m
+            .channel
+            .metadata
+            .get(ENCODING_META)
+            .cloned()
+            .unwrap_or_default();
+        let out_key = publisher.key_expr().as_str();
+        publisher
+            .put(m.data.to_vec())
+            .encoding(encoding.as_str())
+            .wait()
+            .map_err(|e| RecordError::Publish(out_key.to_string(), e.to_string()))?;
+        *stats.published.entry(out_key.to_string()).or_default() += 1;
+
+        if let Pace::Step { timeout } = cfg.pace {
+            let schema = encoding.split_once(';').map_or("", |(_, s)| s);
+            let is_state = parse_schema(schema).is_ok_and(|(n, _)| n == RobotState::TYPE);
+            if !is_state {
+                continue;
+            }
+            let Ok(state) = decode::<RobotState>(None, &m.data) else {
+                continue;
+            };
+            if !answered.contains(&state.seq) {
+                continue;
+            }
+            let (mutex, cv) = &*answers;
+            let g = mutex.lock().unwrap_or_else(|e| e.into_inner());
+            let (mut g, _) = cv
+                .wait_timeout_while(g, timeout, |g| !g.by_seq.contains_key(&state.seq))
+                .unwrap_or_else(|e| e.into_inner());
+            match g.by_seq.remove(&state.seq) {
+                Some(c) => stats.commands.push(c),
+                None => {
+                    return Err(RecordError::NoCommand {
+                        seq: state.seq,
+                        timeout_s: timeout.as_secs_f64(),
+                    })
+                }
+            }
+        }
+    }
+    Ok(stats)
+}
+
+fn channel_key(c: &mcap::Channel<'_>) -> String {
+    c.metadata
+        .get(KEY_META)
+        .cloned()
+        .unwrap_or_else(|| c.topic.trim_start_matches('/').to_string())
+}
+
+/// The prefix of the first contract key in the recording.
+fn recorded_prefix(bytes: &[u8], opts: EnumSet<Options>) -> Option<String> {
+    MessageStream::new_with_options(bytes, opts)
+        .ok()?
+        .map_while(Result::ok)
+        .find_map(|m| split_prefix(&channel_key(&m.channel)).map(|(p, _)| p.to_string()))
+}
+
+/// The `name = "..."` of a scenario's TOML (empty when it has none).
+fn scenario_name(toml: &str) -> String {
+    toml.lines()
+        .find_map(|l| {
+            let (k, v) = l.split_once('=')?;
+            (k.trim() == "name").then(|| v.trim().trim_matches('"').to_string())
+        })
+        .unwrap_or_default()
+}
+
+/// A recording's messages in file order, each `(key, decoded or why not)`.
+pub type Decoded = Vec<(String, Result<AnyMessage, String>)>;
+
+/// Decodes every message of a recording (for tests and tools), and says why the reading
+/// stopped early if it did.
+pub fn read_all(bytes: &[u8]) -> Result<(Decoded, Option<String>), RecordError> {
+    let opts: EnumSet<Options> = Options::IgnoreEndMagic.into();
+    let mut out = Vec::new();
+    for m in MessageStream::new_with_options(bytes, opts)? {
+        match m {
+            Ok(m) => {
+                let key = channel_key(&m.channel);
+                let enc = m
+                    .channel
+                    .metadata
+                    .get(ENCODING_META)
+                    .cloned()
+                    .unwrap_or_default();
+                let schema = enc.split_once(';').map_or("", |(_, s)| s).to_string();
+                let decoded = AnyMessage::decode(&schema, &m.data).map_err(|e| e.to_string());
+                out.push((key, decoded));
+            }
+            Err(e) => return Ok((out, Some(e.to_string()))),
+        }
+    }
+    Ok((out, None))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_split_into_prefix_and_topic() {
+        assert_eq!(
+            split_prefix("lab/twin1/robot/state"),
+            Some(("lab/twin1", "robot/state"))
+        );
+        assert_eq!(
+            split_prefix("twin/human/capsules/alice"),
+            Some(("twin", "human/capsules/alice"))
+        );
+        assert_eq!(split_prefix("twin/other"), None);
+        assert_eq!(scenario_name("# x\nname = \"plane-ogpm\"\n"), "plane-ogpm");
+    }
+}

@@ -1,0 +1,259 @@
+//! Recording and replay through the real binary: a 60 s lockstep run recorded whole, a
+//! recording killed mid-run readable up to its last chunk and repaired, the Python `mcap`
+//! reader decoding every message by its ROS 2 definition, and a replay into a live controller
+//! reproducing the recorded commands bit for bit.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::AtomicBool;
+
+use bridges::replay::{read_all, replay, Pace, ReplayConfig};
+use twin_protocol::AnyMessage;
+
+use super::*;
+
+fn scenario(name: &str) -> String {
+    format!("{}/../data/scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `twin run SCENARIO --lockstep --cycles N --record FILE`, to its end.
+fn record_run(name: &str, cycles: usize, out: &Path) {
+    let status = Command::new(TWIN)
+        .args(["run", &scenario(name), "--lockstep", "--quiet", "--cycles"])
+        .arg(cycles.to_string())
+        .arg("--record")
+        .arg(out)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+/// Every message of a recording by key, each decoded (a failure names the key).
+fn by_key(bytes: &[u8]) -> (BTreeMap<String, Vec<AnyMessage>>, Option<String>) {
+    let (all, cut) = read_all(bytes).unwrap();
+    let mut out: BTreeMap<String, Vec<AnyMessage>> = BTreeMap::new();
+    for (key, m) in all {
+        let m = m.unwrap_or_else(|e| panic!("{key}: {e}"));
+        out.entry(key).or_default().push(m);
+    }
+    (out, cut)
+}
+
+fn seqs(ms: &[AnyMessage]) -> Vec<u64> {
+    ms.iter().map(|m| m.seq().unwrap()).collect()
+}
+
+fn summary_metadata(bytes: &[u8]) -> BTreeMap<String, String> {
+    let summary = mcap::Summary::read(bytes).unwrap().expect("a summary");
+    let index = summary
+        .metadata_indexes
+        .iter()
+        .find(|i| i.name == bridges::record::METADATA_NAME)
+        .expect("the recorder's metadata");
+    mcap::read::metadata(bytes, index).unwrap().metadata
+}
+
+#[test]
+fn a_60_s_lockstep_run_is_recorded_whole() {
+    let out = tmp("sixty.mcap");
+    record_run("plane-ogpm.toml", 60_000, &out);
+    let bytes = std::fs::read(&out).unwrap();
+    let (keys, cut) = by_key(&bytes);
+    assert_eq!(cut, None);
+    // states from seq 0, none missing: those the twin sent while it waited for a controller
+    // (20 ms each), then the one the first command answered and one after each cycle
+    let states = seqs(&keys["twin/robot/state"]);
+    let last = *states.last().unwrap();
+    assert_eq!(states, (0..=last).collect::<Vec<_>>());
+    let commands = seqs(&keys["twin/robot/command"]);
+    let first = commands[0];
+    assert_eq!(
+        last - first,
+        60_000,
+        "one state per cycle after the first command"
+    );
+    // the controller answered every state from then on, diagnostics with each
+    assert_eq!(commands, (first..=last).collect::<Vec<_>>());
+    let diagnostics = seqs(&keys["twin/controller/diagnostics"]);
+    assert_eq!(diagnostics, commands);
+    // the world came with every state
+    assert_eq!(seqs(&keys["twin/world/obstacles"]), states);
+    let meta = summary_metadata(&bytes);
+    assert_eq!(meta["gaps"], "0");
+    assert_eq!(meta["dropped"], "0");
+    assert_eq!(meta["twin/robot/state.messages"], states.len().to_string());
+    // chunked and indexed
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(
+        summary.chunk_indexes.len() > 10,
+        "{}",
+        summary.chunk_indexes.len()
+    );
+    assert_eq!(
+        summary.stats.unwrap().message_count as usize,
+        2 * states.len() + 2 * commands.len(),
+        "state, obstacles, command, diagnostics"
+    );
+    // the scenario rides along
+    let attachments: Vec<_> = summary
+        .attachment_indexes
+        .iter()
+        .map(|a| a.name.clone())
+        .collect();
+    assert_eq!(attachments, ["scenario.toml"]);
+}
+
+#[test]
+fn a_recording_killed_mid_run_is_readable_to_its_last_chunk_and_repairs() {
+    let out = tmp("killed.mcap");
+    let mut run = Proc(
+        Command::new(TWIN)
+            .args([
+                "run",
+                &scenario("welding-nsbm.toml"),
+                "--lockstep",
+                "--quiet",
+            ])
+            .args(["--cycles", "100000000", "--record"])
+            .arg(&out)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    // a few chunks on disk, then SIGKILL: no summary, no footer, a chunk cut in half
+    let t0 = Instant::now();
+    while std::fs::metadata(&out).map_or(0, |m| m.len()) < 3 * 256 * 1024 {
+        assert!(t0.elapsed() < Duration::from_secs(60), "nothing recorded");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    run.0.kill().unwrap();
+    run.0.wait().unwrap();
+    let bytes = std::fs::read(&out).unwrap();
+    assert!(mcap::Summary::read(&bytes).is_err() || mcap::Summary::read(&bytes).unwrap().is_none());
+    let (keys, _cut) = by_key(&bytes);
+    let states = &keys["twin/robot/state"];
+    assert!(states.len() > 1000, "{} states readable", states.len());
+    // what is readable is a whole prefix of the run
+    assert_eq!(seqs(states), (0..states.len() as u64).collect::<Vec<_>>());
+
+    let fixed = tmp("killed-fixed.mcap");
+    let status = Command::new(TWIN)
+        .args(["record", "--repair"])
+        .arg(&out)
+        .arg("--out")
+        .arg(&fixed)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let fixed_bytes = std::fs::read(&fixed).unwrap();
+    let (fixed_keys, cut) = by_key(&fixed_bytes);
+    assert_eq!(cut, None);
+    assert_eq!(fixed_keys["twin/robot/state"].len(), states.len());
+    let meta = summary_metadata(&fixed_bytes);
+    assert_eq!(meta["gaps"], "0");
+    assert!(meta.contains_key("repaired"));
+    assert_eq!(meta["twin/robot/state.messages"], states.len().to_string());
+}
+
+#[test]
+fn the_python_mcap_reader_decodes_every_message_by_its_ros2_definition() {
+    let Ok(python) = std::env::var("TWIN_PYTHON") else {
+        println!(
+            "SKIPPED: TWIN_PYTHON is not set (.ci/run sets it to a venv with `mcap` and \
+             `mcap-ros2-support`)"
+        );
+        return;
+    };
+    let out = tmp("python.mcap");
+    record_run("human-path-nsbm.toml", 2000, &out);
+    let script = format!(
+        "{}/../tests/python/read_recording.py",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let o = Command::new(python).arg(script).arg(&out).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let channels = report["channels"].as_object().unwrap();
+    let (keys, _) = by_key(&std::fs::read(&out).unwrap());
+    assert_eq!(channels.len(), keys.len());
+    for (key, ms) in &keys {
+        let c = &channels[&format!("/{key}")];
+        assert_eq!(c["decoded"].as_u64().unwrap(), ms.len() as u64, "{key}");
+        assert!(c["schema"].as_str().unwrap().starts_with("twin_msgs/msg/"));
+    }
+    // field values as Python decoded them, against ours
+    let states = &keys["twin/robot/state"];
+    let AnyMessage::RobotState(last) = states.last().unwrap() else {
+        panic!()
+    };
+    let py_q: Vec<f64> = serde_json::from_value(report["last_state_position"].clone()).unwrap();
+    assert_eq!(py_q, last.q.to_vec());
+    assert_eq!(report["last_state_seq"].as_u64().unwrap(), last.seq);
+    let person = keys.keys().find(|k| k.contains("human/capsules/")).unwrap();
+    let AnyMessage::BodyCapsules(b) = keys[person].last().unwrap() else {
+        panic!()
+    };
+    assert_eq!(
+        report["last_capsules_count"].as_u64().unwrap(),
+        b.capsules.len() as u64
+    );
+}
+
+#[test]
+fn replay_into_a_controller_in_lockstep_reproduces_the_recorded_commands_bit_for_bit() {
+    let out = tmp("replay.mcap");
+    record_run("plane-ogpm.toml", 5000, &out);
+    let (keys, _) = by_key(&std::fs::read(&out).unwrap());
+    let recorded: Vec<_> = keys["twin/robot/command"]
+        .iter()
+        .map(|m| match m {
+            AnyMessage::JointVelocityCommand(c) => *c,
+            _ => panic!(),
+        })
+        .collect();
+
+    // a controller with no scenario of its own, on another prefix: it runs the scenario the
+    // replay serves from the recording
+    let ep = free_loopback_endpoint().unwrap();
+    let session = open(config_with(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    let mut ctl = Proc(
+        Command::new(TWIN)
+            .args(["controller", "--prefix", "replayed", "--connect", &ep])
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let cfg = ReplayConfig {
+        file: out.clone(),
+        keys: vec![],
+        pace: Pace::Step {
+            timeout: Duration::from_secs(20),
+        },
+        prefix: Some(Prefix::new("replayed").unwrap()),
+        serve_scenario: true,
+    };
+    let stats = replay(&session, &cfg, &stop).unwrap();
+    let _ = ctl.0.kill();
+    assert_eq!(stats.commands.len(), recorded.len());
+    for (live, rec) in stats.commands.iter().zip(&recorded) {
+        assert_eq!(live.seq, rec.seq);
+        let bits = |c: &JointVelocityCommand| c.dq.map(f64::to_bits);
+        assert_eq!(bits(live), bits(rec), "command {}", rec.seq);
+    }
+    // the recorded commands themselves were not published: only state and world
+    assert!(stats
+        .published
+        .keys()
+        .all(|k| !k.ends_with("robot/command")));
+    assert_eq!(
+        stats.published["replayed/robot/state"] as usize,
+        keys["twin/robot/state"].len()
+    );
+}

@@ -1,0 +1,134 @@
+//! `twin record` and `twin replay`: thin shells over `bridges`.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use bridges::replay::{Pace, ReplayConfig};
+use bridges::{Overflow, RecordConfig, Recording};
+use twin_bus::{Role, ZenohArgs};
+
+/// `twin record`: every message of the chosen keys into MCAP, or the repair of a cut file.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RecordArgs {
+    /// Key expressions to record (default: everything under the prefix).
+    pub key_exprs: Vec<String>,
+    /// The MCAP file to write.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+    /// Stop after this many seconds (default: at Ctrl-C).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Samples the recorder's queue holds before it drops (and counts) what arrives.
+    #[arg(long, default_value_t = 1 << 16)]
+    pub queue: usize,
+    /// Wait for room in a full queue instead of dropping: nothing is lost, but the
+    /// publishers wait too (for lockstep runs, never for a real robot).
+    #[arg(long)]
+    pub block_when_full: bool,
+    /// Rewrite this cut recording (killed mid-run) complete into --out, instead of recording.
+    #[arg(long, value_name = "CUT.mcap")]
+    pub repair: Option<PathBuf>,
+}
+
+pub fn record(args: &RecordArgs, stop: &AtomicBool) -> Result<()> {
+    if let Some(input) = &args.repair {
+        let r = bridges::repair::repair(input, &args.out)
+            .with_context(|| format!("repairing {}", input.display()))?;
+        match &r.cut {
+            Some(why) => eprintln!("{} was cut: {why}", input.display()),
+            None => eprintln!("{} was complete", input.display()),
+        }
+        eprintln!("{}", bridges::node::summary_line(&r.stats, &args.out));
+        return Ok(());
+    }
+    let session = args.zenoh.open(Role::Connector)?;
+    let mut cfg = RecordConfig::new(&args.out, args.zenoh.prefix()?);
+    cfg.keys = args.key_exprs.clone();
+    cfg.queue = args.queue;
+    cfg.overflow = if args.block_when_full {
+        Overflow::Block
+    } else {
+        Overflow::Drop
+    };
+    let rec = Recording::start(&session, cfg)
+        .with_context(|| format!("recording into {}", args.out.display()))?;
+    eprintln!("recording into {}; Ctrl-C to stop", args.out.display());
+    let until = args
+        .duration_s
+        .map(|s| Instant::now() + Duration::from_secs_f64(s.clamp(0.0, 1e7)));
+    while !stop.load(Ordering::Relaxed) && until.is_none_or(|u| Instant::now() < u) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let stats = rec.stop()?;
+    eprintln!("{}", bridges::node::summary_line(&stats, &args.out));
+    Ok(())
+}
+
+/// `twin replay`: a recording published back over zenoh.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ReplayArgs {
+    /// The MCAP recording.
+    pub file: PathBuf,
+    /// Key expressions of the recording to publish (default: all).
+    pub key_exprs: Vec<String>,
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+    /// The recorded pace times this (2: twice as fast).
+    #[arg(long, default_value_t = 1.0, conflicts_with_all = ["as_fast_as_possible", "step"])]
+    pub rate: f64,
+    /// No waiting between messages.
+    #[arg(long, conflicts_with = "step")]
+    pub as_fast_as_possible: bool,
+    /// Lockstep against a live controller: each recorded state held until the controller
+    /// answers it; the recorded commands are not published.
+    #[arg(long)]
+    pub step: bool,
+    /// Step: seconds to wait for the controller's answer.
+    #[arg(long, default_value_t = 10.0)]
+    pub step_timeout_s: f64,
+}
+
+pub fn replay(args: &ReplayArgs, stop: &AtomicBool) -> Result<()> {
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        anyhow::bail!("--rate must be a positive number, got {}", args.rate);
+    }
+    let session = args.zenoh.open(Role::Connector)?;
+    let cfg = ReplayConfig {
+        file: args.file.clone(),
+        keys: args.key_exprs.clone(),
+        pace: if args.step {
+            Pace::Step {
+                timeout: Duration::from_secs_f64(args.step_timeout_s.clamp(0.001, 1e6)),
+            }
+        } else if args.as_fast_as_possible {
+            Pace::AsFastAsPossible
+        } else {
+            Pace::Recorded { rate: args.rate }
+        },
+        prefix: Some(args.zenoh.prefix()?),
+        serve_scenario: true,
+    };
+    let stats = bridges::replay::replay(&session, &cfg, stop)
+        .with_context(|| format!("replaying {}", args.file.display()))?;
+    let total: u64 = stats.published.values().sum();
+    eprintln!(
+        "replayed {total} messages on {} keys from {}{}",
+        stats.published.len(),
+        args.file.display(),
+        stats
+            .cut
+            .map(|c| format!(" (the file is cut: {c})"))
+            .unwrap_or_default()
+    );
+    if args.step {
+        eprintln!(
+            "{} commands answered the replayed states",
+            stats.commands.len()
+        );
+    }
+    Ok(())
+}
