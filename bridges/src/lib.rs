@@ -1,17 +1,22 @@
-//! The twin and the outside world. Today: MCAP recording of every message of the contract as
-//! it travels (ROS 2 CDR with `ros2msg` schemas, readable by Foxglove and the Python `mcap`
-//! packages with no code of ours), the repair of a recording cut short, and its replay over
-//! zenoh with its timing or in lockstep against a controller.
+//! The twin and the outside world: MCAP recording of every message of the contract as it
+//! travels (ROS 2 CDR with `ros2msg` schemas, readable by Foxglove and the Python `mcap`
+//! packages with no code of ours) beside Foxglove's own channels, the repair of a recording
+//! cut short, its replay over zenoh with its timing or in lockstep against a controller, and
+//! the live view in the Foxglove app.
 //!
 //! - [`record`]: the pure core, samples into an MCAP writer, sequence numbers checked.
 //! - [`node`]: the recorder node, a bounded queue between zenoh and the disk.
 //! - [`repair`]: a recording killed mid-run, rewritten complete from its readable chunks.
 //! - [`replay`]: a recording published back.
+//! - [`scene`]: the twin as Foxglove draws it (pure), for recordings and the live view.
+//! - [`viz`]: the live view, the Foxglove SDK's WebSocket server.
 
 pub mod node;
 pub mod record;
 pub mod repair;
 pub mod replay;
+pub mod scene;
+pub mod viz;
 
 use std::path::PathBuf;
 
@@ -27,6 +32,12 @@ pub enum RecordError {
     Mcap(#[from] mcap::McapError),
     #[error("{0}: not a readable MCAP file: {1}")]
     Unreadable(PathBuf, String),
+    #[error("`{0}` is not an address: HOST:PORT, e.g. 127.0.0.1:8765")]
+    Address(String),
+    #[error("serving Foxglove on {0}: {1}")]
+    Serve(String, String),
+    #[error("encoding a message for `{0}`: {1}")]
+    Encode(String, String),
     #[error("subscribing to `{0}`: {1}")]
     Subscribe(String, String),
     #[error("publishing on `{0}`: {1}")]

@@ -16,6 +16,7 @@ use twin_protocol::topics::SCENARIO;
 use twin_protocol::{Prefix, ScenarioReply};
 
 use crate::record::{RecordStats, Recorder};
+use crate::scene::Scene;
 use crate::RecordError;
 
 /// What to do when the queue is full.
@@ -41,6 +42,9 @@ pub struct RecordConfig {
     pub scenario: Option<ScenarioReply>,
     /// A chunk is flushed at least this often.
     pub flush_every: Duration,
+    /// Foxglove's own channels (arm, people, obstacles, path, URDF) at this rate of the
+    /// twin's clock (Hz); `None`: the contract's messages only.
+    pub foxglove_hz: Option<f64>,
 }
 
 impl RecordConfig {
@@ -53,6 +57,7 @@ impl RecordConfig {
             overflow: Overflow::Drop,
             scenario: None,
             flush_every: Duration::from_secs(1),
+            foxglove_hz: Some(crate::scene::DEFAULT_HZ),
         }
     }
 
@@ -77,6 +82,20 @@ fn now_ns() -> u64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// Adds the Foxglove frame a message completes, if any.
+fn draw<W: std::io::Write + std::io::Seek>(
+    recorder: &mut Recorder<W>,
+    scene: Option<&mut Scene>,
+    m: Option<twin_protocol::AnyMessage>,
+) -> Result<(), RecordError> {
+    if let (Some(scene), Some(m)) = (scene, m) {
+        if let Some(f) = scene.on_message(&m) {
+            recorder.write_frame(&f)?;
+        }
+    }
+    Ok(())
 }
 
 /// A recorder running on its own thread until [`Recording::stop`].
@@ -133,6 +152,10 @@ impl Recording {
             .name("twin-record".into())
             .spawn(move || {
                 let mut recorder = recorder;
+                let mut scene = cfg.foxglove_hz.map(Scene::new);
+                if scene.is_some() {
+                    recorder.write_robot_description(now_ns())?;
+                }
                 let mut asked = false;
                 if let Some(sc) = &cfg.scenario {
                     recorder.attach_scenario(&sc.toml, now_ns())?;
@@ -156,7 +179,9 @@ impl Recording {
                                     recorder.attach_scenario(&sc.toml, now_ns())?;
                                 }
                             }
-                            recorder.write(&s.key, &s.encoding, &s.payload, s.log_time_ns)?;
+                            let m =
+                                recorder.write(&s.key, &s.encoding, &s.payload, s.log_time_ns)?;
+                            draw(&mut recorder, scene.as_mut(), m)?;
                         }
                         Err(RecvTimeoutError::Timeout) => {}
                         Err(RecvTimeoutError::Disconnected) => break,
@@ -169,7 +194,9 @@ impl Recording {
                         // what is queued already is kept
                         drop(subscribers);
                         while let Ok(s) = rx.try_recv() {
-                            recorder.write(&s.key, &s.encoding, &s.payload, s.log_time_ns)?;
+                            let m =
+                                recorder.write(&s.key, &s.encoding, &s.payload, s.log_time_ns)?;
+                            draw(&mut recorder, scene.as_mut(), m)?;
                         }
                         break;
                     }

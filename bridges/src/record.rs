@@ -94,6 +94,9 @@ pub struct Recorder<W: Write + Seek> {
     channels: HashMap<(String, String), u16>,
     stats: RecordStats,
     sequence: u32,
+    /// Channels of our own topics (Foxglove's, the URDF), by topic.
+    own: HashMap<String, u16>,
+    buf: Vec<u8>,
 }
 
 /// The MCAP options every recording uses: chunked, indexed, zstd.
@@ -112,6 +115,8 @@ impl<W: Write + Seek> Recorder<W> {
             channels: HashMap::new(),
             stats: RecordStats::default(),
             sequence: 0,
+            own: HashMap::new(),
+            buf: Vec::new(),
         })
     }
 
@@ -145,16 +150,16 @@ impl<W: Write + Seek> Recorder<W> {
         Ok(id)
     }
 
-    /// Records one sample received at `log_time_ns` (ns since the epoch). The message's
-    /// sequence number is checked against the key's last one; a sample that does not decode
-    /// is recorded all the same and counted.
+    /// Records one sample received at `log_time_ns` (ns since the epoch) and returns it
+    /// decoded. The message's sequence number is checked against the key's last one; a
+    /// sample that does not decode is recorded all the same and counted.
     pub fn write(
         &mut self,
         key: &str,
         encoding: &str,
         payload: &[u8],
         log_time_ns: u64,
-    ) -> Result<(), RecordError> {
+    ) -> Result<Option<AnyMessage>, RecordError> {
         let channel_id = self.channel(key, encoding)?;
         let schema = encoding.split_once(';').map_or(encoding, |(_, s)| s);
         let decoded = AnyMessage::decode(schema, payload).ok();
@@ -177,7 +182,108 @@ impl<W: Write + Seek> Recorder<W> {
             },
             payload,
         )?;
+        Ok(decoded)
+    }
+
+    /// The channel of a topic of our own (not a zenoh key), added on first use.
+    fn own_channel(
+        &mut self,
+        topic: &str,
+        schema: Option<(&str, &str, &[u8])>,
+        message_encoding: &str,
+    ) -> Result<u16, RecordError> {
+        if let Some(id) = self.own.get(topic) {
+            return Ok(*id);
+        }
+        let schema_id = match schema {
+            Some((name, encoding, data)) => self.writer.add_schema(name, encoding, data)?,
+            None => 0,
+        };
+        let id = self
+            .writer
+            .add_channel(schema_id, topic, message_encoding, &BTreeMap::new())?;
+        self.own.insert(topic.to_string(), id);
+        Ok(id)
+    }
+
+    fn write_own(
+        &mut self,
+        channel_id: u16,
+        data: &[u8],
+        log_time_ns: u64,
+    ) -> Result<(), RecordError> {
+        self.sequence = self.sequence.wrapping_add(1);
+        self.writer.write_to_known_channel(
+            &MessageHeader {
+                channel_id,
+                sequence: self.sequence,
+                log_time: log_time_ns,
+                publish_time: log_time_ns,
+            },
+            data,
+        )?;
         Ok(())
+    }
+
+    /// Records a Foxglove message (protobuf, with the SDK's schema) on `topic`.
+    pub fn write_foxglove<T: foxglove::Encode>(
+        &mut self,
+        topic: &str,
+        msg: &T,
+        log_time_ns: u64,
+    ) -> Result<(), RecordError> {
+        let id = match self.own.get(topic) {
+            Some(id) => *id,
+            None => {
+                let schema = T::get_schema();
+                let schema = schema
+                    .as_ref()
+                    .map(|s| (s.name.as_str(), s.encoding.as_str(), &s.data[..]));
+                self.own_channel(topic, schema, &T::get_message_encoding())?
+            }
+        };
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        msg.encode(&mut buf)
+            .map_err(|e| RecordError::Encode(topic.to_string(), e.to_string()))?;
+        let r = self.write_own(id, &buf, log_time_ns);
+        self.buf = buf;
+        r
+    }
+
+    /// Copies a message of one of our own channels (Foxglove's, the URDF) from another file.
+    pub fn copy_own(
+        &mut self,
+        channel: &mcap::Channel<'_>,
+        data: &[u8],
+        log_time_ns: u64,
+    ) -> Result<(), RecordError> {
+        let schema = channel
+            .schema
+            .as_ref()
+            .map(|s| (s.name.as_str(), s.encoding.as_str(), &s.data[..]));
+        let id = self.own_channel(&channel.topic, schema, &channel.message_encoding)?;
+        self.write_own(id, data, log_time_ns)
+    }
+
+    /// Records one frame of the Foxglove scene.
+    pub fn write_frame(&mut self, f: &crate::scene::Frame) -> Result<(), RecordError> {
+        use crate::scene::{PATH_TOPIC, SCENE_TOPIC, TF_TOPIC};
+        self.write_foxglove(TF_TOPIC, &f.transforms, f.time_ns)?;
+        self.write_foxglove(SCENE_TOPIC, &f.scene, f.time_ns)?;
+        self.write_foxglove(PATH_TOPIC, &f.path, f.time_ns)
+    }
+
+    /// Records the arm's URDF on `/robot_description` (`std_msgs/msg/String`, ROS 2 CDR),
+    /// where Foxglove's 3D panel finds it.
+    pub fn write_robot_description(&mut self, log_time_ns: u64) -> Result<(), RecordError> {
+        use crate::scene::{ros2_string, ROS2_STRING, URDF, URDF_TOPIC};
+        let id = self.own_channel(
+            URDF_TOPIC,
+            Some(("std_msgs/msg/String", "ros2msg", ROS2_STRING.as_bytes())),
+            "cdr",
+        )?;
+        self.write_own(id, &ros2_string(URDF), log_time_ns)
     }
 
     /// Samples lost before they reached the recorder (its queue was full).

@@ -53,12 +53,11 @@ pub fn repair(input: &Path, output: &Path) -> Result<Repaired, RecordError> {
     for m in MessageStream::new_with_options(&bytes, opts)? {
         match m {
             Ok(m) => {
-                let key = m
-                    .channel
-                    .metadata
-                    .get(KEY_META)
-                    .cloned()
-                    .unwrap_or_else(|| m.channel.topic.trim_start_matches('/').to_string());
+                let Some(key) = m.channel.metadata.get(KEY_META).cloned() else {
+                    // one of our own channels (Foxglove's, the URDF): copied as it is
+                    recorder.copy_own(&m.channel, &m.data, m.log_time)?;
+                    continue;
+                };
                 let encoding = m
                     .channel
                     .metadata

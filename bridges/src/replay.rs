@@ -134,7 +134,9 @@ pub fn replay(
     let mut command_prefix = None;
     let mut publishers = HashMap::new();
     for m in MessageStream::new_with_options(&bytes, opts)?.map_while(Result::ok) {
-        let key = channel_key(&m.channel);
+        let Some(key) = channel_key(&m.channel) else {
+            continue;
+        };
         if let Some((p, t)) = split_prefix(&key) {
             if step && t == ROBOT_COMMAND.name {
                 command_prefix.get_or_insert_with(|| p.to_string());
@@ -238,8 +240,7 @@ pub fn replay(
                 break;
             }
         };
-        let key = channel_key(&m.channel);
-        let Some(publisher) = publishers.get(&key) else {
+        let Some(publisher) = channel_key(&m.channel).and_then(|k| publishers.get(&k)) else {
             continue;
         };
         if let Pace::Recorded { rate } = cfg.pace {
@@ -295,11 +296,10 @@ pub fn replay(
     Ok(stats)
 }
 
-fn channel_key(c: &mcap::Channel<'_>) -> String {
-    c.metadata
-        .get(KEY_META)
-        .cloned()
-        .unwrap_or_else(|| c.topic.trim_start_matches('/').to_string())
+/// The zenoh key a recorded channel's messages travelled on (`None` for the channels the
+/// recorder adds of its own: Foxglove's and the URDF).
+fn channel_key(c: &mcap::Channel<'_>) -> Option<String> {
+    c.metadata.get(KEY_META).cloned()
 }
 
 /// The prefix of the first contract key in the recording.
@@ -307,7 +307,10 @@ fn recorded_prefix(bytes: &[u8], opts: EnumSet<Options>) -> Option<String> {
     MessageStream::new_with_options(bytes, opts)
         .ok()?
         .map_while(Result::ok)
-        .find_map(|m| split_prefix(&channel_key(&m.channel)).map(|(p, _)| p.to_string()))
+        .find_map(|m| {
+            let key = channel_key(&m.channel)?;
+            split_prefix(&key).map(|(p, _)| p.to_string())
+        })
 }
 
 /// The `name = "..."` of a scenario's TOML (empty when it has none).
@@ -323,15 +326,17 @@ fn scenario_name(toml: &str) -> String {
 /// A recording's messages in file order, each `(key, decoded or why not)`.
 pub type Decoded = Vec<(String, Result<AnyMessage, String>)>;
 
-/// Decodes every message of a recording (for tests and tools), and says why the reading
-/// stopped early if it did.
+/// Decodes every message of the contract in a recording (for tests and tools; the
+/// recorder's own channels are left out), and says why the reading stopped early if it did.
 pub fn read_all(bytes: &[u8]) -> Result<(Decoded, Option<String>), RecordError> {
     let opts: EnumSet<Options> = Options::IgnoreEndMagic.into();
     let mut out = Vec::new();
     for m in MessageStream::new_with_options(bytes, opts)? {
         match m {
             Ok(m) => {
-                let key = channel_key(&m.channel);
+                let Some(key) = channel_key(&m.channel) else {
+                    continue;
+                };
                 let enc = m
                     .channel
                     .metadata

@@ -89,11 +89,26 @@ fn a_60_s_lockstep_run_is_recorded_whole() {
         "{}",
         summary.chunk_indexes.len()
     );
-    assert_eq!(
-        summary.stats.unwrap().message_count as usize,
-        2 * states.len() + 2 * commands.len(),
-        "state, obstacles, command, diagnostics"
-    );
+    let stats = summary.stats.as_ref().unwrap();
+    let count = |topic: &str| {
+        let (id, _) = summary
+            .channels
+            .iter()
+            .find(|(_, c)| c.topic == topic)
+            .unwrap_or_else(|| panic!("no channel {topic}"));
+        stats.channel_message_counts[id] as usize
+    };
+    assert_eq!(count("/twin/robot/state"), states.len());
+    assert_eq!(count("/twin/robot/command"), commands.len());
+    // Foxglove's channels at 50 Hz of the twin's clock: 60 s, a frame every 20 ms
+    for topic in ["/tf", "/scene", "/ee_path"] {
+        assert!(
+            (3000..=3002).contains(&count(topic)),
+            "{topic}: {}",
+            count(topic)
+        );
+    }
+    assert_eq!(count("/robot_description"), 1);
     // the scenario rides along
     let attachments: Vec<_> = summary
         .attachment_indexes
@@ -181,12 +196,42 @@ fn the_python_mcap_reader_decodes_every_message_by_its_ros2_definition() {
     let report: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     let channels = report["channels"].as_object().unwrap();
     let (keys, _) = by_key(&std::fs::read(&out).unwrap());
-    assert_eq!(channels.len(), keys.len());
+    // the contract's keys, and Foxglove's own channels beside them
+    assert_eq!(channels.len(), keys.len() + 4, "{channels:?}");
     for (key, ms) in &keys {
         let c = &channels[&format!("/{key}")];
         assert_eq!(c["decoded"].as_u64().unwrap(), ms.len() as u64, "{key}");
         assert!(c["schema"].as_str().unwrap().starts_with("twin_msgs/msg/"));
     }
+    for (topic, schema) in [
+        ("/tf", "foxglove.FrameTransforms"),
+        ("/scene", "foxglove.SceneUpdate"),
+        ("/ee_path", "foxglove.PosesInFrame"),
+        ("/robot_description", "std_msgs/msg/String"),
+    ] {
+        assert_eq!(channels[topic]["schema"], schema);
+    }
+    // 2000 cycles at 50 Hz of the twin's clock: a frame every 20 cycles
+    let frames = channels["/scene"]["decoded"].as_u64().unwrap();
+    assert!((100..=102).contains(&frames), "{frames}");
+    assert_eq!(channels["/robot_description"]["decoded"], 1);
+    assert_eq!(
+        report["scene_entities"],
+        serde_json::json!(["arm", "closest/person1", "obstacles", "person/person1"])
+    );
+    // a cylinder per arm capsule (the spheres cap them)
+    assert_eq!(
+        report["arm_cylinders"].as_u64().unwrap() as usize,
+        twin_model::RobotCapsules::panda().len()
+    );
+    let children: Vec<String> = serde_json::from_value(report["tf_children"].clone()).unwrap();
+    assert_eq!(
+        children,
+        (1..=8)
+            .map(|i| format!("panda_link{i}"))
+            .collect::<Vec<_>>()
+    );
+    assert!(report["urdf_links"].as_u64().unwrap() >= 8);
     // field values as Python decoded them, against ours
     let states = &keys["twin/robot/state"];
     let AnyMessage::RobotState(last) = states.last().unwrap() else {
@@ -256,4 +301,140 @@ fn replay_into_a_controller_in_lockstep_reproduces_the_recorded_commands_bit_for
         stats.published["replayed/robot/state"] as usize,
         keys["twin/robot/state"].len()
     );
+}
+
+#[test]
+fn the_live_foxglove_server_advertises_the_channels_and_streams_them() {
+    let Ok(python) = std::env::var("TWIN_PYTHON") else {
+        println!(
+            "SKIPPED: TWIN_PYTHON is not set (.ci/run sets it to a venv with `websockets`, \
+             `mcap-ros2-support` and `mcap-protobuf-support`)"
+        );
+        return;
+    };
+    let _turn = real_time_turn();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let addr = format!("127.0.0.1:{port}");
+    // the default run (the person beside the arm) in real time, served live
+    let _run = Proc(
+        Command::new(TWIN)
+            .args(["run", "--quiet", "--cycles", "30000", "--foxglove", &addr])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let script = format!(
+        "{}/../tests/python/foxglove_client.py",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let o = Command::new(python)
+        .arg(script)
+        .arg(format!("ws://{addr}"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let advertised: Vec<String> = serde_json::from_value(r["advertised"].clone()).unwrap();
+    for topic in [
+        "/tf",
+        "/scene",
+        "/ee_path",
+        "/robot_description",
+        "/twin/robot/state",
+        "/twin/robot/command",
+        "/twin/controller/diagnostics",
+        "/twin/human/capsules/person1",
+    ] {
+        assert!(
+            advertised.iter().any(|t| t == topic),
+            "{topic}: {advertised:?}"
+        );
+    }
+    assert_eq!(r["schemas"]["/scene"], "foxglove.SceneUpdate");
+    assert_eq!(
+        r["schemas"]["/twin/robot/state"],
+        "twin_msgs/msg/RobotState"
+    );
+    for topic in ["/tf", "/scene", "/twin/robot/state"] {
+        assert!(r["counts"][topic].as_u64().unwrap() >= 5, "{topic}");
+    }
+    assert_eq!(
+        r["scene_entities"],
+        serde_json::json!(["arm", "closest/person1", "obstacles", "person/person1"])
+    );
+    assert_eq!(r["state_names"][6], "panda_joint7");
+    assert_eq!(r["tf_children"][7], "panda_link8");
+}
+
+#[test]
+fn the_shipped_foxglove_layout_names_only_channels_a_recording_has() {
+    let path = format!(
+        "{}/../data/foxglove/twin-layout.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let layout: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let out = tmp("layout.mcap");
+    record_run("human-path-nsbm.toml", 200, &out);
+    let bytes = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let topics: Vec<&str> = summary
+        .channels
+        .values()
+        .map(|c| c.topic.as_str())
+        .collect();
+    let configs = layout["configById"].as_object().unwrap();
+    let mut named = Vec::new();
+    for c in configs.values() {
+        if let Some(t) = c["topics"].as_object() {
+            named.extend(t.keys().cloned());
+        }
+        for p in c["paths"].as_array().into_iter().flatten() {
+            named.push(
+                p["value"]
+                    .as_str()
+                    .unwrap()
+                    .split('.')
+                    .next()
+                    .unwrap()
+                    .to_string(),
+            );
+        }
+        if let Some(t) = c["topicPath"].as_str() {
+            named.push(t.to_string());
+        }
+    }
+    assert!(named.len() > 5);
+    for t in &named {
+        assert!(
+            topics.contains(&t.as_str()),
+            "the layout names {t}, not in {topics:?}"
+        );
+    }
+    // every panel in the tree is configured
+    fn leaves(v: &serde_json::Value, out: &mut Vec<String>) {
+        match v {
+            serde_json::Value::String(s) => out.push(s.clone()),
+            other => {
+                leaves(&other["first"], out);
+                leaves(&other["second"], out);
+            }
+        }
+    }
+    let mut panels = Vec::new();
+    leaves(&layout["layout"], &mut panels);
+    for p in &panels {
+        assert!(configs.contains_key(p), "{p}");
+    }
+    assert_eq!(panels.len(), configs.len());
 }

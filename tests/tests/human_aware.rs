@@ -28,6 +28,7 @@ fn options(scenario: Option<PathBuf>, cycles: Option<usize>) -> RunOptions {
         people: None,
         method: None,
         record: None,
+        foxglove: None,
     }
 }
 

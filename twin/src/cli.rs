@@ -55,6 +55,10 @@ pub struct RunArgs {
     /// Record every message of the run into this MCAP file (ROS 2 CDR, ros2msg schemas).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// Serve the run live to the Foxglove app (WebSocket) at HOST:PORT.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1,
+          default_missing_value = bridges::viz::DEFAULT_ADDR)]
+    pub foxglove: Option<String>,
 }
 
 impl RunArgs {
@@ -82,6 +86,7 @@ impl RunArgs {
             people,
             method: self.method,
             record: self.record.clone(),
+            foxglove: self.foxglove.clone(),
         })
     }
 }
@@ -153,6 +158,7 @@ impl CompareArgs {
             people: people_args(&self.human, &self.human_at)?,
             method: None,
             record: None,
+            foxglove: None,
         };
         Ok((opts, crate::compare::parse_methods(&self.methods)?))
     }

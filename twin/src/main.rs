@@ -113,6 +113,12 @@ enum Command {
         #[command(flatten)]
         args: record_cmd::ReplayArgs,
     },
+    /// Serve a running twin live to the Foxglove app (WebSocket): the arm, the people, the
+    /// obstacles, the closest pair and every message of the contract.
+    Viz {
+        #[command(flatten)]
+        args: record_cmd::VizArgs,
+    },
     /// Scenarios: the controller against a moving obstacle on an ideal arm.
     Scenario {
         #[command(subcommand)]
@@ -225,6 +231,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Record { args } => record_cmd::record(&args, &STOP)?,
         Command::Replay { args } => record_cmd::replay(&args, &STOP)?,
+        Command::Viz { args } => record_cmd::viz(&args, &STOP)?,
         Command::Echo {
             key_expr,
             zenoh,

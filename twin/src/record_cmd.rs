@@ -132,3 +132,49 @@ pub fn replay(args: &ReplayArgs, stop: &AtomicBool) -> Result<()> {
     }
     Ok(())
 }
+
+/// `twin viz`: the live Foxglove view of a running twin.
+#[derive(Debug, Clone, clap::Args)]
+pub struct VizArgs {
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+    /// Where the Foxglove app connects (WebSocket), HOST:PORT.
+    #[arg(long, default_value = bridges::viz::DEFAULT_ADDR)]
+    pub foxglove: String,
+    /// Rate of the scene channels (Hz of the twin's clock).
+    #[arg(long, default_value_t = bridges::scene::DEFAULT_HZ)]
+    pub hz: f64,
+    /// Stop after this many seconds (default: at Ctrl-C).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+}
+
+pub fn viz(args: &VizArgs, stop: &AtomicBool) -> Result<()> {
+    let session = args.zenoh.open(Role::Connector)?;
+    let mut cfg = bridges::viz::VizConfig::new(args.zenoh.prefix()?);
+    cfg.addr = args.foxglove.clone();
+    cfg.hz = args.hz;
+    let viz = bridges::viz::Viz::start(&session, &cfg)?;
+    let host = args
+        .foxglove
+        .rsplit_once(':')
+        .map_or("127.0.0.1", |(h, _)| h);
+    // the port on a line of its own, for scripts that asked for port 0
+    println!("ws://{host}:{}", viz.port());
+    eprintln!(
+        "Foxglove: open ws://{host}:{} in the Foxglove app; Ctrl-C to stop",
+        viz.port()
+    );
+    let until = args
+        .duration_s
+        .map(|s| Instant::now() + Duration::from_secs_f64(s.clamp(0.0, 1e7)));
+    while !stop.load(Ordering::Relaxed) && until.is_none_or(|u| Instant::now() < u) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let dropped = viz.dropped();
+    viz.stop();
+    if dropped > 0 {
+        eprintln!("the view dropped {dropped} samples (its queue was full)");
+    }
+    Ok(())
+}

@@ -42,6 +42,8 @@ pub struct RunOptions {
     pub method: Option<Method>,
     /// Record every message of the run into this MCAP file.
     pub record: Option<PathBuf>,
+    /// Serve the run live to the Foxglove app at this `HOST:PORT`.
+    pub foxglove: Option<String>,
 }
 
 /// The shipped person's suit recording, embedded for the default run (no file needed).
@@ -171,6 +173,7 @@ pub fn run(
             let session =
                 open(config_with(&opts.listen, &[])?).context("opening the shared session")?;
             let recording = start_recording(&session, opts, &scenario)?;
+            let _viz = start_viz(&session, opts)?;
             let sessions = vec![session.clone(); people.len()];
             let trackers = Trackers::new(&people, recordings, sessions);
             let r = in_process(
@@ -194,6 +197,7 @@ pub fn run(
                 );
             }
             let recording = start_recording(&twin, opts, &scenario)?;
+            let _viz = start_viz(&twin, opts)?;
             let trackers = Trackers::new(&people, recordings, sessions);
             let r = in_process(
                 &twin, &ctl, scenario, &sim_cfg, opts, trackers, progress, stop,
@@ -201,6 +205,10 @@ pub fn run(
             finish_recording(recording)?;
             r
         }
+        Setting::Split if opts.foxglove.is_some() => bail!(
+            "--foxglove serves the run's own session: with --split, run `twin viz \
+             --connect ENDPOINT` beside the run (it joins the run's --listen endpoint)"
+        ),
         Setting::Split if opts.record.is_some() => bail!(
             "--record records on the run's own session: with --split, run `twin record \
              --connect ENDPOINT` beside the run (it joins the run's --listen endpoint)"
@@ -233,6 +241,25 @@ fn start_recording(
     let r = bridges::Recording::start(session, cfg)
         .with_context(|| format!("recording into {}", out.display()))?;
     Ok(Some(r))
+}
+
+/// Starts the live Foxglove view on `session` when asked, and says where it listens.
+fn start_viz(
+    session: &twin_bus::zenoh::Session,
+    opts: &RunOptions,
+) -> Result<Option<bridges::viz::Viz>> {
+    let Some(addr) = &opts.foxglove else {
+        return Ok(None);
+    };
+    let mut cfg = bridges::viz::VizConfig::new(opts.prefix.clone());
+    cfg.addr = addr.clone();
+    let viz = bridges::viz::Viz::start(session, &cfg)?;
+    let host = addr.rsplit_once(':').map_or("127.0.0.1", |(h, _)| h);
+    eprintln!(
+        "Foxglove: open ws://{host}:{} in the Foxglove app",
+        viz.port()
+    );
+    Ok(Some(viz))
 }
 
 /// Ends a run's recording and says what it holds.

@@ -17,7 +17,7 @@
 #![allow(clippy::needless_range_loop)]
 
 mod bounds;
-mod capsules;
+pub mod capsules;
 mod error;
 mod kinematics;
 mod limits;

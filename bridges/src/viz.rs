@@ -1,0 +1,210 @@
+//! The live view: a node that joins a running twin over zenoh and serves it to the Foxglove
+//! app with the Foxglove SDK's WebSocket server. It serves the same channels a recording
+//! carries: every message of the contract as it travels (ROS 2 CDR, `ros2msg` schemas) and
+//! Foxglove's own (`/tf`, `/scene`, `/ee_path`, `/robot_description`).
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, RecvTimeoutError};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use foxglove::messages::{FrameTransforms, PosesInFrame, SceneUpdate};
+use foxglove::{Channel, Context, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
+use twin_bus::zenoh::{Session, Wait};
+use twin_protocol::{parse_schema, ros2, AnyMessage, Prefix};
+
+use crate::scene::{
+    ros2_string, Scene, PATH_TOPIC, ROS2_STRING, SCENE_TOPIC, TF_TOPIC, URDF, URDF_TOPIC,
+};
+use crate::RecordError;
+
+/// The Foxglove app's default address.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
+
+/// A live view's options.
+#[derive(Debug, Clone)]
+pub struct VizConfig {
+    pub prefix: Prefix,
+    /// `HOST:PORT` to serve on (port 0: any free port).
+    pub addr: String,
+    /// Rate of the scene channels (Hz of the twin's clock).
+    pub hz: f64,
+}
+
+impl VizConfig {
+    pub fn new(prefix: Prefix) -> Self {
+        VizConfig {
+            prefix,
+            addr: DEFAULT_ADDR.into(),
+            hz: crate::scene::DEFAULT_HZ,
+        }
+    }
+}
+
+/// A running live view; stops on [`Viz::stop`] or drop.
+pub struct Viz {
+    server: Option<WebSocketServerHandle>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    dropped: Arc<AtomicU64>,
+}
+
+struct Sample {
+    key: String,
+    encoding: String,
+    payload: Vec<u8>,
+}
+
+/// Splits `HOST:PORT`.
+fn host_port(addr: &str) -> Result<(String, u16), RecordError> {
+    let bad = || RecordError::Address(addr.to_string());
+    let (host, port) = addr.rsplit_once(':').ok_or_else(bad)?;
+    let port = port.parse().map_err(|_| bad())?;
+    Ok((host.trim_matches(['[', ']']).to_string(), port))
+}
+
+impl Viz {
+    /// Starts the server and subscribes to everything under the prefix.
+    pub fn start(session: &Session, cfg: &VizConfig) -> Result<Self, RecordError> {
+        let (host, port) = host_port(&cfg.addr)?;
+        let ctx = Context::new();
+        let server = WebSocketServer::new()
+            .name("panda-twin")
+            .context(&ctx)
+            .bind(host, port)
+            .start_blocking()
+            .map_err(|e| RecordError::Serve(cfg.addr.clone(), e.to_string()))?;
+        let tf: Channel<FrameTransforms> = ctx.channel_builder(TF_TOPIC).build();
+        let scene_ch: Channel<SceneUpdate> = ctx.channel_builder(SCENE_TOPIC).build();
+        let path: Channel<PosesInFrame> = ctx.channel_builder(PATH_TOPIC).build();
+        let urdf = ctx
+            .channel_builder(URDF_TOPIC)
+            .message_encoding("cdr")
+            .schema(Schema::new(
+                "std_msgs/msg/String",
+                "ros2msg",
+                ROS2_STRING.as_bytes(),
+            ))
+            .build_raw()
+            .map_err(|e| RecordError::Serve(URDF_TOPIC.into(), e.to_string()))?;
+
+        let (tx, rx) = sync_channel::<Sample>(4096);
+        let dropped = Arc::new(AtomicU64::new(0));
+        let key = format!("{}/**", cfg.prefix.as_str());
+        let d2 = dropped.clone();
+        let sub = session
+            .declare_subscriber(key.clone())
+            .callback(move |s| {
+                let sample = Sample {
+                    key: s.key_expr().as_str().to_string(),
+                    encoding: s.encoding().to_string(),
+                    payload: s.payload().to_bytes().into_owned(),
+                };
+                // the view never slows the twin: a full queue drops
+                if tx.try_send(sample).is_err() {
+                    d2.fetch_add(1, Ordering::Relaxed);
+                }
+            })
+            .wait()
+            .map_err(|e| RecordError::Subscribe(key, e.to_string()))?;
+
+        let stop = Arc::new(AtomicBool::new(false));
+        let stop_t = stop.clone();
+        let hz = cfg.hz;
+        let thread = std::thread::Builder::new()
+            .name("twin-viz".into())
+            .spawn(move || {
+                let _sub = sub;
+                let mut scene = Scene::new(hz);
+                let mut raw: HashMap<String, Arc<RawChannel>> = HashMap::new();
+                let description = ros2_string(URDF);
+                let mut last_urdf: Option<Instant> = None;
+                while !stop_t.load(Ordering::Relaxed) {
+                    // the URDF again every second, for clients that join later
+                    if last_urdf.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
+                        urdf.log(&description);
+                        last_urdf = Some(Instant::now());
+                    }
+                    let s = match rx.recv_timeout(Duration::from_millis(100)) {
+                        Ok(s) => s,
+                        Err(RecvTimeoutError::Timeout) => continue,
+                        Err(RecvTimeoutError::Disconnected) => break,
+                    };
+                    let schema = s.encoding.split_once(';').map_or("", |(_, x)| x);
+                    let Ok((name, _)) = parse_schema(schema) else {
+                        continue;
+                    };
+                    if let Some(r2) = ros2::schema_of(name) {
+                        let ch = raw.entry(s.key.clone()).or_insert_with(|| {
+                            ctx.channel_builder(format!("/{}", s.key))
+                                .message_encoding("cdr")
+                                .schema(Schema::new(r2.name, "ros2msg", r2.definition.as_bytes()))
+                                .build_raw()
+                                .expect("a topic of the contract is a valid channel")
+                        });
+                        ch.log(&s.payload);
+                    }
+                    if let Ok(m) = AnyMessage::decode(schema, &s.payload) {
+                        if let Some(f) = scene.on_message(&m) {
+                            tf.log(&f.transforms);
+                            scene_ch.log(&f.scene);
+                            path.log(&f.path);
+                        }
+                    }
+                }
+            })
+            .map_err(|e| RecordError::Serve("twin-viz thread".into(), e.to_string()))?;
+        Ok(Viz {
+            server: Some(server),
+            stop,
+            thread: Some(thread),
+            dropped,
+        })
+    }
+
+    /// The port served on.
+    pub fn port(&self) -> u16 {
+        self.server.as_ref().map_or(0, |s| s.port())
+    }
+
+    /// Samples the view dropped because its queue was full.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    pub fn stop(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        if let Some(s) = self.server.take() {
+            let _ = s.stop();
+        }
+    }
+}
+
+impl Drop for Viz {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn addresses_split_into_host_and_port() {
+        assert_eq!(
+            host_port("127.0.0.1:8765").unwrap(),
+            ("127.0.0.1".into(), 8765)
+        );
+        assert_eq!(host_port("[::1]:0").unwrap(), ("::1".into(), 0));
+        assert!(matches!(host_port("nope"), Err(RecordError::Address(_))));
+    }
+}
