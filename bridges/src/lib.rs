@@ -12,6 +12,7 @@
 //! - [`viz`]: the live view, the Foxglove SDK's WebSocket server.
 
 pub mod node;
+pub mod plot;
 pub mod record;
 pub mod repair;
 pub mod replay;

@@ -11,6 +11,7 @@ mod human;
 mod lifecycle;
 mod lockstep;
 mod network;
+mod plot;
 mod record;
 
 pub(crate) use std::io::Write;

@@ -119,6 +119,12 @@ enum Command {
         #[command(flatten)]
         args: record_cmd::VizArgs,
     },
+    /// Thesis-style figures (PNG and SVG) of a run report, a recording or a compare.json:
+    /// joints against their bounds, distance and activation, gain or coefficients, drift.
+    Plot {
+        #[command(flatten)]
+        args: record_cmd::PlotArgs,
+    },
     /// Scenarios: the controller against a moving obstacle on an ideal arm.
     Scenario {
         #[command(subcommand)]
@@ -232,6 +238,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Record { args } => record_cmd::record(&args, &STOP)?,
         Command::Replay { args } => record_cmd::replay(&args, &STOP)?,
         Command::Viz { args } => record_cmd::viz(&args, &STOP)?,
+        Command::Plot { args } => record_cmd::plot(&args)?,
         Command::Echo {
             key_expr,
             zenoh,

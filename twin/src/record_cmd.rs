@@ -178,3 +178,21 @@ pub fn viz(args: &VizArgs, stop: &AtomicBool) -> Result<()> {
     }
     Ok(())
 }
+
+/// `twin plot`: thesis-style figures of a run report, a recording or a `twin compare` output.
+#[derive(Debug, Clone, clap::Args)]
+pub struct PlotArgs {
+    /// A run report (`twin run --report`), a recording (.mcap) or a `compare.json`.
+    pub input: PathBuf,
+    /// Folder for the PNG and SVG files.
+    #[arg(long, default_value = "plots")]
+    pub out: PathBuf,
+}
+
+pub fn plot(args: &PlotArgs) -> Result<()> {
+    let files = bridges::plot::plot_file(&args.input, &args.out)?;
+    for f in files {
+        println!("{}", f.display());
+    }
+    Ok(())
+}

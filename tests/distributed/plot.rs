@@ -1,0 +1,106 @@
+//! `twin plot` through the binary on each of its inputs: a run report, a recording and a
+//! `twin compare` output, as PNG (checked by its header) and SVG (by its text); bad input
+//! named in the error.
+
+use super::*;
+
+fn twin(args: &[&str]) -> std::process::Output {
+    Command::new(TWIN).args(args).output().unwrap()
+}
+
+fn png_size(path: &Path) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap();
+    assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{}", path.display());
+    let be = |i: usize| u32::from_be_bytes(b[i..i + 4].try_into().unwrap());
+    (be(16), be(20))
+}
+
+fn scenario(name: &str) -> String {
+    format!("{}/../data/scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn a_report_a_recording_and_a_comparison_are_drawn() {
+    let report = tmp("plot-report.json");
+    let mcap = tmp("plot-run.mcap");
+    let o = twin(&[
+        "run",
+        &scenario("plane-ogpm.toml"),
+        "--lockstep",
+        "--quiet",
+        "--report",
+        report.to_str().unwrap(),
+        "--record",
+        mcap.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    for (input, dir) in [(&report, "plots-report"), (&mcap, "plots-mcap")] {
+        let out = tmp(dir);
+        let o = twin(&[
+            "plot",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(png_size(&out.join("joints.png")), (1600, 2000));
+        assert_eq!(png_size(&out.join("overview.png")), (1400, 1200));
+        let svg = std::fs::read_to_string(out.join("joints.svg")).unwrap();
+        // every joint's four panels, captioned, with their bounds dashed
+        for j in 1..=7 {
+            for d in ["q", "dq", "ddq", "dddq"] {
+                assert!(svg.contains(&format!("\n{d}{j} (rad")), "{d}{j}");
+            }
+        }
+        // a series in each of the 28 panels
+        assert!(svg.matches("<polyline").count() >= 28);
+        let overview = std::fs::read_to_string(out.join("overview.svg")).unwrap();
+        assert!(overview.contains("null-space activation s"));
+        assert!(overview.contains("OGPM gain k"));
+    }
+
+    let cmp = tmp("plot-compare");
+    let o = twin(&[
+        "compare",
+        "--cycles",
+        "1500",
+        "--methods",
+        "none,ogpm,nsbm",
+        "--quiet",
+        "--out",
+        cmp.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = tmp("plots-compare");
+    let o = twin(&[
+        "plot",
+        cmp.join("compare.json").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(png_size(&out.join("compare.png")), (1500, 900));
+    let svg = std::fs::read_to_string(out.join("compare.svg")).unwrap();
+    assert!(svg.contains("\nminimum robot-human distance (cm)\n"));
+    // each method named over its bar with its figure
+    for method in ["none", "ogpm", "nsbm"] {
+        assert!(svg.contains(&format!("\n{method} ")), "{method}");
+    }
+}
+
+#[test]
+fn input_that_is_neither_a_report_nor_a_recording_is_named() {
+    let bad = tmp("not-a-report.json");
+    std::fs::write(&bad, "{\"hello\": 1}").unwrap();
+    let o = twin(&[
+        "plot",
+        bad.to_str().unwrap(),
+        "--out",
+        tmp("nothing").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("not-a-report.json"), "{err}");
+    assert!(err.contains("not a run report nor a compare.json"), "{err}");
+}
