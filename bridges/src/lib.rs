@@ -16,6 +16,7 @@ pub mod plot;
 pub mod record;
 pub mod repair;
 pub mod replay;
+pub mod ros2;
 pub mod scene;
 pub mod viz;
 

@@ -13,6 +13,7 @@ mod lockstep;
 mod network;
 mod plot;
 mod record;
+mod ros2;
 
 pub(crate) use std::io::Write;
 pub(crate) use std::path::{Path, PathBuf};

@@ -147,6 +147,7 @@ fn the_pure_cores_allocate_nothing_per_cycle_and_the_shells_little() {
         method: None,
         record: None,
         foxglove: None,
+        ros2: None,
     };
     let marks = std::sync::Mutex::new((0u64, 0u64));
     let progress = |k: usize, _n: usize| {

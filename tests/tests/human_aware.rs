@@ -29,6 +29,7 @@ fn options(scenario: Option<PathBuf>, cycles: Option<usize>) -> RunOptions {
         method: None,
         record: None,
         foxglove: None,
+        ros2: None,
     }
 }
 

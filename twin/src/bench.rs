@@ -151,6 +151,7 @@ pub fn loop_vs_ping_pong(cycles: usize, exe: Option<PathBuf>) -> Result<Vec<Row>
             method: None,
             record: None,
             foxglove: None,
+            ros2: None,
         };
         let r = crate::run::run(&opts, |_, _| {}, &std::sync::atomic::AtomicBool::new(false))?;
         Ok((r.loop_latency_us, r.loop_transport_us))

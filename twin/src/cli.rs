@@ -59,6 +59,10 @@ pub struct RunArgs {
     #[arg(long, value_name = "HOST:PORT", num_args = 0..=1,
           default_missing_value = bridges::viz::DEFAULT_ADDR)]
     pub foxglove: Option<String>,
+    /// Also publish /joint_states and /wrench for ROS 2 nodes on rmw_zenoh, on this
+    /// ROS_DOMAIN_ID (default 0).
+    #[arg(long, value_name = "DOMAIN_ID", num_args = 0..=1, default_missing_value = "0")]
+    pub ros2: Option<u32>,
 }
 
 impl RunArgs {
@@ -87,6 +91,7 @@ impl RunArgs {
             method: self.method,
             record: self.record.clone(),
             foxglove: self.foxglove.clone(),
+            ros2: self.ros2,
         })
     }
 }
@@ -159,6 +164,7 @@ impl CompareArgs {
             method: None,
             record: None,
             foxglove: None,
+            ros2: None,
         };
         Ok((opts, crate::compare::parse_methods(&self.methods)?))
     }

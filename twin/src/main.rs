@@ -125,6 +125,13 @@ enum Command {
         #[command(flatten)]
         args: record_cmd::PlotArgs,
     },
+    /// Publish a running twin's robot state and wrench as ROS 2 /joint_states
+    /// (sensor_msgs/msg/JointState) and /wrench (geometry_msgs/msg/WrenchStamped) on
+    /// rmw_zenoh's key layout, with its attachment and liveliness tokens.
+    Ros2 {
+        #[command(flatten)]
+        args: record_cmd::Ros2Args,
+    },
     /// Scenarios: the controller against a moving obstacle on an ideal arm.
     Scenario {
         #[command(subcommand)]
@@ -239,6 +246,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Replay { args } => record_cmd::replay(&args, &STOP)?,
         Command::Viz { args } => record_cmd::viz(&args, &STOP)?,
         Command::Plot { args } => record_cmd::plot(&args)?,
+        Command::Ros2 { args } => record_cmd::ros2(&args, &STOP)?,
         Command::Echo {
             key_expr,
             zenoh,

@@ -196,3 +196,37 @@ pub fn plot(args: &PlotArgs) -> Result<()> {
     }
     Ok(())
 }
+
+/// `twin ros2`: a running twin's state and wrench as ROS 2 topics on rmw_zenoh.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Ros2Args {
+    #[command(flatten)]
+    pub zenoh: ZenohArgs,
+    /// ROS_DOMAIN_ID.
+    #[arg(long, default_value_t = 0)]
+    pub domain_id: u32,
+    /// The ROS 2 node name the topics appear under.
+    #[arg(long, default_value = "panda_twin")]
+    pub node_name: String,
+    /// Stop after this many seconds (default: at Ctrl-C).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+}
+
+pub fn ros2(args: &Ros2Args, stop: &AtomicBool) -> Result<()> {
+    let session = args.zenoh.open(Role::Connector)?;
+    let mut cfg = bridges::ros2::Ros2Config::new(args.zenoh.prefix()?);
+    cfg.domain_id = args.domain_id;
+    cfg.node_name = args.node_name.clone();
+    let bridge = bridges::ros2::Ros2Bridge::start(&session, &cfg)?;
+    for k in bridge.keys() {
+        eprintln!("publishing {k}");
+    }
+    let until = args
+        .duration_s
+        .map(|s| Instant::now() + Duration::from_secs_f64(s.clamp(0.0, 1e7)));
+    while !stop.load(Ordering::Relaxed) && until.is_none_or(|u| Instant::now() < u) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Ok(())
+}

@@ -44,6 +44,8 @@ pub struct RunOptions {
     pub record: Option<PathBuf>,
     /// Serve the run live to the Foxglove app at this `HOST:PORT`.
     pub foxglove: Option<String>,
+    /// Publish `/joint_states` and `/wrench` for ROS 2 (rmw_zenoh) on this domain.
+    pub ros2: Option<u32>,
 }
 
 /// The shipped person's suit recording, embedded for the default run (no file needed).
@@ -174,6 +176,7 @@ pub fn run(
                 open(config_with(&opts.listen, &[])?).context("opening the shared session")?;
             let recording = start_recording(&session, opts, &scenario)?;
             let _viz = start_viz(&session, opts)?;
+            let _ros2 = start_ros2(&session, opts)?;
             let sessions = vec![session.clone(); people.len()];
             let trackers = Trackers::new(&people, recordings, sessions);
             let r = in_process(
@@ -198,6 +201,7 @@ pub fn run(
             }
             let recording = start_recording(&twin, opts, &scenario)?;
             let _viz = start_viz(&twin, opts)?;
+            let _ros2 = start_ros2(&twin, opts)?;
             let trackers = Trackers::new(&people, recordings, sessions);
             let r = in_process(
                 &twin, &ctl, scenario, &sim_cfg, opts, trackers, progress, stop,
@@ -205,6 +209,10 @@ pub fn run(
             finish_recording(recording)?;
             r
         }
+        Setting::Split if opts.ros2.is_some() => bail!(
+            "--ros2 bridges the run's own session: with --split, run `twin ros2 \
+             --connect ENDPOINT` beside the run (it joins the run's --listen endpoint)"
+        ),
         Setting::Split if opts.foxglove.is_some() => bail!(
             "--foxglove serves the run's own session: with --split, run `twin viz \
              --connect ENDPOINT` beside the run (it joins the run's --listen endpoint)"
@@ -260,6 +268,21 @@ fn start_viz(
         viz.port()
     );
     Ok(Some(viz))
+}
+
+/// Starts the ROS 2 bridge on `session` when asked.
+fn start_ros2(
+    session: &twin_bus::zenoh::Session,
+    opts: &RunOptions,
+) -> Result<Option<bridges::ros2::Ros2Bridge>> {
+    let Some(domain) = opts.ros2 else {
+        return Ok(None);
+    };
+    let mut cfg = bridges::ros2::Ros2Config::new(opts.prefix.clone());
+    cfg.domain_id = domain;
+    let b = bridges::ros2::Ros2Bridge::start(session, &cfg)?;
+    eprintln!("ROS 2 (rmw_zenoh, domain {domain}): /joint_states, /wrench");
+    Ok(Some(b))
 }
 
 /// Ends a run's recording and says what it holds.

@@ -1,0 +1,84 @@
+"""What a ROS 2 node on rmw_zenoh would do, with `eclipse-zenoh` and `rosbags` only: find the
+twin's publishers in the liveliness graph, subscribe to `<domain>/joint_states/**` and
+`<domain>/wrench/**`, and check every sample: the key's type name and RIHS01 hash against
+`rosbags`' own, the payload decoded by rosbags' CDR and re-serialised by it byte for byte,
+and the attachment (sequence number, source timestamp, GID). Prints one JSON object.
+
+Usage: python ros2_subscriber.py ENDPOINT DOMAIN_ID COUNT
+"""
+import json
+import struct
+import sys
+import threading
+import time
+
+import zenoh
+from rosbags.typesys import Stores, get_typestore
+
+ENDPOINT, DOMAIN, COUNT = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+TYPES = {"joint_states": "sensor_msgs/msg/JointState", "wrench": "geometry_msgs/msg/WrenchStamped"}
+store = get_typestore(Stores.ROS2_JAZZY)
+
+
+def dds(name):
+    pkg, kind, t = name.split("/")
+    return f"{pkg}::{kind}::dds_::{t}_"
+
+
+conf = zenoh.Config()
+conf.insert_json5("connect/endpoints", json.dumps([ENDPOINT]))
+conf.insert_json5("scouting/multicast/enabled", "false")
+lock = threading.Lock()
+seen = {t: [] for t in TYPES}
+errors = []
+done = threading.Event()
+
+
+def on_sample(sample):
+    key = str(sample.key_expr)
+    try:
+        domain, topic, type_name, type_hash = key.split("/")
+        name = TYPES[topic]
+        assert int(domain) == DOMAIN, key
+        assert type_name == dds(name), key
+        assert type_hash == store.hash_rihs01(name), (type_hash, store.hash_rihs01(name))
+        payload = bytes(sample.payload.to_bytes())
+        msg = store.deserialize_cdr(payload, name)
+        again = bytes(store.serialize_cdr(msg, name))
+        assert again == payload, "rosbags serialises the same message to other bytes"
+        att = bytes(sample.attachment.to_bytes())
+        seq, ts = struct.unpack_from("<qq", att, 0)
+        assert att[16] == 16 and len(att) == 33, att.hex()
+        entry = {"seq": seq, "ts": ts, "gid": att[17:].hex()}
+        if topic == "joint_states":
+            entry["names"] = list(msg.name)
+            entry["position"] = [float(x) for x in msg.position]
+            entry["frame_id"] = msg.header.frame_id
+        else:
+            entry["force"] = [msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z]
+            entry["frame_id"] = msg.header.frame_id
+        with lock:
+            seen[topic].append(entry)
+            if all(len(v) >= COUNT for v in seen.values()):
+                done.set()
+    except Exception as e:  # reported, not swallowed
+        with lock:
+            errors.append(f"{key}: {e!r}")
+            done.set()
+
+
+deadline = time.time() + 30
+with zenoh.open(conf) as session:
+    subs = [session.declare_subscriber(f"{DOMAIN}/{t}/**", on_sample) for t in TYPES]
+    done.wait(max(0.0, deadline - time.time()))
+    tokens = [str(r.ok.key_expr) for r in session.liveliness().get(f"@ros2_lv/{DOMAIN}/**", timeout=5.0) if r.ok]
+    for s in subs:
+        s.undeclare()
+
+print(json.dumps({
+    "errors": errors,
+    "counts": {t: len(v) for t, v in seen.items()},
+    "first": {t: (v[0] if v else None) for t, v in seen.items()},
+    "seqs": {t: [e["seq"] for e in v] for t, v in seen.items()},
+    "tokens": tokens,
+}))
