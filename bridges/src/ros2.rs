@@ -309,7 +309,7 @@ impl Ros2Bridge {
         }
 
         enum In {
-            State(RobotState),
+            State(Box<RobotState>),
             Wrench(Wrench),
         }
         let (tx, rx) = sync_channel::<In>(1024);
@@ -321,7 +321,7 @@ impl Ros2Bridge {
                 .declare_subscriber(state_key.clone())
                 .callback(move |s| {
                     if let Ok(m) = decode::<RobotState>(None, &s.payload().to_bytes()) {
-                        let _ = t2.try_send(In::State(m));
+                        let _ = t2.try_send(In::State(Box::new(m)));
                     }
                 })
                 .wait()
