@@ -84,6 +84,21 @@ fn now_ns() -> u64 {
         .map_or(0, |d| d.as_nanos() as u64)
 }
 
+/// CPU time of the calling thread (s).
+pub fn thread_cpu_s() -> f64 {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `t` is a valid timespec for the call to write into.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    if rc == 0 {
+        t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+    } else {
+        f64::NAN
+    }
+}
+
 /// Adds the Foxglove frame a message completes, if any.
 fn draw<W: std::io::Write + std::io::Seek>(
     recorder: &mut Recorder<W>,
@@ -203,6 +218,9 @@ impl Recording {
                 }
                 recorder.add_dropped(dropped.load(Ordering::Relaxed));
                 let mut extra = BTreeMap::new();
+                // what the recording cost this thread (the callbacks' copies are the
+                // publishers' threads' and not in it)
+                extra.insert("recorder_cpu_s".into(), format!("{:.6}", thread_cpu_s()));
                 extra.insert("prefix".into(), cfg.prefix.as_str().to_string());
                 extra.insert("key_exprs".into(), cfg.key_exprs().join(","));
                 recorder.finish(&extra)

@@ -271,7 +271,10 @@ impl<W: Write + Seek> Recorder<W> {
         use crate::scene::{PATH_TOPIC, SCENE_TOPIC, TF_TOPIC};
         self.write_foxglove(TF_TOPIC, &f.transforms, f.time_ns)?;
         self.write_foxglove(SCENE_TOPIC, &f.scene, f.time_ns)?;
-        self.write_foxglove(PATH_TOPIC, &f.path, f.time_ns)
+        match &f.path {
+            Some(p) => self.write_foxglove(PATH_TOPIC, p, f.time_ns),
+            None => Ok(()),
+        }
     }
 
     /// Records the arm's URDF on `/robot_description` (`std_msgs/msg/String`, ROS 2 CDR),
@@ -346,4 +349,14 @@ mod tests {
         assert_eq!(k.out_of_order, 1);
         assert_eq!((k.first_seq, k.last_seq), (Some(5), Some(4)));
     }
+}
+
+/// The recorder's metadata (`twin.recording`) of a finished file, if it has one.
+pub fn read_metadata(bytes: &[u8]) -> Option<BTreeMap<String, String>> {
+    let summary = mcap::Summary::read(bytes).ok()??;
+    let index = summary
+        .metadata_indexes
+        .iter()
+        .find(|i| i.name == METADATA_NAME)?;
+    mcap::read::metadata(bytes, index).ok().map(|m| m.metadata)
 }

@@ -25,8 +25,12 @@ pub const TF_TOPIC: &str = "/tf";
 pub const SCENE_TOPIC: &str = "/scene";
 pub const PATH_TOPIC: &str = "/ee_path";
 pub const URDF_TOPIC: &str = "/robot_description";
-/// The end-effector path keeps this many poses (at 50 Hz, the last 40 s).
-pub const PATH_POSES: usize = 2000;
+/// The end-effector path keeps this many poses, one every [`PATH_EVERY`] frames (at 50 Hz,
+/// a pose every 0.1 s and the last minute).
+pub const PATH_POSES: usize = 600;
+/// Frames between two poses of the path, and between two path messages: the whole path
+/// goes out each time, so every frame would be most of a recording's bytes.
+pub const PATH_EVERY: u64 = 5;
 /// Default rate of the Foxglove channels (Hz of the twin's clock).
 pub const DEFAULT_HZ: f64 = 50.0;
 
@@ -41,7 +45,8 @@ pub struct Frame {
     pub time_ns: u64,
     pub transforms: FrameTransforms,
     pub scene: SceneUpdate,
-    pub path: PosesInFrame,
+    /// Every [`PATH_EVERY`]th frame.
+    pub path: Option<PosesInFrame>,
 }
 
 /// The scene's state between messages: the world and the people last seen, the path so far.
@@ -53,6 +58,7 @@ pub struct Scene {
     path: VecDeque<Pose>,
     period_s: f64,
     last: Option<f64>,
+    frames: u64,
 }
 
 fn stamp_ns(s: &Stamp) -> u64 {
@@ -153,6 +159,7 @@ impl Scene {
                 0.0
             },
             last: None,
+            frames: 0,
         }
     }
 
@@ -272,18 +279,22 @@ impl Scene {
             }
         }
 
-        let flange = kin.frame(Link::Flange);
-        let rot = UnitQuaternion::from_rotation_matrix(&flange.rotation);
-        if self.path.len() == PATH_POSES {
-            self.path.pop_front();
+        let mut path = None;
+        if self.frames.is_multiple_of(PATH_EVERY) {
+            let flange = kin.frame(Link::Flange);
+            let rot = UnitQuaternion::from_rotation_matrix(&flange.rotation);
+            if self.path.len() == PATH_POSES {
+                self.path.pop_front();
+            }
+            self.path
+                .push_back(pose(&flange.translation.vector, &rot).unwrap_or_default());
+            path = Some(PosesInFrame {
+                timestamp: ts,
+                frame_id: BASE_FRAME.into(),
+                poses: self.path.iter().cloned().collect(),
+            });
         }
-        self.path
-            .push_back(pose(&flange.translation.vector, &rot).unwrap_or_default());
-        let path = PosesInFrame {
-            timestamp: ts,
-            frame_id: BASE_FRAME.into(),
-            poses: self.path.iter().cloned().collect(),
-        };
+        self.frames += 1;
         Frame {
             time_ns: stamp_ns(&s.stamp),
             transforms,

@@ -149,7 +149,9 @@ impl Viz {
                         if let Some(f) = scene.on_message(&m) {
                             tf.log(&f.transforms);
                             scene_ch.log(&f.scene);
-                            path.log(&f.path);
+                            if let Some(p) = &f.path {
+                                path.log(p);
+                            }
                         }
                     }
                 }

@@ -101,13 +101,19 @@ fn a_60_s_lockstep_run_is_recorded_whole() {
     assert_eq!(count("/twin/robot/state"), states.len());
     assert_eq!(count("/twin/robot/command"), commands.len());
     // Foxglove's channels at 50 Hz of the twin's clock: 60 s, a frame every 20 ms
-    for topic in ["/tf", "/scene", "/ee_path"] {
+    for topic in ["/tf", "/scene"] {
         assert!(
             (3000..=3002).contains(&count(topic)),
             "{topic}: {}",
             count(topic)
         );
     }
+    // the path every fifth frame
+    assert!(
+        (600..=601).contains(&count("/ee_path")),
+        "{}",
+        count("/ee_path")
+    );
     assert_eq!(count("/robot_description"), 1);
     // the scenario rides along
     let attachments: Vec<_> = summary
@@ -552,4 +558,59 @@ fn the_python_notebook_example_plots_a_fresh_recording() {
         })
         .fold(f64::INFINITY, f64::min);
     assert_eq!(r["min_distance_m"].as_f64().unwrap(), min);
+}
+
+#[test]
+fn the_recorder_node_counts_what_its_full_queue_dropped() {
+    let _turn = real_time_turn();
+    let ep = free_loopback_endpoint().unwrap();
+    let _run = Proc(
+        Command::new(TWIN)
+            .args([
+                "run",
+                &scenario("plane-ogpm.toml"),
+                "--quiet",
+                "--cycles",
+                "20000",
+            ])
+            .args(["--listen", &ep])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    // a queue of one sample: the four messages of a cycle arrive together, most are dropped
+    let out = tmp("dropping.mcap");
+    let o = Command::new(TWIN)
+        .args([
+            "record",
+            "--connect",
+            &ep,
+            "--queue",
+            "1",
+            "--duration-s",
+            "2",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    let bytes = std::fs::read(&out).unwrap();
+    let meta = summary_metadata(&bytes);
+    let num = |k: &str| meta[k].parse::<u64>().unwrap();
+    assert!(num("dropped") > 0, "{meta:?}");
+    assert!(
+        stderr.contains(&format!("{} dropped", num("dropped"))),
+        "{stderr}"
+    );
+    // a dropped sample is a hole in its key's sequence, unless it was the last
+    assert!(num("gaps") > 0 && num("gaps") <= num("dropped"), "{meta:?}");
+    // what was kept decodes, in order per key
+    let (keys, cut) = by_key(&bytes);
+    assert_eq!(cut, None);
+    let states = seqs(&keys["twin/robot/state"]);
+    assert!(states.windows(2).all(|w| w[1] > w[0]));
 }

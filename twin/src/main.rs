@@ -152,6 +152,13 @@ enum BenchCommand {
         #[arg(long, default_value_t = 5000)]
         cycles: usize,
     },
+    /// What recording costs: the default run in real time and in lockstep, without and
+    /// with --record, side by side (missed cycles, CPU, the recorder thread's CPU).
+    Record {
+        /// Seconds of real time per run (lockstep runs ten times as many cycles).
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+    },
     /// Echo pings back (the far end of `bench loop`'s separate-process row).
     Pong {
         #[command(flatten)]
@@ -285,6 +292,12 @@ fn run(cli: Cli) -> Result<()> {
                 "{}",
                 twin::bench::table(&rows, twin::bench::state_sized_payload().len())
             );
+        }
+        Command::Bench {
+            command: BenchCommand::Record { seconds },
+        } => {
+            let rows = twin::bench_record::recorder_cost(seconds)?;
+            print!("{}", twin::bench_record::table(&rows));
         }
         Command::Bench {
             command: BenchCommand::Pong { zenoh },
