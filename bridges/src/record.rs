@@ -334,6 +334,16 @@ pub fn topic_of(key: &str) -> String {
     format!("/{key}")
 }
 
+/// The recorder's metadata (`twin.recording`) of a finished file, if it has one.
+pub fn read_metadata(bytes: &[u8]) -> Option<BTreeMap<String, String>> {
+    let summary = mcap::Summary::read(bytes).ok()??;
+    let index = summary
+        .metadata_indexes
+        .iter()
+        .find(|i| i.name == METADATA_NAME)?;
+    mcap::read::metadata(bytes, index).ok().map(|m| m.metadata)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -349,14 +359,4 @@ mod tests {
         assert_eq!(k.out_of_order, 1);
         assert_eq!((k.first_seq, k.last_seq), (Some(5), Some(4)));
     }
-}
-
-/// The recorder's metadata (`twin.recording`) of a finished file, if it has one.
-pub fn read_metadata(bytes: &[u8]) -> Option<BTreeMap<String, String>> {
-    let summary = mcap::Summary::read(bytes).ok()??;
-    let index = summary
-        .metadata_indexes
-        .iter()
-        .find(|i| i.name == METADATA_NAME)?;
-    mcap::read::metadata(bytes, index).ok().map(|m| m.metadata)
 }
