@@ -614,3 +614,61 @@ fn the_recorder_node_counts_what_its_full_queue_dropped() {
     let states = seqs(&keys["twin/robot/state"]);
     assert!(states.windows(2).all(|w| w[1] > w[0]));
 }
+
+#[test]
+fn a_recorder_that_waits_for_room_loses_nothing_and_stops_when_asked() {
+    let _turn = real_time_turn();
+    let ep = free_loopback_endpoint().unwrap();
+    let _run = Proc(
+        Command::new(TWIN)
+            .args([
+                "run",
+                &scenario("plane-ogpm.toml"),
+                "--quiet",
+                "--cycles",
+                "20000",
+            ])
+            .args(["--listen", &ep])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    // a queue of one sample, and the callbacks wait for room instead of dropping
+    let out = tmp("blocking.mcap");
+    let mut rec = Proc(
+        Command::new(TWIN)
+            .args([
+                "record",
+                "--connect",
+                &ep,
+                "--queue",
+                "1",
+                "--block-when-full",
+            ])
+            .args(["--duration-s", "1.5", "--out"])
+            .arg(&out)
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = rec.0.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the recorder did not stop"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success());
+    let bytes = std::fs::read(&out).unwrap();
+    let meta = summary_metadata(&bytes);
+    assert_eq!(meta["dropped"], "0", "{meta:?}");
+    let (keys, cut) = by_key(&bytes);
+    assert_eq!(cut, None);
+    assert!(keys["twin/robot/state"].len() > 100);
+}
