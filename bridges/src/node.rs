@@ -71,11 +71,46 @@ impl RecordConfig {
     }
 }
 
-struct Sample {
-    key: String,
-    encoding: String,
-    payload: Vec<u8>,
-    log_time_ns: u64,
+/// A sample as the subscriber callback hands it over: zenoh's own (its payload shared, not
+/// copied, on the publisher's thread) and when it arrived.
+pub(crate) struct Received {
+    pub sample: twin_bus::zenoh::sample::Sample,
+    pub log_time_ns: u64,
+}
+
+impl Received {
+    pub fn now(sample: twin_bus::zenoh::sample::Sample) -> Self {
+        Received {
+            sample,
+            log_time_ns: now_ns(),
+        }
+    }
+
+    pub fn key(&self) -> &str {
+        self.sample.key_expr().as_str()
+    }
+
+    pub fn encoding(&self) -> String {
+        self.sample.encoding().to_string()
+    }
+
+    /// The payload, contiguous (copied only if zenoh delivered it in fragments).
+    pub fn payload(&self) -> std::borrow::Cow<'_, [u8]> {
+        self.sample.payload().to_bytes()
+    }
+
+    /// Writes it into `recorder`, returning it decoded.
+    fn write_to<W: std::io::Write + std::io::Seek>(
+        &self,
+        recorder: &mut Recorder<W>,
+    ) -> Result<Option<twin_protocol::AnyMessage>, RecordError> {
+        recorder.write(
+            self.key(),
+            &self.encoding(),
+            &self.payload(),
+            self.log_time_ns,
+        )
+    }
 }
 
 fn now_ns() -> u64 {
@@ -126,22 +161,17 @@ impl Recording {
     pub fn start(session: &Session, cfg: RecordConfig) -> Result<Self, RecordError> {
         let file = File::create(&cfg.out).map_err(|e| RecordError::Io(cfg.out.clone(), e))?;
         let recorder = Recorder::new(BufWriter::with_capacity(1 << 20, file))?;
-        let (tx, rx) = sync_channel::<Sample>(cfg.queue.max(1));
+        let (tx, rx) = sync_channel::<Received>(cfg.queue.max(1));
         let dropped = Arc::new(AtomicU64::new(0));
         let mut subscribers = Vec::new();
         for key in cfg.key_exprs() {
-            let tx: SyncSender<Sample> = tx.clone();
+            let tx: SyncSender<Received> = tx.clone();
             let dropped = dropped.clone();
             let overflow = cfg.overflow;
             let sub = session
                 .declare_subscriber(key.clone())
                 .callback(move |s| {
-                    let sample = Sample {
-                        key: s.key_expr().as_str().to_string(),
-                        encoding: s.encoding().to_string(),
-                        payload: s.payload().to_bytes().into_owned(),
-                        log_time_ns: now_ns(),
-                    };
+                    let sample = Received::now(s);
                     let lost = match overflow {
                         Overflow::Drop => matches!(tx.try_send(sample), Err(TrySendError::Full(_))),
                         // an error means the recording ended: nothing to keep it for
@@ -194,8 +224,7 @@ impl Recording {
                                     recorder.attach_scenario(&sc.toml, now_ns())?;
                                 }
                             }
-                            let m =
-                                recorder.write(&s.key, &s.encoding, &s.payload, s.log_time_ns)?;
+                            let m = s.write_to(&mut recorder)?;
                             draw(&mut recorder, scene.as_mut(), m)?;
                         }
                         Err(RecvTimeoutError::Timeout) => {}
@@ -209,8 +238,7 @@ impl Recording {
                         // what is queued already is kept
                         drop(subscribers);
                         while let Ok(s) = rx.try_recv() {
-                            let m =
-                                recorder.write(&s.key, &s.encoding, &s.payload, s.log_time_ns)?;
+                            let m = s.write_to(&mut recorder)?;
                             draw(&mut recorder, scene.as_mut(), m)?;
                         }
                         break;

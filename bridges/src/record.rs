@@ -161,28 +161,39 @@ impl<W: Write + Seek> Recorder<W> {
         log_time_ns: u64,
     ) -> Result<Option<AnyMessage>, RecordError> {
         let channel_id = self.channel(key, encoding)?;
-        let schema = encoding.split_once(';').map_or(encoding, |(_, s)| s);
-        let decoded = AnyMessage::decode(schema, payload).ok();
-        let publish_time = decoded.as_ref().map_or(log_time_ns, |m| {
-            let s = m.stamp();
-            (s.sec.max(0) as u64) * 1_000_000_000 + s.nanosec as u64
-        });
+        // `application/cdr;twin.Type/V`: decode reads the schema past the `;`
+        let decoded = AnyMessage::decode(encoding, payload).ok();
+        let publish_time = decoded
+            .as_ref()
+            .map_or(log_time_ns, |m| m.stamp().as_nanos());
         let stats = self.stats.keys.entry(key.to_string()).or_default();
         stats.see(decoded.as_ref().and_then(AnyMessage::seq));
         if decoded.is_none() {
             stats.undecodable += 1;
         }
+        self.put(channel_id, payload, log_time_ns, publish_time)?;
+        Ok(decoded)
+    }
+
+    /// One message on a known channel, numbered in file order.
+    fn put(
+        &mut self,
+        channel_id: u16,
+        data: &[u8],
+        log_time: u64,
+        publish_time: u64,
+    ) -> Result<(), RecordError> {
         self.sequence = self.sequence.wrapping_add(1);
         self.writer.write_to_known_channel(
             &MessageHeader {
                 channel_id,
                 sequence: self.sequence,
-                log_time: log_time_ns,
+                log_time,
                 publish_time,
             },
-            payload,
+            data,
         )?;
-        Ok(decoded)
+        Ok(())
     }
 
     /// The channel of a topic of our own (not a zenoh key), added on first use.
@@ -206,25 +217,6 @@ impl<W: Write + Seek> Recorder<W> {
         Ok(id)
     }
 
-    fn write_own(
-        &mut self,
-        channel_id: u16,
-        data: &[u8],
-        log_time_ns: u64,
-    ) -> Result<(), RecordError> {
-        self.sequence = self.sequence.wrapping_add(1);
-        self.writer.write_to_known_channel(
-            &MessageHeader {
-                channel_id,
-                sequence: self.sequence,
-                log_time: log_time_ns,
-                publish_time: log_time_ns,
-            },
-            data,
-        )?;
-        Ok(())
-    }
-
     /// Records a Foxglove message (protobuf, with the SDK's schema) on `topic`.
     pub fn write_foxglove<T: foxglove::Encode>(
         &mut self,
@@ -246,7 +238,7 @@ impl<W: Write + Seek> Recorder<W> {
         buf.clear();
         msg.encode(&mut buf)
             .map_err(|e| RecordError::Encode(topic.to_string(), e.to_string()))?;
-        let r = self.write_own(id, &buf, log_time_ns);
+        let r = self.put(id, &buf, log_time_ns, log_time_ns);
         self.buf = buf;
         r
     }
@@ -263,7 +255,7 @@ impl<W: Write + Seek> Recorder<W> {
             .as_ref()
             .map(|s| (s.name.as_str(), s.encoding.as_str(), &s.data[..]));
         let id = self.own_channel(&channel.topic, schema, &channel.message_encoding)?;
-        self.write_own(id, data, log_time_ns)
+        self.put(id, data, log_time_ns, log_time_ns)
     }
 
     /// Records one frame of the Foxglove scene.
@@ -286,7 +278,7 @@ impl<W: Write + Seek> Recorder<W> {
             Some(("std_msgs/msg/String", "ros2msg", ROS2_STRING.as_bytes())),
             "cdr",
         )?;
-        self.write_own(id, &ros2_string(URDF), log_time_ns)
+        self.put(id, &ros2_string(URDF), log_time_ns, log_time_ns)
     }
 
     /// Samples lost before they reached the recorder (its queue was full).
@@ -327,6 +319,29 @@ impl<W: Write + Seek> Recorder<W> {
         self.writer.finish()?;
         Ok(self.stats)
     }
+}
+
+/// The zenoh key a recorded channel's messages travelled on (`None` for the channels the
+/// recorder adds of its own: Foxglove's and the URDF).
+pub fn channel_key(c: &mcap::Channel<'_>) -> Option<String> {
+    c.metadata.get(KEY_META).cloned()
+}
+
+/// The zenoh encoding a recorded channel's messages travelled with (`""` if not recorded).
+pub fn channel_encoding(c: &mcap::Channel<'_>) -> String {
+    c.metadata.get(ENCODING_META).cloned().unwrap_or_default()
+}
+
+/// The whole file, checked to be MCAP before anything reads it.
+pub fn read_mcap(path: &std::path::Path) -> Result<Vec<u8>, RecordError> {
+    let bytes = std::fs::read(path).map_err(|e| RecordError::Io(path.into(), e))?;
+    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
+        return Err(RecordError::Unreadable(
+            path.into(),
+            "it does not start with the MCAP magic".into(),
+        ));
+    }
+    Ok(bytes)
 }
 
 /// The MCAP topic of a zenoh key: the key with a leading `/`, as ROS 2 names topics.

@@ -12,7 +12,9 @@ use mcap::read::{LinearReader, Options};
 use mcap::records::Record;
 use mcap::MessageStream;
 
-use crate::record::{RecordStats, Recorder, ENCODING_META, KEY_META, SCENARIO_ATTACHMENT};
+use crate::record::{
+    channel_encoding, channel_key, read_mcap, RecordStats, Recorder, SCENARIO_ATTACHMENT,
+};
 use crate::RecordError;
 
 /// What a repair kept.
@@ -27,13 +29,7 @@ pub struct Repaired {
 /// messages with their channels and schemas, the scenario, and fresh metadata (`repaired`
 /// says what ended the input).
 pub fn repair(input: &Path, output: &Path) -> Result<Repaired, RecordError> {
-    let bytes = std::fs::read(input).map_err(|e| RecordError::Io(input.into(), e))?;
-    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
-        return Err(RecordError::Unreadable(
-            input.into(),
-            "it does not start with the MCAP magic".into(),
-        ));
-    }
+    let bytes = read_mcap(input)?;
     let opts: EnumSet<Options> = Options::IgnoreEndMagic.into();
     let out = File::create(output).map_err(|e| RecordError::Io(output.into(), e))?;
     let mut recorder = Recorder::new(BufWriter::new(out))?;
@@ -53,18 +49,12 @@ pub fn repair(input: &Path, output: &Path) -> Result<Repaired, RecordError> {
     for m in MessageStream::new_with_options(&bytes, opts)? {
         match m {
             Ok(m) => {
-                let Some(key) = m.channel.metadata.get(KEY_META).cloned() else {
+                let Some(key) = channel_key(&m.channel) else {
                     // one of our own channels (Foxglove's, the URDF): copied as it is
                     recorder.copy_own(&m.channel, &m.data, m.log_time)?;
                     continue;
                 };
-                let encoding = m
-                    .channel
-                    .metadata
-                    .get(ENCODING_META)
-                    .cloned()
-                    .unwrap_or_default();
-                recorder.write(&key, &encoding, &m.data, m.log_time)?;
+                recorder.write(&key, &channel_encoding(&m.channel), &m.data, m.log_time)?;
             }
             Err(e) => {
                 cut = Some(e.to_string());

@@ -23,7 +23,7 @@ use twin_protocol::{
     ScenarioReply, Stamp,
 };
 
-use crate::record::{ENCODING_META, KEY_META, SCENARIO_ATTACHMENT};
+use crate::record::{channel_encoding, channel_key, read_mcap, SCENARIO_ATTACHMENT};
 use crate::RecordError;
 
 /// How fast to publish.
@@ -85,13 +85,7 @@ pub fn replay(
     cfg: &ReplayConfig,
     stop: &AtomicBool,
 ) -> Result<ReplayStats, RecordError> {
-    let bytes = std::fs::read(&cfg.file).map_err(|e| RecordError::Io(cfg.file.clone(), e))?;
-    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
-        return Err(RecordError::Unreadable(
-            cfg.file.clone(),
-            "it does not start with the MCAP magic".into(),
-        ));
-    }
+    let bytes = read_mcap(&cfg.file)?;
     let opts: EnumSet<Options> = Options::IgnoreEndMagic.into();
     let filters = cfg
         .keys
@@ -251,12 +245,7 @@ pub fn replay(
                 std::thread::sleep(wait);
             }
         }
-        let encoding = m
-            .channel
-            .metadata
-            .get(ENCODING_META)
-            .cloned()
-            .unwrap_or_default();
+        let encoding = channel_encoding(&m.channel);
         let out_key = publisher.key_expr().as_str();
         publisher
             .put(m.data.to_vec())
@@ -266,8 +255,7 @@ pub fn replay(
         *stats.published.entry(out_key.to_string()).or_default() += 1;
 
         if let Pace::Step { timeout } = cfg.pace {
-            let schema = encoding.split_once(';').map_or("", |(_, s)| s);
-            let is_state = parse_schema(schema).is_ok_and(|(n, _)| n == RobotState::TYPE);
+            let is_state = parse_schema(&encoding).is_ok_and(|(n, _)| n == RobotState::TYPE);
             if !is_state {
                 continue;
             }
@@ -294,12 +282,6 @@ pub fn replay(
         }
     }
     Ok(stats)
-}
-
-/// The zenoh key a recorded channel's messages travelled on (`None` for the channels the
-/// recorder adds of its own: Foxglove's and the URDF).
-fn channel_key(c: &mcap::Channel<'_>) -> Option<String> {
-    c.metadata.get(KEY_META).cloned()
 }
 
 /// The prefix of the first contract key in the recording.
@@ -337,14 +319,8 @@ pub fn read_all(bytes: &[u8]) -> Result<(Decoded, Option<String>), RecordError> 
                 let Some(key) = channel_key(&m.channel) else {
                     continue;
                 };
-                let enc = m
-                    .channel
-                    .metadata
-                    .get(ENCODING_META)
-                    .cloned()
-                    .unwrap_or_default();
-                let schema = enc.split_once(';').map_or("", |(_, s)| s).to_string();
-                let decoded = AnyMessage::decode(&schema, &m.data).map_err(|e| e.to_string());
+                let enc = channel_encoding(&m.channel);
+                let decoded = AnyMessage::decode(&enc, &m.data).map_err(|e| e.to_string());
                 out.push((key, decoded));
             }
             Err(e) => return Ok((out, Some(e.to_string()))),

@@ -22,6 +22,7 @@ use std::time::Duration;
 
 use sha2::{Digest, Sha256};
 use twin_bus::zenoh::bytes::ZBytes;
+use twin_bus::zenoh::sample::Sample as ZSample;
 use twin_bus::zenoh::{Session, Wait};
 use twin_protocol::cdr::Writer;
 use twin_protocol::topics::{ROBOT_STATE, ROBOT_WRENCH};
@@ -308,37 +309,25 @@ impl Ros2Bridge {
             keys.push(key);
         }
 
-        enum In {
-            State(Box<RobotState>),
-            Wrench(Wrench),
-        }
-        let (tx, rx) = sync_channel::<In>(1024);
+        // the callbacks run on the publisher's thread (the twin's loop on a shared session):
+        // they only hand zenoh's sample over; decoding happens on the bridge's thread
+        let (tx, rx) = sync_channel::<(usize, ZSample)>(1024);
         let mut subs = Vec::new();
-        let state_key = cfg.prefix.key(&ROBOT_STATE);
-        let t2 = tx.clone();
-        subs.push(
-            session
-                .declare_subscriber(state_key.clone())
-                .callback(move |s| {
-                    if let Ok(m) = decode::<RobotState>(None, &s.payload().to_bytes()) {
-                        let _ = t2.try_send(In::State(Box::new(m)));
-                    }
-                })
-                .wait()
-                .map_err(|e| RecordError::Subscribe(state_key, e.to_string()))?,
-        );
-        let wrench_key = cfg.prefix.key(&ROBOT_WRENCH);
-        subs.push(
-            session
-                .declare_subscriber(wrench_key.clone())
-                .callback(move |s| {
-                    if let Ok(m) = decode::<Wrench>(None, &s.payload().to_bytes()) {
-                        let _ = tx.try_send(In::Wrench(m));
-                    }
-                })
-                .wait()
-                .map_err(|e| RecordError::Subscribe(wrench_key, e.to_string()))?,
-        );
+        for (k, key) in [cfg.prefix.key(&ROBOT_STATE), cfg.prefix.key(&ROBOT_WRENCH)]
+            .into_iter()
+            .enumerate()
+        {
+            let tx = tx.clone();
+            subs.push(
+                session
+                    .declare_subscriber(key.clone())
+                    .callback(move |s| {
+                        let _ = tx.try_send((k, s));
+                    })
+                    .wait()
+                    .map_err(|e| RecordError::Subscribe(key, e.to_string()))?,
+            );
+        }
         let stop = Arc::new(AtomicBool::new(false));
         let stop_t = stop.clone();
         let thread = std::thread::Builder::new()
@@ -348,23 +337,27 @@ impl Ros2Bridge {
                 let mut buf = Vec::with_capacity(512);
                 let mut seq = [0i64; 2];
                 while !stop_t.load(Ordering::Relaxed) {
-                    let m = match rx.recv_timeout(Duration::from_millis(100)) {
+                    let (k, sample) = match rx.recv_timeout(Duration::from_millis(100)) {
                         Ok(m) => m,
                         Err(RecvTimeoutError::Timeout) => continue,
                         Err(RecvTimeoutError::Disconnected) => break,
                     };
-                    let (k, stamp) = match &m {
-                        In::State(s) => {
-                            joint_state_cdr(s, &mut buf);
-                            (0, s.stamp)
-                        }
-                        In::Wrench(w) => {
-                            wrench_stamped_cdr(w, &mut buf);
-                            (1, w.stamp)
-                        }
+                    let bytes = sample.payload().to_bytes();
+                    let stamp = if k == 0 {
+                        let Ok(s) = decode::<RobotState>(None, &bytes) else {
+                            continue;
+                        };
+                        joint_state_cdr(&s, &mut buf);
+                        s.stamp
+                    } else {
+                        let Ok(w) = decode::<Wrench>(None, &bytes) else {
+                            continue;
+                        };
+                        wrench_stamped_cdr(&w, &mut buf);
+                        w.stamp
                     };
                     seq[k] += 1;
-                    let ts = stamp.sec as i64 * 1_000_000_000 + stamp.nanosec as i64;
+                    let ts = stamp.as_nanos() as i64;
                     let (p, gid) = &publishers[k];
                     let _ = p
                         .put(buf.clone())

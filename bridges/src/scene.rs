@@ -61,10 +61,6 @@ pub struct Scene {
     frames: u64,
 }
 
-fn stamp_ns(s: &Stamp) -> u64 {
-    s.sec.max(0) as u64 * 1_000_000_000 + s.nanosec as u64
-}
-
 fn timestamp(s: &Stamp) -> Option<Timestamp> {
     Some(Timestamp::new(s.sec.max(0) as u32, s.nanosec))
 }
@@ -296,7 +292,7 @@ impl Scene {
         }
         self.frames += 1;
         Frame {
-            time_ns: stamp_ns(&s.stamp),
+            time_ns: s.stamp.as_nanos(),
             transforms,
             scene,
             path,

@@ -14,6 +14,7 @@ use foxglove::{Channel, Context, RawChannel, Schema, WebSocketServer, WebSocketS
 use twin_bus::zenoh::{Session, Wait};
 use twin_protocol::{parse_schema, ros2, AnyMessage, Prefix};
 
+use crate::node::Received;
 use crate::scene::{
     ros2_string, Scene, PATH_TOPIC, ROS2_STRING, SCENE_TOPIC, TF_TOPIC, URDF, URDF_TOPIC,
 };
@@ -50,12 +51,6 @@ pub struct Viz {
     dropped: Arc<AtomicU64>,
 }
 
-struct Sample {
-    key: String,
-    encoding: String,
-    payload: Vec<u8>,
-}
-
 /// Splits `HOST:PORT`.
 fn host_port(addr: &str) -> Result<(String, u16), RecordError> {
     let bad = || RecordError::Address(addr.to_string());
@@ -89,18 +84,14 @@ impl Viz {
             .build_raw()
             .map_err(|e| RecordError::Serve(URDF_TOPIC.into(), e.to_string()))?;
 
-        let (tx, rx) = sync_channel::<Sample>(4096);
+        let (tx, rx) = sync_channel::<Received>(4096);
         let dropped = Arc::new(AtomicU64::new(0));
         let key = format!("{}/**", cfg.prefix.as_str());
         let d2 = dropped.clone();
         let sub = session
             .declare_subscriber(key.clone())
             .callback(move |s| {
-                let sample = Sample {
-                    key: s.key_expr().as_str().to_string(),
-                    encoding: s.encoding().to_string(),
-                    payload: s.payload().to_bytes().into_owned(),
-                };
+                let sample = Received::now(s);
                 // the view never slows the twin: a full queue drops
                 if tx.try_send(sample).is_err() {
                     d2.fetch_add(1, Ordering::Relaxed);
@@ -131,21 +122,22 @@ impl Viz {
                         Err(RecvTimeoutError::Timeout) => continue,
                         Err(RecvTimeoutError::Disconnected) => break,
                     };
-                    let schema = s.encoding.split_once(';').map_or("", |(_, x)| x);
-                    let Ok((name, _)) = parse_schema(schema) else {
+                    let encoding = s.encoding();
+                    let payload = s.payload();
+                    let Ok((name, _)) = parse_schema(&encoding) else {
                         continue;
                     };
                     if let Some(r2) = ros2::schema_of(name) {
-                        let ch = raw.entry(s.key.clone()).or_insert_with(|| {
-                            ctx.channel_builder(format!("/{}", s.key))
+                        let ch = raw.entry(s.key().to_string()).or_insert_with(|| {
+                            ctx.channel_builder(crate::record::topic_of(s.key()))
                                 .message_encoding("cdr")
                                 .schema(Schema::new(r2.name, "ros2msg", r2.definition.as_bytes()))
                                 .build_raw()
                                 .expect("a topic of the contract is a valid channel")
                         });
-                        ch.log(&s.payload);
+                        ch.log(&payload);
                     }
-                    if let Ok(m) = AnyMessage::decode(schema, &s.payload) {
+                    if let Ok(m) = AnyMessage::decode(&encoding, &payload) {
                         if let Some(f) = scene.on_message(&m) {
                             tf.log(&f.transforms);
                             scene_ch.log(&f.scene);

@@ -48,6 +48,40 @@ impl Drop for Proc {
     }
 }
 
+/// `twin ARGS` in the background, its output discarded (a run other processes join).
+pub(crate) fn spawn_silent(args: &[&str]) -> Proc {
+    Proc(
+        Command::new(TWIN)
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("twin binary"),
+    )
+}
+
+/// The interpreter of CI's venv (`TWIN_PYTHON`), or `None` after saying SKIPPED and why.
+pub(crate) fn python_or_skip(what: &str) -> Option<String> {
+    match std::env::var("TWIN_PYTHON") {
+        Ok(p) => Some(p),
+        Err(_) => {
+            println!("SKIPPED: TWIN_PYTHON is not set (.ci/run sets it to a venv with {what})");
+            None
+        }
+    }
+}
+
+/// A finished process's stdout, once it is known to have succeeded (else both streams shown).
+pub(crate) fn succeeded(o: &std::process::Output) -> String {
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    stdout
+}
+
 pub(crate) fn spawn(args: &[&str]) -> Proc {
     Proc(
         Command::new(TWIN)

@@ -179,11 +179,7 @@ fn a_recording_killed_mid_run_is_readable_to_its_last_chunk_and_repairs() {
 
 #[test]
 fn the_python_mcap_reader_decodes_every_message_by_its_ros2_definition() {
-    let Ok(python) = std::env::var("TWIN_PYTHON") else {
-        println!(
-            "SKIPPED: TWIN_PYTHON is not set (.ci/run sets it to a venv with `mcap` and \
-             `mcap-ros2-support`)"
-        );
+    let Some(python) = python_or_skip("`mcap` and `mcap-ros2-support`") else {
         return;
     };
     let out = tmp("python.mcap");
@@ -193,12 +189,7 @@ fn the_python_mcap_reader_decodes_every_message_by_its_ros2_definition() {
         env!("CARGO_MANIFEST_DIR")
     );
     let o = Command::new(python).arg(script).arg(&out).output().unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let stdout = succeeded(&o);
     let report: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     let channels = report["channels"].as_object().unwrap();
     let (keys, _) = by_key(&std::fs::read(&out).unwrap());
@@ -311,11 +302,9 @@ fn replay_into_a_controller_in_lockstep_reproduces_the_recorded_commands_bit_for
 
 #[test]
 fn the_live_foxglove_server_advertises_the_channels_and_streams_them() {
-    let Ok(python) = std::env::var("TWIN_PYTHON") else {
-        println!(
-            "SKIPPED: TWIN_PYTHON is not set (.ci/run sets it to a venv with `websockets`, \
-             `mcap-ros2-support` and `mcap-protobuf-support`)"
-        );
+    let Some(python) =
+        python_or_skip("`websockets`, `mcap-ros2-support` and `mcap-protobuf-support`")
+    else {
         return;
     };
     let _turn = real_time_turn();
@@ -326,14 +315,7 @@ fn the_live_foxglove_server_advertises_the_channels_and_streams_them() {
         .port();
     let addr = format!("127.0.0.1:{port}");
     // the default run (the person beside the arm) in real time, served live
-    let _run = Proc(
-        Command::new(TWIN)
-            .args(["run", "--quiet", "--cycles", "30000", "--foxglove", &addr])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let _run = spawn_silent(&["run", "--quiet", "--cycles", "30000", "--foxglove", &addr]);
     let script = format!(
         "{}/../tests/python/foxglove_client.py",
         env!("CARGO_MANIFEST_DIR")
@@ -343,12 +325,7 @@ fn the_live_foxglove_server_advertises_the_channels_and_streams_them() {
         .arg(format!("ws://{addr}"))
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let stdout = succeeded(&o);
     let r: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     let advertised: Vec<String> = serde_json::from_value(r["advertised"].clone()).unwrap();
     for topic in [
@@ -445,16 +422,6 @@ fn the_shipped_foxglove_layout_names_only_channels_a_recording_has() {
     assert_eq!(panels.len(), configs.len());
 }
 
-fn python_or_skip(what: &str) -> Option<String> {
-    match std::env::var("TWIN_PYTHON") {
-        Ok(p) => Some(p),
-        Err(_) => {
-            println!("SKIPPED: TWIN_PYTHON is not set (.ci/run sets it to a venv with {what})");
-            None
-        }
-    }
-}
-
 fn example(name: &str) -> String {
     format!("{}/../examples/python/{name}", env!("CARGO_MANIFEST_DIR"))
 }
@@ -466,25 +433,13 @@ fn the_python_zenoh_example_decodes_the_live_state_and_people() {
     };
     let _turn = real_time_turn();
     let ep = free_loopback_endpoint().unwrap();
-    let _run = Proc(
-        Command::new(TWIN)
-            .args(["run", "--quiet", "--cycles", "30000", "--listen", &ep])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let _run = spawn_silent(&["run", "--quiet", "--cycles", "30000", "--listen", &ep]);
     let o = Command::new(python)
         .arg(example("live_state.py"))
         .args(["--connect", &ep, "--count", "300", "--timeout-s", "30"])
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let stdout = succeeded(&o);
     let lines: Vec<serde_json::Value> = stdout
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
@@ -538,12 +493,7 @@ fn the_python_notebook_example_plots_a_fresh_recording() {
         .arg(&png)
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let stdout = succeeded(&o);
     let r: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
     // the minimum Python found is the one in our own decoding of the same file
@@ -564,21 +514,15 @@ fn the_python_notebook_example_plots_a_fresh_recording() {
 fn the_recorder_node_counts_what_its_full_queue_dropped() {
     let _turn = real_time_turn();
     let ep = free_loopback_endpoint().unwrap();
-    let _run = Proc(
-        Command::new(TWIN)
-            .args([
-                "run",
-                &scenario("plane-ogpm.toml"),
-                "--quiet",
-                "--cycles",
-                "20000",
-            ])
-            .args(["--listen", &ep])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let _run = spawn_silent(&[
+        "run",
+        &scenario("plane-ogpm.toml"),
+        "--quiet",
+        "--cycles",
+        "20000",
+        "--listen",
+        &ep,
+    ]);
     std::thread::sleep(Duration::from_millis(500));
     // a queue of one sample: the four messages of a cycle arrive together, most are dropped
     let out = tmp("dropping.mcap");
@@ -619,21 +563,15 @@ fn the_recorder_node_counts_what_its_full_queue_dropped() {
 fn a_recorder_that_waits_for_room_loses_nothing_and_stops_when_asked() {
     let _turn = real_time_turn();
     let ep = free_loopback_endpoint().unwrap();
-    let _run = Proc(
-        Command::new(TWIN)
-            .args([
-                "run",
-                &scenario("plane-ogpm.toml"),
-                "--quiet",
-                "--cycles",
-                "20000",
-            ])
-            .args(["--listen", &ep])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let _run = spawn_silent(&[
+        "run",
+        &scenario("plane-ogpm.toml"),
+        "--quiet",
+        "--cycles",
+        "20000",
+        "--listen",
+        &ep,
+    ]);
     std::thread::sleep(Duration::from_millis(500));
     // a queue of one sample, and the callbacks wait for room instead of dropping
     let out = tmp("blocking.mcap");

@@ -6,11 +6,7 @@ use super::*;
 
 #[test]
 fn joint_states_and_wrench_reach_a_ros2_subscriber_on_rmw_zenohs_layout() {
-    let Ok(python) = std::env::var("TWIN_PYTHON") else {
-        println!(
-            "SKIPPED: TWIN_PYTHON is not set (.ci/run sets it to a venv with `eclipse-zenoh` \
-             and `rosbags`)"
-        );
+    let Some(python) = python_or_skip("`eclipse-zenoh` and `rosbags`") else {
         return;
     };
     let _turn = real_time_turn();
@@ -19,15 +15,9 @@ fn joint_states_and_wrench_reach_a_ros2_subscriber_on_rmw_zenohs_layout() {
         "{}/../data/scenarios/admittance-full.toml",
         env!("CARGO_MANIFEST_DIR")
     );
-    let _run = Proc(
-        Command::new(TWIN)
-            .args(["run", &scenario, "--quiet", "--cycles", "30000"])
-            .args(["--ros2", "7", "--listen", &ep])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let _run = spawn_silent(&[
+        "run", &scenario, "--quiet", "--cycles", "30000", "--ros2", "7", "--listen", &ep,
+    ]);
     let script = format!(
         "{}/../tests/python/ros2_subscriber.py",
         env!("CARGO_MANIFEST_DIR")
@@ -37,12 +27,7 @@ fn joint_states_and_wrench_reach_a_ros2_subscriber_on_rmw_zenohs_layout() {
         .args([&ep, "7", "50"])
         .output()
         .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let stdout = succeeded(&o);
     let r: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(r["errors"], serde_json::json!([]), "{}", r["errors"]);
     for topic in ["joint_states", "wrench"] {

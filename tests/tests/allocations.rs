@@ -138,16 +138,8 @@ fn the_pure_cores_allocate_nothing_per_cycle_and_the_shells_little() {
             .into(),
         ),
         stepping: twin_protocol::Stepping::Lockstep,
-        setting: twin::run::Setting::Shared,
-        listen: vec![],
-        prefix: twin_protocol::Prefix::default(),
         cycles: Some(1200),
-        exe: None,
-        people: None,
-        method: None,
-        record: None,
-        foxglove: None,
-        ros2: None,
+        ..twin::run::RunOptions::default()
     };
     let marks = std::sync::Mutex::new((0u64, 0u64));
     let progress = |k: usize, _n: usize| {

@@ -8,8 +8,8 @@ use std::path::PathBuf;
 use human_tracker::{Placement, SuitRecording};
 use twin::compare::{compare, parse_methods, Comparison};
 use twin::ideal::{run_with_people, InLoopPerson};
-use twin::run::{RunOptions, Setting};
-use twin_protocol::{Prefix, Stepping};
+use twin::run::RunOptions;
+use twin_protocol::Stepping;
 use twin_world::{Report, Scenario, SsmSpec};
 
 fn data(rel: &str) -> PathBuf {
@@ -20,16 +20,8 @@ fn options(scenario: Option<PathBuf>, cycles: Option<usize>) -> RunOptions {
     RunOptions {
         scenario_path: scenario,
         stepping: Stepping::Lockstep,
-        setting: Setting::Shared,
-        listen: vec![],
-        prefix: Prefix::default(),
         cycles,
-        exe: None,
-        people: None,
-        method: None,
-        record: None,
-        foxglove: None,
-        ros2: None,
+        ..RunOptions::default()
     }
 }
 

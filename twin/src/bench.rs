@@ -143,15 +143,10 @@ pub fn loop_vs_ping_pong(cycles: usize, exe: Option<PathBuf>) -> Result<Vec<Row>
             scenario_path: Some(scenario.clone()),
             stepping: Stepping::Lockstep,
             setting,
-            listen: vec![],
             prefix: prefix.clone(),
             cycles: Some(cycles),
             exe: Some(exe.clone()),
-            people: None,
-            method: None,
-            record: None,
-            foxglove: None,
-            ros2: None,
+            ..RunOptions::default()
         };
         let r = crate::run::run(&opts, |_, _| {}, &std::sync::atomic::AtomicBool::new(false))?;
         Ok((r.loop_latency_us, r.loop_transport_us))

@@ -9,7 +9,7 @@ use std::sync::atomic::AtomicBool;
 use anyhow::{Context, Result};
 use twin_protocol::Stepping;
 
-use crate::run::{RunOptions, Setting};
+use crate::run::RunOptions;
 
 /// One measured run.
 #[derive(Debug, Clone)]
@@ -40,18 +40,10 @@ fn process_cpu_s() -> f64 {
 
 fn one(what: &str, stepping: Stepping, cycles: usize, record: Option<PathBuf>) -> Result<Row> {
     let opts = RunOptions {
-        scenario_path: None,
         stepping,
-        setting: Setting::Shared,
-        listen: vec![],
-        prefix: twin_protocol::Prefix::default(),
         cycles: Some(cycles),
-        exe: None,
-        people: None,
-        method: None,
         record: record.clone(),
-        foxglove: None,
-        ros2: None,
+        ..RunOptions::default()
     };
     let cpu0 = process_cpu_s();
     let t0 = std::time::Instant::now();

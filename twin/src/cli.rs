@@ -155,16 +155,9 @@ impl CompareArgs {
         let opts = RunOptions {
             scenario_path: self.file.clone(),
             stepping: Stepping::Lockstep,
-            setting: Setting::Shared,
-            listen: vec![],
-            prefix: Prefix::default(),
             cycles: self.cycles,
-            exe: None,
             people: people_args(&self.human, &self.human_at)?,
-            method: None,
-            record: None,
-            foxglove: None,
-            ros2: None,
+            ..RunOptions::default()
         };
         Ok((opts, crate::compare::parse_methods(&self.methods)?))
     }

@@ -48,6 +48,27 @@ pub struct RunOptions {
     pub ros2: Option<u32>,
 }
 
+impl Default for RunOptions {
+    /// The default run: the embedded scenario in real time on one shared session, nothing
+    /// replaced, recorded or served.
+    fn default() -> Self {
+        RunOptions {
+            scenario_path: None,
+            stepping: Stepping::RealTime,
+            setting: Setting::Shared,
+            listen: vec![],
+            prefix: Prefix::default(),
+            cycles: None,
+            exe: None,
+            people: None,
+            method: None,
+            record: None,
+            foxglove: None,
+            ros2: None,
+        }
+    }
+}
+
 /// The shipped person's suit recording, embedded for the default run (no file needed).
 pub const EMBEDDED_PERSON: &[u8] = include_bytes!("../../data/humans/test_mocapbank.suit.mcap");
 

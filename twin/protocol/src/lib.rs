@@ -62,6 +62,11 @@ impl Stamp {
         }
     }
 
+    /// Nanoseconds since the epoch (0 before it), as MCAP and rmw_zenoh count time.
+    pub fn as_nanos(&self) -> u64 {
+        self.sec.max(0) as u64 * 1_000_000_000 + self.nanosec as u64
+    }
+
     /// Seconds since the epoch.
     pub fn as_secs_f64(&self) -> f64 {
         self.sec as f64 + self.nanosec as f64 * 1e-9
