@@ -92,6 +92,8 @@ pub struct NodeStats {
     pub stale_states: u64,
     /// Cycles stopped because the obstacle was stale.
     pub stale_obstacles: u64,
+    /// Idle-robot states left unanswered because the obstacle had not arrived yet.
+    pub waiting_for_world: u64,
     /// Samples that did not decode.
     pub invalid_samples: u64,
     /// Times the controller (re)took control of an idle robot.
@@ -213,9 +215,20 @@ impl Shell {
             self.add_people(state, &mut d);
             return self.diagnostics.put(&d);
         }
+        let world = self.world(state);
+        if self.needs_plane && world.planes.is_empty() && self.would_take_over(state) {
+            // an idle robot is not taken over before the world its cost needs has arrived: a
+            // state can reach this node before the obstacle it follows did (a subscriber
+            // declared between the two), and taking over with a stop would put a cycle into
+            // the run that the world did not cause
+            self.stats.waiting_for_world += 1;
+            let mut d = wire::to_wire(state.seq, &self.method, &self.core.idle_cycle(), 0.0);
+            d.status = StatusCode::StaleInput;
+            self.add_people(state, &mut d);
+            return self.diagnostics.put(&d);
+        }
         self.follow(state);
         let q = Vector7::from(state.q);
-        let world = self.world(state);
         let started = Instant::now();
         let (tracked, stale) = self.people.with(|seen| {
             let stale = seen
@@ -272,6 +285,12 @@ impl Shell {
         d.human_age_s = age;
     }
 
+    /// Whether answering `state` would take the robot over (it is idle, or this node has not
+    /// commanded it yet).
+    fn would_take_over(&self, state: &RobotState) -> bool {
+        !self.engaged || state.mode == RobotMode::Idle
+    }
+
     /// Takes over an idle robot, or continues from what it executed when it extrapolated.
     fn follow(&mut self, state: &RobotState) {
         let commanded = MotionState {
@@ -279,7 +298,7 @@ impl Shell {
             dq: Vector7::from(state.dq_c),
             ddq: Vector7::from(state.ddq_c),
         };
-        if !self.engaged || state.mode == RobotMode::Idle {
+        if self.would_take_over(state) {
             self.core.reset(commanded);
             if !self.engaged {
                 self.stats.engagements += 1;

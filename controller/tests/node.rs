@@ -1,6 +1,7 @@
 //! The `controller` binary against a test session that plays the robot and serves its
-//! scenario: the controller runs the served scenario, answers a state with a command carrying
-//! that state's sequence number, refuses a stale one, and refuses to run a scenario of its own
+//! scenario: the controller runs the served scenario, does not take an idle robot over before
+//! the obstacle its cost needs, answers a state with a command carrying that state's sequence
+//! number, refuses a stale one, and refuses to run a scenario of its own
 //! that is not the twin's.
 
 use std::process::{Child, Command, Stdio};
@@ -10,8 +11,8 @@ use twin_bus::zenoh::query::Queryable;
 use twin_bus::zenoh::Session;
 use twin_bus::{config_with, free_loopback_endpoint, open, serve, Pub, Received, Sub};
 use twin_protocol::{
-    topics, Diagnostics, FrankaError, JointVelocityCommand, Prefix, RobotMode, RobotState,
-    ScenarioReply, Stamp, StatusCode, Stepping,
+    topics, Diagnostics, FrankaError, JointVelocityCommand, Obstacles, Plane, Prefix, RobotMode,
+    RobotState, ScenarioReply, Stamp, StatusCode, Stepping,
 };
 use twin_world::Scenario;
 
@@ -74,6 +75,7 @@ fn the_controller_binary_answers_states_and_refuses_stale_ones() {
     let mut commands =
         Sub::<JointVelocityCommand>::new(&session, &p, &topics::ROBOT_COMMAND).unwrap();
     let mut diags = Sub::<Diagnostics>::new(&session, &p, &topics::CONTROLLER_DIAGNOSTICS).unwrap();
+    let mut obstacles = Pub::<Obstacles>::new(&session, &p, &topics::WORLD_OBSTACLES).unwrap();
     // the twin simulates welding-ogpm; the controller is told nothing and must run it
     let _served = serve_scenario(&session, &shipped("welding-ogpm").1);
     let _ctl = Proc(
@@ -84,22 +86,59 @@ fn the_controller_binary_answers_states_and_refuses_stale_ones() {
             .unwrap(),
     );
 
-    // lockstep states until the controller answers one (it needs a moment to connect)
+    // lockstep states until the controller is heard from (it needs a moment to connect): its
+    // cost needs the plane and no obstacle was published, so it does not take the idle robot
+    // over: a StaleInput diagnostic and no command
     let until = Instant::now() + Duration::from_secs(60);
     let mut seq = 0;
-    let answered = loop {
-        assert!(Instant::now() < until, "the controller never answered");
+    let waiting = loop {
+        assert!(
+            Instant::now() < until,
+            "the controller was never heard from"
+        );
         seq += 1;
         states
             .put(&state(seq, Stamp::now(), Stepping::Lockstep))
             .unwrap();
+        if let Received::Message(d) = diags.recv_timeout(Duration::from_millis(100)) {
+            break d;
+        }
+    };
+    assert_eq!(waiting.method, twin_protocol::MethodCode::Ogpm);
+    assert_eq!(waiting.status, StatusCode::StaleInput);
+    assert!(
+        matches!(
+            commands.recv_timeout(Duration::from_millis(300)),
+            Received::Timeout
+        ),
+        "an idle robot was taken over without its world"
+    );
+
+    // with the plane, each state comes after its obstacle: the controller takes over
+    let plane = Plane {
+        normal: [1.0, 0.0, 0.0],
+        offset: -0.5,
+    };
+    let answered = loop {
+        assert!(Instant::now() < until, "the controller never answered");
+        seq += 1;
+        let s = state(seq, Stamp::now(), Stepping::Lockstep);
+        obstacles
+            .put(&Obstacles {
+                seq,
+                stamp: s.stamp,
+                time_s: s.time_s,
+                planes: [plane].into_iter().collect(),
+            })
+            .unwrap();
+        states.put(&s).unwrap();
         if let Received::Message(c) = commands.recv_timeout(Duration::from_millis(100)) {
             break c;
         }
     };
-    assert!(answered.seq <= seq && answered.seq > 0);
+    assert!(answered.seq <= seq && answered.seq > waiting.seq);
     assert!(answered.dq.iter().all(|v| v.is_finite() && v.abs() < 1e-2));
-    // its diagnostics came first and name the method of the served scenario
+    // its diagnostics name the method of the served scenario, and a cycle it computed
     let d = loop {
         match diags.recv_timeout(Duration::from_secs(5)) {
             Received::Message(d) if d.seq == answered.seq => break d,
@@ -108,8 +147,11 @@ fn the_controller_binary_answers_states_and_refuses_stale_ones() {
         }
     };
     assert_eq!(d.method, twin_protocol::MethodCode::Ogpm);
-    // its cost needs the plane, and no obstacle was ever published: it holds still (stop)
-    assert_eq!(d.status, StatusCode::SafeStop);
+    assert!(
+        !matches!(d.status, StatusCode::StaleInput | StatusCode::SafeStop),
+        "{:?}",
+        d.status
+    );
 
     // drain, then a real-time state stamped a second ago: no command, a StaleInput diagnostic
     while let Received::Message(_) = commands.recv_timeout(Duration::from_millis(200)) {}

@@ -114,7 +114,8 @@ wire_enum!(
         Projected = 3,
         SafeStop = 4,
         RejectedInput = 5,
-        /// The controller did not command: its robot state was older than its deadline.
+        /// The controller did not command: its robot state was older than its deadline, or the
+        /// robot is idle and the world the controller's cost needs has not arrived.
         StaleInput = 6,
     }
 );
