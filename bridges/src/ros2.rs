@@ -260,7 +260,8 @@ pub struct Ros2Bridge {
     keys: Vec<String>,
 }
 
-/// A GID of 16 bytes from a name: SHA-256's first half (stable across runs).
+/// A publisher's GID of 16 bytes from its session and key: SHA-256's first half (stable for a
+/// session, distinct between two bridges publishing the same topic from two sessions).
 fn gid_of(s: &str) -> [u8; 16] {
     let d = Sha256::digest(s.as_bytes());
     let mut g = [0u8; 16];
@@ -305,7 +306,7 @@ impl Ros2Bridge {
                     .wait()
                     .map_err(|e| RecordError::Publish(lv, e.to_string()))?,
             );
-            publishers.push((p, gid_of(&key)));
+            publishers.push((p, gid_of(&format!("{zid}/{key}"))));
             keys.push(key);
         }
 

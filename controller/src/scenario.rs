@@ -132,6 +132,10 @@ pub struct ControlCycle {
     pub closest: Option<ClosestPair>,
     /// What speed and separation monitoring decided (`None` without it or nobody tracked).
     pub ssm: Option<SsmCycle>,
+    /// How fast the command's null-space part alone moves the closest robot point away from
+    /// the person (m/s along the pair's normal; 0 with nobody tracked): times the period, the
+    /// thesis's "distance increase" of Figure 3.14 for the closest robot-human pair.
+    pub null_distance_rate_m_s: f64,
 }
 
 impl ScenarioController {
@@ -275,6 +279,7 @@ impl ScenarioController {
             twist: Vector6::zeros(),
             closest: None,
             ssm: None,
+            null_distance_rate_m_s: 0.0,
         }
     }
 
@@ -349,11 +354,21 @@ impl ScenarioController {
         self.reference
             .advance(&(twist * out.diagnostics.task_scale), self.period);
         self.last_dq_task = out.dq_task;
+        let null_distance_rate_m_s = closest.as_ref().map_or(0.0, |c| {
+            let jac = kin.point_jacobian_world(c.link, &c.robot_point);
+            let rate = c.normal.dot(&(jac * (out.dq - out.dq_task)));
+            if rate.is_finite() {
+                rate
+            } else {
+                0.0
+            }
+        });
         ControlCycle {
             out,
             twist,
             closest,
             ssm,
+            null_distance_rate_m_s,
         }
     }
 

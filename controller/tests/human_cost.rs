@@ -200,3 +200,62 @@ fn a_stale_person_turns_the_activation_full_on_and_slows_the_task() {
     ctl.set_caution(false);
     assert_eq!(ctl.step(&q, &world).out.diagnostics.activation, 0.0);
 }
+
+/// The null-space part of a cycle's command moves the closest robot point away from the person
+/// at the rate the diagnostics report (the thesis's distance increase per period, Figure 3.14):
+/// the closest distance's central difference along that motion.
+#[test]
+fn the_reported_null_distance_rate_is_the_closest_distances_derivative() {
+    use controller::ScenarioController;
+    let text = r#"
+        name = "rate"
+        duration_s = 2.0
+        start = [0.1, -0.7854, 0.0, -2.3562, 0.0, 2.0071, 0.0]
+        method = { kind = "nsbm" }
+        task = { rows = [true, true, true, true, true, false], frame = "tool" }
+        ee_command = { kind = "twist", twist = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0] }
+        cost = { kind = "human_distance" }
+        activation = { on = 0.2, off = 0.4 }
+    "#;
+    let scenario = twin_world::Scenario::from_toml_str(text, "rate.toml").unwrap();
+    let mut ctl = ScenarioController::new(&scenario).unwrap();
+    let panda = Panda::default();
+    let mut q = Vector7::from(scenario.start);
+    let elbow = panda
+        .forward_kinematics(&q)
+        .frame(twin_model::Link::Link4)
+        .translation
+        .vector;
+    ctl.people_mut().push_person(&person(
+        elbow + Vector3::new(0.0, -0.35, 0.0),
+        Vector3::zeros(),
+    ));
+    let mut moving = 0;
+    for k in 0..400 {
+        let world = twin_world::WorldFrame::empty(k as f64 * twin_model::CYCLE_S);
+        let c = ctl.step(&q, &world);
+        let null = c.out.dq - c.out.dq_task;
+        if null.norm() > 1e-3 {
+            moving += 1;
+            let h = 1e-6;
+            let d = |s: f64| {
+                let qs = q + null * s;
+                ctl.people()
+                    .closest(&panda.forward_kinematics(&qs))
+                    .unwrap()
+                    .distance
+            };
+            let fd = (d(h) - d(-h)) / (2.0 * h);
+            assert!(
+                (fd - c.null_distance_rate_m_s).abs() <= 1e-6 + 1e-4 * fd.abs(),
+                "cycle {k}: reported {} m/s, central difference {fd} m/s",
+                c.null_distance_rate_m_s
+            );
+        }
+        q += c.out.dq * twin_model::CYCLE_S;
+    }
+    assert!(moving > 100, "the null space moved in {moving} cycles");
+    // and moving away is what it did
+    let last = ctl.step(&q, &twin_world::WorldFrame::empty(0.4));
+    assert!(last.null_distance_rate_m_s > 0.0, "{last:?}");
+}

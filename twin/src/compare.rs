@@ -33,6 +33,11 @@ pub struct CompareRow {
     /// The fastest commanded joint speed (rad/s).
     pub max_abs_joint_velocity: f64,
     pub null_space_active_fraction: f64,
+    /// What the null space bought per step: the closest pair's distance at the next step with
+    /// the null-space command minus without it, mean weighted by the activation (m; the
+    /// thesis's Figure 3.14 measure, which NSBM maximises each step (3.27)).
+    #[serde(default)]
+    pub mean_distance_increase_m: f64,
     /// The controller's cycle time (us): p50, p99, max.
     pub cycle_time_us: Percentiles,
 }
@@ -78,6 +83,7 @@ pub fn row(method: &Method, r: &Report) -> CompareRow {
         limit_violations: r.limit_violations,
         max_abs_joint_velocity: r.max_abs_joint_velocity.iter().cloned().fold(0.0, f64::max),
         null_space_active_fraction: r.null_space_active_fraction,
+        mean_distance_increase_m: r.mean_distance_increase_m,
         cycle_time_us: r.cycle_time_us,
     }
 }
@@ -138,11 +144,12 @@ pub fn markdown(c: &Comparison) -> String {
     s.push_str(
         "| method | min distance (m) | closest pair | < 0.15 m (s) | < S_p moving (s) | \
          drift (mm) | drift (mrad) | limit violations | max abs dq (rad/s) | null space active | \
-         cycle p50 / p99 (us) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+         distance increase (um/step) | cycle p50 / p99 (us) |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in &c.rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {:.3} | {:.0} % | {:.1} / {:.1} |\n",
+            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {:.3} | {:.0} % | {:.3} | {:.1} / {:.1} |\n",
             r.method,
             if r.min_distance_m.is_finite() {
                 format!("{:.4}", r.min_distance_m)
@@ -157,6 +164,7 @@ pub fn markdown(c: &Comparison) -> String {
             r.limit_violations,
             r.max_abs_joint_velocity,
             100.0 * r.null_space_active_fraction,
+            1e6 * r.mean_distance_increase_m,
             r.cycle_time_us.p50,
             r.cycle_time_us.p99,
         ));

@@ -380,11 +380,15 @@ pub struct Diagnostics {
     pub protective_separation_m: f64,
     pub approach_speed_m_s: f64,
     pub ssm_scale: f64,
+    /// How fast this cycle's null-space motion alone moves the closest robot point away from
+    /// the person (m/s, negative towards; 0 with nobody tracked): times the period, the
+    /// thesis's "distance increase" (Figure 3.14) for the robot-human distance.
+    pub null_distance_rate_m_s: f64,
 }
 
 impl Message for Diagnostics {
     const TYPE: &'static str = "twin.Diagnostics";
-    const VERSION: u16 = 3;
+    const VERSION: u16 = 4;
     const ROS2_PREFIX: Option<&'static str> = None;
 
     fn write(&self, w: &mut Writer<'_>) {
@@ -415,6 +419,7 @@ impl Message for Diagnostics {
         w.f64(self.protective_separation_m);
         w.f64(self.approach_speed_m_s);
         w.f64(self.ssm_scale);
+        w.f64(self.null_distance_rate_m_s);
     }
 
     fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
@@ -446,6 +451,7 @@ impl Message for Diagnostics {
             protective_separation_m: r.f64()?,
             approach_speed_m_s: r.f64()?,
             ssm_scale: r.f64()?,
+            null_distance_rate_m_s: r.f64()?,
         };
         if m.null_dim > 6 {
             return Err(DecodeError::InvalidEnum {

@@ -108,11 +108,11 @@ pub const WRENCH: Ros2Schema = Ros2Schema {
     ),
 };
 
-/// `twin.Diagnostics/3`.
+/// `twin.Diagnostics/4`.
 pub const DIAGNOSTICS: Ros2Schema = Ros2Schema {
     name: "twin_msgs/msg/Diagnostics",
     definition: with_header!(
-        "# twin.Diagnostics/3: what the controller did in one cycle\n\
+        "# twin.Diagnostics/4: what the controller did in one cycle\n\
          std_msgs/Header header\n\
          uint64 seq\n\
          # 0 none, 1 gpm, 2 ogpm, 3 nsbm\n\
@@ -143,7 +143,9 @@ pub const DIAGNOSTICS: Ros2Schema = Ros2Schema {
          uint8 stale_people\n\
          float64 protective_separation_m\n\
          float64 approach_speed_m_s\n\
-         float64 ssm_scale\n"
+         float64 ssm_scale\n\
+         # m/s the null-space motion moves the closest robot point away from the person\n\
+         float64 null_distance_rate_m_s\n"
     ),
 };
 

@@ -230,12 +230,14 @@ fn every_definition_walks_its_message_to_the_last_byte() {
         protective_separation_m: 0.12,
         approach_speed_m_s: -0.01,
         ssm_scale: 1.0,
+        null_distance_rate_m_s: 0.004,
     };
     let v = walk(&ros2::DIAGNOSTICS, &bytes(&diag));
     assert_eq!(v["method"], Value::I(3));
     assert_eq!(v["coefficients[1]"], Value::F(0.2));
     assert_eq!(v["human_frames"], Value::I(77));
     assert_eq!(v["ssm_scale"], Value::F(1.0));
+    assert_eq!(v["null_distance_rate_m_s"], Value::F(0.004));
 
     let mut planes = Planes::new();
     planes.push(Plane {

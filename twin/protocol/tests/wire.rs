@@ -195,7 +195,8 @@ prop_compose! {
             coefficients: v, task_scale: v[2], solve_time_us: v[3], cost: v[4], clearance: v[5], manipulability: v[0],
             twist: v, dq, dq_task, people: null_dim, human_frames: seq / 3, human_age_s: v[1],
             human_distance_m: v[2], closest_link: null_dim, closest_segment: 3, stale_people: 1,
-            protective_separation_m: v[3], approach_speed_m_s: v[4], ssm_scale: v[5] }
+            protective_separation_m: v[3], approach_speed_m_s: v[4], ssm_scale: v[5],
+            null_distance_rate_m_s: v[1] }
     }
 }
 

@@ -231,7 +231,8 @@ pub struct Report {
     pub null_space_active_fraction: f64,
     /// The thesis's "distance increase" (Figure 3.14): next-step distance with the null-space
     /// command minus without it, mean weighted by s (m). Linearised at the cycle's pose,
-    /// `n . J_p (dq - dq_task) T`, as NSBM's own objective (3.27) is.
+    /// `n . J_p (dq - dq_task) T`, as NSBM's own objective (3.27) is: for the plane's cost
+    /// point, or with people for the closest robot-human pair (its normal and robot point).
     pub mean_distance_increase_m: f64,
     pub cycle_time_us: Percentiles,
     /// Cycles per status and per solver.
@@ -471,7 +472,15 @@ impl ReportBuilder {
         }
         let distance = match c.world.planes.first() {
             Some(plane) => self.plane_metrics(c, plane),
-            None => c.control.map_or(f64::INFINITY, |d| d.clearance),
+            None => {
+                if let Some(d) = c.control.filter(|d| d.human_distance_m.is_finite()) {
+                    // the same increase for the closest robot-human pair, as the controller
+                    // measured it along the pair's normal
+                    self.weighted_increase += d.activation * d.null_distance_rate_m_s * self.period;
+                    self.weight += d.activation;
+                }
+                c.control.map_or(f64::INFINITY, |d| d.clearance)
+            }
         };
         self.report.min_distance_m = self.report.min_distance_m.min(distance);
         match c.control {
