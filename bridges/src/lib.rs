@@ -22,6 +22,8 @@ pub mod viz;
 
 use std::path::PathBuf;
 
+/// The MCAP crate the recordings are written and read with (its version, for readers).
+pub use mcap;
 pub use node::{Overflow, RecordConfig, Recording};
 pub use record::{KeyStats, RecordStats, Recorder};
 
@@ -50,4 +52,6 @@ pub enum RecordError {
     NoSubscriber { key: String, timeout_s: f64 },
     #[error("the recorder's thread panicked")]
     Panicked,
+    #[error("{0}: a repair writes a new file and keeps the cut one; give --out another path")]
+    RepairInPlace(PathBuf),
 }

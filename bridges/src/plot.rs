@@ -570,16 +570,16 @@ pub fn compare_rows(v: &serde_json::Value) -> Option<(String, Vec<CompareBars>)>
 
 /// Draws whatever `input` is (a run report, a `compare.json`, an MCAP recording) into `out`.
 pub fn plot_file(input: &Path, out: &Path) -> Result<Vec<PathBuf>, PlotError> {
-    let bytes = std::fs::read(input).map_err(|e| PlotError::Io(input.into(), e))?;
     let limits = JointLimits::panda();
-    if bytes.starts_with(mcap::MAGIC) {
+    if let Ok(mapped) = crate::record::read_mcap(input) {
         let name = input
             .file_stem()
             .map_or("recording".into(), |s| s.to_string_lossy().into_owned());
-        let s = Series::from_mcap(&bytes, &name)
+        let s = Series::from_mcap(&mapped, &name)
             .map_err(|e| PlotError::Input(input.into(), e.to_string()))?;
         return plot_run(&s, &limits, out);
     }
+    let bytes = std::fs::read(input).map_err(|e| PlotError::Io(input.into(), e))?;
     let v: serde_json::Value = serde_json::from_slice(&bytes)
         .map_err(|e| PlotError::Input(input.into(), format!("neither MCAP nor JSON: {e}")))?;
     if let Some((scenario, rows)) = compare_rows(&v) {

@@ -332,16 +332,38 @@ pub fn channel_encoding(c: &mcap::Channel<'_>) -> String {
     c.metadata.get(ENCODING_META).cloned().unwrap_or_default()
 }
 
-/// The whole file, checked to be MCAP before anything reads it.
-pub fn read_mcap(path: &std::path::Path) -> Result<Vec<u8>, RecordError> {
-    let bytes = std::fs::read(path).map_err(|e| RecordError::Io(path.into(), e))?;
-    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
-        return Err(RecordError::Unreadable(
-            path.into(),
-            "it does not start with the MCAP magic".into(),
-        ));
+/// A recording mapped read-only into memory: a byte slice the OS pages in as it is read, so
+/// replaying or repairing hours of recording takes the memory of a chunk or two, not the
+/// file's size (`twin bench replay` measures both).
+pub struct McapFile {
+    map: memmap2::Mmap,
+}
+
+impl std::ops::Deref for McapFile {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        &self.map
     }
-    Ok(bytes)
+}
+
+/// The file mapped, checked to be MCAP before anything reads it.
+pub fn read_mcap(path: &std::path::Path) -> Result<McapFile, RecordError> {
+    let io = |e| RecordError::Io(path.into(), e);
+    let file = std::fs::File::open(path).map_err(io)?;
+    let not_mcap =
+        || RecordError::Unreadable(path.into(), "it does not start with the MCAP magic".into());
+    if file.metadata().map_err(io)?.len() < 8 {
+        return Err(not_mcap());
+    }
+    // SAFETY: the map is read-only and private to this process. A recording is only ever
+    // appended to (the recorder writes it front to back and `--repair` writes a new file), so
+    // the mapped bytes do not change under the reader; truncating a file while it is being
+    // replayed is outside what these commands support.
+    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(io)?;
+    if &map[..8] != mcap::MAGIC {
+        return Err(not_mcap());
+    }
+    Ok(McapFile { map })
 }
 
 /// The MCAP topic of a zenoh key: the key with a leading `/`, as ROS 2 names topics.

@@ -29,6 +29,13 @@ pub struct Repaired {
 /// messages with their channels and schemas, the scenario, and fresh metadata (`repaired`
 /// says what ended the input).
 pub fn repair(input: &Path, output: &Path) -> Result<Repaired, RecordError> {
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same(input, output) {
+        return Err(RecordError::RepairInPlace(output.into()));
+    }
     let bytes = read_mcap(input)?;
     let opts: EnumSet<Options> = Options::IgnoreEndMagic.into();
     let out = File::create(output).map_err(|e| RecordError::Io(output.into(), e))?;

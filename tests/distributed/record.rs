@@ -158,6 +158,20 @@ fn a_recording_killed_mid_run_is_readable_to_its_last_chunk_and_repairs() {
     // what is readable is a whole prefix of the run
     assert_eq!(seqs(states), (0..states.len() as u64).collect::<Vec<_>>());
 
+    // a repair onto its own input is refused (it would cut what is still readable), and the
+    // cut file is left as it was
+    let in_place = Command::new(TWIN)
+        .args(["record", "--repair"])
+        .arg(&out)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!in_place.status.success());
+    let err = String::from_utf8_lossy(&in_place.stderr);
+    assert!(err.contains("give --out another path"), "{err}");
+    assert_eq!(std::fs::read(&out).unwrap(), bytes);
+
     let fixed = tmp("killed-fixed.mcap");
     let status = Command::new(TWIN)
         .args(["record", "--repair"])

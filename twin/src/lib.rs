@@ -5,6 +5,7 @@
 
 pub mod bench;
 pub mod bench_record;
+pub mod bench_replay;
 pub mod cli;
 pub mod compare;
 pub mod echo;

@@ -159,6 +159,13 @@ enum BenchCommand {
         #[arg(long, default_value_t = 10.0)]
         seconds: f64,
     },
+    /// What reading a recording costs: read whole against memory-mapped (as replay, repair
+    /// and plot read), on a fresh lockstep recording of the default run.
+    Replay {
+        /// Seconds of the run recorded (lockstep).
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+    },
     /// Echo pings back (the far end of `bench loop`'s separate-process row).
     Pong {
         #[command(flatten)]
@@ -298,6 +305,12 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let rows = twin::bench_record::recorder_cost(seconds)?;
             print!("{}", twin::bench_record::table(&rows));
+        }
+        Command::Bench {
+            command: BenchCommand::Replay { seconds },
+        } => {
+            let (file_mb, rows) = twin::bench_replay::reading_cost(seconds)?;
+            print!("{}", twin::bench_replay::table(file_mb, &rows));
         }
         Command::Bench {
             command: BenchCommand::Pong { zenoh },
