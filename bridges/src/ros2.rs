@@ -15,7 +15,7 @@
 //! computed here from the type definitions and checked in the tests against the published
 //! hashes and the `rosbags` package's.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, RecvTimeoutError};
 use std::sync::Arc;
 use std::time::Duration;
@@ -258,6 +258,7 @@ pub struct Ros2Bridge {
     stop: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
     keys: Vec<String>,
+    dropped: Arc<AtomicU64>,
 }
 
 /// A publisher's GID of 16 bytes from its session and key: SHA-256's first half (stable for a
@@ -313,17 +314,21 @@ impl Ros2Bridge {
         // the callbacks run on the publisher's thread (the twin's loop on a shared session):
         // they only hand zenoh's sample over; decoding happens on the bridge's thread
         let (tx, rx) = sync_channel::<(usize, ZSample)>(1024);
+        let dropped = Arc::new(AtomicU64::new(0));
         let mut subs = Vec::new();
         for (k, key) in [cfg.prefix.key(&ROBOT_STATE), cfg.prefix.key(&ROBOT_WRENCH)]
             .into_iter()
             .enumerate()
         {
             let tx = tx.clone();
+            let dropped = dropped.clone();
             subs.push(
                 session
                     .declare_subscriber(key.clone())
                     .callback(move |s| {
-                        let _ = tx.try_send((k, s));
+                        if tx.try_send((k, s)).is_err() {
+                            dropped.fetch_add(1, Ordering::Relaxed);
+                        }
                     })
                     .wait()
                     .map_err(|e| RecordError::Subscribe(key, e.to_string()))?,
@@ -371,7 +376,13 @@ impl Ros2Bridge {
             stop,
             thread: Some(thread),
             keys,
+            dropped,
         })
+    }
+
+    /// Samples the bridge dropped because its queue was full (the topics then skip them).
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
     }
 
     /// The zenoh keys published (`/joint_states`, `/wrench`).

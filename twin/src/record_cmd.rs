@@ -228,5 +228,9 @@ pub fn ros2(args: &Ros2Args, stop: &AtomicBool) -> Result<()> {
     while !stop.load(Ordering::Relaxed) && until.is_none_or(|u| Instant::now() < u) {
         std::thread::sleep(Duration::from_millis(20));
     }
+    let dropped = bridge.dropped();
+    if dropped > 0 {
+        eprintln!("the ROS 2 bridge dropped {dropped} samples (its queue was full)");
+    }
     Ok(())
 }
