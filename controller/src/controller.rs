@@ -24,6 +24,8 @@ pub enum InputError {
     NonFinitePosition { joint: usize },
     #[error("task twist component {index} is not finite")]
     NonFiniteTwist { index: usize },
+    #[error("tracking correction component {index} is not finite")]
+    NonFiniteCorrection { index: usize },
     #[error("cost value or gradient is not finite")]
     NonFiniteCost,
 }
@@ -282,13 +284,12 @@ impl Controller {
             );
             return self.stop_output(q, diag);
         }
-        if let Some(index) = twist
-            .iter()
-            .chain(correction.iter())
-            .position(|v| !v.is_finite())
-        {
-            let index = index % 6;
+        if let Some(index) = twist.iter().position(|v| !v.is_finite()) {
             reject(&mut diag, InputError::NonFiniteTwist { index });
+            return self.stop_output(q, diag);
+        }
+        if let Some(index) = correction.iter().position(|v| !v.is_finite()) {
+            reject(&mut diag, InputError::NonFiniteCorrection { index });
             return self.stop_output(q, diag);
         }
         let eval = cost.evaluate(&self.panda, kin, q);

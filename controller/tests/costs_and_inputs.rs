@@ -63,6 +63,22 @@ fn non_finite_inputs_are_refused_with_their_name_and_a_safe_stop() {
         Some(InputError::NonFiniteTwist { index: 4 })
     );
     assert!(out.dq.iter().all(|v| v.is_finite() && *v == 0.0));
+    // a non-finite tracking correction is named as such, not as the twist
+    let mut correction = Vector6::zeros();
+    correction[1] = f64::INFINITY;
+    let kin = c.panda().forward_kinematics(&q);
+    let out = c.step_corrected(
+        &kin,
+        &q,
+        &Vector6::zeros(),
+        &correction,
+        &PlaneDistance::thesis(-0.3),
+    );
+    assert_eq!(
+        out.diagnostics.input_error,
+        Some(InputError::NonFiniteCorrection { index: 1 })
+    );
+    assert!(out.dq.iter().all(|v| v.is_finite() && *v == 0.0));
     let mut bad_q = q;
     bad_q[2] = f64::INFINITY;
     let out = c.step(&bad_q, &Vector6::zeros(), &PlaneDistance::thesis(-0.3));
