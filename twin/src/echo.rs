@@ -35,8 +35,7 @@ pub fn echo(
         };
         let key = sample.key_expr().as_str().to_string();
         let enc = sample.encoding().to_string();
-        let schema = enc.split_once(';').map_or(enc.as_str(), |(_, s)| s);
-        let line = match AnyMessage::decode(schema, &sample.payload().to_bytes()) {
+        let line = match AnyMessage::decode(&enc, &sample.payload().to_bytes()) {
             Ok(m) => serde_json::json!({ "key": key, "message": m }),
             Err(e) => serde_json::json!({ "key": key, "encoding": enc, "error": e.to_string() }),
         };

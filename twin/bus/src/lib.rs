@@ -331,9 +331,7 @@ pub fn on_key<M: Message>(
 /// Decodes a sample as `M`, checking the schema in its encoding.
 pub fn decode_sample<M: Message>(sample: &Sample) -> Result<M, DecodeError> {
     let enc = sample.encoding().to_string();
-    let schema = enc.split_once(';').map(|(_, s)| s);
-    let bytes = sample.payload().to_bytes();
-    decode::<M>(schema.or(Some(enc.as_str())), &bytes)
+    decode::<M>(Some(&enc), &sample.payload().to_bytes())
 }
 
 /// Decodes a sample as `M`; when its encoding is exactly `expected` (the usual case) the schema
