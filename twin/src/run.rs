@@ -196,14 +196,15 @@ pub fn run(
             let session =
                 open(config_with(&opts.listen, &[])?).context("opening the shared session")?;
             let recording = start_recording(&session, opts, &scenario)?;
-            let _viz = start_viz(&session, opts)?;
-            let _ros2 = start_ros2(&session, opts)?;
+            let viz = start_viz(&session, opts)?;
+            let ros2 = start_ros2(&session, opts)?;
             let sessions = vec![session.clone(); people.len()];
             let trackers = Trackers::new(&people, recordings, sessions);
             let r = in_process(
                 &session, &session, scenario, &sim_cfg, opts, trackers, progress, stop,
             );
             finish_recording(recording)?;
+            say_drops(viz.as_ref(), ros2.as_ref());
             r
         }
         Setting::Isolated => {
@@ -221,13 +222,14 @@ pub fn run(
                 );
             }
             let recording = start_recording(&twin, opts, &scenario)?;
-            let _viz = start_viz(&twin, opts)?;
-            let _ros2 = start_ros2(&twin, opts)?;
+            let viz = start_viz(&twin, opts)?;
+            let ros2 = start_ros2(&twin, opts)?;
             let trackers = Trackers::new(&people, recordings, sessions);
             let r = in_process(
                 &twin, &ctl, scenario, &sim_cfg, opts, trackers, progress, stop,
             );
             finish_recording(recording)?;
+            say_drops(viz.as_ref(), ros2.as_ref());
             r
         }
         Setting::Split if opts.ros2.is_some() => bail!(
@@ -289,6 +291,18 @@ fn start_viz(
         viz.port()
     );
     Ok(Some(viz))
+}
+
+/// Says what the live view and the ROS 2 bridge dropped (their queues full), if anything.
+fn say_drops(viz: Option<&bridges::viz::Viz>, ros2: Option<&bridges::ros2::Ros2Bridge>) {
+    let viz = viz.map_or(0, |v| v.dropped());
+    if viz > 0 {
+        eprintln!("the Foxglove view dropped {viz} samples (its queue was full)");
+    }
+    let ros2 = ros2.map_or(0, |b| b.dropped());
+    if ros2 > 0 {
+        eprintln!("the ROS 2 bridge dropped {ros2} samples (its queue was full)");
+    }
 }
 
 /// Starts the ROS 2 bridge on `session` when asked.
