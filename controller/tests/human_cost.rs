@@ -259,3 +259,59 @@ fn the_reported_null_distance_rate_is_the_closest_distances_derivative() {
     let last = ctl.step(&q, &twin_world::WorldFrame::empty(0.4));
     assert!(last.null_distance_rate_m_s > 0.0, "{last:?}");
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// NSBM is never worse than OGPM per step (the thesis, section 3.2): from the same pose and
+    /// the same last command (a random motion), under the same bounds, NSBM's null motion improves the linearised
+    /// human cost at least as much as OGPM's, since OGPM's command is one NSBM could choose.
+    #[test]
+    fn per_step_nsbm_improves_the_human_cost_at_least_as_much_as_ogpm(
+        q in joint_q(),
+        c in prop::array::uniform3(-0.6f64..0.6),
+        tilt in prop::array::uniform3(-0.3f64..0.3),
+        a in 0.0f64..0.3,
+        b in -2.0f64..2.0,
+    ) {
+        use controller::StepStatus;
+        let panda = Panda::default();
+        let mut cost = HumanDistance::default();
+        cost.push_person(&person(Vector3::from(c) + Vector3::new(0.0, 0.0, 0.5), Vector3::from(tilt)));
+        let kin = panda.forward_kinematics(&q);
+        let eval = cost.evaluate(&panda, &kin, &q);
+        // the drill: rotation about the tool's z free, a 2-D null space
+        let task = twin_model::TaskSelection {
+            rows: [true, true, true, true, true, false],
+            frame: twin_model::TaskFrame::Tool,
+        };
+        // the arm already moving in the null space along OGPM's direction -N grad w (which OGPM
+        // can go on along; any other motion it could not follow in one cycle)
+        let basis = twin_model::TaskJacobian::new(&kin, &task).null_space_basis();
+        let b2 = basis.columns.columns(0, 2);
+        let p = -(b2 * (b2.transpose() * eval.gradient));
+        prop_assume!(p.norm() > 1e-9);
+        let p = p / p.norm();
+        let (dq, ddq) = (p * a, p * b);
+        let config = |method| ControllerConfig {
+            method,
+            task,
+            // fully on wherever the person is
+            activation: controller::Activation { on: 5.0, off: 6.0, speed: 0.2 },
+            ..ControllerConfig::default()
+        };
+        let gain = |method| {
+            let mut ctl = Controller::new(config(method), panda.clone(), q).unwrap();
+            // both arms already moving, the same way
+            ctl.reset(twin_model::MotionState { q, dq, ddq });
+            let out = ctl.step(&q, &Vector6::zeros(), &cost);
+            // -grad w . dq_null: how fast the null motion lowers the cost
+            (out.diagnostics.status, -eval.gradient.dot(&(out.dq - out.dq_task)))
+        };
+        let (so, go) = gain(Method::Ogpm);
+        let (sn, gn) = gain(Method::Nsbm);
+        prop_assume!(so == StepStatus::Optimal && sn == StepStatus::Optimal);
+        prop_assert!(go >= -1e-12, "OGPM made the cost worse: {go}");
+        prop_assert!(gn >= go - 1e-9 * (1.0 + go.abs()), "NSBM {gn} < OGPM {go}");
+    }
+}

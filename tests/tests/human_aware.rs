@@ -74,13 +74,11 @@ fn on_the_shipped_recording_nsbm_keeps_the_person_away_on_its_path_within_the_bo
     );
     assert!(nsbm.null_space_active_fraction > 0.5);
     // what the null space bought per step (Figure 3.14's measure on the closest pair): nothing
-    // without it, and per step more with NSBM, which maximises it (3.27), than with OGPM
+    // without it, distance with OGPM and NSBM (which of the two buys more over a run depends
+    // on the run; per step from one state NSBM never buys less: the controller's own tests)
     assert_eq!(none.mean_distance_increase_m, 0.0);
     assert!(ogpm.mean_distance_increase_m > 0.0, "{ogpm:?}");
-    assert!(
-        nsbm.mean_distance_increase_m > ogpm.mean_distance_increase_m,
-        "{nsbm:?} vs {ogpm:?}"
-    );
+    assert!(nsbm.mean_distance_increase_m > 0.0, "{nsbm:?}");
     // every key of the JSON row, with its unit
     let json = serde_json::to_value(&c).unwrap();
     let keys: Vec<&str> = json["rows"][0]
