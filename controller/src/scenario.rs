@@ -3,7 +3,9 @@
 //! it, and the ideal-arm runner drives it directly.
 
 use nalgebra::{Rotation3, Vector3};
-use twin_model::{Kinematics, Link, MotionState, Panda, Pose, TaskSelection, Vector6, Vector7};
+use twin_model::{
+    Kinematics, Link, Matrix3x7, MotionState, Panda, Pose, TaskSelection, Vector6, Vector7,
+};
 use twin_world::{AdmittanceMode, CostSpec, EeCommand, Scenario, ScenarioError, WorldFrame};
 
 use crate::admittance::{admittance_step, wrench_to_base, AdmittanceParams, AdmittanceState};
@@ -302,7 +304,12 @@ impl ScenarioController {
         } else {
             (None, self.human.closest(kin))
         };
-        let ssm = self.ssm_cycle(kin, closest.as_ref());
+        // the closest robot point's positional Jacobian, computed once: SSM's approach and the
+        // null space's distance rate both read it
+        let jac = closest
+            .as_ref()
+            .map(|c| kin.point_jacobian_world(c.link, &c.robot_point));
+        let ssm = self.ssm_cycle(closest.as_ref(), jac.as_ref());
         let scale = ssm.map_or(1.0, |s| s.scale);
         self.controller
             .set_null_scale(ssm.map_or(1.0, |s| s.null_scale));
@@ -354,15 +361,12 @@ impl ScenarioController {
         self.reference
             .advance(&(twist * out.diagnostics.task_scale), self.period);
         self.last_dq_task = out.dq_task;
-        let null_distance_rate_m_s = closest.as_ref().map_or(0.0, |c| {
-            let jac = kin.point_jacobian_world(c.link, &c.robot_point);
-            let rate = c.normal.dot(&(jac * (out.dq - out.dq_task)));
-            if rate.is_finite() {
-                rate
-            } else {
-                0.0
-            }
-        });
+        let null_distance_rate_m_s = closest
+            .as_ref()
+            .zip(jac.as_ref())
+            .map(|(c, jac)| c.normal.dot(&(jac * (out.dq - out.dq_task))))
+            .filter(|r| r.is_finite())
+            .unwrap_or(0.0);
         ControlCycle {
             out,
             twist,
@@ -372,12 +376,16 @@ impl ScenarioController {
         }
     }
 
-    /// Speed and separation monitoring for this cycle, from the closest pair and the last
-    /// command's motion: `None` without SSM or nobody tracked.
-    fn ssm_cycle(&mut self, kin: &Kinematics, closest: Option<&ClosestPair>) -> Option<SsmCycle> {
-        let (ssm, c) = (self.ssm.as_mut()?, closest?);
+    /// Speed and separation monitoring for this cycle, from the closest pair, its point's
+    /// positional Jacobian `jac`, and the last command's motion: `None` without SSM or nobody
+    /// tracked.
+    fn ssm_cycle(
+        &mut self,
+        closest: Option<&ClosestPair>,
+        jac: Option<&Matrix3x7>,
+    ) -> Option<SsmCycle> {
+        let (ssm, c, jac) = (self.ssm.as_mut()?, closest?, jac?);
         let last = self.controller.last_command();
-        let jac = kin.point_jacobian_world(c.link, &c.robot_point);
         // the distance shrinks at the point's velocity against the normal (body -> robot)
         let approach = -c.normal.dot(&(jac * last.dq));
         let task_approach = -c.normal.dot(&(jac * self.last_dq_task));

@@ -24,6 +24,24 @@ fn person(c: Vector3<f64>, tilt: Vector3<f64>) -> Vec<Capsule> {
         .collect()
 }
 
+/// NSBM on the drill task (the tool's spin free, a 2-D null space), the end effector moving at
+/// 5 cm/s along y, the human cost with the activation from `on` to `off` (m).
+fn drill_scenario(on: f64, off: f64) -> twin_world::Scenario {
+    let text = format!(
+        r#"
+        name = "drill"
+        duration_s = 2.0
+        start = [0.1, -0.7854, 0.0, -2.3562, 0.0, 2.0071, 0.0]
+        method = {{ kind = "nsbm" }}
+        task = {{ rows = [true, true, true, true, true, false], frame = "tool" }}
+        ee_command = {{ kind = "twist", twist = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0] }}
+        cost = {{ kind = "human_distance" }}
+        activation = {{ on = {on}, off = {off} }}
+    "#
+    );
+    twin_world::Scenario::from_toml_str(&text, "drill.toml").unwrap()
+}
+
 fn joint_q() -> impl Strategy<Value = Vector7> {
     let l = twin_model::JointLimits::panda();
     let ranges: Vec<_> = (0..7)
@@ -172,17 +190,7 @@ fn nsbm_moves_the_arm_away_from_a_person_while_the_end_effector_holds() {
 fn a_stale_person_turns_the_activation_full_on_and_slows_the_task() {
     use controller::scenario::CAUTION_TASK_SCALE;
     use controller::ScenarioController;
-    let text = r#"
-        name = "stale"
-        duration_s = 2.0
-        start = [0.1, -0.7854, 0.0, -2.3562, 0.0, 2.0071, 0.0]
-        method = { kind = "nsbm" }
-        task = { rows = [true, true, true, true, true, false], frame = "tool" }
-        ee_command = { kind = "twist", twist = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0] }
-        cost = { kind = "human_distance" }
-        activation = { on = 0.15, off = 0.25 }
-    "#;
-    let scenario = twin_world::Scenario::from_toml_str(text, "stale.toml").unwrap();
+    let scenario = drill_scenario(0.15, 0.25);
     let mut ctl = ScenarioController::new(&scenario).unwrap();
     // a person well beyond the activation distance
     ctl.people_mut()
@@ -207,17 +215,7 @@ fn a_stale_person_turns_the_activation_full_on_and_slows_the_task() {
 #[test]
 fn the_reported_null_distance_rate_is_the_closest_distances_derivative() {
     use controller::ScenarioController;
-    let text = r#"
-        name = "rate"
-        duration_s = 2.0
-        start = [0.1, -0.7854, 0.0, -2.3562, 0.0, 2.0071, 0.0]
-        method = { kind = "nsbm" }
-        task = { rows = [true, true, true, true, true, false], frame = "tool" }
-        ee_command = { kind = "twist", twist = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0] }
-        cost = { kind = "human_distance" }
-        activation = { on = 0.2, off = 0.4 }
-    "#;
-    let scenario = twin_world::Scenario::from_toml_str(text, "rate.toml").unwrap();
+    let scenario = drill_scenario(0.2, 0.4);
     let mut ctl = ScenarioController::new(&scenario).unwrap();
     let panda = Panda::default();
     let mut q = Vector7::from(scenario.start);

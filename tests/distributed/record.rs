@@ -160,27 +160,28 @@ fn a_recording_killed_mid_run_is_readable_to_its_last_chunk_and_repairs() {
 
     // a repair onto its own input is refused (it would cut what is still readable), and the
     // cut file is left as it was
-    let in_place = Command::new(TWIN)
-        .args(["record", "--repair"])
-        .arg(&out)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let repair = |to: &Path| {
+        Command::new(TWIN)
+            .args(["record", "--repair"])
+            .arg(&out)
+            .arg("--out")
+            .arg(to)
+            .output()
+            .unwrap()
+    };
+    let in_place = repair(&out);
     assert!(!in_place.status.success());
     let err = String::from_utf8_lossy(&in_place.stderr);
     assert!(err.contains("give --out another path"), "{err}");
     assert_eq!(std::fs::read(&out).unwrap(), bytes);
 
     let fixed = tmp("killed-fixed.mcap");
-    let status = Command::new(TWIN)
-        .args(["record", "--repair"])
-        .arg(&out)
-        .arg("--out")
-        .arg(&fixed)
-        .status()
-        .unwrap();
-    assert!(status.success());
+    let repaired = repair(&fixed);
+    assert!(
+        repaired.status.success(),
+        "{}",
+        String::from_utf8_lossy(&repaired.stderr)
+    );
     let fixed_bytes = std::fs::read(&fixed).unwrap();
     let (fixed_keys, cut) = by_key(&fixed_bytes);
     assert_eq!(cut, None);

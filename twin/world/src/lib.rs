@@ -1,7 +1,8 @@
 //! The world every node shares, below the controller and the twin: the scenario schema with
 //! its validation ([`scenario`]), what the world holds at each instant ([`timeline`]: obstacle
 //! planes and the wrench now, people and the operator as they arrive), what the scenario asks
-//! of the controller as plain data ([`control`]), and the run report's metrics ([`report`]).
+//! of the controller as plain data ([`control`]), and the run report's metrics ([`report`], its
+//! human figures in [`arrivals`]).
 //!
 //! Pure: no zenoh, no clock. The twin publishes the world a scenario describes; the
 //! controller reads it back from the wire into the same types; the report measures the run
@@ -17,6 +18,7 @@
 //! assert_eq!(again, s);
 //! ```
 
+pub mod arrivals;
 pub mod control;
 pub mod counts;
 pub mod report;

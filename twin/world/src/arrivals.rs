@@ -1,0 +1,133 @@
+//! The human figures of a run report: what reached the controller of each person, the closest
+//! robot-human pair, and the time spent close to them or below the protective separation.
+
+use serde::{Deserialize, Serialize};
+use twin_model::Link;
+use twin_protocol::Diagnostics;
+
+use crate::report::infinite_as_null;
+
+/// The closest point's speed towards a person above which the robot counts as moving
+/// towards them (m/s): below S_p only a robot that stands or moves away is allowed.
+pub const MOVING_TOWARDS_M_S: f64 = 1e-3;
+
+/// The distance the evaluation counts time below (m).
+pub const CLOSE_M: f64 = 0.15;
+
+/// How the human trackers' capsules reached the controller, from its diagnostics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HumanArrivals {
+    /// Most people tracked at once.
+    pub people: u8,
+    /// Body messages the controller received during the run.
+    pub frames: u64,
+    /// Messages per second of twin time from the first arrival to the last (all people); in a
+    /// real-time run that keeps its 1 kHz, per second of wall time.
+    pub rate_hz: f64,
+    /// Largest age of a person's newest capsules on any cycle (s).
+    pub max_age_s: f64,
+    /// The smallest robot-human surface distance of the run over every capsule (m; negative
+    /// in contact), when it was measured, and its pair: robot link and body segment.
+    #[serde(with = "infinite_as_null")]
+    pub min_distance_m: f64,
+    pub min_distance_at_s: f64,
+    pub closest_link: String,
+    pub closest_segment: String,
+    /// Time the closest distance was below [`CLOSE_M`] (s).
+    #[serde(default)]
+    pub time_below_0_15_m_s: f64,
+    /// Time the closest distance was below the protective separation S_p while the robot
+    /// moved towards the person faster than [`MOVING_TOWARDS_M_S`] (s; 0 without SSM).
+    #[serde(default)]
+    pub time_below_sp_moving_s: f64,
+    /// Time with at least one stale person (their newest capsules older than the
+    /// controller's limit: kept where last seen, activation full on, task slowed) (s).
+    #[serde(default)]
+    pub time_stale_s: f64,
+}
+
+/// First and latest arrival seen in the diagnostics: (time, frame count), and the closest pair.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ArrivalTrack {
+    first: Option<(f64, u64)>,
+    last: (f64, u64),
+    people: u8,
+    max_age_s: f64,
+    min: (f64, f64, u8, u8),
+    below_close: usize,
+    below_sp_moving: usize,
+    stale: usize,
+}
+
+impl Default for ArrivalTrack {
+    fn default() -> Self {
+        ArrivalTrack {
+            first: None,
+            last: (0.0, 0),
+            people: 0,
+            max_age_s: 0.0,
+            min: (f64::INFINITY, 0.0, u8::MAX, u8::MAX),
+            below_close: 0,
+            below_sp_moving: 0,
+            stale: 0,
+        }
+    }
+}
+
+impl ArrivalTrack {
+    pub(crate) fn add(&mut self, t: f64, d: &Diagnostics) {
+        if d.human_frames == 0 {
+            return;
+        }
+        if self.first.is_none() {
+            self.first = Some((t, d.human_frames));
+        }
+        if d.human_frames != self.last.1 {
+            self.last = (t, d.human_frames);
+        }
+        self.people = self.people.max(d.people);
+        self.max_age_s = self.max_age_s.max(d.human_age_s);
+        if d.human_distance_m < self.min.0 {
+            self.min = (d.human_distance_m, t, d.closest_link, d.closest_segment);
+        }
+        if d.human_distance_m < CLOSE_M {
+            self.below_close += 1;
+        }
+        if d.stale_people > 0 {
+            self.stale += 1;
+        }
+        if d.human_distance_m < d.protective_separation_m
+            && d.approach_speed_m_s > MOVING_TOWARDS_M_S
+        {
+            self.below_sp_moving += 1;
+        }
+    }
+
+    pub(crate) fn finish(&self, period: f64) -> Option<HumanArrivals> {
+        let (t0, f0) = self.first?;
+        let (t1, f1) = self.last;
+        Some(HumanArrivals {
+            people: self.people,
+            frames: f1 - f0 + 1,
+            rate_hz: if t1 > t0 {
+                (f1 - f0) as f64 / (t1 - t0)
+            } else {
+                0.0
+            },
+            max_age_s: self.max_age_s,
+            min_distance_m: self.min.0,
+            min_distance_at_s: self.min.1,
+            closest_link: Link::from_index(self.min.2 as usize)
+                .map_or("-", |l| l.name())
+                .into(),
+            closest_segment: twin_protocol::SEGMENT_NAMES
+                .get(self.min.3 as usize)
+                .copied()
+                .unwrap_or("-")
+                .into(),
+            time_below_0_15_m_s: self.below_close as f64 * period,
+            time_below_sp_moving_s: self.below_sp_moving as f64 * period,
+            time_stale_s: self.stale as f64 * period,
+        })
+    }
+}
