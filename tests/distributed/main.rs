@@ -6,7 +6,9 @@
 //! Compiled as an integration test of the `twin` package (see twin/Cargo.toml) so that cargo
 //! builds the binary and hands its path over in `CARGO_BIN_EXE_twin`.
 
+mod examples;
 mod faults;
+mod foxglove;
 mod human;
 mod lifecycle;
 mod lockstep;

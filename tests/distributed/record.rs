@@ -1,7 +1,7 @@
 //! Recording and replay through the real binary: a 60 s lockstep run recorded whole, a
 //! recording killed mid-run readable up to its last chunk and repaired, the Python `mcap`
-//! reader decoding every message by its ROS 2 definition, and a replay into a live controller
-//! reproducing the recorded commands bit for bit.
+//! reader decoding every message by its ROS 2 definition, a replay into a live controller
+//! reproducing the recorded commands bit for bit, and the recorder's bounded queue.
 
 use std::collections::BTreeMap;
 use std::sync::atomic::AtomicBool;
@@ -11,12 +11,12 @@ use twin_protocol::AnyMessage;
 
 use super::*;
 
-fn scenario(name: &str) -> String {
+pub(crate) fn scenario(name: &str) -> String {
     format!("{}/../data/scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
 /// `twin run SCENARIO --lockstep --cycles N --record FILE`, to its end.
-fn record_run(name: &str, cycles: usize, out: &Path) {
+pub(crate) fn record_run(name: &str, cycles: usize, out: &Path) {
     let status = Command::new(TWIN)
         .args(["run", &scenario(name), "--lockstep", "--quiet", "--cycles"])
         .arg(cycles.to_string())
@@ -29,7 +29,7 @@ fn record_run(name: &str, cycles: usize, out: &Path) {
 }
 
 /// Every message of a recording by key, each decoded (a failure names the key).
-fn by_key(bytes: &[u8]) -> (BTreeMap<String, Vec<AnyMessage>>, Option<String>) {
+pub(crate) fn by_key(bytes: &[u8]) -> (BTreeMap<String, Vec<AnyMessage>>, Option<String>) {
     let (all, cut) = read_all(bytes).unwrap();
     let mut out: BTreeMap<String, Vec<AnyMessage>> = BTreeMap::new();
     for (key, m) in all {
@@ -313,216 +313,6 @@ fn replay_into_a_controller_in_lockstep_reproduces_the_recorded_commands_bit_for
         stats.published["replayed/robot/state"] as usize,
         keys["twin/robot/state"].len()
     );
-}
-
-#[test]
-fn the_live_foxglove_server_advertises_the_channels_and_streams_them() {
-    let Some(python) =
-        python_or_skip("`websockets`, `mcap-ros2-support` and `mcap-protobuf-support`")
-    else {
-        return;
-    };
-    let _turn = real_time_turn();
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let addr = format!("127.0.0.1:{port}");
-    // the default run (the person beside the arm) in real time, served live
-    let _run = spawn_silent(&["run", "--quiet", "--cycles", "30000", "--foxglove", &addr]);
-    let script = format!(
-        "{}/../tests/python/foxglove_client.py",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let o = Command::new(python)
-        .arg(script)
-        .arg(format!("ws://{addr}"))
-        .output()
-        .unwrap();
-    let stdout = succeeded(&o);
-    let r: serde_json::Value = serde_json::from_str(&stdout).unwrap();
-    let advertised: Vec<String> = serde_json::from_value(r["advertised"].clone()).unwrap();
-    for topic in [
-        "/tf",
-        "/scene",
-        "/ee_path",
-        "/robot_description",
-        "/twin/robot/state",
-        "/twin/robot/command",
-        "/twin/controller/diagnostics",
-        "/twin/human/capsules/person1",
-    ] {
-        assert!(
-            advertised.iter().any(|t| t == topic),
-            "{topic}: {advertised:?}"
-        );
-    }
-    assert_eq!(r["schemas"]["/scene"], "foxglove.SceneUpdate");
-    assert_eq!(
-        r["schemas"]["/twin/robot/state"],
-        "twin_msgs/msg/RobotState"
-    );
-    for topic in ["/tf", "/scene", "/twin/robot/state"] {
-        assert!(r["counts"][topic].as_u64().unwrap() >= 5, "{topic}");
-    }
-    assert_eq!(
-        r["scene_entities"],
-        serde_json::json!(["arm", "closest/person1", "obstacles", "person/person1"])
-    );
-    assert_eq!(r["state_names"][6], "panda_joint7");
-    assert_eq!(r["tf_children"][7], "panda_link8");
-}
-
-#[test]
-fn the_shipped_foxglove_layout_names_only_channels_a_recording_has() {
-    let path = format!(
-        "{}/../data/foxglove/twin-layout.json",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let layout: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    let out = tmp("layout.mcap");
-    record_run("human-path-nsbm.toml", 200, &out);
-    let bytes = std::fs::read(&out).unwrap();
-    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    let topics: Vec<&str> = summary
-        .channels
-        .values()
-        .map(|c| c.topic.as_str())
-        .collect();
-    let configs = layout["configById"].as_object().unwrap();
-    let mut named = Vec::new();
-    for c in configs.values() {
-        if let Some(t) = c["topics"].as_object() {
-            named.extend(t.keys().cloned());
-        }
-        for p in c["paths"].as_array().into_iter().flatten() {
-            named.push(
-                p["value"]
-                    .as_str()
-                    .unwrap()
-                    .split('.')
-                    .next()
-                    .unwrap()
-                    .to_string(),
-            );
-        }
-        if let Some(t) = c["topicPath"].as_str() {
-            named.push(t.to_string());
-        }
-    }
-    assert!(named.len() > 5);
-    for t in &named {
-        assert!(
-            topics.contains(&t.as_str()),
-            "the layout names {t}, not in {topics:?}"
-        );
-    }
-    // every panel in the tree is configured
-    fn leaves(v: &serde_json::Value, out: &mut Vec<String>) {
-        match v {
-            serde_json::Value::String(s) => out.push(s.clone()),
-            other => {
-                leaves(&other["first"], out);
-                leaves(&other["second"], out);
-            }
-        }
-    }
-    let mut panels = Vec::new();
-    leaves(&layout["layout"], &mut panels);
-    for p in &panels {
-        assert!(configs.contains_key(p), "{p}");
-    }
-    assert_eq!(panels.len(), configs.len());
-}
-
-fn example(name: &str) -> String {
-    format!("{}/../examples/python/{name}", env!("CARGO_MANIFEST_DIR"))
-}
-
-#[test]
-fn the_python_zenoh_example_decodes_the_live_state_and_people() {
-    let Some(python) = python_or_skip("`eclipse-zenoh`") else {
-        return;
-    };
-    let _turn = real_time_turn();
-    let ep = free_loopback_endpoint().unwrap();
-    let _run = spawn_silent(&["run", "--quiet", "--cycles", "30000", "--listen", &ep]);
-    let o = Command::new(python)
-        .arg(example("live_state.py"))
-        .args(["--connect", &ep, "--count", "300", "--timeout-s", "30"])
-        .output()
-        .unwrap();
-    let stdout = succeeded(&o);
-    let lines: Vec<serde_json::Value> = stdout
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
-    assert_eq!(lines.len(), 300);
-    let states: Vec<_> = lines
-        .iter()
-        .filter(|l| l["type"] == "twin.RobotState")
-        .collect();
-    let people: Vec<_> = lines
-        .iter()
-        .filter(|l| l["type"] == "twin.BodyCapsules")
-        .collect();
-    assert!(states.len() > 200, "{}", states.len());
-    assert!(
-        !people.is_empty(),
-        "no body capsules in {} messages",
-        lines.len()
-    );
-    for s in &states {
-        assert_eq!(s["name"].as_array().unwrap().len(), 7);
-        assert_eq!(s["position"].as_array().unwrap().len(), 7);
-        assert!(s["position"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .all(|q| q.as_f64().unwrap().abs() < 3.0));
-        assert_eq!(s["header"]["frame_id"], "panda_link0");
-    }
-    // the stream's order: sequence numbers rise
-    let seqs: Vec<u64> = states.iter().map(|s| s["seq"].as_u64().unwrap()).collect();
-    assert!(seqs.windows(2).all(|w| w[1] > w[0]));
-    let p = people.last().unwrap();
-    assert_eq!(p["person"], "person1");
-    assert_eq!(p["capsules"].as_array().unwrap().len(), 17);
-    assert_eq!(p["capsules"][1]["segment"], "T8");
-}
-
-#[test]
-fn the_python_notebook_example_plots_a_fresh_recording() {
-    let Some(python) = python_or_skip("`mcap`, `mcap-ros2-support` and `matplotlib`") else {
-        return;
-    };
-    let out = tmp("notebook.mcap");
-    record_run("human-path-nsbm.toml", 3000, &out);
-    let png = tmp("notebook.png");
-    let o = Command::new(python)
-        .arg(example("plot_recording.py"))
-        .arg(&out)
-        .arg("--out")
-        .arg(&png)
-        .output()
-        .unwrap();
-    let stdout = succeeded(&o);
-    let r: serde_json::Value = serde_json::from_str(&stdout).unwrap();
-    assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
-    // the minimum Python found is the one in our own decoding of the same file
-    let (keys, _) = by_key(&std::fs::read(&out).unwrap());
-    let diags = &keys["twin/controller/diagnostics"];
-    assert_eq!(r["diagnostics"].as_u64().unwrap() as usize, diags.len());
-    let min = diags
-        .iter()
-        .filter_map(|m| match m {
-            AnyMessage::Diagnostics(d) if d.people > 0 => Some(d.human_distance_m),
-            _ => None,
-        })
-        .fold(f64::INFINITY, f64::min);
-    assert_eq!(r["min_distance_m"].as_f64().unwrap(), min);
 }
 
 #[test]
