@@ -19,8 +19,8 @@ use twin_protocol::topics::{
     self, CONTROLLER_DIAGNOSTICS, HUMAN_CAPSULES, ROBOT_COMMAND, SCENARIO,
 };
 use twin_protocol::{
-    decode, parse_schema, AnyMessage, JointVelocityCommand, Message, Prefix, RobotState,
-    ScenarioReply, Stamp,
+    decode, parse_schema, AnyMessage, BodyCapsules, JointVelocityCommand, Message, Prefix,
+    RobotState, ScenarioReply, Stamp,
 };
 
 use crate::record::{channel_encoding, channel_key, read_mcap, SCENARIO_ATTACHMENT};
@@ -58,8 +58,48 @@ pub struct ReplayStats {
     pub published: BTreeMap<String, u64>,
     /// Step pace: the live controller's commands, one per answered state, in order.
     pub commands: Vec<JointVelocityCommand>,
+    /// Step pace: the live commands against the recorded ones of the same states.
+    pub comparison: Comparison,
     /// Why the file's reading stopped early (a cut recording), if it did.
     pub cut: Option<String>,
+}
+
+/// The live controller's commands against the recording's (step pace).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Comparison {
+    /// Recorded commands a live one answered.
+    pub compared: u64,
+    /// Of those, equal to the recording bit for bit.
+    pub equal: u64,
+    /// The largest difference of a joint velocity (rad/s).
+    pub max_difference: f64,
+}
+
+impl std::fmt::Display for Comparison {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} of {} commands equal to the recording (largest difference {:e} rad/s)",
+            self.equal, self.compared, self.max_difference
+        )
+    }
+}
+
+impl Comparison {
+    fn add(&mut self, live: &JointVelocityCommand, recorded: &JointVelocityCommand) {
+        self.compared += 1;
+        let bits = |c: &JointVelocityCommand| c.dq.map(f64::to_bits);
+        if bits(live) == bits(recorded) {
+            self.equal += 1;
+        }
+        for (a, b) in live.dq.iter().zip(&recorded.dq) {
+            let d = (a - b).abs();
+            // a NaN difference is the largest there is
+            if d.is_nan() || d > self.max_difference {
+                self.max_difference = if d.is_nan() { f64::INFINITY } else { d };
+            }
+        }
+    }
 }
 
 /// The recorded key's prefix and topic: the key minus one of the contract's topic names (or
@@ -221,6 +261,21 @@ pub fn replay(
         }
     }
 
+    // step: the people's frames go out by their own time, each before the first state of its
+    // time (the frame a controller in lockstep waits for at that state), wherever the
+    // recorder happened to write it; and the recorded commands, to compare the live ones with
+    let is_body = |key: &str| {
+        split_prefix(key).is_some_and(|(_, t)| t.starts_with(HUMAN_CAPSULES.name))
+    };
+    let mut bodies = MessageStream::new_with_options(&bytes, opts)?
+        .map_while(Result::ok)
+        .filter(|m| step && channel_key(&m.channel).is_some_and(|k| is_body(&k)))
+        .peekable();
+    let mut recorded_commands = MessageStream::new_with_options(&bytes, opts)?
+        .map_while(Result::ok)
+        .filter(|m| step && channel_key(&m.channel).is_some_and(|k| k.ends_with(ROBOT_COMMAND.name)))
+        .filter_map(|m| decode::<JointVelocityCommand>(None, &m.data).ok())
+        .peekable();
     let started = Instant::now();
     let mut first_log = None;
     for m in MessageStream::new_with_options(&bytes, opts)? {
@@ -234,7 +289,13 @@ pub fn replay(
                 break;
             }
         };
-        let Some(publisher) = channel_key(&m.channel).and_then(|k| publishers.get(&k)) else {
+        let Some(key) = channel_key(&m.channel) else {
+            continue;
+        };
+        if step && is_body(&key) {
+            continue;
+        }
+        let Some(publisher) = publishers.get(&key) else {
             continue;
         };
         if let Pace::Recorded { rate } = cfg.pace {
@@ -246,6 +307,22 @@ pub fn replay(
             }
         }
         let encoding = channel_encoding(&m.channel);
+        let state = (step && parse_schema(&encoding).is_ok_and(|(n, _)| n == RobotState::TYPE))
+            .then(|| decode::<RobotState>(None, &m.data).ok())
+            .flatten();
+        if let Some(state) = &state {
+            while let Some(b) = bodies.next_if(|b| body_time(b).is_none_or(|t| t <= state.time_s)) {
+                let Some(p) = channel_key(&b.channel).and_then(|k| publishers.get(&k)) else {
+                    continue;
+                };
+                let k = p.key_expr().as_str().to_string();
+                p.put(b.data.to_vec())
+                    .encoding(channel_encoding(&b.channel).as_str())
+                    .wait()
+                    .map_err(|e| RecordError::Publish(k.clone(), e.to_string()))?;
+                *stats.published.entry(k).or_default() += 1;
+            }
+        }
         let out_key = publisher.key_expr().as_str();
         publisher
             .put(m.data.to_vec())
@@ -255,11 +332,7 @@ pub fn replay(
         *stats.published.entry(out_key.to_string()).or_default() += 1;
 
         if let Pace::Step { timeout } = cfg.pace {
-            let is_state = parse_schema(&encoding).is_ok_and(|(n, _)| n == RobotState::TYPE);
-            if !is_state {
-                continue;
-            }
-            let Ok(state) = decode::<RobotState>(None, &m.data) else {
+            let Some(state) = state else {
                 continue;
             };
             if !answered.contains(&state.seq) {
@@ -271,7 +344,14 @@ pub fn replay(
                 .wait_timeout_while(g, timeout, |g| !g.by_seq.contains_key(&state.seq))
                 .unwrap_or_else(|e| e.into_inner());
             match g.by_seq.remove(&state.seq) {
-                Some(c) => stats.commands.push(c),
+                Some(c) => {
+                    while let Some(r) = recorded_commands.next_if(|r| r.seq <= state.seq) {
+                        if r.seq == state.seq {
+                            stats.comparison.add(&c, &r);
+                        }
+                    }
+                    stats.commands.push(c);
+                }
                 None => {
                     return Err(RecordError::NoCommand {
                         seq: state.seq,
@@ -282,6 +362,11 @@ pub fn replay(
         }
     }
     Ok(stats)
+}
+
+/// The twin time a recorded body message belongs to (`None` if it does not decode).
+fn body_time(m: &mcap::Message<'_>) -> Option<f64> {
+    decode::<BodyCapsules>(None, &m.data).ok().map(|b| b.time_s)
 }
 
 /// The prefix of the first contract key in the recording.

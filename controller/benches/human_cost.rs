@@ -42,7 +42,7 @@ fn person(k: usize, crowded: bool) -> Vec<Capsule> {
 fn cost_with(people: usize, crowded: bool) -> HumanDistance {
     let mut c = HumanDistance::default();
     for k in 0..people {
-        c.push_person(&person(k, crowded));
+        c.push_person(&person(k, crowded)).expect("the person fits");
     }
     c
 }
@@ -137,7 +137,7 @@ fn main() {
     let whole = |people: usize, crowded: bool| {
         let mut ctl = controller::ScenarioController::new(&path).unwrap();
         for k in 0..people {
-            ctl.people_mut().push_person(&person(k, crowded));
+            ctl.people_mut().push_person(&person(k, crowded)).expect("the person fits");
         }
         ctl.set_human_speed(0.5);
         let mut q = Vector7::from(path.start);

@@ -133,11 +133,26 @@ impl Cost for Manipulability {
     }
 }
 
-/// Body capsules the human-distance cost holds at most (ten people of 17 segments, and room).
-pub const MAX_BODY_CAPSULES: usize = 256;
-
-/// People the human-distance cost holds at most.
+/// People the human-distance cost holds at most: the documented maximum of a cell (a person
+/// beyond it is never ignored: the controller counts them as not held and stops the arm).
 pub const MAX_PEOPLE: usize = 16;
+
+/// Capsules of one person in the suit's body model (its 17 segments).
+pub const SEGMENTS_PER_PERSON: usize = 17;
+
+/// Body capsules the human-distance cost holds at most: [`MAX_PEOPLE`] people of
+/// [`SEGMENTS_PER_PERSON`] segments (a person with more capsules takes more of the room).
+pub const MAX_BODY_CAPSULES: usize = MAX_PEOPLE * SEGMENTS_PER_PERSON;
+
+/// A person the human-distance cost could not hold (its people or capsules full); nothing of
+/// them was added.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the human-distance cost holds {MAX_PEOPLE} people and {MAX_BODY_CAPSULES} capsules: a person of {capsules} capsules does not fit beside the {held_people} people ({held_capsules} capsules) held")]
+pub struct PersonNotHeld {
+    pub capsules: usize,
+    pub held_people: usize,
+    pub held_capsules: usize,
+}
 
 /// One body capsule of the human-distance cost: where it is, and whose segment it is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -211,15 +226,24 @@ impl HumanDistance {
         self.people = 0;
     }
 
-    /// Adds one person's capsules (base frame); returns false, adding what fits, past
-    /// [`MAX_BODY_CAPSULES`].
-    pub fn push_person(&mut self, capsules: &[Capsule]) -> bool {
+    /// Adds one person's capsules (base frame), whole or not at all: a person who does not fit
+    /// (past [`MAX_PEOPLE`] or [`MAX_BODY_CAPSULES`]) is an error the caller must act on.
+    pub fn push_person(&mut self, capsules: &[Capsule]) -> Result<(), PersonNotHeld> {
+        if capsules.is_empty() {
+            return Ok(());
+        }
+        if self.groups.is_full() || self.parts.remaining_capacity() < capsules.len() {
+            return Err(PersonNotHeld {
+                capsules: capsules.len(),
+                held_people: self.groups.len(),
+                held_capsules: self.parts.len(),
+            });
+        }
         let person = self.people;
         self.people = self.people.saturating_add(1);
         let start = self.parts.len();
-        let mut fits = true;
         for c in capsules {
-            let part = BodyPart {
+            self.parts.push(BodyPart {
                 capsule: WorldCapsule {
                     a: Vector3::from(c.a),
                     b: Vector3::from(c.b),
@@ -227,11 +251,7 @@ impl HumanDistance {
                 },
                 person,
                 segment: c.segment,
-            };
-            if self.parts.try_push(part).is_err() {
-                fits = false;
-                break;
-            }
+            });
         }
         // the person's bounding sphere (as a capsule of zero length) for a cull in bulk
         let mine = &self.parts[start..];
@@ -253,9 +273,14 @@ impl HumanDistance {
                 b: c,
                 radius: r,
             };
-            let _ = self.groups.try_push((sphere, start, self.parts.len()));
+            self.groups.push((sphere, start, self.parts.len()));
         }
-        fits
+        Ok(())
+    }
+
+    /// People held.
+    pub fn people_held(&self) -> usize {
+        self.people as usize
     }
 
     /// The body parts held.
@@ -288,11 +313,6 @@ impl HumanDistance {
                     }
                     self.offer(&mut best, rc, r.link(i), part);
                 }
-            }
-            // capsules past a person's group (beyond MAX_PEOPLE groups) are checked one by one
-            let grouped = self.groups.last().map_or(0, |g| g.2);
-            for part in &self.parts[grouped..] {
-                self.offer(&mut best, rc, r.link(i), part);
             }
         }
         best

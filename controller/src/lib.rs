@@ -32,8 +32,6 @@ pub mod wire;
 /// The zenoh node (feature `node`, on by default): a thin shell over [`scenario::ScenarioController`].
 #[cfg(feature = "node")]
 pub mod node;
-/// The node's inbox of tracked people (feature `node`).
-#[cfg(feature = "node")]
 pub mod people;
 
 pub use admittance::{
@@ -44,8 +42,10 @@ pub use controller::{
     StepOutput, StepStatus,
 };
 pub use cost::{
-    Cost, CostEval, HumanDistance, JointLimitDistance, Manipulability, NoCost, PlaneDistance,
+    Cost, CostEval, HumanDistance, JointLimitDistance, Manipulability, NoCost, PersonNotHeld,
+    PlaneDistance, MAX_BODY_CAPSULES, MAX_PEOPLE,
 };
+pub use people::{PeopleStatus, Readiness, TrackedPeople};
 pub use scenario::{controller_config, ControlCycle, ScenarioController};
 pub use solver::{SolveStatus, SolverChoice, SolverKind};
 pub use twin_model::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};

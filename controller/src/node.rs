@@ -13,15 +13,15 @@ use std::time::{Duration, Instant};
 
 use thiserror::Error;
 use twin_bus::zenoh::Session;
-use twin_bus::{on_message, BusError, Latest, Pub, Role, ZenohArgs};
+use twin_bus::{lock, on_key, on_message, BusError, Latest, Pub, Role, ZenohArgs};
 use twin_model::{MotionState, Vector6, Vector7};
 use twin_protocol::{
-    topics, Diagnostics, JointVelocityCommand, Obstacles, Prefix, RobotMode, RobotState, Stamp,
-    StatusCode, Stepping, Wrench,
+    topics, BodyCapsules, DecodeError, Diagnostics, JointVelocityCommand, Obstacles, Prefix,
+    RobotMode, RobotState, Stamp, StatusCode, Stepping, Wrench,
 };
 use twin_world::{Method, Scenario, ScenarioError, WorldFrame};
 
-use crate::people::People;
+use crate::people::{PeopleStatus, Readiness, TrackedPeople};
 use crate::scenario::ScenarioController;
 use crate::wire;
 
@@ -68,6 +68,10 @@ pub struct NodeConfig {
     /// A person whose newest capsules are older than this is stale: the controller then acts
     /// as if they stood where last seen, activation full on, the task slowed.
     pub people_max_age: Duration,
+    /// Lockstep: how long a state waits for a person's frame due at its time before that
+    /// person is taken as lagging (kept where last seen, aging into stale). Below the twin's
+    /// own wait for a command, so a lagging tracker never costs the robot a cycle.
+    pub people_wait: Duration,
 }
 
 impl NodeConfig {
@@ -78,7 +82,8 @@ impl NodeConfig {
             deadline: Duration::from_millis(5),
             obstacle_lag_cycles: 20,
             allow_unbounded_gpm: false,
-            people_max_age: Duration::from_millis(100),
+            people_max_age: Duration::from_secs_f64(crate::people::MAX_AGE_S),
+            people_wait: Duration::from_millis(250),
         }
     }
 }
@@ -102,6 +107,10 @@ pub struct NodeStats {
     pub resyncs: u64,
     /// Body-capsule messages received from the human trackers.
     pub human_frames: u64,
+    /// Lockstep: states answered after waiting for a person's frame, and people given up on
+    /// (their frame due did not come within the wait).
+    pub waited_for_people: u64,
+    pub people_given_up: u64,
 }
 
 impl std::fmt::Display for NodeStats {
@@ -127,6 +136,7 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
     }
     let p = &cfg.prefix;
     let core = ScenarioController::new(&cfg.scenario)?;
+    let expected: Vec<String> = cfg.scenario.people.iter().map(|p| p.id.clone()).collect();
     let shell = Arc::new(Mutex::new(Shell {
         id: controller_id(),
         needs_plane: core.needs_plane(),
@@ -135,24 +145,45 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         diagnostics: Pub::new(session, p, &topics::CONTROLLER_DIAGNOSTICS)?,
         obstacles: Latest::new(session, p, &topics::WORLD_OBSTACLES)?,
         wrench: Latest::new(session, p, &topics::ROBOT_WRENCH)?,
-        people: People::new(session, p)?,
+        people: TrackedPeople::new(&expected),
+        people_invalid: 0,
+        last_people_error: None,
         people_max_age: cfg.people_max_age.as_secs_f64(),
         method: cfg.scenario.method,
         deadline: cfg.deadline,
         lag: cfg.obstacle_lag_cycles,
         stats: NodeStats::default(),
         engaged: false,
+        pending: None,
         failure: None,
     }));
+    // The people's messages: each updates its person and may complete a state that waits for
+    // it (lockstep), answered here at once.
+    let sh = shell.clone();
+    let bodies = on_key::<BodyCapsules>(session, p.people_key_expr(), move |m, _| {
+        let mut g = lock(&sh);
+        match m {
+            Ok(body) => {
+                g.people.update(&body);
+                if let Err(e) = g.answer_pending(None) {
+                    g.failure = Some(e);
+                }
+            }
+            Err(e) => {
+                g.people_invalid += 1;
+                g.last_people_error = Some(e);
+            }
+        }
+    })?;
     // Each state is answered in the subscriber's callback: no thread hand-over between the
     // state arriving and the command leaving (on a shared session this runs on the twin's
     // thread; a cycle is a few microseconds).
     let sh = shell.clone();
     let states = on_message(session, p, &topics::ROBOT_STATE, move |m, _| {
-        let Ok(mut g) = sh.lock() else { return };
+        let mut g = lock(&sh);
         match m {
             Ok(s) => {
-                if let Err(e) = g.on_state(&s) {
+                if let Err(e) = g.on_state(s) {
                     g.failure = Some(e);
                 }
             }
@@ -163,19 +194,20 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         }
     })?;
     while !stop.load(Ordering::Relaxed) {
-        std::thread::sleep(Duration::from_millis(10));
-        if let Ok(mut g) = shell.lock() {
-            if let Some(e) = g.failure.take() {
-                return Err(e.into());
-            }
+        std::thread::sleep(Duration::from_millis(2));
+        let mut g = lock(&shell);
+        // a state past its wait for a person: answered with that person as last seen
+        if let Err(e) = g.answer_pending(Some(cfg.people_wait)) {
+            g.failure = Some(e);
+        }
+        if let Some(e) = g.failure.take() {
+            return Err(e.into());
         }
     }
-    drop(states);
-    let g = shell
-        .lock()
-        .map_err(|_| BusError::Open("controller state poisoned".into()))?;
+    drop((states, bodies));
+    let g = lock(&shell);
     let mut stats = g.stats.clone();
-    stats.invalid_samples += g.obstacles.invalid().0 + g.wrench.invalid().0 + g.people.invalid().0;
+    stats.invalid_samples += g.obstacles.invalid().0 + g.wrench.invalid().0 + g.people_invalid;
     stats.human_frames = g.people.frames();
     Ok(stats)
 }
@@ -189,7 +221,9 @@ struct Shell {
     diagnostics: Pub<Diagnostics>,
     obstacles: Latest<Obstacles>,
     wrench: Latest<Wrench>,
-    people: People,
+    people: TrackedPeople,
+    people_invalid: u64,
+    last_people_error: Option<DecodeError>,
     people_max_age: f64,
     needs_plane: bool,
     method: Method,
@@ -197,12 +231,56 @@ struct Shell {
     lag: u64,
     stats: NodeStats,
     engaged: bool,
+    /// Lockstep: the state waiting for a person's frame due at its time, since when.
+    pending: Option<(RobotState, Instant)>,
     failure: Option<BusError>,
 }
 
 impl Shell {
+    /// Takes one robot state: answers it, refuses it, or (lockstep, a person's frame due at
+    /// its time not here yet) keeps it until that frame arrives.
+    fn on_state(&mut self, state: RobotState) -> Result<(), BusError> {
+        if state.stepping == Stepping::Lockstep
+            && state.mode != RobotMode::Reflex
+            && self.people.readiness(state.time_s) == Readiness::Waiting
+        {
+            // a newer state replaces one still waiting (an idle twin moves on unanswered); the
+            // wait counts from the first
+            let since = self.pending.as_ref().map_or_else(Instant::now, |(_, t)| *t);
+            self.pending = Some((state, since));
+            return Ok(());
+        }
+        self.pending = None;
+        self.answer(&state)
+    }
+
+    /// Answers the waiting state once its people are here, or, past `wait`, with the people
+    /// that lag given up (kept where last seen).
+    fn answer_pending(&mut self, wait: Option<Duration>) -> Result<(), BusError> {
+        let Some((state, since)) = &self.pending else {
+            return Ok(());
+        };
+        let t = state.time_s;
+        if self.people.readiness(t) == Readiness::Waiting {
+            if !wait.is_some_and(|w| since.elapsed() >= w) {
+                return Ok(());
+            }
+            let n = self.people.give_up(t) as u64;
+            self.stats.people_given_up += n;
+            eprintln!(
+                "controller: {n} person(s) did not publish the frame due at t = {t:.3} s within \
+                 the wait; going on with them as last seen"
+            );
+        }
+        let Some((state, _)) = self.pending.take() else {
+            return Ok(());
+        };
+        self.stats.waited_for_people += 1;
+        self.answer(&state)
+    }
+
     /// Answers one robot state (or refuses it).
-    fn on_state(&mut self, state: &RobotState) -> Result<(), BusError> {
+    fn answer(&mut self, state: &RobotState) -> Result<(), BusError> {
         if state.mode == RobotMode::Reflex {
             self.engaged = false;
             return Ok(());
@@ -210,10 +288,7 @@ impl Shell {
         if state.stepping == Stepping::RealTime && state.stamp.age() > self.deadline {
             // too old to act on: send nothing (the robot extrapolates, then stops itself)
             self.stats.stale_states += 1;
-            let mut d = wire::to_wire(state.seq, &self.method, &self.core.idle_cycle(), 0.0);
-            d.status = StatusCode::StaleInput;
-            self.add_people(state, &mut d);
-            return self.diagnostics.put(&d);
+            return self.idle_diagnostics(state);
         }
         let world = self.world(state);
         if self.needs_plane && world.planes.is_empty() && self.would_take_over(state) {
@@ -222,35 +297,14 @@ impl Shell {
             // declared between the two), and taking over with a stop would put a cycle into
             // the run that the world did not cause
             self.stats.waiting_for_world += 1;
-            let mut d = wire::to_wire(state.seq, &self.method, &self.core.idle_cycle(), 0.0);
-            d.status = StatusCode::StaleInput;
-            self.add_people(state, &mut d);
-            return self.diagnostics.put(&d);
+            return self.idle_diagnostics(state);
         }
         self.follow(state);
         let q = Vector7::from(state.q);
         let started = Instant::now();
-        let (tracked, stale) = self.people.with(|seen| {
-            let stale = seen
-                .iter()
-                .filter(|p| p.age_s(state) > self.people_max_age)
-                .count();
-            (!seen.is_empty(), stale)
-        });
-        self.core.set_caution(stale > 0);
-        if tracked {
-            // the people as last seen (a tracker that stopped leaves its person in place)
-            let (core, people) = (&mut self.core, &self.people);
-            let cost = core.people_mut();
-            cost.clear();
-            let speed = people.with(|seen| {
-                for p in seen {
-                    cost.push_person(&p.body.capsules);
-                }
-                seen.iter().map(|p| p.speed_m_s).fold(0.0, f64::max)
-            });
-            core.set_human_speed(speed);
-        }
+        let people = self
+            .people
+            .fill(&mut self.core, self.people_max_age, age_at(state));
         let (cycle, status) = if self.needs_plane && world.planes.is_empty() {
             // the obstacle is stale or missing: slow to a stop within the jerk bounds
             self.stats.stale_obstacles += 1;
@@ -272,17 +326,17 @@ impl Shell {
         if let Some(s) = status {
             d.status = s;
         }
-        self.add_people(state, &mut d);
-        d.stale_people = stale.min(u8::MAX as usize) as u8;
+        self.people.diagnose(&people, &mut d);
         self.diagnostics.put(&d)
     }
 
-    /// The tracked people's part of the diagnostics.
-    fn add_people(&self, state: &RobotState, d: &mut Diagnostics) {
-        let (n, age) = self.people.summary(state);
-        d.people = n.min(u8::MAX as usize) as u8;
-        d.human_frames = self.people.frames();
-        d.human_age_s = age;
+    /// The diagnostics of a state left unanswered (`StaleInput`), with the people as they are.
+    fn idle_diagnostics(&mut self, state: &RobotState) -> Result<(), BusError> {
+        let mut d = wire::to_wire(state.seq, &self.method, &self.core.idle_cycle(), 0.0);
+        d.status = StatusCode::StaleInput;
+        let people: PeopleStatus = self.people.status(self.people_max_age, age_at(state));
+        self.people.diagnose(&people, &mut d);
+        self.diagnostics.put(&d)
     }
 
     /// Whether answering `state` would take the robot over (it is idle, or this node has not
@@ -336,6 +390,15 @@ impl Shell {
             }
         });
         world
+    }
+}
+
+/// A body's age at `state` (s): on the twin's clock in lockstep (the tracker stamps the twin
+/// time it answered), by the wall-clock stamp in real time.
+fn age_at(state: &RobotState) -> impl Fn(&BodyCapsules) -> f64 + '_ {
+    move |body| match state.stepping {
+        Stepping::Lockstep => (state.time_s - body.time_s).max(0.0),
+        Stepping::RealTime => body.stamp.age().as_secs_f64(),
     }
 }
 

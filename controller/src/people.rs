@@ -1,139 +1,307 @@
-//! The people the controller node sees: each tracked person's newest body capsules from
-//! `human/capsules/*`, kept by a subscriber callback (the node's inbox for the human tracker).
-//! A person seen for the first time is picked up at once; a person whose tracker stops is
-//! kept at the last place seen, with its age growing.
+//! The people the controller keeps away from, as their trackers reported them: each person's
+//! newest body, the speed from their last two frames, who is due a newer frame (lockstep),
+//! who has left, and who the cost cannot hold. Pure: the controller node feeds it from its
+//! subscriber, the ideal-arm runner from its in-loop replay, and both fill the cycle and the
+//! diagnostics through it, so the two cannot disagree.
+//!
+//! People are kept in the order of their ids, so the cost sums their distances in the same
+//! order whichever tracker's message arrived first. A person the cost cannot hold (more than
+//! [`MAX_PEOPLE`], or their capsules past its room) is never dropped: they are counted, and
+//! the controller stops the arm while anyone is not held ([`ScenarioController::set_unheld`]).
 
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
-use std::time::Instant;
+use twin_protocol::{BodyCapsules, Capsule, Diagnostics};
 
-use twin_bus::zenoh::pubsub::Subscriber;
-use twin_bus::{on_key, BusError};
-use twin_protocol::{BodyCapsules, DecodeError, Prefix, RobotState, Stepping};
+use crate::cost::{MAX_BODY_CAPSULES, MAX_PEOPLE};
+use crate::scenario::ScenarioController;
+use crate::ssm::body_speed;
 
-/// People tracked at most; bodies of more people are counted in [`People::dropped`].
-pub const MAX_PEOPLE: usize = 16;
+/// A person whose newest capsules are older than this (s) is stale: the controller acts as
+/// if they stood where last seen, the activation full on and the task slowed.
+pub const MAX_AGE_S: f64 = 0.1;
 
-/// One person's newest body and when it arrived.
+/// People whose bodies are kept without allocating (four times what the cost holds: the rest
+/// are still counted, with one allocation as each joins).
+pub const ROOM: usize = 4 * MAX_PEOPLE;
+
+/// One tracked person.
 #[derive(Debug, Clone)]
-pub struct Seen {
+pub struct Person {
+    /// The newest body.
     pub body: BodyCapsules,
-    pub arrived: Instant,
+    /// The capsules of the frame before (the buffer is reused).
+    prev: Vec<Capsule>,
+    /// The fastest capsule end point's speed between the last two frames (m/s).
+    pub speed_m_s: f64,
     /// Messages received from this person.
     pub frames: u64,
-    /// The fastest capsule end point's speed between this person's last two frames (m/s).
+    /// Past the wait for a frame due (lockstep): not waited for again until they publish.
+    late: bool,
+}
+
+/// What the people amount to for one cycle.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PeopleStatus {
+    /// People tracked (held or not).
+    pub tracked: usize,
+    /// People of the scenario not seen yet: they may be anywhere, so they count as stale.
+    pub missing: usize,
+    /// Tracked people whose newest capsules are older than the limit, plus the missing.
+    pub stale: usize,
+    /// People the cost could not hold.
+    pub over_capacity: usize,
+    /// The oldest tracked body's age (s; 0 with nobody).
+    pub oldest_age_s: f64,
+    /// The fastest person's speed (m/s).
     pub speed_m_s: f64,
 }
 
-impl Seen {
-    /// How old the body is at `state` (s): on the twin's clock in lockstep (the tracker stamps
-    /// the twin time it answered), by the wall-clock stamp in real time.
-    pub fn age_s(&self, state: &RobotState) -> f64 {
-        match state.stepping {
-            Stepping::Lockstep => (state.time_s - self.body.time_s).max(0.0),
-            Stepping::RealTime => self.body.stamp.age().as_secs_f64(),
-        }
-    }
-}
-
-#[derive(Default)]
-struct Slots {
-    people: Vec<Seen>,
+/// The inbox of tracked people, in id order.
+#[derive(Debug, Clone)]
+pub struct TrackedPeople {
+    people: Vec<Person>,
+    /// Ids the scenario names, and whether the wait for their first frame was given up: until
+    /// they publish they may be anywhere (lockstep waits for them first).
+    expected: Vec<(String, bool)>,
     frames: u64,
-    dropped: u64,
-    invalid: u64,
-    last_error: Option<DecodeError>,
+    left: u64,
 }
 
-/// The inbox of tracked people.
-pub struct People {
-    slots: Arc<Mutex<Slots>>,
-    frames: Arc<AtomicU64>,
-    _subscriber: Subscriber<()>,
+impl Default for TrackedPeople {
+    fn default() -> Self {
+        Self::new(&[])
+    }
 }
 
-impl People {
-    /// Subscribes to every person under `prefix`.
-    pub fn new(session: &twin_bus::zenoh::Session, prefix: &Prefix) -> Result<Self, BusError> {
-        let slots = Arc::new(Mutex::new(Slots {
-            people: Vec::with_capacity(MAX_PEOPLE),
-            ..Slots::default()
-        }));
-        let frames = Arc::new(AtomicU64::new(0));
-        let (s2, f2) = (slots.clone(), frames.clone());
-        let subscriber =
-            on_key::<BodyCapsules>(session, prefix.people_key_expr(), move |m, now| {
-                let Ok(mut g) = s2.lock() else { return };
-                match m {
-                    Ok(body) => {
-                        g.frames += 1;
-                        f2.store(g.frames, Ordering::Relaxed);
-                        if let Some(p) = g.people.iter_mut().find(|p| p.body.person == body.person)
-                        {
-                            let dt = body.recording_time_s - p.body.recording_time_s;
-                            if let Some(v) =
-                                crate::ssm::body_speed(&p.body.capsules, &body.capsules, dt)
-                            {
-                                p.speed_m_s = v;
-                            }
-                            p.body = body;
-                            p.arrived = now;
-                            p.frames += 1;
-                        } else if g.people.len() < MAX_PEOPLE {
-                            g.people.push(Seen {
-                                body,
-                                arrived: now,
-                                frames: 1,
-                                speed_m_s: 0.0,
-                            });
-                        } else {
-                            g.dropped += 1;
-                        }
-                    }
-                    Err(e) => {
-                        g.invalid += 1;
-                        g.last_error = Some(e);
-                    }
+/// Whether the people are ready for a cycle at time `t` (lockstep).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Readiness {
+    /// Every person's frame due at `t` is here (or they are late).
+    Ready,
+    /// A frame due at `t` has not arrived yet: the cycle should wait for it.
+    Waiting,
+}
+
+impl TrackedPeople {
+    /// Nobody yet; `expected` the ids the scenario names.
+    pub fn new(expected: &[String]) -> Self {
+        let mut expected: Vec<(String, bool)> =
+            expected.iter().map(|id| (id.clone(), false)).collect();
+        expected.sort();
+        expected.dedup();
+        TrackedPeople {
+            people: Vec::with_capacity(ROOM),
+            expected,
+            frames: 0,
+            left: 0,
+        }
+    }
+
+    /// Takes a tracker's message: a person's newest body (copied into their buffers: no
+    /// allocation once they are known), or, with no capsules, word that they left.
+    pub fn update(&mut self, body: &BodyCapsules) {
+        let at = self
+            .people
+            .binary_search_by(|p| p.body.person.as_str().cmp(&body.person));
+        if let Ok(i) = at {
+            // a tracker repeats its frame for a controller that joined late: nothing new
+            let p = &self.people[i].body;
+            if p.seq == body.seq && p.time_s == body.time_s && !body.left() {
+                return;
+            }
+        }
+        self.frames += 1;
+        if body.left() {
+            if let Ok(i) = at {
+                self.people.remove(i);
+            }
+            // a person of the scenario who left is no longer expected either
+            self.expected.retain(|(id, _)| *id != body.person);
+            self.left += 1;
+            return;
+        }
+        match at {
+            Ok(i) => {
+                let p = &mut self.people[i];
+                let dt = body.recording_time_s - p.body.recording_time_s;
+                std::mem::swap(&mut p.prev, &mut p.body.capsules);
+                copy_body(&mut p.body, body);
+                if let Some(v) = body_speed(&p.prev, &p.body.capsules, dt) {
+                    p.speed_m_s = v;
                 }
-            })?;
-        Ok(People {
-            slots,
-            frames,
-            _subscriber: subscriber,
-        })
+                p.frames += 1;
+                p.late = false;
+            }
+            Err(i) => {
+                let mut b = BodyCapsules {
+                    seq: 0,
+                    stamp: body.stamp,
+                    person: String::with_capacity(body.person.len()),
+                    time_s: 0.0,
+                    recording_time_s: 0.0,
+                    next_time_s: 0.0,
+                    capsules: Vec::with_capacity(body.capsules.len().max(17)),
+                };
+                copy_body(&mut b, body);
+                self.people.insert(
+                    i,
+                    Person {
+                        body: b,
+                        prev: Vec::with_capacity(body.capsules.len().max(17)),
+                        speed_m_s: 0.0,
+                        frames: 1,
+                        late: false,
+                    },
+                );
+            }
+        }
     }
 
-    /// Body messages received so far (all people).
+    /// The people tracked, in id order.
+    pub fn people(&self) -> &[Person] {
+        &self.people
+    }
+
+    /// Body messages received (all people, departures included).
     pub fn frames(&self) -> u64 {
-        self.frames.load(Ordering::Relaxed)
+        self.frames
     }
 
-    /// `f` of the people seen so far, without copying them.
-    pub fn with<R>(&self, f: impl FnOnce(&[Seen]) -> R) -> R {
-        match self.slots.lock() {
-            Ok(g) => f(&g.people),
-            Err(_) => f(&[]),
+    /// People who said they left.
+    pub fn departures(&self) -> u64 {
+        self.left
+    }
+
+    /// Scenario people not seen yet.
+    pub fn missing(&self) -> usize {
+        self.expected
+            .iter()
+            .filter(|(id, _)| self.find(id).is_none())
+            .count()
+    }
+
+    fn find(&self, id: &str) -> Option<&Person> {
+        self.people
+            .binary_search_by(|p| p.body.person.as_str().cmp(id))
+            .ok()
+            .map(|i| &self.people[i])
+    }
+
+    /// Lockstep: whether every person's frame due at `t` is here, the scenario's people
+    /// included before they first publish (a person past the wait, [`TrackedPeople::give_up`],
+    /// is not waited for until they publish again).
+    pub fn readiness(&self, t: f64) -> Readiness {
+        let due = self
+            .people
+            .iter()
+            .any(|p| !p.late && p.body.superseded_at(t));
+        let unseen = self
+            .expected
+            .iter()
+            .any(|(id, gave_up)| !gave_up && self.find(id).is_none());
+        if due || unseen {
+            Readiness::Waiting
+        } else {
+            Readiness::Ready
         }
     }
 
-    /// People tracked, and the oldest one's age at `state` (s; 0 with nobody).
-    pub fn summary(&self, state: &RobotState) -> (usize, f64) {
-        self.with(|people| {
-            let age = people.iter().map(|p| p.age_s(state)).fold(0.0, f64::max);
-            (people.len(), age)
-        })
-    }
-
-    /// Bodies that did not decode, and the last such error.
-    pub fn invalid(&self) -> (u64, Option<DecodeError>) {
-        match self.slots.lock() {
-            Ok(g) => (g.invalid, g.last_error.clone()),
-            Err(_) => (0, None),
+    /// Stops waiting for the people whose frame due at `t` has not come (their tracker lags or
+    /// has gone) and for the scenario's people not seen yet: the first are kept where last
+    /// seen, aging into stale, the second count as stale until they publish. Returns how many
+    /// were given up.
+    pub fn give_up(&mut self, t: f64) -> usize {
+        let mut n = 0;
+        for p in &mut self.people {
+            if !p.late && p.body.superseded_at(t) {
+                p.late = true;
+                n += 1;
+            }
         }
+        for i in 0..self.expected.len() {
+            if !self.expected[i].1 && self.find(&self.expected[i].0).is_none() {
+                self.expected[i].1 = true;
+                n += 1;
+            }
+        }
+        n
     }
 
-    /// Bodies of people beyond [`MAX_PEOPLE`], ignored.
-    pub fn dropped(&self) -> u64 {
-        self.slots.lock().map_or(0, |g| g.dropped)
+    /// What the people amount to at this moment, without touching a controller: `age_of` a
+    /// body's age (s) on the run's clock, `max_age_s` the age past which a person is stale.
+    /// Who is held follows [`crate::HumanDistance::push_person`]'s rule, in id order.
+    pub fn status(&self, max_age_s: f64, age_of: impl Fn(&BodyCapsules) -> f64) -> PeopleStatus {
+        let mut s = PeopleStatus {
+            tracked: self.people.len(),
+            missing: self.missing(),
+            ..PeopleStatus::default()
+        };
+        let (mut held, mut capsules) = (0, 0);
+        for p in &self.people {
+            let n = p.body.capsules.len();
+            if held < MAX_PEOPLE && capsules + n <= MAX_BODY_CAPSULES {
+                held += 1;
+                capsules += n;
+            } else {
+                s.over_capacity += 1;
+            }
+            let age = age_of(&p.body);
+            if age > max_age_s {
+                s.stale += 1;
+            }
+            s.oldest_age_s = s.oldest_age_s.max(age);
+            s.speed_m_s = s.speed_m_s.max(p.speed_m_s);
+        }
+        s.stale += s.missing;
+        s
     }
+
+    /// Fills `ctl`'s people for the next cycle, in id order, and sets its caution (someone
+    /// stale or missing), the people's speed and the protective stop (someone not held) from
+    /// them; returns what [`TrackedPeople::status`] says.
+    pub fn fill(
+        &self,
+        ctl: &mut ScenarioController,
+        max_age_s: f64,
+        age_of: impl Fn(&BodyCapsules) -> f64,
+    ) -> PeopleStatus {
+        let s = self.status(max_age_s, age_of);
+        let cost = ctl.people_mut();
+        cost.clear();
+        let mut not_held = 0;
+        for p in &self.people {
+            if cost.push_person(&p.body.capsules).is_err() {
+                not_held += 1;
+            }
+        }
+        debug_assert_eq!(not_held, s.over_capacity, "status and the cost agree on who is held");
+        ctl.set_human_speed(s.speed_m_s);
+        ctl.set_caution(s.stale > 0);
+        ctl.set_unheld(not_held > 0);
+        s
+    }
+
+    /// The people's part of a cycle's diagnostics.
+    pub fn diagnose(&self, s: &PeopleStatus, d: &mut Diagnostics) {
+        let byte = |n: usize| n.min(u8::MAX as usize) as u8;
+        d.people = byte(s.tracked);
+        d.human_frames = self.frames;
+        d.human_age_s = s.oldest_age_s;
+        d.stale_people = byte(s.stale);
+        d.people_over_capacity = byte(s.over_capacity);
+    }
+}
+
+/// Copies `from`'s header and capsules into `to`, reusing `to`'s buffers.
+fn copy_body(to: &mut BodyCapsules, from: &BodyCapsules) {
+    to.seq = from.seq;
+    to.stamp = from.stamp;
+    to.time_s = from.time_s;
+    to.recording_time_s = from.recording_time_s;
+    to.next_time_s = from.next_time_s;
+    if to.person != from.person {
+        to.person.clear();
+        to.person.push_str(&from.person);
+    }
+    to.capsules.clear();
+    to.capsules.extend_from_slice(&from.capsules);
 }

@@ -15,7 +15,9 @@ use crate::cost::{
     PlaneDistance,
 };
 use crate::solver::{SolverKind, MAX_VARS};
-use crate::ssm::{stop_estimate, Ssm, SsmCycle};
+use crate::ssm::{
+    stop_estimate, Ssm, SsmCycle, SCALE_DECREASE_PER_CYCLE, SCALE_RECOVERY_PER_CYCLE,
+};
 
 /// The controller settings a scenario asks for.
 pub fn controller_config(scenario: &Scenario) -> Result<ControllerConfig, ScenarioError> {
@@ -85,6 +87,10 @@ pub struct ScenarioController {
     human_speed: f64,
     /// The task part of the last command (for the approach speed SSM attributes to the task).
     last_dq_task: Vector7,
+    /// Someone is tracked whom the cost cannot hold: they may be anywhere, so the arm stops.
+    unheld: bool,
+    /// The factor that stop puts on the task and the null-space motion (1: not stopping).
+    protective: f64,
 }
 
 /// The end effector's reference pose (base frame), integrating the feedforward twist as the
@@ -181,7 +187,22 @@ impl ScenarioController {
             ssm: scenario.ssm.map(Ssm::new),
             human_speed: 0.0,
             last_dq_task: Vector7::zeros(),
+            unheld: false,
+            protective: 1.0,
         })
+    }
+
+    /// Marks that a tracked person could not be held by the cost (or that all are held
+    /// again): such a person may be anywhere, so the task and the null-space motion ramp down
+    /// to a protective stop as SSM's does (by [`SCALE_DECREASE_PER_CYCLE`] a cycle), and come
+    /// back at [`SCALE_RECOVERY_PER_CYCLE`] once everyone is held.
+    pub fn set_unheld(&mut self, unheld: bool) {
+        self.unheld = unheld;
+    }
+
+    /// Whether the last cycles ran with someone not held.
+    pub fn unheld(&self) -> bool {
+        self.unheld
     }
 
     /// Marks the people as stale (or fresh again): while stale, the controller acts as if each
@@ -232,6 +253,7 @@ impl ScenarioController {
         self.admittance = AdmittanceState::new(kin.tcp.rotation);
         self.reference = Reference::at(&kin.tcp);
         self.last_dq_task = Vector7::zeros();
+        self.protective = if self.unheld { 0.0 } else { 1.0 };
         if let Some(ssm) = &mut self.ssm {
             ssm.reset();
         }
@@ -310,9 +332,14 @@ impl ScenarioController {
             .as_ref()
             .map(|c| kin.point_jacobian_world(c.link, &c.robot_point));
         let ssm = self.ssm_cycle(closest.as_ref(), jac.as_ref());
-        let scale = ssm.map_or(1.0, |s| s.scale);
+        self.protective = if self.unheld {
+            (self.protective - SCALE_DECREASE_PER_CYCLE).max(0.0)
+        } else {
+            (self.protective + SCALE_RECOVERY_PER_CYCLE).min(1.0)
+        };
+        let scale = ssm.map_or(1.0, |s| s.scale) * self.protective;
         self.controller
-            .set_null_scale(ssm.map_or(1.0, |s| s.null_scale));
+            .set_null_scale(ssm.map_or(1.0, |s| s.null_scale) * self.protective);
         let cost = match (&self.scenario.cost, world.planes.first()) {
             (CostSpec::PlaneDistance { link }, Some(plane)) => ScenarioCost::Plane(PlaneDistance {
                 link: *link,

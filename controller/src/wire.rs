@@ -65,5 +65,6 @@ pub fn to_wire(
         approach_speed_m_s: cycle.ssm.map_or(0.0, |s| s.approach_speed_m_s),
         ssm_scale: cycle.ssm.map_or(1.0, |s| s.scale),
         null_distance_rate_m_s: cycle.null_distance_rate_m_s,
+        people_over_capacity: 0,
     }
 }

@@ -64,7 +64,7 @@ proptest! {
         let mut cost = HumanDistance::default();
         cost.sharpness = sharpness;
         cost.cutoff = 100.0; // every pair, so the set is the same around q
-        cost.push_person(&person(Vector3::from(c), Vector3::from(tilt)));
+        cost.push_person(&person(Vector3::from(c), Vector3::from(tilt))).expect("the person fits");
         let w = |q: &Vector7| cost.evaluate(&panda, &panda.forward_kinematics(q), q);
         let e = w(&q);
         let h = 1e-6;
@@ -99,7 +99,7 @@ proptest! {
         let mut all = Vec::new();
         for c in centres {
             let p = person(Vector3::from(c), Vector3::new(0.1, -0.1, 0.0));
-            cost.push_person(&p);
+            cost.push_person(&p).expect("the person fits");
             all.extend(p);
         }
         let mut robot = twin_model::RobotCapsules::panda();
@@ -130,7 +130,7 @@ fn the_clearance_is_the_smallest_distance_of_the_moving_links() {
     let q = Vector7::from(Q_START);
     let kin = panda.forward_kinematics(&q);
     let mut cost = HumanDistance::default();
-    cost.push_person(&person(Vector3::new(0.5, 0.3, 0.6), Vector3::zeros()));
+    cost.push_person(&person(Vector3::new(0.5, 0.3, 0.6), Vector3::zeros())).expect("the person fits");
     let e = cost.evaluate(&panda, &kin, &q);
     let closest = cost.closest(&kin).unwrap();
     // link 0 cannot move: the cost leaves it out, the closest pair does not
@@ -141,7 +141,7 @@ fn the_clearance_is_the_smallest_distance_of_the_moving_links() {
     }
     // nobody near: no pull at all
     let mut far = HumanDistance::default();
-    far.push_person(&person(Vector3::new(5.0, 5.0, 0.0), Vector3::zeros()));
+    far.push_person(&person(Vector3::new(5.0, 5.0, 0.0), Vector3::zeros())).expect("the person fits");
     let e = far.evaluate(&panda, &kin, &q);
     assert_eq!(e.gradient, Vector7::zeros());
     assert!(e.clearance > far.cutoff);
@@ -161,7 +161,7 @@ fn nsbm_moves_the_arm_away_from_a_person_while_the_end_effector_holds() {
         c.b[1] = elbow.y - 0.25;
     }
     let mut cost = HumanDistance::default();
-    cost.push_person(&body);
+    cost.push_person(&body).expect("the person fits");
     let config = ControllerConfig {
         method: Method::Nsbm,
         ..ControllerConfig::default()
@@ -194,7 +194,7 @@ fn a_stale_person_turns_the_activation_full_on_and_slows_the_task() {
     let mut ctl = ScenarioController::new(&scenario).unwrap();
     // a person well beyond the activation distance
     ctl.people_mut()
-        .push_person(&person(Vector3::new(1.2, 0.0, 0.6), Vector3::zeros()));
+        .push_person(&person(Vector3::new(1.2, 0.0, 0.6), Vector3::zeros())).expect("the person fits");
     let q = Vector7::from(scenario.start);
     let world = twin_world::WorldFrame::empty(0.5);
     let fresh = ctl.step(&q, &world);
@@ -227,7 +227,7 @@ fn the_reported_null_distance_rate_is_the_closest_distances_derivative() {
     ctl.people_mut().push_person(&person(
         elbow + Vector3::new(0.0, -0.35, 0.0),
         Vector3::zeros(),
-    ));
+    )).expect("the person fits");
     let mut moving = 0;
     for k in 0..400 {
         let world = twin_world::WorldFrame::empty(k as f64 * twin_model::CYCLE_S);
@@ -275,7 +275,7 @@ proptest! {
         use controller::StepStatus;
         let panda = Panda::default();
         let mut cost = HumanDistance::default();
-        cost.push_person(&person(Vector3::from(c) + Vector3::new(0.0, 0.0, 0.5), Vector3::from(tilt)));
+        cost.push_person(&person(Vector3::from(c) + Vector3::new(0.0, 0.0, 0.5), Vector3::from(tilt))).expect("the person fits");
         let kin = panda.forward_kinematics(&q);
         let eval = cost.evaluate(&panda, &kin, &q);
         // the drill: rotation about the tool's z free, a 2-D null space

@@ -151,6 +151,10 @@ pub struct ReplayArgs {
     /// Stop after this many frames.
     #[arg(long)]
     pub max_frames: Option<u64>,
+    /// The person walks out of the cell at this time of the driving clock (s): the node says
+    /// so and stops (the controller no longer avoids them).
+    #[arg(long)]
+    pub leave_s: Option<f64>,
     /// Seconds to wait for the twin's scenario when --at is not given (0: do not ask).
     #[arg(long, default_value_t = 2.0)]
     pub wait_s: f64,
@@ -180,6 +184,9 @@ impl ReplayArgs {
         }
         if let Some(m) = self.max_frames {
             a.extend(["--max-frames".into(), m.to_string().into()]);
+        }
+        if let Some(t) = self.leave_s {
+            a.extend(["--leave-s".into(), t.to_string().into()]);
         }
         a.extend(["--wait-s".into(), self.wait_s.to_string().into()]);
         a
@@ -305,6 +312,12 @@ pub fn replay(args: &ReplayArgs, stop: &AtomicBool) -> Result<crate::node::Repla
         },
         looped: args.looped,
         max_frames: args.max_frames,
+        leave_at_s: match args.leave_s {
+            Some(t) if !(t.is_finite() && t >= 0.0) => {
+                bail!("--leave-s must be a time in s, 0 or more, got {t}")
+            }
+            t => t,
+        },
     };
     eprintln!(
         "human-tracker: {} ({} frames at {:.1} Hz) on {person_key}, at {:?} yaw {} deg",
@@ -438,6 +451,7 @@ mod tests {
             fuse: true,
             looped: true,
             max_frames: Some(12),
+            leave_s: Some(4.5),
             wait_s: 0.0,
         };
         let argv = std::iter::once("replay".into()).chain(full.to_args());

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use thiserror::Error;
 use twin_bus::zenoh::Session;
 use twin_bus::{on_message, BusError, Pub};
-use twin_protocol::{topics, BodyCapsules, Prefix, PrefixError, RobotState, Stamp};
+use twin_protocol::{due_at, topics, BodyCapsules, Prefix, PrefixError, RobotState, Stamp};
 
 use crate::recording::SuitRecording;
 use crate::replay::{Due, Placement, Replay};
@@ -46,6 +46,9 @@ pub struct ReplayConfig {
     pub looped: bool,
     /// Stop after publishing this many frames.
     pub max_frames: Option<u64>,
+    /// The person walks out of the cell at this time on the driving clock (s): the node then
+    /// says so (a body with no capsules) and stops; `None` stays for the whole run.
+    pub leave_at_s: Option<f64>,
 }
 
 /// What the node did.
@@ -57,6 +60,8 @@ pub struct ReplayStats {
     pub laps: u64,
     /// The recording's end was reached (without looping).
     pub ended: bool,
+    /// The node said the person left.
+    pub left: bool,
     /// Seconds from the first message to the last.
     pub span_s: f64,
 }
@@ -70,11 +75,12 @@ impl std::fmt::Display for ReplayStats {
         };
         write!(
             f,
-            "human-tracker: {} frames in {:.2} s ({rate:.1} Hz), {} laps{}",
+            "human-tracker: {} frames in {:.2} s ({rate:.1} Hz), {} laps{}{}",
             self.frames,
             self.span_s,
             self.laps,
-            if self.ended { ", recording ended" } else { "" }
+            if self.ended { ", recording ended" } else { "" },
+            if self.left { ", the person left" } else { "" }
         )
     }
 }
@@ -88,6 +94,7 @@ struct Shell {
     stats: ReplayStats,
     first_at: Option<f64>,
     max_frames: Option<u64>,
+    leave_at: f64,
     done: bool,
 }
 
@@ -96,6 +103,9 @@ impl Shell {
     fn at(&mut self, t: f64) -> Result<(), BusError> {
         if self.done {
             return Ok(());
+        }
+        if due_at(t, self.leave_at) {
+            return self.leave(t);
         }
         let Some(due) = self.replay.due(t) else {
             self.stats.ended = true;
@@ -108,11 +118,34 @@ impl Shell {
         self.publish(&due, t)
     }
 
+    /// Publishes the last frame again (unchanged) when `repeat` and one was published.
+    fn repeat_if(&mut self, repeat: bool) -> Result<(), BusError> {
+        if repeat && self.last.is_some() && !self.stats.left {
+            self.publisher.put(&self.msg)?;
+        }
+        Ok(())
+    }
+
+    /// Says the person has left (a body without capsules), and publishes no more.
+    fn leave(&mut self, t: f64) -> Result<(), BusError> {
+        self.msg.capsules.clear();
+        self.msg.seq = self.stats.frames;
+        self.msg.stamp = Stamp::now();
+        self.msg.time_s = t;
+        self.msg.next_time_s = f64::INFINITY;
+        self.publisher.put(&self.msg)?;
+        self.stats.left = true;
+        self.done = true;
+        Ok(())
+    }
+
     fn publish(&mut self, due: &Due, t: f64) -> Result<(), BusError> {
         self.replay.body_into(due, &mut self.msg);
         self.msg.seq = self.stats.frames;
         self.msg.stamp = Stamp::now();
         self.msg.time_s = t;
+        // the departure is the next message due when it comes first
+        self.msg.next_time_s = due.next_time_s.min(self.leave_at);
         self.publisher.put(&self.msg)?;
         self.last = Some((due.frame, due.lap));
         self.stats.frames += 1;
@@ -132,14 +165,14 @@ impl Shell {
     }
 
     fn until_next(&self, t: f64) -> f64 {
-        let Some((k, _)) = self.last else { return 0.0 };
-        let frames = &self.replay.recording().frames;
-        match frames.get(k + 1) {
-            Some(next) => {
-                let due_in = next.time_s - frames[k].time_s - (t - self.msg.time_s);
-                due_in.max(0.0)
-            }
-            None => 1e-3,
+        if self.last.is_none() {
+            return 0.0;
+        }
+        let due_in = self.msg.next_time_s - t;
+        if due_in.is_finite() {
+            due_in.max(0.0)
+        } else {
+            1e-3
         }
     }
 }
@@ -162,6 +195,7 @@ pub fn run(
         stats: ReplayStats::default(),
         first_at: None,
         max_frames: cfg.max_frames,
+        leave_at: cfg.leave_at_s.unwrap_or(f64::INFINITY),
         done: false,
     }));
     let poisoned = || BusError::Open("human-tracker state poisoned".into());
@@ -191,8 +225,16 @@ pub fn run(
                 let Ok(state): Result<RobotState, _> = m else {
                     return;
                 };
-                let Ok(mut g) = sh.lock() else { return };
-                if let Err(e) = g.at(state.time_s) {
+                let mut g = twin_bus::lock(&sh);
+                // an idle twin's clock stands: its frame is repeated for a controller that
+                // joined after it went out (the same message: nothing new to its inbox)
+                let idle = state.mode == twin_protocol::RobotMode::Idle;
+                let frames = g.stats.frames;
+                let r = g.at(state.time_s).and_then(|()| {
+                    let repeat = idle && g.stats.frames == frames;
+                    g.repeat_if(repeat)
+                });
+                if let Err(e) = r {
                     if let Ok(mut f) = f2.lock() {
                         *f = Some(e);
                     }

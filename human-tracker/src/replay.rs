@@ -2,7 +2,7 @@
 //! robot's base frame as the wire message. Pure: the node drives it from a clock.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use twin_protocol::{BodyCapsules, Capsule, Stamp};
+use twin_protocol::{due_at, BodyCapsules, Capsule, Stamp};
 
 use crate::body::BodyCapsule;
 use crate::recording::{capsules_of, SuitRecording};
@@ -71,6 +71,9 @@ pub struct Due {
     pub recording_time_s: f64,
     /// Times the recording has wrapped around (with looping).
     pub lap: u64,
+    /// When the next frame is due on the replay's clock (s; infinite when none follows): a
+    /// clock `t` has moved on to it exactly when `twin_protocol::due_at(t, next_time_s)`.
+    pub next_time_s: f64,
 }
 
 impl Replay {
@@ -94,27 +97,78 @@ impl Replay {
     }
 
     /// The frame due `t` seconds after the replay started: the last frame whose time is not
-    /// after `t`; `None` past the end without looping.
+    /// after `t`; `None` past the end without looping. Frame `i` of lap `l` is due from
+    /// `l * period + (time_i - time_0)` on, compared by [`twin_protocol::due_at`], the test a
+    /// controller makes with the message's `next_time_s`: the two agree to the bit on which
+    /// frame belongs to a time.
     pub fn due(&self, t: f64) -> Option<Due> {
-        let t0 = self.rec.frames[0].time_s;
         let t = t.max(0.0);
-        let (lap, t) = if self.looped {
-            let lap = (t / self.period).floor();
-            (lap as u64, t - lap * self.period)
+        let n = self.rec.frames.len();
+        let mut lap = if self.looped {
+            (t / self.period).floor().max(0.0) as u64
         } else if t > self.rec.duration_s() + 0.5 / self.rec.rate_hz.max(1e-3) {
             return None;
         } else {
-            (0, t)
+            0
         };
-        let frames = &self.rec.frames;
-        let k = frames
-            .partition_point(|f| f.time_s - t0 <= t + 1e-9)
-            .saturating_sub(1);
+        let mut frame = match self.last_due_in_lap(t, lap) {
+            Some(k) => k,
+            // the lap's first frame not due yet by rounding: the previous lap's last one
+            None if lap > 0 => {
+                lap -= 1;
+                n - 1
+            }
+            None => 0,
+        };
+        // and forward: a frame whose due time `t` has reached by the same test is due
+        loop {
+            let (nl, nf) = self.after(lap, frame);
+            match nl {
+                Some(nl) if due_at(t, self.due_time(nl, nf)) => {
+                    lap = nl;
+                    frame = nf;
+                }
+                _ => break,
+            }
+        }
+        let (nl, nf) = self.after(lap, frame);
         Some(Due {
-            frame: k,
-            recording_time_s: frames[k].time_s - t0,
+            frame,
+            recording_time_s: self.rel(frame),
             lap,
+            next_time_s: nl.map_or(f64::INFINITY, |l| self.due_time(l, nf)),
         })
+    }
+
+    /// Seconds of frame `i` from the recording's first frame.
+    fn rel(&self, i: usize) -> f64 {
+        self.rec.frames[i].time_s - self.rec.frames[0].time_s
+    }
+
+    /// When frame `i` of lap `lap` is due (s on the replay's clock).
+    fn due_time(&self, lap: u64, i: usize) -> f64 {
+        lap as f64 * self.period + self.rel(i)
+    }
+
+    /// The last frame of `lap` due at `t`, if any.
+    fn last_due_in_lap(&self, t: f64, lap: u64) -> Option<usize> {
+        let k = self
+            .rec
+            .frames
+            .partition_point(|f| due_at(t, lap as f64 * self.period + (f.time_s - self.rec.frames[0].time_s)));
+        k.checked_sub(1)
+    }
+
+    /// The frame after `i` of `lap`: `(Some(lap), i + 1)`, the next lap's first frame when
+    /// looping, or `(None, _)` at the end of a recording that does not loop.
+    fn after(&self, lap: u64, i: usize) -> (Option<u64>, usize) {
+        if i + 1 < self.rec.frames.len() {
+            (Some(lap), i + 1)
+        } else if self.looped {
+            (Some(lap + 1), 0)
+        } else {
+            (None, 0)
+        }
     }
 
     /// Fills `out` with frame `due`'s capsules in the base frame (reusing its capsule buffer).
@@ -126,6 +180,7 @@ impl Replay {
             &mut self.caps,
         );
         out.recording_time_s = due.recording_time_s;
+        out.next_time_s = due.next_time_s;
         out.capsules.clear();
         out.capsules.extend(self.caps.iter().map(|c| Capsule {
             segment: c.segment.index() as u8,
@@ -143,6 +198,7 @@ impl Replay {
             person: person.into(),
             time_s: 0.0,
             recording_time_s: 0.0,
+            next_time_s: f64::INFINITY,
             capsules: Vec::with_capacity(17),
         }
     }

@@ -38,6 +38,22 @@ fn twin_echo_prints_live_decoded_states_of_a_run() {
     }
 }
 
+/// `twin echo` that hears nothing before its timeout fails and says so (it used to exit 0).
+#[test]
+fn twin_echo_with_nothing_to_hear_fails_and_says_why() {
+    let ep = free_loopback_endpoint().unwrap();
+    // a session listening where echo connects, publishing nothing
+    let _quiet = open(config_with(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
+    let out = Command::new(TWIN)
+        .args(["echo", "twin/robot/state", "--connect", &ep, "--timeout-s", "0.5"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("no message on `twin/robot/state` within 0.5 s"), "{err}");
+    assert!(out.stdout.is_empty());
+}
+
 /// Network namespaces joined by a veth pair: the twin in one, the controller in the other.
 struct Netns(Vec<String>);
 

@@ -49,29 +49,33 @@ fn pure_loop_allocations(scenario: &Scenario, warmup: usize, cycles: usize) -> u
     pure_loop_with_people(scenario, &[], warmup, cycles)
 }
 
-/// The same with `body` refilled as the one tracked person before every cycle, as the
-/// controller node does from its inbox.
+/// The same with `bodies` arriving as the one tracked person's messages (a new frame every
+/// 33 cycles, as a 30 Hz tracker's), taken and refilled into the cost every cycle through the
+/// controller's `TrackedPeople`, as the controller node and the ideal runner do.
 fn pure_loop_with_people(
     scenario: &Scenario,
-    body: &[twin_protocol::Capsule],
+    bodies: &[twin_protocol::BodyCapsules],
     warmup: usize,
     cycles: usize,
 ) -> u64 {
     let mut ctl = ScenarioController::new(scenario).unwrap();
     let mut twin = Twin::new(scenario, true, Some(warmup + cycles)).unwrap();
+    let mut people = controller::TrackedPeople::new(&[]);
     let method = scenario.method;
     let mut counted = 0;
     for k in 0..warmup + cycles {
         let before = ALLOCATIONS.load(Ordering::Relaxed);
-        if !body.is_empty() {
-            let people = ctl.people_mut();
-            people.clear();
-            people.push_person(body);
-            ctl.set_human_speed(0.3);
+        let t = twin.time_s();
+        if k % 33 == 0 {
+            if let Some(b) = bodies.get(k / 33) {
+                people.update(b);
+            }
         }
+        let status = people.fill(&mut ctl, 0.1, |b| t - b.time_s);
         let q = twin.robot().state().q;
         let cycle = ctl.step_with(twin.kinematics(), &q, twin.world());
-        let d = wire::to_wire(k as u64, &method, &cycle, 1.0);
+        let mut d = wire::to_wire(k as u64, &method, &cycle, 1.0);
+        people.diagnose(&status, &mut d);
         twin.step(Some(&cycle.out.dq), Some(&d), 1.0);
         let _message = twin.state_message(k as u64, twin_protocol::Stepping::Lockstep, k as u64);
         if k >= warmup {
@@ -109,12 +113,21 @@ fn the_pure_cores_allocate_nothing_per_cycle_and_the_shells_little() {
         yaw_deg: 180.0,
     };
     let mut replay = human_tracker::Replay::new(rec, &placement, true).unwrap();
-    let mut body = human_tracker::Replay::message("person1");
-    let due = replay.due(3.0).unwrap();
-    replay.body_into(&due, &mut body);
+    let bodies: Vec<_> = (0..40)
+        .map(|f| {
+            let mut body = human_tracker::Replay::message("person1");
+            let t = 3.0 + f as f64 / 30.0;
+            let due = replay.due(t).unwrap();
+            replay.body_into(&due, &mut body);
+            body.seq = f;
+            body.time_s = f as f64 * 0.033;
+            body.next_time_s = body.time_s + 0.033;
+            body
+        })
+        .collect();
     let mut path = shipped("human-path-nsbm");
     path.people.clear();
-    let n = pure_loop_with_people(&path, &body.capsules, 200, 1000);
+    let n = pure_loop_with_people(&path, &bodies, 200, 1000);
     assert_eq!(n, 0, "human-path-nsbm: {n} allocations in 1000 cycles");
 
     // clarabel (null spaces above 2-D, or chosen) allocates inside its own `solve`, about

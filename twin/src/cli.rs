@@ -119,6 +119,7 @@ fn people_args(
             id: format!("person{}", k + 1),
             file: file.clone(),
             placement,
+            leave_s: None,
         });
     }
     Ok((!human.is_empty()).then_some(people))

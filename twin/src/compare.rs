@@ -107,7 +107,8 @@ pub fn compare(
         for (p, rec) in people.iter().zip(&recordings) {
             in_loop.push(
                 InLoopPerson::new(&p.id, rec.clone(), &p.placement)
-                    .with_context(|| format!("person `{}` has no frames", p.id))?,
+                    .with_context(|| format!("person `{}` has no frames", p.id))?
+                    .leaving_at(p.leave_s),
             );
         }
         let report =

@@ -9,23 +9,24 @@
 
 use std::time::Instant;
 
-use controller::{wire, ScenarioController};
+use controller::people::MAX_AGE_S;
+use controller::{wire, ScenarioController, TrackedPeople};
 use human_tracker::{Placement, Replay, SuitRecording};
-use twin_protocol::BodyCapsules;
+use twin_protocol::{due_at, BodyCapsules};
 use twin_sim::Twin;
 use twin_world::{Report, Scenario, ScenarioError};
 
-/// One person replayed in the loop.
+/// One person replayed in the loop: the frame due at each cycle's time, delivered to the
+/// controller's people as the tracker node would publish it (the same message, the same
+/// `next_time_s`), and their departure when they leave.
 pub struct InLoopPerson {
     replay: Replay,
     body: BodyCapsules,
-    /// The frame before `body`'s capsules (for the person's speed), its buffer reused.
-    prev: Vec<twin_protocol::Capsule>,
     /// (frame, lap) last delivered.
     last: Option<(usize, u64)>,
-    /// Twin time the last frame was delivered at (s).
-    delivered_at: f64,
-    speed: f64,
+    /// When they walk out (s), and whether they have.
+    leave_at: f64,
+    left: bool,
 }
 
 impl InLoopPerson {
@@ -34,35 +35,39 @@ impl InLoopPerson {
         Some(InLoopPerson {
             replay: Replay::new(rec, placement, true)?,
             body: Replay::message(id),
-            prev: Vec::with_capacity(17),
             last: None,
-            delivered_at: 0.0,
-            speed: 0.0,
+            leave_at: f64::INFINITY,
+            left: false,
         })
     }
 
-    /// Delivers the frame due at `t` if it is new; returns whether it was.
-    fn update(&mut self, t: f64) -> bool {
-        let Some(due) = self.replay.due(t) else {
-            return false;
-        };
+    /// The person walks out of the cell at `t` (s), as a tracker with `--leave-s` says.
+    pub fn leaving_at(mut self, t: Option<f64>) -> Self {
+        self.leave_at = t.unwrap_or(f64::INFINITY);
+        self
+    }
+
+    /// The message a tracker would publish at `t`, if any (a new frame, or the departure).
+    fn update(&mut self, t: f64) -> Option<&BodyCapsules> {
+        if self.left {
+            return None;
+        }
+        if due_at(t, self.leave_at) {
+            self.left = true;
+            self.body.capsules.clear();
+            self.body.time_s = t;
+            self.body.next_time_s = f64::INFINITY;
+            return Some(&self.body);
+        }
+        let due = self.replay.due(t)?;
         if self.last == Some((due.frame, due.lap)) {
-            return false;
+            return None;
         }
-        let prev_time = self.body.recording_time_s;
-        // the two buffers swap: nothing is allocated per frame
-        std::mem::swap(&mut self.prev, &mut self.body.capsules);
         self.replay.body_into(&due, &mut self.body);
-        if self.last.is_some() {
-            let dt = self.body.recording_time_s - prev_time;
-            if let Some(v) = controller::ssm::body_speed(&self.prev, &self.body.capsules, dt) {
-                self.speed = v;
-            }
-        }
         self.body.time_s = t;
+        self.body.next_time_s = due.next_time_s.min(self.leave_at);
         self.last = Some((due.frame, due.lap));
-        self.delivered_at = t;
-        true
+        Some(&self.body)
     }
 }
 
@@ -76,7 +81,8 @@ pub fn run(
 }
 
 /// [`run`] with people replayed in the loop: each cycle the controller gets every person's
-/// frame due at the cycle's time.
+/// frame due at the cycle's time, through the same [`TrackedPeople`] the controller node
+/// fills its cycles from.
 pub fn run_with_people(
     scenario: &Scenario,
     cycles: Option<usize>,
@@ -87,36 +93,22 @@ pub fn run_with_people(
     let total = cycles.unwrap_or((scenario.duration_s / twin_model::CYCLE_S).round() as usize);
     let mut twin = Twin::new(scenario, false, Some(total))?;
     let method = scenario.method;
-    let mut frames = 0u64;
+    let ids: Vec<String> = people.iter().map(|p| p.body.person.clone()).collect();
+    let mut tracked = TrackedPeople::new(&ids);
     for k in 0..total {
         let q = twin.robot().state().q;
         let t = twin.time_s();
-        if !people.is_empty() {
-            for p in people.iter_mut() {
-                if p.update(t) {
-                    frames += 1;
-                }
+        for p in people.iter_mut() {
+            if let Some(body) = p.update(t) {
+                tracked.update(body);
             }
-            let cost = ctl.people_mut();
-            cost.clear();
-            for p in people.iter() {
-                cost.push_person(&p.body.capsules);
-            }
-            let speed = people.iter().map(|p| p.speed).fold(0.0, f64::max);
-            ctl.set_human_speed(speed);
         }
+        let status = tracked.fill(&mut ctl, MAX_AGE_S, |b| (t - b.time_s).max(0.0));
         let started = Instant::now();
         let cycle = ctl.step_with(twin.kinematics(), &q, twin.world());
         let us = started.elapsed().as_secs_f64() * 1e6;
         let mut diagnostics = wire::to_wire(k as u64, &method, &cycle, us);
-        if !people.is_empty() {
-            diagnostics.people = people.len().min(u8::MAX as usize) as u8;
-            diagnostics.human_frames = frames;
-            diagnostics.human_age_s = people
-                .iter()
-                .map(|p| t - p.delivered_at)
-                .fold(0.0, f64::max);
-        }
+        tracked.diagnose(&status, &mut diagnostics);
         twin.step(Some(&cycle.out.dq), Some(&diagnostics), us);
         if k % 100 == 0 {
             progress(k, total);

@@ -269,13 +269,25 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             let session = zenoh.open(Role::Connector)?;
             let timeout = timeout_s.map(|s| Duration::from_secs_f64(s.clamp(0.0, 1e6)));
-            twin::echo::echo(
+            let printed = twin::echo::echo(
                 &session,
                 &key_expr,
                 count,
                 timeout,
                 &mut std::io::stdout().lock(),
             )?;
+            let waited = timeout.map_or(0.0, |t| t.as_secs_f64());
+            match count {
+                _ if printed == 0 => anyhow::bail!(
+                    "no message on `{key_expr}` within {waited} s (is a twin publishing there, \
+                     on this endpoint and prefix?)"
+                ),
+                Some(c) if printed < c => anyhow::bail!(
+                    "{printed} of the {c} messages asked for arrived on `{key_expr}` within \
+                     {waited} s"
+                ),
+                _ => {}
+            }
         }
         Command::Fk {
             q,

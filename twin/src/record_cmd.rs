@@ -126,8 +126,9 @@ pub fn replay(args: &ReplayArgs, stop: &AtomicBool) -> Result<()> {
     );
     if args.step {
         eprintln!(
-            "{} commands answered the replayed states",
-            stats.commands.len()
+            "{} commands answered the replayed states; {}",
+            stats.commands.len(),
+            stats.comparison
         );
     }
     Ok(())

@@ -119,6 +119,8 @@ pub struct PersonRun {
     pub id: String,
     pub file: PathBuf,
     pub placement: Placement,
+    /// When the person walks out of the cell (scenario time, s), if they do.
+    pub leave_s: Option<f64>,
 }
 
 /// The run's people: the options' or the scenario's (files relative to the scenario file), and
@@ -144,6 +146,7 @@ fn people_of(opts: &RunOptions, scenario: &mut Scenario) -> Vec<PersonRun> {
                             at: p.at,
                             yaw_deg: p.yaw_deg,
                         },
+                        leave_s: p.leave_s,
                     })
                 })
                 .collect()
@@ -157,6 +160,7 @@ fn people_of(opts: &RunOptions, scenario: &mut Scenario) -> Vec<PersonRun> {
                 file: Some(p.file.display().to_string()),
                 at: p.placement.at,
                 yaw_deg: p.placement.yaw_deg,
+                leave_s: p.leave_s,
             })
             .collect();
     }
@@ -173,9 +177,10 @@ fn tracker_cfg(p: &PersonRun, opts: &RunOptions) -> ReplayConfig {
             Stepping::Lockstep => Clock::Twin,
             Stepping::RealTime => Clock::Wall,
         },
-        // a person stays for the whole run
+        // a person stays for the whole run unless they leave
         looped: true,
         max_frames: None,
+        leave_at_s: p.leave_s,
     }
 }
 
@@ -503,6 +508,7 @@ fn split(
             fuse: false,
             looped: cfg.looped,
             max_frames: None,
+            leave_s: p.leave_s,
             wait_s: 0.0,
         };
         let mut cmd = Command::new(&exe);
@@ -540,9 +546,22 @@ pub fn summary(r: &RunReport) -> String {
             .collect::<Vec<_>>()
             .join(", ")
     };
+    // the distance line says what it measures: to the obstacle plane (the cost's point and
+    // the arm's capsules); with people the human line below has the robot-human distance
+    let distance = match (&rep.human, rep.min_capsule_distance_m) {
+        (Some(_), _) => String::new(),
+        (None, Some(c)) => format!(
+            "min distance to the plane {:.4} m (the cost's point), {c:.4} m (the arm's capsules), ",
+            rep.min_distance_m
+        ),
+        (None, None) if rep.min_distance_m.is_finite() => {
+            format!("min clearance {:.4} (the cost's), ", rep.min_distance_m)
+        }
+        (None, None) => String::new(),
+    };
     format!(
         "{} ({}, {} {}): {} cycles, {:.3} s in {:.3} s ({:.0}x real time)\n\
-         min distance {:.4} m (capsules {}), null space active {:.0} %\n\
+         {distance}null space active {:.0} %\n\
          robot errors: {errors}; missed cycles {}\n\
          loop latency p50 {:.0} us, p99 {:.0} us, max {:.0} us; controller p99 {:.1} us{}",
         rep.scenario,
@@ -553,9 +572,6 @@ pub fn summary(r: &RunReport) -> String {
         rep.duration_s,
         r.wall_time_s,
         rep.duration_s / r.wall_time_s.max(1e-9),
-        rep.min_distance_m,
-        rep.min_capsule_distance_m
-            .map_or("-".into(), |d| format!("{d:.4} m")),
         100.0 * rep.null_space_active_fraction,
         r.missed_cycles,
         r.loop_latency_us.p50,
@@ -567,7 +583,7 @@ pub fn summary(r: &RunReport) -> String {
                 "\nhuman: {} people, {} body frames reached the controller at {:.1} Hz, \
                  oldest {:.0} ms; closest {:.4} m ({} - {}) at {:.2} s\n\
                  below 0.15 m {:.2} s, below S_p while moving towards them {:.3} s, \
-                 someone stale {:.2} s",
+                 someone stale {:.2} s{}",
                 h.people,
                 h.frames,
                 h.rate_hz,
@@ -579,6 +595,17 @@ pub fn summary(r: &RunReport) -> String {
                 h.time_below_0_15_m_s,
                 h.time_below_sp_moving_s,
                 h.time_stale_s,
+                if h.over_capacity > 0 {
+                    format!(
+                        "\n{} people past the controller's capacity ({} held at most): \
+                         protective stop for {:.2} s",
+                        h.over_capacity,
+                        controller::MAX_PEOPLE,
+                        h.time_over_capacity_s
+                    )
+                } else {
+                    String::new()
+                },
             ),
             None => String::new(),
         },

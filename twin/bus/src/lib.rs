@@ -25,6 +25,13 @@ mod subscribe;
 pub use service::{query, serve};
 pub use subscribe::{Latest, Received, Sub};
 
+/// Locks `m`, taking the data over from a holder that panicked: the nodes' shared state is
+/// plain values kept consistent between statements, so a poisoned lock must not read as
+/// "nothing there" (a person absent, a command lost).
+pub fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// Where the robot side listens and the others connect when nothing is said.
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 

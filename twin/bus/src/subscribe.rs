@@ -12,7 +12,7 @@ use zenoh::pubsub::Subscriber;
 use zenoh::sample::Sample;
 use zenoh::{Session, Wait};
 
-use crate::{declare_error, decode_expected, on_message, BusError};
+use crate::{declare_error, decode_expected, lock, on_message, BusError};
 
 /// What a typed subscriber received.
 #[derive(Debug)]
@@ -110,15 +110,11 @@ impl<M: Message + Clone + Send + Sync + 'static> Latest<M> {
         let subscriber = on_message(session, prefix, topic, move |m, now| match m {
             Ok(m) => {
                 hook(&m, now);
-                if let Ok(mut g) = s2.lock() {
-                    *g = Some((m, now));
-                }
+                *lock(&s2) = Some((m, now));
             }
             Err(e) => {
                 i2.fetch_add(1, Ordering::Relaxed);
-                if let Ok(mut g) = e2.lock() {
-                    *g = Some(e);
-                }
+                *lock(&e2) = Some(e);
             }
         })?;
         Ok(Latest {
@@ -131,22 +127,19 @@ impl<M: Message + Clone + Send + Sync + 'static> Latest<M> {
 
     /// A copy of the newest message and when it arrived.
     pub fn get(&self) -> Option<(M, Instant)> {
-        self.slot.lock().ok().and_then(|g| g.clone())
+        lock(&self.slot).clone()
     }
 
     /// `f` of the newest message and its arrival time, without copying it.
     pub fn with<R>(&self, f: impl FnOnce(Option<&(M, Instant)>) -> R) -> R {
-        match self.slot.lock() {
-            Ok(g) => f(g.as_ref()),
-            Err(_) => f(None),
-        }
+        f(lock(&self.slot).as_ref())
     }
 
     /// Samples that did not decode, and the last such error.
     pub fn invalid(&self) -> (u64, Option<DecodeError>) {
         (
             self.invalid.load(Ordering::Relaxed),
-            self.last_error.lock().ok().and_then(|g| g.clone()),
+            lock(&self.last_error).clone(),
         )
     }
 }

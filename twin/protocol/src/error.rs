@@ -27,6 +27,13 @@ pub enum DecodeError {
         message: &'static str,
         field: &'static str,
     },
+    #[error("field `{field}` of {message}: {value} is out of range ({expected})")]
+    OutOfRange {
+        message: &'static str,
+        field: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
     #[error("expected a {expected} message, the sample says `{got}`")]
     WrongType { expected: &'static str, got: String },
     #[error("{message} version {got} is not supported (this build reads version {supported})")]

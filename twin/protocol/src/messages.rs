@@ -384,11 +384,14 @@ pub struct Diagnostics {
     /// the person (m/s, negative towards; 0 with nobody tracked): times the period, the
     /// thesis's "distance increase" (Figure 3.14) for the robot-human distance.
     pub null_distance_rate_m_s: f64,
+    /// Tracked people the controller could not hold (past its capacity): they may be
+    /// anywhere, so the arm is brought to a protective stop while any is counted here.
+    pub people_over_capacity: u8,
 }
 
 impl Message for Diagnostics {
     const TYPE: &'static str = "twin.Diagnostics";
-    const VERSION: u16 = 4;
+    const VERSION: u16 = 5;
     const ROS2_PREFIX: Option<&'static str> = None;
 
     fn write(&self, w: &mut Writer<'_>) {
@@ -420,6 +423,7 @@ impl Message for Diagnostics {
         w.f64(self.approach_speed_m_s);
         w.f64(self.ssm_scale);
         w.f64(self.null_distance_rate_m_s);
+        w.u8(self.people_over_capacity);
     }
 
     fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
@@ -452,6 +456,7 @@ impl Message for Diagnostics {
             approach_speed_m_s: r.f64()?,
             ssm_scale: r.f64()?,
             null_distance_rate_m_s: r.f64()?,
+            people_over_capacity: r.u8()?,
         };
         if m.null_dim > 6 {
             return Err(DecodeError::InvalidEnum {
@@ -465,6 +470,6 @@ impl Message for Diagnostics {
 
 pub use crate::services::{RecoveryReply, ScenarioReply};
 pub use crate::world::{
-    BodyCapsules, Capsule, Obstacles, Plane, Planes, MAX_BODY_CAPSULES, MAX_PERSON_ID, MAX_PLANES,
+    due_at, BodyCapsules, DUE_SLACK_S, Capsule, Obstacles, Plane, Planes, MAX_BODY_CAPSULES, MAX_PERSON_ID, MAX_PLANES,
     SEGMENT_NAMES,
 };

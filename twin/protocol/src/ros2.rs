@@ -108,11 +108,11 @@ pub const WRENCH: Ros2Schema = Ros2Schema {
     ),
 };
 
-/// `twin.Diagnostics/4`.
+/// `twin.Diagnostics/5`.
 pub const DIAGNOSTICS: Ros2Schema = Ros2Schema {
     name: "twin_msgs/msg/Diagnostics",
     definition: with_header!(
-        "# twin.Diagnostics/4: what the controller did in one cycle\n\
+        "# twin.Diagnostics/5: what the controller did in one cycle\n\
          std_msgs/Header header\n\
          uint64 seq\n\
          # 0 none, 1 gpm, 2 ogpm, 3 nsbm\n\
@@ -145,7 +145,9 @@ pub const DIAGNOSTICS: Ros2Schema = Ros2Schema {
          float64 approach_speed_m_s\n\
          float64 ssm_scale\n\
          # m/s the null-space motion moves the closest robot point away from the person\n\
-         float64 null_distance_rate_m_s\n"
+         float64 null_distance_rate_m_s\n\
+         # tracked people past the controller's capacity (the arm stops while any)\n\
+         uint8 people_over_capacity\n"
     ),
 };
 
@@ -165,16 +167,19 @@ pub const OBSTACLES: Ros2Schema = Ros2Schema {
     ),
 };
 
-/// `twin.BodyCapsules/2`.
+/// `twin.BodyCapsules/3`.
 pub const BODY_CAPSULES: Ros2Schema = Ros2Schema {
     name: "twin_msgs/msg/BodyCapsules",
     definition: with_header!(
-        "# twin.BodyCapsules/2: one tracked person as capsules in panda_link0\n",
+        "# twin.BodyCapsules/3: one tracked person as capsules in panda_link0 (none: the\n",
+        "# person has left)\n",
         "std_msgs/Header header\n",
         "uint64 seq\n",
         "string person\n",
         "float64 time_s\n",
         "float64 recording_time_s\n",
+        "# when the next frame is due, on the clock of time_s (inf: none follows)\n",
+        "float64 next_time_s\n",
         "twin_msgs/Capsule[] capsules\n",
         sep!(),
         "MSG: twin_msgs/Capsule\n",

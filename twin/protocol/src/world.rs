@@ -154,12 +154,43 @@ pub struct BodyCapsules {
     pub time_s: f64,
     /// Position in the source recording (s).
     pub recording_time_s: f64,
+    /// When this person's next frame is due on the clock of `time_s` (s; infinite when no
+    /// frame follows): in lockstep a controller at a time `t` with
+    /// [`BodyCapsules::superseded_at`] `(t)` knows a newer frame belongs to its cycle and
+    /// waits for it, so every layout sees the same frame at the same cycle.
+    pub next_time_s: f64,
+    /// Empty when the tracker says the person has left the cell (they are then no longer
+    /// avoided); a tracker that merely stops leaves its last body in place.
     pub capsules: Vec<Capsule>,
+}
+
+/// Slack of the frame-due comparison (s): a frame due at `r` is taken from `r - DUE_SLACK_S` on,
+/// so that a clock that lands on the frame's time within rounding takes it.
+pub const DUE_SLACK_S: f64 = 1e-9;
+
+impl BodyCapsules {
+    /// Whether a newer frame of this person is due at time `t` (the clock of `time_s`): the one
+    /// comparison the tracker's replay and every controller make, so they agree to the bit.
+    #[inline]
+    pub fn superseded_at(&self, t: f64) -> bool {
+        due_at(t, self.next_time_s)
+    }
+
+    /// Whether the tracker said the person has left (no capsules).
+    pub fn left(&self) -> bool {
+        self.capsules.is_empty()
+    }
+}
+
+/// Whether a frame due at `due_time` is due at time `t`: `t + DUE_SLACK_S >= due_time`.
+#[inline]
+pub fn due_at(t: f64, due_time: f64) -> bool {
+    t + DUE_SLACK_S >= due_time
 }
 
 impl Message for BodyCapsules {
     const TYPE: &'static str = "twin.BodyCapsules";
-    const VERSION: u16 = 2;
+    const VERSION: u16 = 3;
     const ROS2_PREFIX: Option<&'static str> = None;
 
     fn write(&self, w: &mut Writer<'_>) {
@@ -168,6 +199,7 @@ impl Message for BodyCapsules {
         w.str(&self.person);
         w.f64(self.time_s);
         w.f64(self.recording_time_s);
+        w.f64(self.next_time_s);
         w.u32(self.capsules.len() as u32);
         for c in &self.capsules {
             w.u8(c.segment);
@@ -191,6 +223,15 @@ impl Message for BodyCapsules {
         let time_s = r.f64()?;
         let recording_time_s = r.f64()?;
         check_finite(Self::TYPE, "time_s", &[time_s, recording_time_s])?;
+        let next_time_s = r.f64()?;
+        if next_time_s.is_nan() || next_time_s < time_s {
+            return Err(DecodeError::OutOfRange {
+                message: Self::TYPE,
+                field: "next_time_s",
+                value: next_time_s,
+                expected: "a number not before time_s, or inf",
+            });
+        }
         let n = r.seq_len(56)?;
         if n > MAX_BODY_CAPSULES {
             return Err(DecodeError::TooMany {
@@ -229,6 +270,7 @@ impl Message for BodyCapsules {
             person,
             time_s,
             recording_time_s,
+            next_time_s,
             capsules,
         })
     }

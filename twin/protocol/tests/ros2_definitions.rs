@@ -231,6 +231,7 @@ fn every_definition_walks_its_message_to_the_last_byte() {
         approach_speed_m_s: -0.01,
         ssm_scale: 1.0,
         null_distance_rate_m_s: 0.004,
+        people_over_capacity: 2,
     };
     let v = walk(&ros2::DIAGNOSTICS, &bytes(&diag));
     assert_eq!(v["method"], Value::I(3));
@@ -238,6 +239,7 @@ fn every_definition_walks_its_message_to_the_last_byte() {
     assert_eq!(v["human_frames"], Value::I(77));
     assert_eq!(v["ssm_scale"], Value::F(1.0));
     assert_eq!(v["null_distance_rate_m_s"], Value::F(0.004));
+    assert_eq!(v["people_over_capacity"], Value::I(2));
 
     let mut planes = Planes::new();
     planes.push(Plane {
@@ -259,6 +261,7 @@ fn every_definition_walks_its_message_to_the_last_byte() {
         person: "alice".into(),
         time_s: 1.5,
         recording_time_s: 2.5,
+        next_time_s: 1.5 + 1.0 / 30.0,
         capsules: vec![
             Capsule {
                 segment: 1,
@@ -276,6 +279,7 @@ fn every_definition_walks_its_message_to_the_last_byte() {
     };
     let v = walk(&ros2::BODY_CAPSULES, &bytes(&body));
     assert_eq!(v["person"], Value::S("alice".into()));
+    assert_eq!(v["next_time_s"], Value::F(1.5 + 1.0 / 30.0));
     assert_eq!(v["capsules[1].segment"], Value::I(16));
     assert_eq!(v["capsules[0].b[2]"], Value::F(0.5));
     assert_eq!(v["capsules[1].radius"], Value::F(0.05));

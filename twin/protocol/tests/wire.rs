@@ -196,7 +196,7 @@ prop_compose! {
             twist: v, dq, dq_task, people: null_dim, human_frames: seq / 3, human_age_s: v[1],
             human_distance_m: v[2], closest_link: null_dim, closest_segment: 3, stale_people: 1,
             protective_separation_m: v[3], approach_speed_m_s: v[4], ssm_scale: v[5],
-            null_distance_rate_m_s: v[1] }
+            null_distance_rate_m_s: v[1], people_over_capacity: null_dim }
     }
 }
 
@@ -222,7 +222,7 @@ proptest! {
         round_trip(&Obstacles { seq, stamp: Stamp::default(), time_s: 1.5,
             planes: planes.into_iter().map(|(normal, offset)| Plane { normal, offset }).collect() })?;
         round_trip(&BodyCapsules { seq, stamp: Stamp::default(), person: format!("p{seq}"), time_s: 2.5,
-            recording_time_s: 0.25,
+            recording_time_s: 0.25, next_time_s: if seq % 2 == 0 { f64::INFINITY } else { 2.5 + 1.0 / 30.0 },
             capsules: caps.into_iter().map(|(segment, a, b, radius)| Capsule { segment: segment % 17, a, b, radius }).collect() })?;
     }
 

@@ -44,6 +44,12 @@ pub struct HumanArrivals {
     /// controller's limit: kept where last seen, activation full on, task slowed) (s).
     #[serde(default)]
     pub time_stale_s: f64,
+    /// Most people at once whom the controller could not hold (past its capacity: the arm
+    /// in a protective stop), and the time with anyone not held (s).
+    #[serde(default)]
+    pub over_capacity: u8,
+    #[serde(default)]
+    pub time_over_capacity_s: f64,
 }
 
 /// First and latest arrival seen in the diagnostics: (time, frame count), and the closest pair.
@@ -57,6 +63,8 @@ pub(crate) struct ArrivalTrack {
     below_close: usize,
     below_sp_moving: usize,
     stale: usize,
+    over_capacity: u8,
+    over_capacity_cycles: usize,
 }
 
 impl Default for ArrivalTrack {
@@ -70,6 +78,8 @@ impl Default for ArrivalTrack {
             below_close: 0,
             below_sp_moving: 0,
             stale: 0,
+            over_capacity: 0,
+            over_capacity_cycles: 0,
         }
     }
 }
@@ -95,6 +105,10 @@ impl ArrivalTrack {
         }
         if d.stale_people > 0 {
             self.stale += 1;
+        }
+        self.over_capacity = self.over_capacity.max(d.people_over_capacity);
+        if d.people_over_capacity > 0 {
+            self.over_capacity_cycles += 1;
         }
         if d.human_distance_m < d.protective_separation_m
             && d.approach_speed_m_s > MOVING_TOWARDS_M_S
@@ -128,6 +142,8 @@ impl ArrivalTrack {
             time_below_0_15_m_s: self.below_close as f64 * period,
             time_below_sp_moving_s: self.below_sp_moving as f64 * period,
             time_stale_s: self.stale as f64 * period,
+            over_capacity: self.over_capacity,
+            time_over_capacity_s: self.over_capacity_cycles as f64 * period,
         })
     }
 }

@@ -355,6 +355,11 @@ pub struct PersonSpec {
     /// the robot).
     #[serde(default = "default_yaw")]
     pub yaw_deg: f64,
+    /// The person walks out of the cell at this scenario time (s): their tracker says so and
+    /// they are no longer avoided. Without it they stay for the whole run (a tracker that
+    /// stops keeps them where last seen).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub leave_s: Option<f64>,
 }
 
 fn default_yaw() -> f64 {

@@ -145,6 +145,9 @@ impl Scenario {
                     return Err(range(&field, "finite numbers", *v));
                 }
             }
+            if let Some(t) = p.leave_s.filter(|t| !(t.is_finite() && *t >= 0.0)) {
+                return Err(range(&format!("people[{k}].leave_s"), "[0, inf) s", t));
+            }
         }
         if matches!(self.cost, CostSpec::PlaneDistance { .. }) && self.obstacle == Obstacle::None {
             return Err(invalid(
