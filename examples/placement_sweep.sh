@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The evaluation over nine placements of the shipped person (x 0.6 / 0.75 / 0.9 m in front of
-# the base, y -0.3 / 0 / 0.3 m, facing the robot, the floor at z = -0.75): one `twin compare`
+# the base, y -0.3 / 0 / 0.3 m, facing the robot, the suit's floor at z = -0.7754: where the
+# capture stood on a floor at -0.75 before its feet were registered to it): one `twin compare`
 # per placement on the default path-following scenario, then a table of the minimum
 # robot-human distance (cm) per method and the end effector's drift (mm) of OGPM and NSBM.
 # Usage: examples/placement_sweep.sh [TWIN_BINARY] [OUT_DIR]
@@ -13,7 +14,7 @@ echo "|---|---|---|---|---|---|---|"
 for x in 0.6 0.75 0.9; do
   for y in -0.3 0.0 0.3; do
     dir="$out/$x,$y"
-    "$twin" compare --human "$suit" --human-at "$x,$y,-0.75,180" --out "$dir" --quiet >/dev/null
+    "$twin" compare --human "$suit" --human-at "$x,$y,-0.7753886462595116,180" --out "$dir" --quiet >/dev/null
     python3 - "$dir/compare.json" "$x, $y" <<'PY'
 import json, sys
 rows = {r["method"]: r for r in json.load(open(sys.argv[1]))["rows"]}

@@ -264,16 +264,17 @@ pub fn replay(
     // step: the people's frames go out by their own time, each before the first state of its
     // time (the frame a controller in lockstep waits for at that state), wherever the
     // recorder happened to write it; and the recorded commands, to compare the live ones with
-    let is_body = |key: &str| {
-        split_prefix(key).is_some_and(|(_, t)| t.starts_with(HUMAN_CAPSULES.name))
-    };
+    let is_body =
+        |key: &str| split_prefix(key).is_some_and(|(_, t)| t.starts_with(HUMAN_CAPSULES.name));
     let mut bodies = MessageStream::new_with_options(&bytes, opts)?
         .map_while(Result::ok)
         .filter(|m| step && channel_key(&m.channel).is_some_and(|k| is_body(&k)))
         .peekable();
     let mut recorded_commands = MessageStream::new_with_options(&bytes, opts)?
         .map_while(Result::ok)
-        .filter(|m| step && channel_key(&m.channel).is_some_and(|k| k.ends_with(ROBOT_COMMAND.name)))
+        .filter(|m| {
+            step && channel_key(&m.channel).is_some_and(|k| k.ends_with(ROBOT_COMMAND.name))
+        })
         .filter_map(|m| decode::<JointVelocityCommand>(None, &m.data).ok())
         .peekable();
     let started = Instant::now();

@@ -288,9 +288,13 @@ impl Ros2Bridge {
         );
         for (i, (topic, type_name)) in TOPICS.iter().enumerate() {
             let key = topic_key(cfg.domain_id, topic, type_name).expect("a known type");
+            // a reliable ROS 2 subscriber gets every sample: the bridge's own thread waits for
+            // the link rather than let zenoh drop one (its queue absorbs the wait, and what a
+            // full queue drops is counted and leaves a gap in the sequence numbers)
             let p = session
                 .declare_publisher(key.clone())
                 .encoding(twin_bus::zenoh::bytes::Encoding::APPLICATION_CDR)
+                .congestion_control(twin_bus::zenoh::qos::CongestionControl::Block)
                 .wait()
                 .map_err(|e| RecordError::Publish(key.clone(), e.to_string()))?;
             let lv = format!(
@@ -315,6 +319,8 @@ impl Ros2Bridge {
         // they only hand zenoh's sample over; decoding happens on the bridge's thread
         let (tx, rx) = sync_channel::<(usize, ZSample)>(1024);
         let dropped = Arc::new(AtomicU64::new(0));
+        let lost: Arc<[AtomicU64; 2]> = Arc::new([AtomicU64::new(0), AtomicU64::new(0)]);
+        let lost_t = lost.clone();
         let mut subs = Vec::new();
         for (k, key) in [cfg.prefix.key(&ROBOT_STATE), cfg.prefix.key(&ROBOT_WRENCH)]
             .into_iter()
@@ -322,12 +328,16 @@ impl Ros2Bridge {
         {
             let tx = tx.clone();
             let dropped = dropped.clone();
+            let lost = lost.clone();
             subs.push(
                 session
                     .declare_subscriber(key.clone())
                     .callback(move |s| {
+                        // every sample takes a sequence number, a dropped one too: a ROS 2
+                        // subscriber sees the drop as a gap, as rmw_zenoh's lost-message count
                         if tx.try_send((k, s)).is_err() {
                             dropped.fetch_add(1, Ordering::Relaxed);
+                            lost[k].fetch_add(1, Ordering::Relaxed);
                         }
                     })
                     .wait()
@@ -362,7 +372,8 @@ impl Ros2Bridge {
                         wrench_stamped_cdr(&w, &mut buf);
                         w.stamp
                     };
-                    seq[k] += 1;
+                    // the samples dropped since the last one of this topic leave their gap
+                    seq[k] += 1 + lost_t[k].swap(0, Ordering::Relaxed) as i64;
                     let ts = stamp.as_nanos() as i64;
                     let (p, gid) = &publishers[k];
                     let _ = p

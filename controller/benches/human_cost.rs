@@ -137,7 +137,9 @@ fn main() {
     let whole = |people: usize, crowded: bool| {
         let mut ctl = controller::ScenarioController::new(&path).unwrap();
         for k in 0..people {
-            ctl.people_mut().push_person(&person(k, crowded)).expect("the person fits");
+            ctl.people_mut()
+                .push_person(&person(k, crowded))
+                .expect("the person fits");
         }
         ctl.set_human_speed(0.5);
         let mut q = Vector7::from(path.start);

@@ -72,6 +72,10 @@ pub struct NodeConfig {
     /// person is taken as lagging (kept where last seen, aging into stale). Below the twin's
     /// own wait for a command, so a lagging tracker never costs the robot a cycle.
     pub people_wait: Duration,
+    /// Lockstep: how long an idle robot waits for the scenario's people to publish before the
+    /// controller takes it over without them (trackers that start late cost nothing while the
+    /// robot stands; one never started is then stale).
+    pub people_start_wait: Duration,
 }
 
 impl NodeConfig {
@@ -83,7 +87,8 @@ impl NodeConfig {
             obstacle_lag_cycles: 20,
             allow_unbounded_gpm: false,
             people_max_age: Duration::from_secs_f64(crate::people::MAX_AGE_S),
-            people_wait: Duration::from_millis(250),
+            people_wait: Duration::from_secs(1),
+            people_start_wait: Duration::from_secs(10),
         }
     }
 }
@@ -197,7 +202,7 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         std::thread::sleep(Duration::from_millis(2));
         let mut g = lock(&shell);
         // a state past its wait for a person: answered with that person as last seen
-        if let Err(e) = g.answer_pending(Some(cfg.people_wait)) {
+        if let Err(e) = g.answer_pending(Some((cfg.people_wait, cfg.people_start_wait))) {
             g.failure = Some(e);
         }
         if let Some(e) = g.failure.take() {
@@ -254,15 +259,19 @@ impl Shell {
         self.answer(&state)
     }
 
-    /// Answers the waiting state once its people are here, or, past `wait`, with the people
-    /// that lag given up (kept where last seen).
-    fn answer_pending(&mut self, wait: Option<Duration>) -> Result<(), BusError> {
+    /// Answers the waiting state once its people are here, or, past `wait` (a moving robot's,
+    /// an idle one's), with the people that lag given up (kept where last seen).
+    fn answer_pending(&mut self, wait: Option<(Duration, Duration)>) -> Result<(), BusError> {
         let Some((state, since)) = &self.pending else {
             return Ok(());
         };
         let t = state.time_s;
         if self.people.readiness(t) == Readiness::Waiting {
-            if !wait.is_some_and(|w| since.elapsed() >= w) {
+            let limit = wait.map(|(moving, idle)| match state.mode {
+                RobotMode::Idle => idle,
+                _ => moving,
+            });
+            if limit.is_none_or(|w| since.elapsed() < w) {
                 return Ok(());
             }
             let n = self.people.give_up(t) as u64;
@@ -327,6 +336,7 @@ impl Shell {
             d.status = s;
         }
         self.people.diagnose(&people, &mut d);
+        d.controller_id = self.id;
         self.diagnostics.put(&d)
     }
 
@@ -336,6 +346,7 @@ impl Shell {
         d.status = StatusCode::StaleInput;
         let people: PeopleStatus = self.people.status(self.people_max_age, age_at(state));
         self.people.diagnose(&people, &mut d);
+        d.controller_id = self.id;
         self.diagnostics.put(&d)
     }
 

@@ -273,7 +273,10 @@ impl TrackedPeople {
                 not_held += 1;
             }
         }
-        debug_assert_eq!(not_held, s.over_capacity, "status and the cost agree on who is held");
+        debug_assert_eq!(
+            not_held, s.over_capacity,
+            "status and the cost agree on who is held"
+        );
         ctl.set_human_speed(s.speed_m_s);
         ctl.set_caution(s.stale > 0);
         ctl.set_unheld(not_held > 0);

@@ -198,6 +198,11 @@ impl ScenarioController {
     /// back at [`SCALE_RECOVERY_PER_CYCLE`] once everyone is held.
     pub fn set_unheld(&mut self, unheld: bool) {
         self.unheld = unheld;
+        let last = self.controller.last_command();
+        if unheld && last.dq.amax() == 0.0 && last.ddq.amax() == 0.0 {
+            // an arm at rest stops without a ramp
+            self.protective = 0.0;
+        }
     }
 
     /// Whether the last cycles ran with someone not held.

@@ -66,5 +66,6 @@ pub fn to_wire(
         ssm_scale: cycle.ssm.map_or(1.0, |s| s.scale),
         null_distance_rate_m_s: cycle.null_distance_rate_m_s,
         people_over_capacity: 0,
+        controller_id: 0,
     }
 }

@@ -130,7 +130,8 @@ fn the_clearance_is_the_smallest_distance_of_the_moving_links() {
     let q = Vector7::from(Q_START);
     let kin = panda.forward_kinematics(&q);
     let mut cost = HumanDistance::default();
-    cost.push_person(&person(Vector3::new(0.5, 0.3, 0.6), Vector3::zeros())).expect("the person fits");
+    cost.push_person(&person(Vector3::new(0.5, 0.3, 0.6), Vector3::zeros()))
+        .expect("the person fits");
     let e = cost.evaluate(&panda, &kin, &q);
     let closest = cost.closest(&kin).unwrap();
     // link 0 cannot move: the cost leaves it out, the closest pair does not
@@ -141,7 +142,8 @@ fn the_clearance_is_the_smallest_distance_of_the_moving_links() {
     }
     // nobody near: no pull at all
     let mut far = HumanDistance::default();
-    far.push_person(&person(Vector3::new(5.0, 5.0, 0.0), Vector3::zeros())).expect("the person fits");
+    far.push_person(&person(Vector3::new(5.0, 5.0, 0.0), Vector3::zeros()))
+        .expect("the person fits");
     let e = far.evaluate(&panda, &kin, &q);
     assert_eq!(e.gradient, Vector7::zeros());
     assert!(e.clearance > far.cutoff);
@@ -194,7 +196,8 @@ fn a_stale_person_turns_the_activation_full_on_and_slows_the_task() {
     let mut ctl = ScenarioController::new(&scenario).unwrap();
     // a person well beyond the activation distance
     ctl.people_mut()
-        .push_person(&person(Vector3::new(1.2, 0.0, 0.6), Vector3::zeros())).expect("the person fits");
+        .push_person(&person(Vector3::new(1.2, 0.0, 0.6), Vector3::zeros()))
+        .expect("the person fits");
     let q = Vector7::from(scenario.start);
     let world = twin_world::WorldFrame::empty(0.5);
     let fresh = ctl.step(&q, &world);
@@ -224,10 +227,12 @@ fn the_reported_null_distance_rate_is_the_closest_distances_derivative() {
         .frame(twin_model::Link::Link4)
         .translation
         .vector;
-    ctl.people_mut().push_person(&person(
-        elbow + Vector3::new(0.0, -0.35, 0.0),
-        Vector3::zeros(),
-    )).expect("the person fits");
+    ctl.people_mut()
+        .push_person(&person(
+            elbow + Vector3::new(0.0, -0.35, 0.0),
+            Vector3::zeros(),
+        ))
+        .expect("the person fits");
     let mut moving = 0;
     for k in 0..400 {
         let world = twin_world::WorldFrame::empty(k as f64 * twin_model::CYCLE_S);

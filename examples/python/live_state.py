@@ -91,6 +91,8 @@ def body_capsules(r):
     """twin_msgs/msg/BodyCapsules: one person as capsules in panda_link0."""
     m = {"header": r.header(), "seq": r.u64(), "person": r.string()}
     m["time_s"], m["recording_time_s"] = r.f64(), r.f64()
+    # when the next frame is due (inf: none follows); no capsules: the person left
+    m["next_time_s"] = r.f64()
     caps = []
     for _ in range(r.u32()):
         seg = r.u8()

@@ -121,6 +121,36 @@ impl Channel {
     }
 }
 
+/// What a joint's position channels mean: exporters disagree.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PositionChannels {
+    /// The joint's translation in its parent (the OFFSET unused): most exporters, and the
+    /// format's usual reading.
+    ReplaceOffset,
+    /// Motion added to the OFFSET (Blender's, whose root OFFSET holds the rest height).
+    AddToOffset,
+}
+
+impl Joint {
+    /// Whether the joint has position channels.
+    pub fn has_positions(&self) -> bool {
+        self.channels.iter().any(|c| !c.is_rotation())
+    }
+
+    /// The values of the joint's position channels in `frame` (file units; an axis without a
+    /// channel reads 0).
+    pub fn positions_in(&self, frame: &[f64]) -> Vector3<f64> {
+        let mut p = Vector3::zeros();
+        for (k, c) in self.channels.iter().enumerate() {
+            if !c.is_rotation() {
+                p[c.axis()] = frame[self.first_channel + k];
+            }
+        }
+        p
+    }
+}
+
 /// One joint of the hierarchy.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Joint {
@@ -294,13 +324,21 @@ impl Bvh {
     }
 
     /// Every joint's pose at `frame` in the file's frame and units, into `out` (one per
-    /// joint): `out[j] = out[parent] * Translation(offset or positions) * Rotation(channels)`.
+    /// joint): `out[j] = out[parent] * Translation(offset or positions) * Rotation(channels)`,
+    /// the position channels in place of the offset (the format's usual reading).
     pub fn poses_into(&self, frame: usize, out: &mut [JointPose]) {
+        self.poses_with(frame, &[], out)
+    }
+
+    /// [`Bvh::poses_into`] with each joint's position channels read as `positions[j]` says
+    /// (joints past its end: in place of the offset).
+    pub fn poses_with(&self, frame: usize, positions: &[PositionChannels], out: &mut [JointPose]) {
         let values = self.frame(frame);
         for (j, joint) in self.joints.iter().enumerate() {
             let mut translation = Vector3::from(joint.offset);
             let has_position = joint.channels.iter().any(|c| !c.is_rotation());
-            if has_position {
+            let replace = positions.get(j) != Some(&PositionChannels::AddToOffset);
+            if has_position && replace {
                 translation = Vector3::zeros();
             }
             let mut rotation = UnitQuaternion::identity();
@@ -313,8 +351,10 @@ impl Bvh {
                         _ => Vector3::z_axis(),
                     };
                     rotation *= UnitQuaternion::from_axis_angle(&axis, v.to_radians());
-                } else {
+                } else if replace {
                     translation[c.axis()] = v;
+                } else {
+                    translation[c.axis()] += v;
                 }
             }
             let local = Isometry3::from_parts(Translation3::from(translation), rotation);

@@ -11,7 +11,10 @@ use twin_bus::{Role, ZenohArgs};
 use crate::imu::SensorNoise;
 use crate::node::{Clock, ReplayConfig};
 use crate::replay::Placement;
-use crate::{fusion, load_recording, suit_file, ImportOptions, Preset, SuitRecording, Units, Up};
+use crate::{
+    fusion, load_recording, suit_file, Floor, ImportOptions, Origin, Preset, SuitRecording, Units,
+    Up,
+};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum UnitArg {
@@ -45,6 +48,23 @@ pub struct ImportArgs {
     /// Add MEMS-like noise and bias to the raw channels, drawn from this seed.
     #[arg(long)]
     pub noise_seed: Option<u64>,
+    /// The person's stature (m), in place of the one the bone lengths give.
+    #[arg(long)]
+    pub height: Option<f64>,
+    /// Where the floor is: auto (found from the feet, put at z = 0), keep (the capture's z = 0),
+    /// or its height in the capture (m, after units and up axis).
+    #[arg(long, default_value = "auto", allow_hyphen_values = true)]
+    pub floor: String,
+    /// Where the person starts: start (the first frame's pelvis over the placement) or keep
+    /// (the capture's own origin at the placement).
+    #[arg(long, value_enum, default_value = "start")]
+    pub origin: OriginArg,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OriginArg {
+    Start,
+    Keep,
 }
 
 impl Default for ImportArgs {
@@ -56,6 +76,9 @@ impl Default for ImportArgs {
             units: None,
             up: UpArg::Y,
             noise_seed: None,
+            height: None,
+            floor: "auto".into(),
+            origin: OriginArg::Start,
         }
     }
 }
@@ -86,6 +109,17 @@ impl ImportArgs {
             noise: self
                 .noise_seed
                 .map_or(SensorNoise::none(), SensorNoise::mems),
+            height: match self.height {
+                Some(h) if !(h.is_finite() && (0.5..=2.5).contains(&h)) => {
+                    bail!("--height must be a stature in [0.5, 2.5] m, got {h}")
+                }
+                h => h,
+            },
+            floor: Floor::parse(&self.floor).map_err(|e| anyhow::anyhow!("--floor {e}"))?,
+            origin: match self.origin {
+                OriginArg::Start => Origin::Start,
+                OriginArg::Keep => Origin::Keep,
+            },
             ..ImportOptions::default()
         })
     }
@@ -116,6 +150,15 @@ impl ImportArgs {
         if let Some(s) = self.noise_seed {
             a.extend(["--noise-seed".into(), s.to_string().into()]);
         }
+        if let Some(h) = self.height {
+            a.extend(["--height".into(), h.to_string().into()]);
+        }
+        a.extend(["--floor".into(), (&self.floor).into()]);
+        let origin = match self.origin {
+            OriginArg::Start => "start",
+            OriginArg::Keep => "keep",
+        };
+        a.extend(["--origin".into(), origin.into()]);
         a
     }
 }
@@ -225,6 +268,8 @@ pub enum Command {
         /// One JSON object instead of lines.
         #[arg(long)]
         json: bool,
+        #[command(flatten)]
+        import: ImportArgs,
     },
     /// Publish one person's recording as body capsules in the robot's base frame
     /// (`PREFIX/human/capsules/PERSON`), in real time or following the twin's clock.
@@ -260,18 +305,29 @@ pub fn run(command: Command, stop: &AtomicBool) -> Result<()> {
                 out.display()
             );
             if let Some(summary) = summary {
-                println!("  {} names, {} m per unit", summary.preset, summary.scale);
+                println!(
+                    "  {} names, {} m per unit; stature {:.3} m ({:.3} m from the bone lengths)",
+                    summary.preset, summary.scale, summary.height_m, summary.chain_height_m
+                );
                 for (s, joint) in &summary.mapped {
                     println!("  {:<14} <- {joint}", s.mvn_name());
                 }
+                for (joint, c, why) in &summary.positions {
+                    let how = match c {
+                        crate::bvh::PositionChannels::ReplaceOffset => "replace its offset",
+                        crate::bvh::PositionChannels::AddToOffset => "add to its offset",
+                    };
+                    println!("  {joint}: position channels {how} ({why})");
+                }
             }
+            print_registration(&rec.registration);
             if !rec.derived.is_empty() {
                 let d: Vec<_> = rec.derived.iter().map(|s| s.mvn_name()).collect();
                 println!("  derived (follow their parent): {}", d.join(", "));
             }
         }
-        Command::Info { file, json } => {
-            let rec = load_recording(&file, &ImportOptions::default())?;
+        Command::Info { file, json, import } => {
+            let rec = load_recording(&file, &import.options()?)?;
             print_info(&rec, json)?;
         }
         Command::Replay { args } => {
@@ -365,6 +421,22 @@ fn scenario_placement(
         }))
 }
 
+/// The registration, as the import summary and `info` say it.
+fn print_registration(r: &crate::Registration) {
+    println!(
+        "  floor: {:+.4} m added to every height (floor_offset_m); start {:.4}, {:.4} m from \
+         the capture's origin (origin_offset_m), {}",
+        r.floor_offset_m,
+        r.origin_offset_m[0],
+        r.origin_offset_m[1],
+        if r.keep_origin {
+            "the capture's origin goes to the placement"
+        } else {
+            "the start goes to the placement"
+        }
+    );
+}
+
 fn print_info(rec: &SuitRecording, json: bool) -> Result<()> {
     let segments: Vec<_> = crate::SEGMENTS.iter().map(|s| s.mvn_name()).collect();
     let derived: Vec<_> = rec.derived.iter().map(|s| s.mvn_name()).collect();
@@ -383,6 +455,9 @@ fn print_info(rec: &SuitRecording, json: bool) -> Result<()> {
             "derived": derived,
             "raw_channels": raw,
             "source": rec.source,
+            "floor_offset_m": rec.registration.floor_offset_m,
+            "origin_offset_m": rec.registration.origin_offset_m,
+            "origin": if rec.registration.keep_origin { "keep" } else { "start" },
         });
         println!("{v}");
     } else {
@@ -411,6 +486,7 @@ fn print_info(rec: &SuitRecording, json: bool) -> Result<()> {
                 raw.join(", ")
             }
         );
+        print_registration(&rec.registration);
     }
     Ok(())
 }
@@ -443,6 +519,9 @@ mod tests {
                 units: Some(UnitArg::Cm),
                 up: UpArg::Z,
                 noise_seed: Some(9),
+                height: Some(1.8),
+                floor: "-0.05".into(),
+                origin: OriginArg::Keep,
             },
             person: "alice".into(),
             at: Some("-1,0.5,-0.75".into()),

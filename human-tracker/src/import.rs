@@ -1,22 +1,28 @@
 //! BVH to a suit recording: the 17 segments mapped to the skeleton's joints by a preset (or a
-//! map file), the units found from the skeleton's height (or given), the file's up axis turned
-//! to the suit's z, and each segment's orientation and position per frame: what a calibrated
-//! suit reports, with the file's rest pose as the calibration pose. Segments the source lacks
-//! follow their parent segment; a source without a pelvis or a whole limb fails, naming the
-//! joints it has and the segments it could not map.
+//! map file), the stature and the units found from the bone lengths along the body's chains
+//! (whatever the rest pose: a standing T-pose, bones along their joints' x axes, anything),
+//! each joint's position channels read as replacing or adding to its offset as the file
+//! shows, the file's up axis turned to the suit's z, and each segment's orientation and
+//! position per frame: what a calibrated suit reports, with the file's rest pose as the
+//! calibration pose. The floor is found from the feet and put at z = 0, and the start noted
+//! ([`crate::register`]). Segments the source lacks follow their parent segment; a source
+//! without a pelvis or a whole limb fails, naming the joints it has and the segments it could
+//! not map.
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use crate::body::{BodyError, BodyModel, Segment, SEGMENTS};
-use crate::bvh::{Bvh, BvhError};
+use crate::bvh::{Bvh, BvhError, PositionChannels};
 use crate::imu::{field, synthesize, SensorNoise};
 use crate::preset::Preset;
 use crate::recording::{SuitFrame, SuitRecording};
+use crate::register::{register, Floor, Origin, Registration};
 
 /// The length unit of a file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Units {
-    /// From the rest skeleton's height: 0.5-2.5 is metres, 50-250 centimetres, 500-2500 mm.
+    /// The first of metres, centimetres, millimetres and inches in which the stature from the
+    /// bone lengths is a person's (1.0 to 2.4 m).
     Auto,
     Metres,
     Centimetres,
@@ -69,17 +75,31 @@ pub struct ImportOptions {
     pub noise: SensorNoise,
     /// Inclination of the magnetic field below the horizontal (rad; default 60 degrees).
     pub inclination: f64,
+    /// The person's stature (m) in place of the one from the bone lengths.
+    pub height: Option<f64>,
+    /// Where the floor is (default: found from the feet).
+    pub floor: Floor,
+    /// Where the person starts (default: the first frame's pelvis over the placement).
+    pub origin: Origin,
+}
+
+impl ImportOptions {
+    /// The defaults, as a constant (for `..ImportOptions::DEFAULT` in constants).
+    pub const DEFAULT: ImportOptions = ImportOptions {
+        preset: None,
+        units: Units::Auto,
+        up: Up::Y,
+        noise: SensorNoise::NONE,
+        inclination: 60.0 * (std::f64::consts::PI / 180.0),
+        height: None,
+        floor: Floor::Auto,
+        origin: Origin::Start,
+    };
 }
 
 impl Default for ImportOptions {
     fn default() -> Self {
-        ImportOptions {
-            preset: None,
-            units: Units::Auto,
-            up: Up::Y,
-            noise: SensorNoise::none(),
-            inclination: 60f64.to_radians(),
-        }
+        Self::DEFAULT
     }
 }
 
@@ -89,8 +109,14 @@ pub struct ImportSummary {
     pub preset: &'static str,
     /// Metres per file unit.
     pub scale: f64,
-    /// The rest skeleton's height (m).
+    /// The person's stature (m): from the bone lengths, or as given.
     pub height_m: f64,
+    /// The stature the bone lengths give (m), whether or not it was used.
+    pub chain_height_m: f64,
+    /// How each joint with position channels was read, and why.
+    pub positions: Vec<(String, PositionChannels, &'static str)>,
+    /// How the suit frame was registered: the floor's shift, the start's offset.
+    pub registration: Registration,
     /// Each measured segment and the joint it came from.
     pub mapped: Vec<(Segment, String)>,
     /// Segments the source lacked (they follow their parent).
@@ -102,7 +128,7 @@ pub struct ImportSummary {
 pub enum ImportError {
     #[error(transparent)]
     Bvh(#[from] BvhError),
-    #[error("{source_name}: the rest skeleton is {height} file units tall, which is no person in metres, centimetres or millimetres; say the unit (--units)")]
+    #[error("{source_name}: the bone lengths along the legs, spine and head make a person {height} file units tall, which is no person in metres, centimetres, millimetres or inches; say the unit (--units) or the stature (--height)")]
     Units { source_name: String, height: f64 },
     #[error("{source_name}: no joint for {missing:?} with the {preset} names; the file has joints {found:?} (choose --preset, or map them with --map)")]
     Unmapped {
@@ -157,33 +183,29 @@ pub fn import_bvh(
         });
     }
     let to_suit = options.up.to_suit();
-    let rest = bvh.rest_points();
-    let up = |p: &Vector3<f64>| (to_suit * p).z;
-    let (lo, hi) = rest.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-        (lo.min(up(p)), hi.max(up(p)))
-    });
-    let span = hi - lo;
+    let positions = position_conventions(bvh, &(to_suit.inverse() * Vector3::z()));
+    let chain = chain_stature(bvh, &map, &positions);
     let scale = match options.units.scale() {
         Some(s) => s,
-        None if (0.5..=2.5).contains(&span) => 1.0,
-        None if (50.0..=250.0).contains(&span) => 0.01,
-        None if (500.0..=2500.0).contains(&span) => 0.001,
-        None => {
-            return Err(ImportError::Units {
+        None => [1.0, 0.01, 0.001, 0.0254]
+            .into_iter()
+            .find(|s| (1.0..=2.4).contains(&(chain * s)))
+            .ok_or_else(|| ImportError::Units {
                 source_name: source_name.into(),
-                height: span,
-            })
-        }
+                height: chain,
+            })?,
     };
-    let height = span * scale;
+    let height = options.height.unwrap_or(chain * scale);
     let body_err = |source| ImportError::Body {
         source_name: source_name.into(),
         source,
     };
     let table = BodyModel::from_height(height).map_err(body_err)?;
     let to_m = |p: Vector3<f64>| to_suit * p * scale;
-    // the joints' origins with every channel zero
-    let rest_origins = bvh.rest_origins();
+    let conventions: Vec<PositionChannels> = positions.iter().map(|(_, c, _)| *c).collect();
+    // the joints' origins with every rotation zero: a child whose position channels replace
+    // its offset stands where its first frame puts it
+    let rest_origins = rest_origins(bvh, &conventions);
     let joint_rest = |j: usize| to_m(rest_origins[j]);
     let body = skeleton_body(bvh, &map, &table, &joint_rest, &to_m, height).map_err(body_err)?;
 
@@ -191,7 +213,7 @@ pub fn import_bvh(
     let mut poses = vec![Isometry3::identity(); bvh.joints.len()];
     let mut frames = Vec::with_capacity(bvh.frames());
     for f in 0..bvh.frames() {
-        bvh.poses_into(f, &mut poses);
+        bvh.poses_with(f, &conventions, &mut poses);
         let mut orientations = [UnitQuaternion::identity(); 17];
         let mut positions = [Vector3::zeros(); 17];
         for s in SEGMENTS {
@@ -221,26 +243,214 @@ pub fn import_bvh(
         .copied()
         .filter(|s| map[s.index()].is_none())
         .collect();
+    let raw = synthesize(&body, &frames, &field(options.inclination), &options.noise);
+    let mut recording = SuitRecording {
+        rate_hz: 1.0 / bvh.frame_time,
+        body,
+        frames,
+        derived: derived.clone(),
+        raw: Some(raw),
+        source: format!("{source_name} (BVH)"),
+        registration: Registration::default(),
+    };
+    let registration = register(&mut recording, options.floor, options.origin);
     let summary = ImportSummary {
         preset: preset.name(),
         scale,
         height_m: height,
+        chain_height_m: chain * scale,
+        positions: positions
+            .into_iter()
+            .filter(|(j, _, _)| bvh.joints[*j].has_positions())
+            .map(|(j, c, why)| (bvh.joints[j].name.clone(), c, why))
+            .collect(),
+        registration,
         mapped: SEGMENTS
             .iter()
             .filter_map(|s| map[s.index()].map(|j| (*s, bvh.joints[j].name.clone())))
             .collect(),
-        derived: derived.clone(),
-    };
-    let raw = synthesize(&body, &frames, &field(options.inclination), &options.noise);
-    let recording = SuitRecording {
-        rate_hz: 1.0 / bvh.frame_time,
-        body,
-        frames,
         derived,
-        raw: Some(raw),
-        source: format!("{source_name} (BVH)"),
     };
     Ok((recording, summary))
+}
+
+/// Every joint's origin with the rotations zero (file frame): offsets, or a child's first-frame
+/// positions where they replace its offset.
+fn rest_origins(bvh: &Bvh, conventions: &[PositionChannels]) -> Vec<Vector3<f64>> {
+    let mut origins: Vec<Vector3<f64>> = Vec::with_capacity(bvh.joints.len());
+    for (j, joint) in bvh.joints.iter().enumerate() {
+        let own = match joint.parent {
+            Some(_)
+                if joint.has_positions()
+                    && bvh.frames() > 0
+                    && conventions[j] == PositionChannels::ReplaceOffset =>
+            {
+                joint.positions_in(bvh.frame(0))
+            }
+            _ => Vector3::from(joint.offset),
+        };
+        let base = joint.parent.map_or(Vector3::zeros(), |p| origins[p]);
+        origins.push(base + own);
+    }
+    origins
+}
+
+/// Within this fraction of the offset's length, position channels equal the offset.
+const SAME_AS_OFFSET: f64 = 1e-3;
+
+/// How each joint's position channels read (joint index, convention, why), for every joint
+/// (those without position channels: replace, immaterial). A joint whose first-frame
+/// positions equal its OFFSET replaces it (the exporter wrote the translation whole); a root
+/// whose OFFSET stands up (`up`, file axes) while its channels' height stays small beside it
+/// adds to it (the exporter wrote motion around the rest height, as Blender does); a child
+/// joint otherwise takes the reading that keeps its bone nearer the OFFSET's length.
+fn position_conventions(
+    bvh: &Bvh,
+    up: &Vector3<f64>,
+) -> Vec<(usize, PositionChannels, &'static str)> {
+    let frames = bvh.frames();
+    bvh.joints
+        .iter()
+        .enumerate()
+        .map(|(j, joint)| {
+            let o = Vector3::from(joint.offset);
+            let l = o.norm();
+            let (conv, why) = if !joint.has_positions() || frames == 0 {
+                (PositionChannels::ReplaceOffset, "no position channels")
+            } else if l < 1e-9 {
+                (
+                    PositionChannels::ReplaceOffset,
+                    "a zero offset: both readings agree",
+                )
+            } else if (joint.positions_in(bvh.frame(0)) - o).norm() <= SAME_AS_OFFSET * l {
+                (
+                    PositionChannels::ReplaceOffset,
+                    "its first frame's positions equal its offset",
+                )
+            } else {
+                // every tenth frame is plenty to see which reading keeps the bone
+                let picks: Vec<Vector3<f64>> = (0..frames)
+                    .step_by((frames / 64).max(1))
+                    .map(|f| joint.positions_in(bvh.frame(f)))
+                    .collect();
+                let med = |v: Vec<f64>| {
+                    let mut v = v;
+                    v.sort_by(f64::total_cmp);
+                    v[v.len() / 2]
+                };
+                let replace = med(picks.iter().map(|p| p.norm()).collect());
+                let add = med(picks.iter().map(|p| (o + p).norm()).collect());
+                if joint.parent.is_none() {
+                    let rest_height = o.dot(up);
+                    let height = med(picks.iter().map(|p| p.dot(up)).collect());
+                    if rest_height.abs() > 0.5 * l && height.abs() < 0.5 * rest_height.abs() {
+                        (
+                            PositionChannels::AddToOffset,
+                            "its offset holds the rest height, its channels the motion around it",
+                        )
+                    } else {
+                        (
+                            PositionChannels::ReplaceOffset,
+                            "its channels hold its height, not motion around its offset",
+                        )
+                    }
+                } else if (add - l).abs() < (replace - l).abs() {
+                    (
+                        PositionChannels::AddToOffset,
+                        "added to its offset, its bone keeps its length",
+                    )
+                } else {
+                    (
+                        PositionChannels::ReplaceOffset,
+                        "in place of its offset, its bone keeps its length",
+                    )
+                }
+            };
+            (j, conv, why)
+        })
+        .collect()
+}
+
+/// The ankle's height as a fraction of stature (Drillis and Contini, as tabulated by Winter,
+/// section 4.1): what stands below the shank.
+const ANKLE_HEIGHT: f64 = 0.039;
+
+/// Thigh plus shank as a fraction of stature (Drillis and Contini: 0.245 + 0.246).
+const LEG: f64 = 0.491;
+
+/// The stature in file units from the bone lengths along the chains, independent of the rest
+/// pose: the legs (hip to knee to ankle, both sides averaged), the spine from the pelvis to
+/// the head and the head to its top, and the ankle's height below; from the legs alone by
+/// their tabulated fraction when the skeleton has no head.
+fn chain_stature(
+    bvh: &Bvh,
+    map: &[Option<usize>; 17],
+    positions: &[(usize, PositionChannels, &'static str)],
+) -> f64 {
+    // each joint's bone: its translation in its parent, as its channels read at frame 0
+    let bone = |j: usize| -> f64 {
+        let joint = &bvh.joints[j];
+        if !joint.has_positions() || bvh.frames() == 0 {
+            return Vector3::from(joint.offset).norm();
+        }
+        let p = joint.positions_in(bvh.frame(0));
+        match positions[j].1 {
+            PositionChannels::ReplaceOffset => p.norm(),
+            PositionChannels::AddToOffset => (Vector3::from(joint.offset) + p).norm(),
+        }
+    };
+    // from joint `from` down to its descendant `to` along the hierarchy
+    let path = |from: usize, to: usize| -> Option<f64> {
+        let mut len = 0.0;
+        let mut j = to;
+        while j != from {
+            len += bone(j);
+            j = bvh.joints[j].parent?;
+        }
+        Some(len)
+    };
+    // a chain's end past its last joint: its End Site, else its first child
+    let tip = |j: usize| -> f64 {
+        if let Some(e) = bvh.joints[j].end_site {
+            return Vector3::from(e).norm();
+        }
+        bvh.joints
+            .iter()
+            .position(|c| c.parent == Some(j))
+            .map_or(0.0, bone)
+    };
+    let seg = |s: Segment| map[s.index()];
+    let leg = |upper: Segment, lower: Segment, foot: Segment| -> Option<f64> {
+        let (u, l) = (seg(upper)?, seg(lower)?);
+        let shank = match seg(foot) {
+            Some(f) => path(l, f)?,
+            None => tip(l),
+        };
+        Some(path(u, l)? + shank)
+    };
+    let legs: Vec<f64> = [
+        leg(
+            Segment::LeftUpperLeg,
+            Segment::LeftLowerLeg,
+            Segment::LeftFoot,
+        ),
+        leg(
+            Segment::RightUpperLeg,
+            Segment::RightLowerLeg,
+            Segment::RightFoot,
+        ),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let leg = legs.iter().sum::<f64>() / legs.len().max(1) as f64;
+    let trunk = seg(Segment::Pelvis)
+        .zip(seg(Segment::Head))
+        .and_then(|(p, h)| Some(path(p, h)? + tip(h)));
+    match trunk {
+        Some(trunk) => (leg + trunk) / (1.0 - ANKLE_HEIGHT),
+        None => leg / LEG,
+    }
 }
 
 /// The body's geometry from the skeleton's rest pose: segment origins at their joints,

@@ -54,15 +54,18 @@ pub struct SensorNoise {
 impl SensorNoise {
     /// No noise, no bias.
     pub fn none() -> Self {
-        SensorNoise {
-            acc_noise: 0.0,
-            acc_bias: 0.0,
-            gyro_noise: 0.0,
-            gyro_bias: 0.0,
-            mag_noise: 0.0,
-            seed: 0,
-        }
+        Self::NONE
     }
+
+    /// Ideal sensors, as a constant.
+    pub const NONE: SensorNoise = SensorNoise {
+        acc_noise: 0.0,
+        acc_bias: 0.0,
+        gyro_noise: 0.0,
+        gyro_bias: 0.0,
+        mag_noise: 0.0,
+        seed: 0,
+    };
 
     /// Plausible consumer-grade MEMS figures per sample at suit rates (not a datasheet's: set
     /// your sensor's): accelerometer 0.02 m/s^2 noise, 0.05 m/s^2 bias; gyroscope

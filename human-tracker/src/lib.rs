@@ -6,6 +6,8 @@
 //! - [`bvh`], [`preset`], [`import`]: motion capture (BVH, any channel layout and naming) to a
 //!   suit recording, with the raw IMU channels ([`imu`]) synthesised from the motion;
 //! - [`mvnx`]: Xsens MVNX exports, read and written;
+//! - [`register`]: a capture's floor at z = 0 and its start over the origin, found from the
+//!   recording itself;
 //! - [`suit_file`]: suit recordings as MCAP;
 //! - [`fusion`]: orientation from raw IMU samples (Mahony's filter), validated on real foot
 //!   IMUs against motion capture by [`validate`];
@@ -23,6 +25,7 @@ pub mod mvnx;
 pub mod node;
 pub mod preset;
 pub mod recording;
+pub mod register;
 pub mod replay;
 pub mod suit_file;
 pub mod validate;
@@ -33,4 +36,5 @@ pub use import::{import_bvh, ImportError, ImportOptions, ImportSummary, Units, U
 pub use load::{load_recording, LoadError};
 pub use preset::Preset;
 pub use recording::{SuitFrame, SuitRecording};
+pub use register::{Floor, Origin, Registration};
 pub use replay::{Placement, Replay};

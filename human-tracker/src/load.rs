@@ -7,6 +7,7 @@ use crate::bvh::{Bvh, BvhError};
 use crate::import::{import_bvh, ImportError, ImportOptions};
 use crate::mvnx::{self, MvnxError};
 use crate::recording::SuitRecording;
+use crate::register::register;
 use crate::suit_file::{self, SuitFileError};
 
 /// Why a recording could not be opened.
@@ -26,7 +27,8 @@ pub enum LoadError {
     Empty { path: String },
 }
 
-/// Reads the recording at `path`; `options` apply to a BVH import.
+/// Reads the recording at `path`; `options` apply to a BVH or MVNX import (a suit recording
+/// was registered when it was written).
 pub fn load_recording(
     path: impl AsRef<Path>,
     options: &ImportOptions,
@@ -40,7 +42,11 @@ pub fn load_recording(
     let rec = match ext.as_deref() {
         Some("mcap") => suit_file::read_file(path)?,
         Some("bvh") => import_bvh(&Bvh::from_file(path)?, &name, options)?.0,
-        Some("mvnx") => mvnx::read_file(path)?,
+        Some("mvnx") => {
+            let mut rec = mvnx::read_file(path)?;
+            register(&mut rec, options.floor, options.origin);
+            rec
+        }
         _ => return Err(LoadError::Extension { path: name }),
     };
     if rec.frames.is_empty() {

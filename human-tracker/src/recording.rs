@@ -58,6 +58,9 @@ pub struct SuitRecording {
     pub raw: Option<Vec<[ImuSample; 17]>>,
     /// Where the recording came from (file and format).
     pub source: String,
+    /// How its suit frame was registered to the floor and the start.
+    #[serde(default)]
+    pub registration: crate::register::Registration,
 }
 
 impl SuitRecording {

@@ -8,9 +8,10 @@ use crate::body::BodyCapsule;
 use crate::recording::{capsules_of, SuitRecording};
 
 /// Where the person stands in the robot's base frame: the floor point under the pelvis at the
-/// recording's first frame goes to `at`, the suit frame's x axis turned by `yaw_deg` about the
-/// base's z. (Captures put their origin anywhere in the room; placing the person's start
-/// makes `at` mean the same for every recording.)
+/// recording's first frame goes to `at` (the capture's own origin for a recording imported
+/// with `--origin keep`), the suit frame's x axis turned by `yaw_deg` about the base's z.
+/// (Captures put their origin anywhere in the room; placing the person's start makes `at`
+/// mean the same for every recording.)
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Placement {
     /// The suit frame's origin in the base frame (m); a robot on a 0.75 m table has the floor at
@@ -80,7 +81,12 @@ impl Replay {
     /// `None` for a recording without frames.
     pub fn new(rec: SuitRecording, placement: &Placement, looped: bool) -> Option<Self> {
         let root = rec.frames.first()?.positions[0];
-        let start = Translation3::new(-root.x, -root.y, 0.0);
+        // the start over the placement's point, unless the recording keeps its own origin
+        let start = if rec.registration.keep_origin {
+            Translation3::identity()
+        } else {
+            Translation3::new(-root.x, -root.y, 0.0)
+        };
         let period = rec.duration_s() + 1.0 / rec.rate_hz.max(1e-3);
         let caps = [BodyCapsule::default(); 17];
         Some(Replay {
@@ -152,10 +158,12 @@ impl Replay {
 
     /// The last frame of `lap` due at `t`, if any.
     fn last_due_in_lap(&self, t: f64, lap: u64) -> Option<usize> {
-        let k = self
-            .rec
-            .frames
-            .partition_point(|f| due_at(t, lap as f64 * self.period + (f.time_s - self.rec.frames[0].time_s)));
+        let k = self.rec.frames.partition_point(|f| {
+            due_at(
+                t,
+                lap as f64 * self.period + (f.time_s - self.rec.frames[0].time_s),
+            )
+        });
         k.checked_sub(1)
     }
 

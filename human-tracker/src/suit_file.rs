@@ -3,7 +3,7 @@
 //!
 //! | record | name | content |
 //! |---|---|---|
-//! | metadata | `suit` | `format` = `twin.suit`, `version` = `1`, `rate_hz`, `height_m`, `segments` (the 17 MVN names, comma-separated, the order of every array below), `derived` (comma-separated), `source`, `frame` (the suit frame's convention) |
+//! | metadata | `suit` | `format` = `twin.suit`, `version` = `1`, `rate_hz`, `height_m`, `segments` (the 17 MVN names, comma-separated, the order of every array below), `derived` (comma-separated), `source`, `frame` (the suit frame's convention), `floor_offset_m` (the height added to register the floor at z = 0), `origin_offset_x_m` / `origin_offset_y_m` (the first frame's pelvis from the capture's origin), `origin` (`start`: a replay puts the start at its placement; `keep`: the capture's origin) |
 //! | attachment | `body.json` | the body model (`application/json`): each segment's origin in its parent, capsule ends and radius (m) |
 //! | channel | `/suit/frames` | JSON (`jsonschema` schema `twin.SuitFrame`): `time_s`, `orientations` (17 x `[w, x, y, z]`), `positions` (17 x `[x, y, z]`, m), suit frame |
 //! | channel | `/suit/imu` | JSON (`twin.SuitImu`), where the recording has raw channels: `time_s`, `acc` (m/s^2), `gyro` (rad/s), `mag` (unit field), 17 x `[x, y, z]` each, sensor axes |
@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::body::{BodyModel, Segment, SEGMENTS};
 use crate::imu::ImuSample;
 use crate::recording::{SuitFrame, SuitRecording};
+use crate::register::Registration;
 
 /// Topic of the segment poses.
 pub const FRAMES_TOPIC: &str = "/suit/frames";
@@ -102,6 +103,27 @@ pub fn write<W: Write + Seek>(
         ("segments", names(&SEGMENTS)),
         ("derived", names(&rec.derived)),
         ("source", rec.source.clone()),
+        (
+            "floor_offset_m",
+            rec.registration.floor_offset_m.to_string(),
+        ),
+        (
+            "origin_offset_x_m",
+            rec.registration.origin_offset_m[0].to_string(),
+        ),
+        (
+            "origin_offset_y_m",
+            rec.registration.origin_offset_m[1].to_string(),
+        ),
+        (
+            "origin",
+            if rec.registration.keep_origin {
+                "keep"
+            } else {
+                "start"
+            }
+            .into(),
+        ),
         (
             "frame",
             "suit frame: x forward, y left, z up, origin on the floor; m; quaternions w x y z"
@@ -261,6 +283,26 @@ pub fn read(bytes: &[u8], name: &str) -> Result<SuitRecording, SuitFileError> {
     let derived = parse_segments(meta.get("derived").map_or("", String::as_str))
         .map_err(|m| bad("derived", m))?;
     let (frames, raw) = read_messages(bytes, name)?;
+    let number = |key: &'static str| -> Result<f64, SuitFileError> {
+        match meta.get(key) {
+            None => Ok(0.0),
+            Some(v) => v
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| bad(key, format!("`{v}` is not a finite number"))),
+        }
+    };
+    // written before registration existed: the floor as it was, the start registered on replay
+    let registration = Registration {
+        floor_offset_m: number("floor_offset_m")?,
+        origin_offset_m: [number("origin_offset_x_m")?, number("origin_offset_y_m")?],
+        keep_origin: match meta.get("origin").map(String::as_str) {
+            None | Some("start") => false,
+            Some("keep") => true,
+            Some(other) => return Err(bad("origin", format!("`{other}`: expected start or keep"))),
+        },
+    };
     Ok(SuitRecording {
         rate_hz,
         body,
@@ -268,6 +310,7 @@ pub fn read(bytes: &[u8], name: &str) -> Result<SuitRecording, SuitFileError> {
         derived,
         raw,
         source: meta.get("source").cloned().unwrap_or_default(),
+        registration,
     })
 }
 

@@ -44,7 +44,10 @@ fn the_shipped_capture_imports_with_the_files_own_kinematics() {
         for s in SEGMENTS {
             let p = &poses[joint(s)];
             let got = &rec.frames[f];
-            worst = worst.max((got.positions[s.index()] - suit(&p.translation.vector)).norm());
+            // lifted by the registered floor
+            let lift = Vector3::z() * rec.registration.floor_offset_m;
+            let want = suit(&p.translation.vector) + lift;
+            worst = worst.max((got.positions[s.index()] - want).norm());
             // the segment turns a vector as the joint does, in suit axes
             let v = Vector3::new(0.3, -0.2, 0.9);
             let want = suit(&(p.rotation * Vector3::new(v.y, v.z, v.x))) * 100.0;

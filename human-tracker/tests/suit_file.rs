@@ -11,10 +11,18 @@ fn shipped() -> SuitRecording {
         "/../data/humans/test_mocapbank.bvh"
     ))
     .unwrap();
-    import_bvh(&bvh, "test_mocapbank.bvh", &ImportOptions::default())
+    import_bvh(&bvh, "test_mocapbank.bvh", &SHIPPED_OPTIONS)
         .unwrap()
         .0
 }
+
+/// How the shipped suit recording was imported: with the stature the importer measured before
+/// it read stature from the bone lengths (the rest pose's height, 1.6726 m; the bones give
+/// 1.675 m), so that the shipped person, and every figure measured with them, stays as it was.
+const SHIPPED_OPTIONS: ImportOptions = ImportOptions {
+    height: Some(1.6725990000000002),
+    ..ImportOptions::DEFAULT
+};
 
 fn bytes_of(rec: &SuitRecording) -> Vec<u8> {
     let mut buf = std::io::Cursor::new(Vec::new());
@@ -81,7 +89,8 @@ fn bad_files_are_named_with_frame_and_field() {
 
 /// The shipped suit recording is the import of the shipped BVH: re-import after a change to the
 /// importer or the layout and ship the new file (`human-tracker import
-/// data/humans/test_mocapbank.bvh --out data/humans/test_mocapbank.suit.mcap`).
+/// data/humans/test_mocapbank.bvh --height 1.6725990000000002 --out
+/// data/humans/test_mocapbank.suit.mcap`).
 #[test]
 fn the_shipped_suit_recording_is_the_import_of_the_shipped_capture() {
     let file = suit_file::read_file(concat!(
@@ -93,6 +102,7 @@ fn the_shipped_suit_recording_is_the_import_of_the_shipped_capture() {
     assert_eq!(file.frames.len(), fresh.frames.len());
     assert_eq!(file.body, fresh.body);
     assert_eq!(file.derived, fresh.derived);
+    assert_eq!(file.registration, fresh.registration);
     for (a, b) in file.frames.iter().zip(&fresh.frames) {
         assert_eq!(a.positions, b.positions);
         for i in 0..17 {

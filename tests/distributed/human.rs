@@ -100,13 +100,14 @@ fn a_person_in_real_time_arrives_at_the_recording_rate() {
         &["run", "--cycles", "2500", "--human", &suit],
     );
     let h = r.report.human.clone().expect("bodies arrived");
-    // the tracker keeps the wall clock: its frames per second of wall time are the recording's
-    // (the report's rate is per second of twin time, which lags the wall when the machine is
-    // too loaded for the twin to keep its 1 kHz)
+    // the tracker keeps the wall clock: it publishes each frame when it is due, never ahead
+    // of the recording, and skips the frames a stalled machine made it miss (so only the
+    // upper bound is the recording's rate; the lower one only says it kept publishing). The
+    // report's rate is per second of twin time, which lags the wall when the twin is late.
     let per_wall_s = h.frames as f64 / r.wall_time_s;
-    assert!(h.frames >= 60, "{h:?}");
+    assert!(h.frames >= 30, "{h:?}");
     assert!(
-        (per_wall_s - 30.0).abs() < 3.0,
+        per_wall_s <= 30.0 * 1.05 + 2.0 / r.wall_time_s,
         "{per_wall_s} Hz, {h:?}, {} s",
         r.wall_time_s
     );
@@ -376,4 +377,70 @@ fn twin_compare_writes_its_table_json_and_reports() {
     assert_eq!(bad.status.code(), Some(2));
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(err.contains("gpm:fast"), "{err}");
+}
+
+/// Seventeen people around the arm, one more than the controller holds: the one it cannot hold
+/// may be anywhere, so it is counted (the report's `over_capacity`, the summary) and the arm
+/// stays in a protective stop, until someone leaves the cell and everyone is held again.
+#[test]
+fn a_person_past_the_controllers_capacity_stops_the_arm_until_everyone_is_held() {
+    let base = std::fs::read_to_string(shipped("human-path-nsbm")).unwrap();
+    let mut text = base[..base.find("[[people]]").unwrap()].to_string();
+    let suit = humans("test_mocapbank.suit.mcap");
+    for k in 0..17 {
+        // on a ring 2.5 m out, facing the arm: far beyond the separation SSM asks for
+        let a = 2.0 * std::f64::consts::PI * k as f64 / 17.0;
+        let (x, y) = (2.5 * a.cos(), 2.5 * a.sin());
+        let leave = if k == 3 { "leave_s = 2.0\n" } else { "" };
+        text.push_str(&format!(
+            "[[people]]\nid = \"p{k:02}\"\nfile = {suit:?}\nat = [{x}, {y}, -0.775]\nyaw_deg = {}\n{leave}\n",
+            a.to_degrees() + 180.0
+        ));
+    }
+    let path = tmp("seventeen.toml");
+    std::fs::write(&path, text).unwrap();
+    let report = tmp("seventeen.json");
+    let o = Command::new(TWIN)
+        .args([
+            "run",
+            path.to_str().unwrap(),
+            "--lockstep",
+            "--cycles",
+            "5000",
+            "--quiet",
+            "--report",
+        ])
+        .arg(&report)
+        .output()
+        .unwrap();
+    let out = succeeded(&o);
+    let r = read_report(&report);
+    let h = r.report.human.clone().unwrap();
+    assert_eq!(h.people, 17, "{h:?}");
+    assert_eq!(h.over_capacity, 1, "{h:?}");
+    // from the start until p03 walks out at 2 s
+    assert!((h.time_over_capacity_s - 2.0).abs() < 1e-9, "{h:?}");
+    assert!(
+        out.contains("1 people past the controller's capacity (16 held at most)"),
+        "{out}"
+    );
+    let speed = |t0: f64, t1: f64| {
+        r.report
+            .time_series
+            .iter()
+            .filter(|s| s.t >= t0 && s.t < t1)
+            .map(|s| s.dq.iter().fold(0.0f64, |m, v| m.max(v.abs())))
+            .fold(0.0, f64::max)
+    };
+    assert!(
+        speed(0.0, 2.0) < 1e-9,
+        "the arm moved with someone not held: {}",
+        speed(0.0, 2.0)
+    );
+    assert!(
+        speed(3.0, 5.0) > 0.01,
+        "the arm did not resume: {}",
+        speed(3.0, 5.0)
+    );
+    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
 }

@@ -112,3 +112,94 @@ fn a_split_run_moves_as_the_shared_one() {
     let shared = twin_report("shared-run.json", &args);
     assert_same_motion(&shared, &split);
 }
+
+/// The people's part of two runs' reports: what reached the controller and the closest pair.
+fn assert_same_people(a: &twin_world::Report, b: &twin_world::Report) {
+    let (ha, hb) = (a.human.as_ref().unwrap(), b.human.as_ref().unwrap());
+    assert_eq!(ha.people, hb.people);
+    assert_eq!(ha.frames, hb.frames);
+    assert_eq!(ha.min_distance_m, hb.min_distance_m);
+    assert_eq!(ha.min_distance_at_s, hb.min_distance_at_s);
+    assert_eq!(ha.time_below_sp_moving_s, hb.time_below_sp_moving_s);
+    assert_eq!(ha.time_stale_s, 0.0);
+}
+
+/// The ideal-arm runner's report of the same run (`twin compare` replays the people in its
+/// loop, each cycle the frame due at its time).
+fn ideal_report(name: &str, extra: &[&str]) -> twin_world::Report {
+    let dir = tmp(name);
+    let args = [
+        &["compare", "--methods", "nsbm", "--quiet", "--out"][..],
+        &[dir.to_str().unwrap()],
+        extra,
+    ]
+    .concat();
+    let o = Command::new(TWIN).args(&args).output().unwrap();
+    succeeded(&o);
+    serde_json::from_str(&std::fs::read_to_string(dir.join("nsbm.json")).unwrap()).unwrap()
+}
+
+/// In lockstep a person is part of the step: the frame due at a state's time reaches the
+/// controller before it answers that state, whichever layout carries it. The default run with
+/// its person moves bit for bit alike on the ideal arm, on one shared session, on isolated
+/// sessions and as processes (it used to differ by up to 18 mrad, the controller taking
+/// whichever body frame arrived first).
+#[test]
+fn lockstep_with_a_person_moves_alike_in_every_layout() {
+    let shared = twin_report("people-shared.json", &["run", "--lockstep"]);
+    assert_eq!(shared.report.cycles, 15_000);
+    assert!(shared.report.human.as_ref().unwrap().frames > 400);
+    let again = twin_report("people-shared-2.json", &["run", "--lockstep"]);
+    assert_same_motion(&shared, &again);
+    let isolated = twin_report("people-isolated.json", &["run", "--lockstep", "--isolated"]);
+    assert_same_motion(&shared, &isolated);
+    assert_same_people(&shared.report, &isolated.report);
+    let split = twin_report("people-split.json", &["run", "--lockstep", "--split"]);
+    assert_same_motion(&shared, &split);
+    assert_same_people(&shared.report, &split.report);
+    let ideal = ideal_report("people-ideal", &[]);
+    assert_same_report_motion(&shared.report, &ideal);
+    assert_same_people(&shared.report, &ideal);
+}
+
+/// Two people, whose trackers' messages race each other as well as the state: the same motion
+/// in every layout (the controller holds people in the order of their ids, not of arrival).
+#[test]
+fn lockstep_with_two_people_moves_alike_in_every_layout() {
+    let suit = format!(
+        "{}/../data/humans/test_mocapbank.suit.mcap",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let people = [
+        "--human",
+        &suit,
+        "--human-at",
+        "0.8,0.1,-0.775,180",
+        "--human",
+        &suit,
+        "--human-at",
+        "0.2,-0.9,-0.775,100",
+    ];
+    let run = |name: &str, extra: &[&str]| {
+        let args = [
+            &["run", "--lockstep", "--cycles", "6000"][..],
+            &people,
+            extra,
+        ]
+        .concat();
+        twin_report(name, &args)
+    };
+    let shared = run("two-shared.json", &[]);
+    assert_eq!(shared.report.human.as_ref().unwrap().people, 2);
+    for (name, extra) in [
+        ("two-isolated.json", "--isolated"),
+        ("two-split.json", "--split"),
+    ] {
+        let other = run(name, &[extra]);
+        assert_same_motion(&shared, &other);
+        assert_same_people(&shared.report, &other.report);
+    }
+    let ideal = ideal_report("two-ideal", &[&people[..], &["--cycles", "6000"]].concat());
+    assert_same_report_motion(&shared.report, &ideal);
+    assert_same_people(&shared.report, &ideal);
+}

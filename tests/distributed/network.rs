@@ -45,12 +45,22 @@ fn twin_echo_with_nothing_to_hear_fails_and_says_why() {
     // a session listening where echo connects, publishing nothing
     let _quiet = open(config_with(std::slice::from_ref(&ep), &[]).unwrap()).unwrap();
     let out = Command::new(TWIN)
-        .args(["echo", "twin/robot/state", "--connect", &ep, "--timeout-s", "0.5"])
+        .args([
+            "echo",
+            "twin/robot/state",
+            "--connect",
+            &ep,
+            "--timeout-s",
+            "0.5",
+        ])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
-    assert!(err.contains("no message on `twin/robot/state` within 0.5 s"), "{err}");
+    assert!(
+        err.contains("no message on `twin/robot/state` within 0.5 s"),
+        "{err}"
+    );
     assert!(out.stdout.is_empty());
 }
 

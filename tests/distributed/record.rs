@@ -315,6 +315,65 @@ fn replay_into_a_controller_in_lockstep_reproduces_the_recorded_commands_bit_for
     );
 }
 
+/// `twin replay --step` of a recording with a person: each person's frame goes out before the
+/// state of its time, so a controller in lockstep answers every state as it did when
+/// recorded, and the replay says so.
+#[test]
+fn replay_step_of_a_run_with_a_person_reproduces_every_command_and_says_so() {
+    let out = tmp("replay-person.mcap");
+    let status = Command::new(TWIN)
+        .args([
+            "run",
+            "--lockstep",
+            "--quiet",
+            "--cycles",
+            "4000",
+            "--record",
+        ])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let (keys, _) = by_key(&std::fs::read(&out).unwrap());
+    let commands = keys["twin/robot/command"].len();
+    assert!(keys.keys().any(|k| k.contains("human/capsules/")));
+    let ep = free_loopback_endpoint().unwrap();
+    let mut ctl = Proc(
+        Command::new(TWIN)
+            .args([
+                "controller",
+                "--prefix",
+                "replayed-person",
+                "--connect",
+                &ep,
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let o = Command::new(TWIN)
+        .args([
+            "replay",
+            "--step",
+            "--prefix",
+            "replayed-person",
+            "--listen",
+            &ep,
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let _ = ctl.0.kill();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let line = format!(
+        "{commands} of {commands} commands equal to the recording (largest difference 0e0 rad/s)"
+    );
+    assert!(err.contains(&line), "`{line}` not in: {err}");
+}
+
 #[test]
 fn the_recorder_node_counts_what_its_full_queue_dropped() {
     let _turn = real_time_turn();

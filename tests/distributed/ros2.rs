@@ -15,9 +15,15 @@ fn joint_states_and_wrench_reach_a_ros2_subscriber_on_rmw_zenohs_layout() {
         "{}/../data/scenarios/admittance-full.toml",
         env!("CARGO_MANIFEST_DIR")
     );
-    let _run = spawn_silent(&[
-        "run", &scenario, "--quiet", "--cycles", "30000", "--ros2", "7", "--listen", &ep,
-    ]);
+    // a run that ends by itself, so that it says what its bridge dropped
+    let mut run = Command::new(TWIN)
+        .args([
+            "run", &scenario, "--quiet", "--cycles", "8000", "--ros2", "7", "--listen", &ep,
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     let script = format!(
         "{}/../tests/python/ros2_subscriber.py",
         env!("CARGO_MANIFEST_DIR")
@@ -27,18 +33,36 @@ fn joint_states_and_wrench_reach_a_ros2_subscriber_on_rmw_zenohs_layout() {
         .args([&ep, "7", "50"])
         .output()
         .unwrap();
+    let status = run.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(run.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(status.success(), "{err}");
+    // the bridge's own count of what its full queue dropped (it says nothing when none)
+    let dropped: u64 = err
+        .lines()
+        .find_map(|l| l.strip_prefix("the ROS 2 bridge dropped "))
+        .and_then(|l| l.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0);
     let stdout = succeeded(&o);
     let r: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(r["errors"], serde_json::json!([]), "{}", r["errors"]);
+    let mut missed = 0;
     for topic in ["joint_states", "wrench"] {
         assert!(r["counts"][topic].as_u64().unwrap() >= 50, "{topic}");
-        // the attachment's sequence numbers count up by one per sample
+        // the attachment's sequence numbers count every sample the bridge took, one it dropped
+        // too: a gap is a drop, and zenoh itself (blocking, reliable) loses nothing
         let seqs: Vec<i64> = serde_json::from_value(r["seqs"][topic].clone()).unwrap();
-        assert!(
-            seqs.windows(2).all(|w| w[1] == w[0] + 1),
-            "{topic}: {seqs:?}"
-        );
+        assert!(seqs.windows(2).all(|w| w[1] > w[0]), "{topic}: {seqs:?}");
+        missed += seqs
+            .windows(2)
+            .map(|w| (w[1] - w[0] - 1) as u64)
+            .sum::<u64>();
     }
+    println!("the subscriber missed {missed} samples, the bridge reports {dropped} dropped");
+    assert!(
+        missed <= dropped,
+        "missed {missed}, the bridge dropped {dropped}: {err}"
+    );
     let js = &r["first"]["joint_states"];
     let names: Vec<String> = serde_json::from_value(js["names"].clone()).unwrap();
     assert_eq!(names, twin_protocol::JOINT_NAMES);

@@ -192,6 +192,14 @@ pub fn run(
     stop: &AtomicBool,
 ) -> Result<RunReport> {
     let (scenario, people, recordings) = resolve(opts)?;
+    if people.len() > controller::MAX_PEOPLE {
+        eprintln!(
+            "{} people: the controller holds {} at most; while more are tracked the arm stays \
+             in a protective stop",
+            people.len(),
+            controller::MAX_PEOPLE
+        );
+    }
     let mut sim_cfg = SimNodeConfig::new(scenario.clone(), opts.prefix.clone(), opts.stepping);
     if let Some(c) = opts.cycles {
         sim_cfg.cycles = c;

@@ -336,6 +336,7 @@ pub fn read_str(text: &str, name: &str) -> Result<SuitRecording, MvnxError> {
         derived: Vec::new(),
         raw,
         source: format!("{name} (MVNX)"),
+        registration: Default::default(),
     })
 }
 

@@ -387,6 +387,9 @@ pub struct Diagnostics {
     /// Tracked people the controller could not hold (past its capacity): they may be
     /// anywhere, so the arm is brought to a protective stop while any is counted here.
     pub people_over_capacity: u8,
+    /// The controller that sent them (its commands' `controller_id`): the robot takes the
+    /// diagnostics of the controller it follows only.
+    pub controller_id: u64,
 }
 
 impl Message for Diagnostics {
@@ -424,6 +427,7 @@ impl Message for Diagnostics {
         w.f64(self.ssm_scale);
         w.f64(self.null_distance_rate_m_s);
         w.u8(self.people_over_capacity);
+        w.u64(self.controller_id);
     }
 
     fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
@@ -457,6 +461,7 @@ impl Message for Diagnostics {
             ssm_scale: r.f64()?,
             null_distance_rate_m_s: r.f64()?,
             people_over_capacity: r.u8()?,
+            controller_id: r.u64()?,
         };
         if m.null_dim > 6 {
             return Err(DecodeError::InvalidEnum {
@@ -470,6 +475,6 @@ impl Message for Diagnostics {
 
 pub use crate::services::{RecoveryReply, ScenarioReply};
 pub use crate::world::{
-    due_at, BodyCapsules, DUE_SLACK_S, Capsule, Obstacles, Plane, Planes, MAX_BODY_CAPSULES, MAX_PERSON_ID, MAX_PLANES,
-    SEGMENT_NAMES,
+    due_at, BodyCapsules, Capsule, Obstacles, Plane, Planes, DUE_SLACK_S, MAX_BODY_CAPSULES,
+    MAX_PERSON_ID, MAX_PLANES, SEGMENT_NAMES,
 };

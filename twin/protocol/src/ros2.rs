@@ -147,7 +147,9 @@ pub const DIAGNOSTICS: Ros2Schema = Ros2Schema {
          # m/s the null-space motion moves the closest robot point away from the person\n\
          float64 null_distance_rate_m_s\n\
          # tracked people past the controller's capacity (the arm stops while any)\n\
-         uint8 people_over_capacity\n"
+         uint8 people_over_capacity\n\
+         # the controller that sent them (its commands' controller_id)\n\
+         uint64 controller_id\n"
     ),
 };
 

@@ -232,6 +232,7 @@ fn every_definition_walks_its_message_to_the_last_byte() {
         ssm_scale: 1.0,
         null_distance_rate_m_s: 0.004,
         people_over_capacity: 2,
+        controller_id: 0xfeed,
     };
     let v = walk(&ros2::DIAGNOSTICS, &bytes(&diag));
     assert_eq!(v["method"], Value::I(3));
@@ -240,6 +241,7 @@ fn every_definition_walks_its_message_to_the_last_byte() {
     assert_eq!(v["ssm_scale"], Value::F(1.0));
     assert_eq!(v["null_distance_rate_m_s"], Value::F(0.004));
     assert_eq!(v["people_over_capacity"], Value::I(2));
+    assert_eq!(v["controller_id"], Value::I(0xfeed));
 
     let mut planes = Planes::new();
     planes.push(Plane {

@@ -196,7 +196,7 @@ prop_compose! {
             twist: v, dq, dq_task, people: null_dim, human_frames: seq / 3, human_age_s: v[1],
             human_distance_m: v[2], closest_link: null_dim, closest_segment: 3, stale_people: 1,
             protective_separation_m: v[3], approach_speed_m_s: v[4], ssm_scale: v[5],
-            null_distance_rate_m_s: v[1], people_over_capacity: null_dim }
+            null_distance_rate_m_s: v[1], people_over_capacity: null_dim, controller_id: seq ^ 9 }
     }
 }
 

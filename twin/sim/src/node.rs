@@ -46,7 +46,8 @@ pub struct SimNodeConfig {
     /// Cycles to run once a controller has taken control (default: the scenario's duration);
     /// 0 runs until stopped, keeping the report's metrics but no time series.
     pub cycles: usize,
-    /// Lockstep: how long a cycle waits for its command before it counts as missed.
+    /// Lockstep: how long a cycle waits for its command before it counts as missed (default
+    /// 2 s; after a missed cycle at most [`LOCKSTEP_AFTER_MISS`]).
     pub lockstep_timeout: Duration,
     /// How long to wait for a controller to take control.
     pub start_timeout: Duration,
@@ -60,7 +61,7 @@ impl SimNodeConfig {
             prefix,
             stepping,
             cycles,
-            lockstep_timeout: Duration::from_millis(500),
+            lockstep_timeout: Duration::from_secs(2),
             start_timeout: Duration::from_secs(30),
         }
     }
@@ -112,6 +113,10 @@ pub struct RunReport {
     pub final_mode: RobotMode,
 }
 
+/// Lockstep: the wait for a command after a cycle that got none (the controller is likely
+/// gone: 20 such cycles to its reflex take 2 s, not 20 full waits).
+pub const LOCKSTEP_AFTER_MISS: Duration = Duration::from_millis(100);
+
 /// Publication times and diagnostics are kept for this many recent cycles.
 const RING: usize = 64;
 
@@ -147,7 +152,10 @@ impl Inbox {
         let command = self.latest.filter(|c| c.seq == seq);
         Arrival {
             command,
-            diagnostics: command.and_then(|_| self.diagnostics_of(seq)),
+            diagnostics: command.and_then(|c| {
+                self.diagnostics_of(seq)
+                    .filter(|d| d.controller_id == c.controller_id)
+            }),
             latency: command.and(self.latest_latency),
         }
     }
@@ -257,6 +265,8 @@ impl Shell {
             let (mutex, cv) = &*ib;
             let mut g = lock(mutex);
             match m {
+                // another controller's diagnostics must not stand for the owner's cycle
+                Ok(d) if g.owner.is_some_and(|o| o != d.controller_id) => {}
                 Ok(d) => {
                     g.diagnostics[(d.seq as usize) % RING] = Some(d);
                     cv.notify_all();
@@ -346,7 +356,7 @@ impl Shell {
             .unwrap_or_else(PoisonError::into_inner);
         let (g, _) = cv
             .wait_timeout_while(g, Duration::from_millis(20), |g| {
-                g.latest.is_some_and(|c| c.seq == seq) && g.diagnostics_of(seq).is_none()
+                g.latest.is_some_and(|c| c.seq == seq) && g.arrival(seq).diagnostics.is_none()
             })
             .unwrap_or_else(PoisonError::into_inner);
         g.arrival(seq)
@@ -371,6 +381,7 @@ pub fn run(
     let waiting_since = Instant::now();
     let mut started_at: Option<Instant> = None;
     let (mut seq, mut last_command_seq) = (0u64, 0u64);
+    let mut missed_last = false;
     loop {
         let (state, published) = shell.publish(seq, cfg.stepping, last_command_seq)?;
         let (started, cycles) = {
@@ -386,10 +397,13 @@ pub fn run(
                 lock(&shell.inbox.0).arrival(seq)
             }
             Stepping::Lockstep => {
-                let timeout = if started {
-                    cfg.lockstep_timeout
-                } else {
-                    Duration::from_millis(20)
+                // a controller that answered the last state gets the whole wait (it may be
+                // waiting for a person's frame, or descheduled); one that missed it is likely
+                // gone, and the robot extrapolates to its reflex without a long wait a cycle
+                let timeout = match (started, missed_last) {
+                    (false, _) => Duration::from_millis(20),
+                    (true, false) => cfg.lockstep_timeout,
+                    (true, true) => cfg.lockstep_timeout.min(LOCKSTEP_AFTER_MISS),
                 };
                 shell.await_command(seq, timeout)
             }
@@ -404,6 +418,7 @@ pub fn run(
         if let Some(c) = &arrival.command {
             last_command_seq = c.seq;
         }
+        missed_last = started && arrival.command.is_none();
         if state.mode == RobotMode::Idle {
             // whoever commands an idle robot takes it over
             lock(&shell.inbox.0).owner = arrival.command.map(|c| c.controller_id);

@@ -1,0 +1,181 @@
+//! The people the controller keeps away from: held in the order of their ids whatever order
+//! their messages come in, a frame due at a cycle's time waited for, a person who left
+//! dropped, and a person past the capacity never ignored: counted, and the arm stopped until
+//! everyone is held.
+
+use controller::{
+    HumanDistance, Readiness, ScenarioController, TrackedPeople, MAX_BODY_CAPSULES, MAX_PEOPLE,
+};
+use twin_model::Vector7;
+use twin_protocol::{BodyCapsules, Capsule, Stamp};
+
+/// Person `id` at `x` m in front of the base, frame `seq` of a 30 Hz tracker.
+fn body(id: &str, x: f64, seq: u64) -> BodyCapsules {
+    let t = seq as f64 / 30.0;
+    BodyCapsules {
+        seq,
+        stamp: Stamp::default(),
+        person: id.into(),
+        time_s: t,
+        recording_time_s: t,
+        next_time_s: t + 1.0 / 30.0,
+        capsules: (0..17u8)
+            .map(|k| Capsule {
+                segment: k,
+                a: [x, 0.05 * k as f64, -0.5 + 0.1 * k as f64],
+                b: [
+                    x + 0.02 * seq as f64,
+                    0.05 * k as f64,
+                    -0.4 + 0.1 * k as f64,
+                ],
+                radius: 0.05,
+            })
+            .collect(),
+    }
+}
+
+fn drill() -> twin_world::Scenario {
+    twin_world::Scenario::from_toml_str(
+        r#"
+        name = "drill"
+        duration_s = 5.0
+        start = [0.1, -0.7854, 0.0, -2.3562, 0.0, 2.0071, 0.0]
+        method = { kind = "nsbm" }
+        task = { rows = [true, true, true, true, true, false], frame = "tool" }
+        ee_command = { kind = "twist", twist = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0] }
+        cost = { kind = "human_distance" }
+    "#,
+        "drill.toml",
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_cost_holds_its_people_whole_or_not_at_all() {
+    let mut cost = HumanDistance::default();
+    for k in 0..MAX_PEOPLE {
+        cost.push_person(&body(&format!("p{k}"), 1.0 + k as f64, 0).capsules)
+            .expect("sixteen people of 17 segments fit");
+    }
+    assert_eq!(cost.parts().len(), MAX_BODY_CAPSULES);
+    let e = cost.push_person(&body("p16", 3.0, 0).capsules).unwrap_err();
+    assert_eq!((e.held_people, e.capsules), (MAX_PEOPLE, 17));
+    assert!(e.to_string().contains("16 people"), "{e}");
+    // nothing of the seventeenth was added
+    assert_eq!(cost.parts().len(), MAX_BODY_CAPSULES);
+    assert_eq!(cost.people_held(), MAX_PEOPLE);
+}
+
+#[test]
+fn people_are_held_in_id_order_whatever_order_they_arrive_in() {
+    let (mut a, mut b) = (TrackedPeople::default(), TrackedPeople::default());
+    for (id, x) in [("bob", 0.8), ("alice", 1.1), ("carol", 0.9)] {
+        a.update(&body(id, x, 0));
+    }
+    for (id, x) in [("carol", 0.9), ("alice", 1.1), ("bob", 0.8)] {
+        b.update(&body(id, x, 0));
+    }
+    let ids = |p: &TrackedPeople| {
+        p.people()
+            .iter()
+            .map(|p| p.body.person.clone())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(ids(&a), ["alice", "bob", "carol"]);
+    assert_eq!(ids(&a), ids(&b));
+    let (mut ca, mut cb) = (
+        ScenarioController::new(&drill()).unwrap(),
+        ScenarioController::new(&drill()).unwrap(),
+    );
+    a.fill(&mut ca, 0.1, |_| 0.0);
+    b.fill(&mut cb, 0.1, |_| 0.0);
+    assert_eq!(ca.people().parts(), cb.people().parts());
+    // a repeated frame (a tracker repeating itself for a late controller) changes nothing
+    let frames = a.frames();
+    a.update(&body("bob", 0.8, 0));
+    assert_eq!(a.frames(), frames);
+    // the next frame gives the speed between the two
+    a.update(&body("bob", 0.8, 1));
+    let bob = &a.people()[1];
+    assert!(
+        (bob.speed_m_s - 0.02 * 30.0).abs() < 1e-9,
+        "{}",
+        bob.speed_m_s
+    );
+}
+
+#[test]
+fn a_frame_due_is_waited_for_and_a_scenario_person_before_they_first_publish() {
+    let mut p = TrackedPeople::new(&["alice".to_string()]);
+    // nobody seen: alice may be anywhere
+    assert_eq!(p.readiness(0.0), Readiness::Waiting);
+    let mut ctl = ScenarioController::new(&drill()).unwrap();
+    assert_eq!(
+        p.fill(&mut ctl, 0.1, |_| 0.0).stale,
+        1,
+        "the unseen count as stale"
+    );
+    p.update(&body("alice", 1.0, 0));
+    assert_eq!(p.readiness(0.0), Readiness::Ready);
+    assert_eq!(p.readiness(0.02), Readiness::Ready);
+    // frame 1 is due at 1/30 s: a state of that time waits for it
+    assert_eq!(p.readiness(1.0 / 30.0), Readiness::Waiting);
+    p.update(&body("alice", 1.0, 1));
+    assert_eq!(p.readiness(1.0 / 30.0), Readiness::Ready);
+    // a tracker that stops: given up after the wait, no longer waited for, aging into stale
+    assert_eq!(p.readiness(0.07), Readiness::Waiting);
+    assert_eq!(p.give_up(0.07), 1);
+    assert_eq!(p.readiness(0.5), Readiness::Ready);
+    let s = p.fill(&mut ctl, 0.1, |b| 0.5 - b.time_s);
+    assert_eq!((s.tracked, s.stale), (1, 1));
+    // until they publish again, when the wait holds again
+    p.update(&body("alice", 1.0, 15));
+    assert_eq!(p.readiness(16.0 / 30.0), Readiness::Waiting);
+    // a person who leaves is no longer tracked, nor expected
+    let mut left = body("alice", 1.0, 16);
+    left.capsules.clear();
+    p.update(&left);
+    assert!(p.people().is_empty());
+    assert_eq!(p.missing(), 0);
+    assert_eq!(p.readiness(100.0), Readiness::Ready);
+}
+
+#[test]
+fn a_person_the_cost_cannot_hold_stops_the_arm_until_everyone_is_held() {
+    let scenario = drill();
+    let mut ctl = ScenarioController::new(&scenario).unwrap();
+    let mut people = TrackedPeople::default();
+    // seventeen people, far from the arm (2 m and more): nothing to avoid but the count
+    for k in 0..17 {
+        people.update(&body(&format!("p{k:02}"), 2.0 + 0.1 * k as f64, 0));
+    }
+    let q = Vector7::from(scenario.start);
+    let world = |k: usize| twin_world::WorldFrame::empty(k as f64 * twin_model::CYCLE_S);
+    let mut dq_max: f64 = 0.0;
+    for k in 0..500 {
+        let s = people.fill(&mut ctl, 0.1, |_| 0.0);
+        assert_eq!((s.tracked, s.over_capacity), (17, 1));
+        let c = ctl.step(&q, &world(k));
+        dq_max = dq_max.max(c.out.dq.amax());
+    }
+    assert!(ctl.unheld());
+    assert_eq!(
+        dq_max, 0.0,
+        "an arm at rest stays at rest while someone is not held"
+    );
+    // one leaves: everyone is held again and the task comes back (ramped, within the bounds)
+    let mut left = body("p05", 0.0, 1);
+    left.capsules.clear();
+    people.update(&left);
+    let mut last = 0.0;
+    for k in 500..1500 {
+        let s = people.fill(&mut ctl, 0.1, |_| 0.0);
+        assert_eq!(s.over_capacity, 0);
+        last = ctl.step(&q, &world(k)).twist[1];
+    }
+    assert!(!ctl.unheld());
+    assert!(
+        (last - 0.05).abs() < 1e-12,
+        "the task is back at full speed: {last}"
+    );
+}
