@@ -199,7 +199,7 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         }
     })?;
     while !stop.load(Ordering::Relaxed) {
-        std::thread::sleep(Duration::from_millis(2));
+        std::thread::sleep(Duration::from_millis(10));
         let mut g = lock(&shell);
         // a state past its wait for a person: answered with that person as last seen
         if let Err(e) = g.answer_pending(Some((cfg.people_wait, cfg.people_start_wait))) {
