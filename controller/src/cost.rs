@@ -229,12 +229,24 @@ impl HumanDistance {
     /// Adds one person's capsules (base frame), whole or not at all: a person who does not fit
     /// (past [`MAX_PEOPLE`] or [`MAX_BODY_CAPSULES`]) is an error the caller must act on.
     pub fn push_person(&mut self, capsules: &[Capsule]) -> Result<(), PersonNotHeld> {
-        if capsules.is_empty() {
+        self.push_person_without(capsules, &[])
+    }
+
+    /// [`HumanDistance::push_person`] leaving out the capsules of the segments in `skip` (a
+    /// hand-guiding operator's hands and forearms, which touch the handle by design).
+    pub fn push_person_without(
+        &mut self,
+        capsules: &[Capsule],
+        skip: &[u8],
+    ) -> Result<(), PersonNotHeld> {
+        let kept = |c: &&Capsule| !skip.contains(&c.segment);
+        let n = capsules.iter().filter(kept).count();
+        if n == 0 {
             return Ok(());
         }
-        if self.groups.is_full() || self.parts.remaining_capacity() < capsules.len() {
+        if self.groups.is_full() || self.parts.remaining_capacity() < n {
             return Err(PersonNotHeld {
-                capsules: capsules.len(),
+                capsules: n,
                 held_people: self.groups.len(),
                 held_capsules: self.parts.len(),
             });
@@ -242,7 +254,7 @@ impl HumanDistance {
         let person = self.people;
         self.people = self.people.saturating_add(1);
         let start = self.parts.len();
-        for c in capsules {
+        for c in capsules.iter().filter(kept) {
             self.parts.push(BodyPart {
                 capsule: WorldCapsule {
                     a: Vector3::from(c.a),

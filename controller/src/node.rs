@@ -141,7 +141,6 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
     }
     let p = &cfg.prefix;
     let core = ScenarioController::new(&cfg.scenario)?;
-    let expected: Vec<String> = cfg.scenario.people.iter().map(|p| p.id.clone()).collect();
     let shell = Arc::new(Mutex::new(Shell {
         id: controller_id(),
         needs_plane: core.needs_plane(),
@@ -150,7 +149,7 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         diagnostics: Pub::new(session, p, &topics::CONTROLLER_DIAGNOSTICS)?,
         obstacles: Latest::new(session, p, &topics::WORLD_OBSTACLES)?,
         wrench: Latest::new(session, p, &topics::ROBOT_WRENCH)?,
-        people: TrackedPeople::new(&expected),
+        people: TrackedPeople::of_scenario(&cfg.scenario),
         people_invalid: 0,
         last_people_error: None,
         people_max_age: cfg.people_max_age.as_secs_f64(),

@@ -64,6 +64,9 @@ pub struct TrackedPeople {
     expected: Vec<(String, bool)>,
     frames: u64,
     left: u64,
+    /// A hand-guiding operator's id and the segments of theirs that touch the handle, left
+    /// out of the avoidance.
+    contact: Option<(String, Vec<u8>)>,
 }
 
 impl Default for TrackedPeople {
@@ -93,6 +96,35 @@ impl TrackedPeople {
             expected,
             frames: 0,
             left: 0,
+            contact: None,
+        }
+    }
+
+    /// The people of a scenario: its `[[people]]` and its operator, whose guiding hands and
+    /// forearms ([`twin_world::GUIDING_SEGMENTS`]) are left out of the avoidance.
+    pub fn of_scenario(scenario: &twin_world::Scenario) -> Self {
+        let mut ids: Vec<String> = scenario.people.iter().map(|p| p.id.clone()).collect();
+        if let Some(o) = &scenario.operator {
+            ids.push(o.id.clone());
+        }
+        Self::new(&ids).with_operator_of(scenario)
+    }
+
+    /// These people with the scenario's operator's guiding segments left out of the
+    /// avoidance.
+    pub fn with_operator_of(mut self, scenario: &twin_world::Scenario) -> Self {
+        self.contact = scenario
+            .operator
+            .as_ref()
+            .map(|o| (o.id.clone(), twin_world::GUIDING_SEGMENTS.to_vec()));
+        self
+    }
+
+    /// The segments of `person` left out of the avoidance.
+    fn skip(&self, person: &str) -> &[u8] {
+        match &self.contact {
+            Some((id, segments)) if id == person => segments,
+            _ => &[],
         }
     }
 
@@ -237,8 +269,16 @@ impl TrackedPeople {
         };
         let (mut held, mut capsules) = (0, 0);
         for p in &self.people {
-            let n = p.body.capsules.len();
-            if held < MAX_PEOPLE && capsules + n <= MAX_BODY_CAPSULES {
+            let skip = self.skip(&p.body.person);
+            let n = p
+                .body
+                .capsules
+                .iter()
+                .filter(|c| !skip.contains(&c.segment))
+                .count();
+            if n == 0 {
+                // nothing of them to avoid (all in contact): nothing to hold
+            } else if held < MAX_PEOPLE && capsules + n <= MAX_BODY_CAPSULES {
                 held += 1;
                 capsules += n;
             } else {
@@ -269,7 +309,8 @@ impl TrackedPeople {
         cost.clear();
         let mut not_held = 0;
         for p in &self.people {
-            if cost.push_person(&p.body.capsules).is_err() {
+            let skip = self.skip(&p.body.person);
+            if cost.push_person_without(&p.body.capsules, skip).is_err() {
                 not_held += 1;
             }
         }

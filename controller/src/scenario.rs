@@ -87,6 +87,9 @@ pub struct ScenarioController {
     human_speed: f64,
     /// The task part of the last command (for the approach speed SSM attributes to the task).
     last_dq_task: Vector7,
+    /// The wrist sensor as the controller knows it: where it sits, what to subtract from its
+    /// reading, its dead band (`None`: the reading is taken as it comes, at the flange).
+    sensing: Option<Sensing>,
     /// Someone is tracked whom the cost cannot hold: they may be anywhere, so the arm stops.
     unheld: bool,
     /// The factor that stop puts on the task and the null-space motion (1: not stopping).
@@ -121,6 +124,39 @@ impl Reference {
         self.position += Vector3::new(twist[0], twist[1], twist[2]) * dt;
         self.rotation =
             Rotation3::new(Vector3::new(twist[3], twist[4], twist[5]) * dt) * self.rotation;
+    }
+}
+
+/// What the controller knows of the wrist sensor.
+#[derive(Debug, Clone, Copy)]
+struct Sensing {
+    /// The sensor's origin in the flange frame.
+    offset: Vector3<f64>,
+    /// What to subtract (`None`: not compensated).
+    compensation: Option<twin_model::SensorLoad>,
+    deadband: (f64, f64),
+}
+
+impl Sensing {
+    fn of(scenario: &Scenario) -> Option<Self> {
+        let spec = scenario.sensor.as_ref()?;
+        let tool = scenario.tool.clone().unwrap_or_default().tool();
+        Some(Sensing {
+            offset: twin_world::tool::sensor_offset(&tool, spec.mount),
+            compensation: scenario.compensation.map(|c| c.load()),
+            deadband: (spec.deadband_n, spec.deadband_nm),
+        })
+    }
+
+    /// The operator's wrench from a reading (sensor frame), and the sensor's pose.
+    fn wrench(&self, reading: &Vector6, flange: &Pose) -> (Vector6, Pose) {
+        let sensor = twin_world::tool::sensor_pose(flange, &self.offset);
+        let w = match &self.compensation {
+            Some(load) => reading - load.reading(sensor.rotation.matrix()),
+            None => *reading,
+        };
+        let w = twin_world::tool::deadband(&w, self.deadband.0, self.deadband.1);
+        (w, sensor)
     }
 }
 
@@ -162,9 +198,25 @@ impl ScenarioController {
             })?;
         let params = match &scenario.ee_command {
             EeCommand::Admittance {
-                mode: AdmittanceMode::Translational,
+                mode,
+                mass_kg,
+                inertia_kg_m2,
+                damping_n_s_m,
+                damping_nm_s,
                 ..
-            } => AdmittanceParams::translational(),
+            } => {
+                let mut p = match mode {
+                    AdmittanceMode::Translational => AdmittanceParams::translational(),
+                    AdmittanceMode::Full => AdmittanceParams::full(),
+                };
+                for i in 0..3 {
+                    p.inertia[i] = mass_kg.unwrap_or(p.inertia[i]);
+                    p.inertia[i + 3] = inertia_kg_m2.unwrap_or(p.inertia[i + 3]);
+                    p.damping[i] = damping_n_s_m.unwrap_or(p.damping[i]);
+                    p.damping[i + 3] = damping_nm_s.unwrap_or(p.damping[i + 3]);
+                }
+                p
+            }
             _ => AdmittanceParams::full(),
         };
         Ok(ScenarioController {
@@ -187,6 +239,7 @@ impl ScenarioController {
             ssm: scenario.ssm.map(Ssm::new),
             human_speed: 0.0,
             last_dq_task: Vector7::zeros(),
+            sensing: Sensing::of(scenario),
             unheld: false,
             protective: 1.0,
         })
@@ -208,6 +261,15 @@ impl ScenarioController {
     /// Whether the last cycles ran with someone not held.
     pub fn unheld(&self) -> bool {
         self.unheld
+    }
+
+    /// Whether a tool weighs on the simulated sensor while nothing compensates it: the
+    /// admittance would then move the arm under the tool's weight (said at start-up).
+    pub fn uncompensated_tool(&self) -> Option<f64> {
+        let s = self.scenario.sensor.as_ref()?;
+        let tool = self.scenario.tool.clone().unwrap_or_default().tool();
+        let mass = twin_world::tool::load_beyond(&tool, s.mount).mass;
+        (mass > 0.0 && self.scenario.compensation.is_none()).then_some(mass)
     }
 
     /// Marks the people as stale (or fresh again): while stale, the controller acts as if each
@@ -363,7 +425,11 @@ impl ScenarioController {
             EeCommand::Admittance { .. } => {
                 let w = world.wrench.unwrap_or_else(Vector6::zeros);
                 let flange = *kin.frame(Link::Flange);
-                let wb = wrench_to_base(&w, &flange, &kin.tcp);
+                let (w, sensor) = match &self.sensing {
+                    Some(s) => s.wrench(&w, &flange),
+                    None => (w, flange),
+                };
+                let wb = wrench_to_base(&w, &sensor, &kin.tcp);
                 admittance_step(
                     &mut self.admittance,
                     &wb,

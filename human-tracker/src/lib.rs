@@ -23,6 +23,7 @@ pub mod imu;
 pub mod load;
 pub mod mvnx;
 pub mod node;
+pub mod operator;
 pub mod preset;
 pub mod recording;
 pub mod register;

@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use controller::people::MAX_AGE_S;
 use controller::{wire, ScenarioController, TrackedPeople};
+use human_tracker::operator::OperatorLoop;
 use human_tracker::{Placement, Replay, SuitRecording};
 use twin_protocol::{due_at, BodyCapsules};
 use twin_sim::Twin;
@@ -93,8 +94,14 @@ pub fn run_with_people(
     let total = cycles.unwrap_or((scenario.duration_s / twin_model::CYCLE_S).round() as usize);
     let mut twin = Twin::new(scenario, false, Some(total))?;
     let method = scenario.method;
-    let ids: Vec<String> = people.iter().map(|p| p.body.person.clone()).collect();
-    let mut tracked = TrackedPeople::new(&ids);
+    let mut operator = OperatorLoop::of(scenario).map_err(|e| ScenarioError::Invalid {
+        source_name: scenario.name.clone(),
+        field: "operator.height_m".into(),
+        message: e.to_string(),
+    })?;
+    let mut ids: Vec<String> = people.iter().map(|p| p.body.person.clone()).collect();
+    ids.extend(operator.as_ref().map(|o| o.id().to_string()));
+    let mut tracked = TrackedPeople::new(&ids).with_operator_of(scenario);
     for k in 0..total {
         let q = twin.robot().state().q;
         let t = twin.time_s();
@@ -103,12 +110,23 @@ pub fn run_with_people(
                 tracked.update(body);
             }
         }
+        // the operator answers this state as its node would: the hands' wrench (read by the
+        // sensor from the next cycle on) and the body when a frame is due
+        let hands = operator.as_mut().map(|o| {
+            let flange = *twin.kinematics().frame(twin_model::Link::Flange);
+            let answer = o.answer(k as u64, t, &flange);
+            if let Some(body) = answer.body {
+                tracked.update(body);
+            }
+            answer.wrench
+        });
         let status = tracked.fill(&mut ctl, MAX_AGE_S, |b| (t - b.time_s).max(0.0));
         let started = Instant::now();
         let cycle = ctl.step_with(twin.kinematics(), &q, twin.world());
         let us = started.elapsed().as_secs_f64() * 1e6;
         let mut diagnostics = wire::to_wire(k as u64, &method, &cycle, us);
         tracked.diagnose(&status, &mut diagnostics);
+        twin.set_operator(hands.as_ref());
         twin.step(Some(&cycle.out.dq), Some(&diagnostics), us);
         if k % 100 == 0 {
             progress(k, total);

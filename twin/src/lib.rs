@@ -10,6 +10,7 @@ pub mod cli;
 pub mod compare;
 pub mod echo;
 pub mod ideal;
+pub mod identify;
 pub mod run;
 
 /// A progress bar over cycles (hidden when `quiet`), for the commands that run scenarios.

@@ -67,6 +67,30 @@ enum Command {
         #[command(flatten)]
         args: controller::node::ControllerArgs,
     },
+    /// Identify the mass beyond the wrist sensor, its centre and the sensor's biases: the twin
+    /// moves through static poses (jerk-limited, settled, averaged) and solves least squares;
+    /// writes the compensation a scenario's `[compensation]` or `--payload` takes.
+    IdentifyPayload {
+        /// Scenario (TOML) with the `[tool]` and `[sensor]`; default the drill beyond a
+        /// flange-mounted sensor.
+        scenario: Option<PathBuf>,
+        /// The TOML to write (`mass_kg`, `com_m`, `force_bias_n`, `torque_bias_nm`,
+        /// `condition_number`, the residuals).
+        #[arg(long)]
+        out: PathBuf,
+        /// Poses in the spread set.
+        #[arg(long, default_value_t = 20)]
+        poses: usize,
+        /// Your own pose set instead (TOML `poses = [[q1, ..., q7], ...]`, rad).
+        #[arg(long, conflicts_with = "poses")]
+        pose_file: Option<PathBuf>,
+    },
+    /// The simulated operator as its own node: guides the handle of the twin's scenario's
+    /// `[operator]` (its wrench on `operator/wrench`, its body on `human/capsules/<id>`).
+    Operator {
+        #[command(flatten)]
+        args: human_tracker::operator::OperatorArgs,
+    },
     /// The human tracker (the same as the `human-tracker` binary): import captures, describe
     /// recordings, replay a person as body capsules.
     HumanTracker {
@@ -247,6 +271,19 @@ fn run(cli: Cli) -> Result<()> {
             eprintln!("{stats}");
         }
         Command::HumanTracker { command } => human_tracker::cli::run(command, &STOP)?,
+        Command::IdentifyPayload {
+            scenario,
+            out,
+            poses,
+            pose_file,
+        } => identify_payload(scenario.as_deref(), &out, poses, pose_file.as_deref())?,
+        Command::Operator { args } => {
+            let stats = human_tracker::operator::main_with(&args, &STOP)?;
+            eprintln!(
+                "operator: {} states answered, {} body frames",
+                stats.answered, stats.frames
+            );
+        }
         Command::Recover { zenoh, timeout_s } => recover(&zenoh, timeout_s)?,
         Command::Router { mut zenoh } => {
             zenoh.mode = Some(Mode::Router);
@@ -389,5 +426,60 @@ fn recover(zenoh: &ZenohArgs, timeout_s: f64) -> Result<()> {
             prefix.service_key(&twin_protocol::topics::ROBOT_RECOVER)
         ),
     }
+    Ok(())
+}
+
+fn identify_payload(
+    scenario: Option<&std::path::Path>,
+    out: &std::path::Path,
+    n: usize,
+    pose_file: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
+    use twin::identify;
+    let scenario = match scenario {
+        Some(p) => twin_world::Scenario::from_file(p)?,
+        None => twin_world::Scenario::from_toml_str(
+            identify::DEFAULT_SCENARIO,
+            "embedded drill-flange.toml",
+        )?,
+    };
+    let poses = match pose_file {
+        Some(f) => identify::read_poses(f)?,
+        None => identify::spread_poses(&scenario.start, n),
+    };
+    let id = identify::run(&scenario, &poses)
+        .map_err(|e| anyhow::anyhow!("{}: {e:#}", scenario.name))?;
+    let file = identify::PayloadFile::of(&id.identified, poses.len());
+    let text = toml::to_string(&file)?;
+    std::fs::write(
+        out,
+        format!(
+            "# twin identify-payload {}: {} static poses, {:.1} s of moves and readings\n{text}",
+            scenario.name,
+            poses.len(),
+            id.duration_s
+        ),
+    )
+    .with_context(|| format!("writing {}", out.display()))?;
+    let (l, t) = (&id.identified.load, &id.truth);
+    println!(
+        "{}: {} poses, condition number {:.1}, residual {:.4} N / {:.5} N m -> {}",
+        scenario.name,
+        poses.len(),
+        id.identified.condition_number,
+        id.identified.rms_force_n,
+        id.identified.rms_torque_nm,
+        out.display()
+    );
+    println!(
+        "  mass {:.4} kg (the twin's: {:.4}), centre of mass [{:.4}, {:.4}, {:.4}] m (the twin's: [{:.4}, {:.4}, {:.4}]), sensor frame",
+        l.payload.mass, t.payload.mass, l.payload.com.x, l.payload.com.y, l.payload.com.z,
+        t.payload.com.x, t.payload.com.y, t.payload.com.z
+    );
+    println!(
+        "  force bias [{:.3}, {:.3}, {:.3}] N (the twin's: [{:.3}, {:.3}, {:.3}]), torque bias [{:.4}, {:.4}, {:.4}] N m (the twin's: [{:.4}, {:.4}, {:.4}])",
+        l.force_bias.x, l.force_bias.y, l.force_bias.z, t.force_bias.x, t.force_bias.y, t.force_bias.z,
+        l.torque_bias.x, l.torque_bias.y, l.torque_bias.z, t.torque_bias.x, t.torque_bias.y, t.torque_bias.z
+    );
     Ok(())
 }

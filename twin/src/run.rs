@@ -200,6 +200,13 @@ pub fn run(
             controller::MAX_PEOPLE
         );
     }
+    if let Some(m) = controller::ScenarioController::new(&scenario)?.uncompensated_tool() {
+        eprintln!(
+            "{m} kg hang beyond the wrist sensor and no compensation is loaded ([compensation] \
+             or --payload FILE from `twin identify-payload`): the admittance will move the arm \
+             under their weight"
+        );
+    }
     let mut sim_cfg = SimNodeConfig::new(scenario.clone(), opts.prefix.clone(), opts.stepping);
     if let Some(c) = opts.cycles {
         sim_cfg.cycles = c;
@@ -211,7 +218,7 @@ pub fn run(
             let recording = start_recording(&session, opts, &scenario)?;
             let viz = start_viz(&session, opts)?;
             let ros2 = start_ros2(&session, opts)?;
-            let sessions = vec![session.clone(); people.len()];
+            let sessions = vec![session.clone(); people.len() + 1];
             let trackers = Trackers::new(&people, recordings, sessions);
             let r = in_process(
                 &session, &session, scenario, &sim_cfg, opts, trackers, progress, stop,
@@ -232,6 +239,12 @@ pub fn run(
                 sessions.push(
                     open(config_with(&[], std::slice::from_ref(&ep))?)
                         .with_context(|| format!("opening the session of person `{}`", p.id))?,
+                );
+            }
+            if scenario.operator.is_some() {
+                sessions.push(
+                    open(config_with(&[], std::slice::from_ref(&ep))?)
+                        .context("opening the operator's session")?,
                 );
             }
             let recording = start_recording(&twin, opts, &scenario)?;
@@ -344,7 +357,8 @@ fn finish_recording(recording: Option<bridges::Recording>) -> Result<()> {
     Ok(())
 }
 
-/// The in-process human trackers to start: each person's recording and session.
+/// The in-process human trackers to start: each person's recording and session (and the
+/// operator's session, the last, when the scenario has one).
 struct Trackers<'a> {
     people: &'a [PersonRun],
     recordings: Vec<SuitRecording>,
@@ -378,11 +392,24 @@ fn in_process(
 ) -> Result<RunReport> {
     let stop = Arc::new(AtomicBool::new(false));
     let mut threads = Vec::new();
+    let mut sessions = trackers.sessions;
+    let operator = match &scenario.operator {
+        Some(_) => {
+            let session = sessions.pop().context("the operator's session")?;
+            let (sc, prefix, s2) = (scenario.clone(), opts.prefix.clone(), stop.clone());
+            Some(
+                std::thread::Builder::new()
+                    .name("operator".into())
+                    .spawn(move || human_tracker::operator::run(&session, &sc, &prefix, &s2))?,
+            )
+        }
+        None => None,
+    };
     for ((p, rec), session) in trackers
         .people
         .iter()
         .zip(trackers.recordings)
-        .zip(trackers.sessions)
+        .zip(sessions)
     {
         let (cfg, s2) = (tracker_cfg(p, opts), stop.clone());
         threads.push(
@@ -403,6 +430,14 @@ fn in_process(
         Ok(r) => r?,
         Err(_) => bail!("the controller thread panicked"),
     };
+    if let Some(t) = operator {
+        match t.join() {
+            Ok(r) => {
+                r.context("the operator")?;
+            }
+            Err(_) => bail!("the operator thread panicked"),
+        }
+    }
     for (t, p) in threads.into_iter().zip(trackers.people) {
         match t.join() {
             Ok(r) => {
@@ -492,6 +527,22 @@ fn split(
             .with_context(|| format!("starting {} controller", exe.display()))?,
     );
     let mut _trackers = Vec::new();
+    if scenario.operator.is_some() {
+        // the operator plays the scenario the twin serves
+        let args = human_tracker::operator::OperatorArgs {
+            zenoh: zenoh(vec![], vec![ep.clone()]),
+            scenario: None,
+            wait_s: 60.0,
+        };
+        let mut cmd = Command::new(&exe);
+        cmd.arg("operator").args(args.to_args());
+        _trackers.push(ChildGuard(
+            cmd.stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .with_context(|| format!("starting {} operator", exe.display()))?,
+        ));
+    }
     for p in people {
         let cfg = tracker_cfg(p, opts);
         let file = if p.file == std::path::Path::new(EMBEDDED_PERSON_FILE) {

@@ -32,7 +32,10 @@ pub use error::ModelError;
 pub use kinematics::{Kinematics, Link, Panda, DH, FLANGE_D};
 pub use limits::{Bound, JointLimits, LimitViolation, MotionCheck, MotionState};
 pub use nullspace::{NullSpaceBasis, TaskFrame, TaskJacobian, TaskSelection};
-pub use payload::{EndEffector, Payload};
+pub use payload::{
+    identify, EndEffector, Identified, IdentifyError, Payload, SensorLoad, StaticReading, GRAVITY,
+    MAX_CONDITION,
+};
 pub use proximity::{capsule_distance, PairDistance, RobotCapsules, WorldCapsule};
 pub use rotation::{rotation_angle, rotation_error, rotation_log};
 

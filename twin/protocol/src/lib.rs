@@ -155,6 +155,7 @@ pub enum AnyMessage {
     Diagnostics(Diagnostics),
     Obstacles(Obstacles),
     BodyCapsules(BodyCapsules),
+    OperatorWrench(OperatorWrench),
     RecoveryReply(RecoveryReply),
     ScenarioReply(ScenarioReply),
 }
@@ -169,6 +170,7 @@ impl AnyMessage {
             AnyMessage::Diagnostics(m) => Some(m.seq),
             AnyMessage::Obstacles(m) => Some(m.seq),
             AnyMessage::BodyCapsules(m) => Some(m.seq),
+            AnyMessage::OperatorWrench(m) => Some(m.seq),
             AnyMessage::RecoveryReply(_) | AnyMessage::ScenarioReply(_) => None,
         }
     }
@@ -182,6 +184,7 @@ impl AnyMessage {
             AnyMessage::Diagnostics(m) => m.stamp,
             AnyMessage::Obstacles(m) => m.stamp,
             AnyMessage::BodyCapsules(m) => m.stamp,
+            AnyMessage::OperatorWrench(m) => m.stamp,
             AnyMessage::RecoveryReply(m) => m.stamp,
             AnyMessage::ScenarioReply(m) => m.stamp,
         }
@@ -198,6 +201,7 @@ impl AnyMessage {
             Diagnostics::TYPE => AnyMessage::Diagnostics(decode(s, bytes)?),
             Obstacles::TYPE => AnyMessage::Obstacles(decode(s, bytes)?),
             BodyCapsules::TYPE => AnyMessage::BodyCapsules(decode(s, bytes)?),
+            OperatorWrench::TYPE => AnyMessage::OperatorWrench(decode(s, bytes)?),
             RecoveryReply::TYPE => AnyMessage::RecoveryReply(decode(s, bytes)?),
             ScenarioReply::TYPE => AnyMessage::ScenarioReply(decode(s, bytes)?),
             other => {

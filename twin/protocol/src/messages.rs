@@ -475,6 +475,6 @@ impl Message for Diagnostics {
 
 pub use crate::services::{RecoveryReply, ScenarioReply};
 pub use crate::world::{
-    due_at, BodyCapsules, Capsule, Obstacles, Plane, Planes, DUE_SLACK_S, MAX_BODY_CAPSULES,
-    MAX_PERSON_ID, MAX_PLANES, SEGMENT_NAMES,
+    due_at, BodyCapsules, Capsule, Obstacles, OperatorWrench, Plane, Planes, DUE_SLACK_S,
+    MAX_BODY_CAPSULES, MAX_PERSON_ID, MAX_PLANES, SEGMENT_NAMES,
 };

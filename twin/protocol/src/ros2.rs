@@ -196,6 +196,23 @@ pub const BODY_CAPSULES: Ros2Schema = Ros2Schema {
     ),
 };
 
+/// `twin.OperatorWrench/1`.
+pub const OPERATOR_WRENCH: Ros2Schema = Ros2Schema {
+    name: "twin_msgs/msg/OperatorWrench",
+    definition: with_header!(
+        "# twin.OperatorWrench/1: the simulated operator's hands on the handle, panda_link0\n\
+         std_msgs/Header header\n\
+         # the robot state answered\n\
+         uint64 seq\n\
+         float64 time_s\n\
+         # N, and N m about the grip\n\
+         float64[3] force\n\
+         float64[3] torque\n\
+         float64[3] target\n\
+         float64[3] grip\n"
+    ),
+};
+
 /// `twin.RecoveryReply/1`.
 pub const RECOVERY_REPLY: Ros2Schema = Ros2Schema {
     name: "twin_msgs/msg/RecoveryReply",
@@ -228,6 +245,7 @@ pub fn schema_of(twin_type: &str) -> Option<Ros2Schema> {
         Diagnostics::TYPE => DIAGNOSTICS,
         Obstacles::TYPE => OBSTACLES,
         BodyCapsules::TYPE => BODY_CAPSULES,
+        OperatorWrench::TYPE => OPERATOR_WRENCH,
         RecoveryReply::TYPE => RECOVERY_REPLY,
         ScenarioReply::TYPE => SCENARIO_REPLY,
         _ => return None,
@@ -235,13 +253,14 @@ pub fn schema_of(twin_type: &str) -> Option<Ros2Schema> {
 }
 
 /// Every schema, for tests and documentation.
-pub const ALL: [Ros2Schema; 8] = [
+pub const ALL: [Ros2Schema; 9] = [
     ROBOT_STATE,
     JOINT_VELOCITY_COMMAND,
     WRENCH,
     DIAGNOSTICS,
     OBSTACLES,
     BODY_CAPSULES,
+    OPERATOR_WRENCH,
     RECOVERY_REPLY,
     SCENARIO_REPLY,
 ];

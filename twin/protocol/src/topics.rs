@@ -110,13 +110,15 @@ pub const WORLD_OBSTACLES: Topic<Obstacles> = Topic::new("world/obstacles");
 /// The tracked human bodies, one key per person below it (`human/capsules/<person>`, see
 /// [`Prefix::person_key`]).
 pub const HUMAN_CAPSULES: Topic<BodyCapsules> = Topic::new("human/capsules");
+/// What the simulated operator's hands do to the handle, each robot state answered.
+pub const OPERATOR_WRENCH: Topic<OperatorWrench> = Topic::new("operator/wrench");
 /// Clears a reflex error once the robot has stopped (libfranka's `automaticErrorRecovery`).
 pub const ROBOT_RECOVER: Service<RecoveryReply> = Service::new("robot/recover");
 /// The scenario the twin simulates: nodes started without one fetch it here.
 pub const SCENARIO: Service<ScenarioReply> = Service::new("scenario");
 
 /// Every topic's name and the schema it carries, for help texts and recorders.
-pub fn all() -> [(&'static str, &'static str); 6] {
+pub fn all() -> [(&'static str, &'static str); 7] {
     [
         (ROBOT_STATE.name, RobotState::TYPE),
         (ROBOT_COMMAND.name, JointVelocityCommand::TYPE),
@@ -124,6 +126,7 @@ pub fn all() -> [(&'static str, &'static str); 6] {
         (CONTROLLER_DIAGNOSTICS.name, Diagnostics::TYPE),
         (WORLD_OBSTACLES.name, Obstacles::TYPE),
         (HUMAN_CAPSULES.name, BodyCapsules::TYPE),
+        (OPERATOR_WRENCH.name, OperatorWrench::TYPE),
     ]
 }
 

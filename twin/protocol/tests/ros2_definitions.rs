@@ -286,6 +286,20 @@ fn every_definition_walks_its_message_to_the_last_byte() {
     assert_eq!(v["capsules[0].b[2]"], Value::F(0.5));
     assert_eq!(v["capsules[1].radius"], Value::F(0.05));
 
+    let op = OperatorWrench {
+        seq: 9,
+        stamp: stamp(),
+        time_s: 0.009,
+        force: [1.0, 2.0, 3.0],
+        torque: [0.1, 0.2, 0.3],
+        target: [0.5, 0.0, 0.4],
+        grip: [0.49, 0.01, 0.4],
+    };
+    let v = walk(&ros2::OPERATOR_WRENCH, &bytes(&op));
+    assert_eq!(v["seq"], Value::I(9));
+    assert_eq!(v["torque[2]"], Value::F(0.3));
+    assert_eq!(v["grip[1]"], Value::F(0.01));
+
     let reply = ScenarioReply {
         stamp: stamp(),
         name: "plane-ogpm".into(),
@@ -313,6 +327,7 @@ fn every_type_of_the_contract_has_a_definition() {
         Diagnostics::TYPE,
         Obstacles::TYPE,
         BodyCapsules::TYPE,
+        OperatorWrench::TYPE,
         RecoveryReply::TYPE,
         ScenarioReply::TYPE,
     ] {
@@ -329,6 +344,6 @@ fn every_type_of_the_contract_has_a_definition() {
             }
         }
     }
-    assert_eq!(ros2::ALL.len(), 8);
+    assert_eq!(ros2::ALL.len(), 9);
     assert!(ros2::schema_of("twin.Nope").is_none());
 }

@@ -230,6 +230,7 @@ proptest! {
     fn wrench_command_and_reply_round_trip(seq in any::<u64>(), f in prop::array::uniform3(finite()),
         t in prop::array::uniform3(finite()), dq in prop::array::uniform7(finite()), fin in any::<bool>(), msg in ".{0,40}") {
         round_trip(&Wrench { seq, stamp: Stamp::default(), force: f, torque: t })?;
+        round_trip(&OperatorWrench { seq, stamp: Stamp::default(), time_s: 0.5, force: f, torque: t, target: t, grip: f })?;
         round_trip(&JointVelocityCommand { seq, controller_id: seq ^ 5, stamp: Stamp::default(), dq, finished: fin })?;
         round_trip(&RecoveryReply { stamp: Stamp::default(), cleared: FrankaError::CommunicationConstraintsViolation,
             recovered: fin, message: msg })?;
@@ -237,9 +238,9 @@ proptest! {
 
     /// Any bytes, any schema of the contract: an error or a message, never a panic.
     #[test]
-    fn garbage_never_panics(garbage in prop::collection::vec(any::<u8>(), 0..600), which in 0usize..7, keep in 0usize..600) {
+    fn garbage_never_panics(garbage in prop::collection::vec(any::<u8>(), 0..600), which in 0usize..8, keep in 0usize..600) {
         let schemas = [schema::<RobotState>(), schema::<JointVelocityCommand>(), schema::<Wrench>(),
-            schema::<Diagnostics>(), schema::<Obstacles>(), schema::<BodyCapsules>(), schema::<RecoveryReply>()];
+            schema::<Diagnostics>(), schema::<Obstacles>(), schema::<BodyCapsules>(), schema::<RecoveryReply>(), schema::<OperatorWrench>()];
         let _ = AnyMessage::decode(&schemas[which], &garbage);
         // a valid message with its tail cut or bytes flipped
         let mut b = bytes(&state());

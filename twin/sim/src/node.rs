@@ -19,8 +19,8 @@ use twin_bus::zenoh::Session;
 use twin_bus::{on_message, serve, BusError, Pub};
 use twin_model::Vector7;
 use twin_protocol::{
-    topics, Diagnostics, FrankaError, JointVelocityCommand, Obstacles, Prefix, RecoveryReply,
-    RobotMode, RobotState, ScenarioReply, Stamp, Stepping, Wrench,
+    topics, Diagnostics, FrankaError, JointVelocityCommand, Obstacles, OperatorWrench, Prefix,
+    RecoveryReply, RobotMode, RobotState, ScenarioReply, Stamp, Stepping, Wrench,
 };
 use twin_world::{push_window, Percentiles, Report, Scenario, ScenarioError};
 
@@ -135,6 +135,10 @@ struct Inbox {
     owner: Option<u64>,
     /// Commands of other controllers, refused.
     foreign: u64,
+    /// The operator's newest message, and (lockstep) whether the operator lags: past one
+    /// wait for it, not waited for again until it answers a state.
+    operator: Option<OperatorWrench>,
+    operator_late: bool,
 }
 
 impl Inbox {
@@ -157,7 +161,13 @@ impl Inbox {
                     .filter(|d| d.controller_id == c.controller_id)
             }),
             latency: command.and(self.latest_latency),
+            operator: self.operator,
         }
+    }
+
+    /// Lockstep: whether the operator's answer to `seq` is still to come.
+    fn operator_due(&self, expected: bool, seq: u64) -> bool {
+        expected && !self.operator_late && self.operator.is_none_or(|o| o.seq != seq)
     }
 }
 
@@ -166,7 +176,13 @@ struct Arrival {
     command: Option<JointVelocityCommand>,
     diagnostics: Option<Diagnostics>,
     latency: Option<f64>,
+    /// The operator's newest message (in lockstep, the one answering this state if it came).
+    operator: Option<OperatorWrench>,
 }
+
+/// Lockstep: how long a cycle whose command is in waits on for the operator's answer before
+/// the operator counts as lagging (the hands then hold as they were).
+const OPERATOR_WAIT: Duration = Duration::from_secs(1);
 
 type SharedInbox = Arc<(Mutex<Inbox>, Condvar)>;
 
@@ -215,11 +231,13 @@ impl Clock {
 /// The node's subscriptions, services and publishers.
 struct Shell {
     inbox: SharedInbox,
+    /// The scenario has a simulated operator: lockstep waits for their answers too.
+    expects_operator: bool,
     twin: Arc<Mutex<Twin>>,
     state: Pub<RobotState>,
     obstacles: Pub<Obstacles>,
     wrench: Pub<Wrench>,
-    _subscribers: [Subscriber<()>; 2],
+    _subscribers: [Subscriber<()>; 3],
     _services: [Queryable<()>; 2],
 }
 
@@ -236,6 +254,8 @@ impl Shell {
                 invalid: 0,
                 owner: None,
                 foreign: 0,
+                operator: None,
+                operator_late: false,
             }),
             Condvar::new(),
         ));
@@ -255,6 +275,19 @@ impl Shell {
                     }
                     g.latest = Some(c);
                     g.latest_latency = latency;
+                    cv.notify_all();
+                }
+                Err(_) => g.invalid += 1,
+            }
+        })?;
+        let ib = inbox.clone();
+        let operator = on_message(session, p, &topics::OPERATOR_WRENCH, move |m, _| {
+            let (mutex, cv) = &*ib;
+            let mut g = lock(mutex);
+            match m {
+                Ok(o) => {
+                    g.operator = Some(o);
+                    g.operator_late = false;
                     cv.notify_all();
                 }
                 Err(_) => g.invalid += 1,
@@ -297,12 +330,13 @@ impl Shell {
             ..reply.clone()
         })?;
         Ok(Shell {
+            expects_operator: cfg.scenario.operator.is_some(),
             state: Pub::new(session, p, &topics::ROBOT_STATE)?,
             obstacles: Pub::new(session, p, &topics::WORLD_OBSTACLES)?,
             wrench: Pub::new(session, p, &topics::ROBOT_WRENCH)?,
             inbox,
             twin,
-            _subscribers: [commands, diagnostics],
+            _subscribers: [commands, diagnostics, operator],
             _services: [recover, scenario],
         })
     }
@@ -354,6 +388,16 @@ impl Shell {
         let (g, _) = cv
             .wait_timeout_while(g, timeout, |g| g.latest.is_none_or(|c| c.seq != seq))
             .unwrap_or_else(PoisonError::into_inner);
+        // the operator's hands answer the same state (their push is in the next reading)
+        let op = self.expects_operator;
+        let (mut g, _) = cv
+            .wait_timeout_while(g, timeout.min(OPERATOR_WAIT), |g| {
+                g.latest.is_some_and(|c| c.seq == seq) && g.operator_due(op, seq)
+            })
+            .unwrap_or_else(PoisonError::into_inner);
+        if g.latest.is_some_and(|c| c.seq == seq) && g.operator_due(op, seq) {
+            g.operator_late = true;
+        }
         let (g, _) = cv
             .wait_timeout_while(g, Duration::from_millis(20), |g| {
                 g.latest.is_some_and(|c| c.seq == seq) && g.arrival(seq).diagnostics.is_none()
@@ -425,8 +469,13 @@ pub fn run(
         }
         let dq = arrival.command.map(|c| Vector7::from(c.dq));
         let cycle_us = arrival.diagnostics.map_or(0.0, |d| d.solve_time_us);
+        // lockstep: the operator's answer to this state; real time: their newest
+        let operator = arrival
+            .operator
+            .filter(|o| cfg.stepping == Stepping::RealTime || o.seq == seq);
         let (started, cycles) = {
             let mut t = lock(&shell.twin);
+            t.set_operator(operator.as_ref());
             t.step(dq.as_ref(), arrival.diagnostics.as_ref(), cycle_us);
             (t.started(), t.cycles())
         };

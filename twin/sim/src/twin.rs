@@ -4,9 +4,13 @@
 
 use nalgebra::UnitQuaternion;
 use serde::{Deserialize, Serialize};
-use twin_model::{Kinematics, Link, MotionState, Panda, Vector7};
-use twin_protocol::{Diagnostics, FrankaError, RobotMode, RobotState, Stamp, Stepping};
-use twin_world::{CycleRecord, Report, ReportBuilder, Scenario, ScenarioError, WorldFrame};
+use twin_model::{Kinematics, Link, MotionState, Panda, Vector6, Vector7};
+use twin_protocol::{
+    Diagnostics, FrankaError, OperatorWrench, RobotMode, RobotState, Stamp, Stepping,
+};
+use twin_world::{
+    CycleRecord, ForceSensor, Report, ReportBuilder, Scenario, ScenarioError, ToolSpec, WorldFrame,
+};
 
 use crate::robot::{RecoverError, SimConfig, SimRobot, TickEvent};
 
@@ -43,6 +47,12 @@ pub struct Twin {
     report: ReportBuilder,
     robot_errors: Vec<RobotErrorEvent>,
     missed_cycles: u64,
+    /// The wrist sensor, when the scenario simulates one (`[sensor]`).
+    sensor: Option<ForceSensor>,
+    /// The operator's hands on the handle (base frame, torque about the grip), as last told.
+    hand: Vector6,
+    /// The operator's message for the coming cycle, if one came.
+    operator: Option<OperatorWrench>,
 }
 
 impl Twin {
@@ -65,8 +75,23 @@ impl Twin {
             Some(n) => ReportBuilder::new(scenario, &kin, n),
             None => ReportBuilder::new(scenario, &kin, 0).without_time_series(),
         };
+        let mut sensor = scenario.sensor.as_ref().map(|spec| {
+            let tool = scenario
+                .tool
+                .as_ref()
+                .map(ToolSpec::tool)
+                .unwrap_or_else(|| ToolSpec::default().tool());
+            ForceSensor::new(spec, &tool)
+        });
+        let mut world = scenario.world_at(0.0);
+        if let Some(s) = &mut sensor {
+            world.wrench = Some(read_sensor(s, scenario, 0.0, &kin, &Vector6::zeros(), 0.0));
+        }
         Ok(Twin {
-            world: scenario.world_at(0.0),
+            world,
+            sensor,
+            hand: Vector6::zeros(),
+            operator: None,
             scenario: scenario.clone(),
             robot: SimRobot::new(q0, cfg),
             panda,
@@ -134,6 +159,28 @@ impl Twin {
         }
     }
 
+    /// What the operator's hands do in the coming cycle (the message answering this cycle's
+    /// state; `None` when none came: the hands hold as they were). The sensor reads it from
+    /// the next cycle on, as a real sensor reads a push a sample after it.
+    pub fn set_operator(&mut self, message: Option<&OperatorWrench>) {
+        self.operator = message.copied();
+        if let Some(m) = message {
+            self.hand = Vector6::new(
+                m.force[0],
+                m.force[1],
+                m.force[2],
+                m.torque[0],
+                m.torque[1],
+                m.torque[2],
+            );
+        }
+    }
+
+    /// The true load on the sensor and its bias (`None` without a simulated sensor).
+    pub fn sensor_load(&self) -> Option<twin_model::SensorLoad> {
+        self.sensor.as_ref().map(|s| s.load)
+    }
+
     /// One cycle: the command that arrived for it (if any) with the controller's diagnostics
     /// of it and its computation time (us). Allocation-free but for a raised reflex.
     pub fn step(
@@ -179,11 +226,23 @@ impl Twin {
             control: if applied { diagnostics } else { None },
             violation,
             cycle_us,
+            operator: self.operator.as_ref(),
         });
         self.kin = kin_next;
-        self.world = self
-            .scenario
-            .world_at(self.report.cycles() as f64 * self.robot.period());
+        let t = self.report.cycles() as f64 * self.robot.period();
+        self.world = self.scenario.world_at(t);
+        if let Some(s) = &mut self.sensor {
+            let period = self.robot.period();
+            self.world.wrench = Some(read_sensor(
+                s,
+                &self.scenario,
+                t,
+                &self.kin,
+                &self.hand,
+                period,
+            ));
+        }
+        self.operator = None;
         event
     }
 
@@ -204,4 +263,19 @@ impl Twin {
             missed_cycles: self.missed_cycles,
         }
     }
+}
+
+/// The simulated sensor's reading at time `t` and the kinematics `kin` (sensor frame): the
+/// hands' wrench, the scenario's own applied wrench then, the weight beyond the sensor, and
+/// its errors (`dt` since the last reading, for the drift).
+fn read_sensor(
+    sensor: &mut ForceSensor,
+    scenario: &Scenario,
+    t: f64,
+    kin: &Kinematics,
+    hand: &Vector6,
+    dt: f64,
+) -> Vector6 {
+    let applied = scenario.wrench_at(t).unwrap_or_else(Vector6::zeros);
+    sensor.read(kin.frame(Link::Flange), hand, &applied, dt)
 }

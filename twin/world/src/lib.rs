@@ -21,16 +21,20 @@
 pub mod arrivals;
 pub mod control;
 pub mod counts;
+pub mod guiding;
+pub mod operator;
 pub mod report;
 pub mod scenario;
 pub mod timeline;
+pub mod tool;
 mod validate;
 
 pub use control::{Activation, AdmittanceMode, Method, SolverChoice};
 pub use counts::{CountKey, Counts};
+pub use operator::{GuidingPath, Operator, OperatorOutput, OperatorSpec, GUIDING_SEGMENTS};
 pub use report::{
-    push_window, CycleRecord, CycleStatus, HumanArrivals, Percentiles, Report, ReportBuilder,
-    Sample,
+    push_window, CycleRecord, CycleStatus, GuidingFigures, HumanArrivals, Percentiles, Report,
+    ReportBuilder, Sample,
 };
 pub use scenario::{
     load_or_default, BoundOverride, CostSpec, EeCommand, Obstacle, PersonSpec, Scenario,
@@ -38,3 +42,6 @@ pub use scenario::{
     DEFAULT_SCENARIO, DEFAULT_TRACKING_GAIN,
 };
 pub use timeline::{circle_axes, WorldFrame};
+pub use tool::{
+    CompensationSpec, ForceSensor, SensorMount, SensorSpec, Tool, ToolPreset, ToolSpec,
+};

@@ -7,11 +7,13 @@
 use nalgebra::{Rotation3, Vector3};
 use serde::{Deserialize, Serialize};
 use twin_model::{Kinematics, Link, LinkCapsules, Pose, TaskFrame, TaskSelection, Vector7};
-use twin_protocol::{Diagnostics, FrankaError, MethodCode, SolverCode, StatusCode};
+use twin_protocol::{Diagnostics, FrankaError, MethodCode, OperatorWrench, SolverCode, StatusCode};
 
 use crate::arrivals::ArrivalTrack;
 pub use crate::arrivals::{HumanArrivals, CLOSE_M, MOVING_TOWARDS_M_S};
 use crate::counts::{CountKey, Counts};
+pub use crate::guiding::GuidingFigures;
+use crate::guiding::GuidingTrack;
 use crate::scenario::{CostSpec, Scenario};
 use crate::timeline::WorldFrame;
 
@@ -236,6 +238,9 @@ pub struct Report {
     /// The tracked people as the controller received their capsules (`None`: none arrived).
     #[serde(default)]
     pub human: Option<HumanArrivals>,
+    /// The hand-guiding figures, with a simulated operator (Figures 2.65-2.67).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guiding: Option<GuidingFigures>,
     pub time_series: Vec<Sample>,
 }
 
@@ -260,6 +265,8 @@ pub struct CycleRecord<'a> {
     pub violation: Option<FrankaError>,
     /// Time the controller took (us).
     pub cycle_us: f64,
+    /// What the simulated operator did to the handle this cycle, if there is one.
+    pub operator: Option<&'a OperatorWrench>,
 }
 
 /// Accumulates the report of a run, cycle by cycle.
@@ -276,6 +283,7 @@ pub struct ReportBuilder {
     ref_pos: Vector3<f64>,
     ref_rot: Rotation3<f64>,
     arrivals: ArrivalTrack,
+    guiding: Option<GuidingTrack>,
     keep_time_series: bool,
 }
 
@@ -310,6 +318,7 @@ impl ReportBuilder {
                 status_counts: Counts::default(),
                 solver_counts: Counts::default(),
                 human: None,
+                guiding: None,
                 time_series: Vec::with_capacity(room),
             },
             cycle_us: Vec::with_capacity(room),
@@ -319,6 +328,10 @@ impl ReportBuilder {
             ref_pos: kin0.tcp.translation.vector,
             ref_rot: kin0.tcp.rotation,
             arrivals: ArrivalTrack::default(),
+            guiding: scenario
+                .operator
+                .as_ref()
+                .map(|o| GuidingTrack::new(o, kin0)),
             keep_time_series: true,
         }
     }
@@ -338,6 +351,9 @@ impl ReportBuilder {
     /// Adds one executed cycle.
     pub fn record(&mut self, c: &CycleRecord<'_>) {
         self.report.cycles += 1;
+        if let Some(g) = &mut self.guiding {
+            g.add(c.t, c.kin, c.kin_next, self.period, c.operator);
+        }
         if let Some(e) = c.violation {
             self.report.limit_violations += 1;
             self.report.violations_by_error.add(e);
@@ -457,6 +473,7 @@ impl ReportBuilder {
         };
         self.report.cycle_time_us = Percentiles::of(&mut self.cycle_us);
         self.report.human = self.arrivals.finish(self.period);
+        self.report.guiding = self.guiding.as_ref().and_then(GuidingTrack::finish);
         self.report
     }
 }

@@ -9,6 +9,8 @@ use thiserror::Error;
 use twin_model::{Bound, Link, TaskFrame, TaskSelection};
 
 use crate::control::{Activation, AdmittanceMode, Method, SolverChoice};
+use crate::operator::OperatorSpec;
+use crate::tool::{CompensationSpec, SensorSpec, ToolSpec};
 
 /// The default scenario (the thesis's plane case with NSBM), embedded so every command works
 /// from any directory.
@@ -153,10 +155,24 @@ pub enum EeCommand {
         #[serde(default = "infinity")]
         to_s: f64,
     },
-    /// Admittance control on a constant wrench (sensor frame = flange) from `from_s` to `to_s`.
+    /// Admittance control on the sensor's reading: the scenario's constant wrench (sensor
+    /// frame) from `from_s` to `to_s`, and with a `[sensor]` what the operator and the tool put
+    /// on it.
     Admittance {
         mode: AdmittanceMode,
+        #[serde(default)]
         wrench: [f64; 6],
+        /// The desired dynamics (2.40), in place of the mode's defaults: translational mass
+        /// (kg), rotational inertia (kg m^2), translational (N s/m) and rotational (N m s)
+        /// damping.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        mass_kg: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        inertia_kg_m2: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        damping_n_s_m: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        damping_nm_s: Option<f64>,
         #[serde(default)]
         from_s: f64,
         #[serde(default = "infinity")]
@@ -283,6 +299,22 @@ pub struct Scenario {
     /// without it).
     #[serde(default)]
     pub ssm: Option<SsmSpec>,
+    /// What is mounted on the flange (`[tool]`; none without it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tool: Option<ToolSpec>,
+    /// The wrist force/torque sensor as the twin simulates it (`[sensor]`): the operator's
+    /// wrench, the weight beyond it, its bias, drift and noise. Without it the sensor reads
+    /// the admittance command's wrench exactly.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<SensorSpec>,
+    /// What the controller subtracts from the sensor's reading (`[compensation]`, as
+    /// `twin identify-payload` writes it; `compensation = { file = "..." }` reads such a file,
+    /// relative to the scenario).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compensation: Option<CompensationSpec>,
+    /// The simulated operator who guides the handle (`[operator]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub operator: Option<OperatorSpec>,
 }
 
 /// The parameters of speed and separation monitoring, in ISO/TS 15066:2016's terms (clause
@@ -387,6 +419,7 @@ impl Scenario {
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
+        let text = resolve_compensation_file(&text, path)?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
@@ -409,4 +442,39 @@ impl Scenario {
     pub fn task_selection(&self) -> TaskSelection {
         self.task.selection()
     }
+}
+
+/// A scenario's `compensation = { file = "..." }` replaced by the file's figures (relative to
+/// the scenario), so that the scenario carries them wherever it is served.
+fn resolve_compensation_file(text: &str, path: &Path) -> Result<String, ScenarioError> {
+    let source = path.display().to_string();
+    let mut doc: toml::Table = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+        source_name: source.clone(),
+        message: e.to_string(),
+    })?;
+    let Some(file) = doc
+        .get("compensation")
+        .and_then(|c| c.get("file"))
+        .and_then(|f| f.as_str())
+        .map(str::to_string)
+    else {
+        return Ok(text.to_string());
+    };
+    let at = path.parent().unwrap_or(Path::new("")).join(&file);
+    let content = std::fs::read_to_string(&at).map_err(|e| ScenarioError::Io {
+        path: at.display().to_string(),
+        message: format!("compensation.file: {e}"),
+    })?;
+    let c = CompensationSpec::from_toml_str(&content, &at.display().to_string())?;
+    doc.insert(
+        "compensation".into(),
+        toml::Value::try_from(c).map_err(|e| ScenarioError::Parse {
+            source_name: source.clone(),
+            message: e.to_string(),
+        })?,
+    );
+    toml::to_string(&doc).map_err(|e| ScenarioError::Parse {
+        source_name: source,
+        message: e.to_string(),
+    })
 }

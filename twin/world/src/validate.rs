@@ -20,6 +20,107 @@ impl Scenario {
             field: field.into(),
             message,
         };
+        let within = |field: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(range(field, "finite, within a plausible range", v))
+            }
+        };
+        if let Some(t) = &self.tool {
+            let tool = t.tool();
+            within("tool.mass_kg", tool.whole.mass, 0.0, 3.0)?;
+            within(
+                "tool.handle_mass_kg",
+                tool.handle.mass,
+                0.0,
+                tool.whole.mass.max(3.0),
+            )?;
+            let points = [
+                ("tool.com_m", tool.whole.com),
+                ("tool.handle_com_m", tool.handle.com),
+                ("tool.grip_m", tool.grip),
+                ("tool.handle_sensor_m", tool.handle_sensor),
+            ];
+            for (field, p) in points {
+                for (i, v) in p.iter().enumerate() {
+                    within(&format!("{field}[{i}]"), *v, -1.0, 1.0)?;
+                }
+            }
+        }
+        if let Some(s) = &self.sensor {
+            for (field, v, hi) in [
+                ("sensor.force_noise_n", s.force_noise_n, 10.0),
+                ("sensor.torque_noise_nm", s.torque_noise_nm, 1.0),
+                ("sensor.force_drift_n", s.force_drift_n, 10.0),
+                ("sensor.torque_drift_nm", s.torque_drift_nm, 1.0),
+                ("sensor.drift_time_s", s.drift_time_s, 1e6),
+                ("sensor.deadband_n", s.deadband_n, 50.0),
+                ("sensor.deadband_nm", s.deadband_nm, 5.0),
+            ] {
+                within(field, v, 0.0, hi)?;
+            }
+            for (i, v) in s.force_bias_n.iter().chain(&s.torque_bias_nm).enumerate() {
+                within(&format!("sensor bias [{i}]"), *v, -100.0, 100.0)?;
+            }
+        }
+        if let Some(o) = &self.operator {
+            for (field, v, lo, hi) in [
+                ("operator.extent_m", o.extent_m, 0.01, 1.5),
+                ("operator.laps", o.laps, 0.0, 1000.0),
+                ("operator.speed_m_s", o.speed_m_s, 1e-3, 2.0),
+                ("operator.ramp_s", o.ramp_s, 0.0, 60.0),
+                ("operator.start_s", o.start_s, 0.0, 1e6),
+                ("operator.stiffness_n_m", o.stiffness_n_m, 1.0, 1e5),
+                ("operator.damping_n_s_m", o.damping_n_s_m, 0.0, 1e4),
+                (
+                    "operator.rot_stiffness_nm_rad",
+                    o.rot_stiffness_nm_rad,
+                    0.0,
+                    1e3,
+                ),
+                (
+                    "operator.rot_damping_nm_s_rad",
+                    o.rot_damping_nm_s_rad,
+                    0.0,
+                    1e3,
+                ),
+                ("operator.max_force_n", o.max_force_n, 0.0, 500.0),
+                ("operator.max_torque_nm", o.max_torque_nm, 0.0, 50.0),
+                ("operator.height_m", o.height_m, 1.0, 2.4),
+                ("operator.floor_z_m", o.floor_z_m, -3.0, 1.0),
+                ("operator.stand_m", o.stand_m, 0.1, 1.5),
+            ] {
+                within(field, v, lo, hi)?;
+            }
+            if !matches!(self.ee_command, EeCommand::Admittance { .. }) {
+                return Err(invalid(
+                    "operator",
+                    "an operator guides the handle through the sensor: the end effector needs \
+                     `ee_command = { kind = \"admittance\", ... }`"
+                        .into(),
+                ));
+            }
+            if self.sensor.is_none() {
+                return Err(invalid(
+                    "operator",
+                    "the operator's wrench reaches the controller through the sensor: add a \
+                     `[sensor]` table"
+                        .into(),
+                ));
+            }
+            let ok = !o.id.is_empty()
+                && o.id.len() <= 64
+                && o.id
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+            if !ok || self.people.iter().any(|p| p.id == o.id) {
+                return Err(invalid(
+                    "operator.id",
+                    format!("`{}` must be 1 to 64 letters, digits, `-`, `_` or `.`, and no other person's", o.id),
+                ));
+            }
+        }
         if let Some(ssm) = &self.ssm {
             for (field, v, max) in [
                 ("ssm.reaction_time_s", ssm.reaction_time_s, 10.0),
@@ -203,7 +304,31 @@ impl Scenario {
                 return Ok(());
             }
             EeCommand::Twist { twist, .. } => (twist, "ee_command.twist"),
-            EeCommand::Admittance { wrench, .. } => (wrench, "ee_command.wrench"),
+            EeCommand::Admittance {
+                wrench,
+                mass_kg,
+                inertia_kg_m2,
+                damping_n_s_m,
+                damping_nm_s,
+                ..
+            } => {
+                for (field, v) in [
+                    ("mass_kg", mass_kg),
+                    ("inertia_kg_m2", inertia_kg_m2),
+                    ("damping_n_s_m", damping_n_s_m),
+                    ("damping_nm_s", damping_nm_s),
+                ] {
+                    if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0 && *v < 1e4)) {
+                        return Err(ScenarioError::OutOfRange {
+                            source_name: source_name.into(),
+                            field: format!("ee_command.{field}"),
+                            allowed: "(0, 1e4)",
+                            got: v,
+                        });
+                    }
+                }
+                (wrench, "ee_command.wrench")
+            }
         };
         for (i, v) in values.iter().enumerate() {
             if !v.is_finite() {

@@ -1,0 +1,374 @@
+//! The simulated operator as a person: a body of the suit's 17 segments standing in front of
+//! the handle (following it as it moves, as someone guiding a tool steps with it), both
+//! hands on the handle, each arm reaching its hand by a two-link solution with the elbow
+//! down and out. Its capsules are published like any tracked person's, and its node answers
+//! every robot state with the hands' wrench (`twin_world::Operator`).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use twin_bus::zenoh::Session;
+use twin_bus::{lock, on_message, BusError, Pub};
+use twin_model::Pose;
+use twin_protocol::{
+    due_at, topics, BodyCapsules, Capsule, OperatorWrench, Prefix, RobotMode, RobotState, Stamp,
+};
+use twin_world::{Operator, OperatorSpec, Scenario};
+
+use crate::body::{BodyCapsule, BodyError, BodyModel, Segment};
+use crate::recording::{capsules_of, SuitFrame};
+
+/// The operator's body frames per second (a suit's rate).
+pub const BODY_RATE_HZ: f64 = 30.0;
+
+/// Half the distance between the two hands on the handle (m).
+pub const HANDS_APART_M: f64 = 0.08;
+
+/// The operator's body: the suit's geometry for their stature, placed in front of the handle.
+#[derive(Debug, Clone)]
+pub struct OperatorBody {
+    body: BodyModel,
+    spec: OperatorSpec,
+    caps: [BodyCapsule; 17],
+}
+
+impl OperatorBody {
+    pub fn new(spec: &OperatorSpec) -> Result<Self, BodyError> {
+        Ok(OperatorBody {
+            body: BodyModel::from_height(spec.height_m)?,
+            spec: spec.clone(),
+            caps: [BodyCapsule::default(); 17],
+        })
+    }
+
+    /// Where the suit frame stands for a grip at `grip` (base frame): its floor point
+    /// `stand_m` in front of the grip (+x), facing the robot (-x).
+    pub fn placement(&self, grip: &Vector3<f64>) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::new(grip.x + self.spec.stand_m, grip.y, self.spec.floor_z_m),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI),
+        )
+    }
+
+    /// The body's frame (suit frame) with both hands at the grip (base frame) and the suit's
+    /// placement.
+    pub fn frame(&self, grip: &Vector3<f64>, t: f64) -> (Isometry3<f64>, SuitFrame) {
+        let placement = self.placement(grip);
+        let g = placement.inverse() * Point3::from(*grip);
+        let root = self.body.segment(Segment::Pelvis).origin_in_parent;
+        let mut orientations = [UnitQuaternion::identity(); 17];
+        let standing = SuitFrame::from_orientations(&self.body, t, root, orientations);
+        for (upper, fore, hand, side) in [
+            (
+                Segment::LeftUpperArm,
+                Segment::LeftForeArm,
+                Segment::LeftHand,
+                1.0,
+            ),
+            (
+                Segment::RightUpperArm,
+                Segment::RightForeArm,
+                Segment::RightHand,
+                -1.0,
+            ),
+        ] {
+            let shoulder = standing.positions[upper.index()];
+            let l1 = self.body.segment(fore).origin_in_parent.norm();
+            let l2 = self.body.segment(hand).origin_in_parent.norm();
+            let palm = 0.5 * self.body.segment(hand).b.norm();
+            let target = g.coords + Vector3::new(0.0, side * HANDS_APART_M, 0.0);
+            let (elbow, wrist) = reach(&shoulder, &target, l1, l2, palm, side);
+            let down = -Vector3::z();
+            let ua = UnitQuaternion::from_rotation_matrix(&turn(&down, &(elbow - shoulder)));
+            let fa = UnitQuaternion::from_rotation_matrix(&turn(&down, &(wrist - elbow)));
+            orientations[upper.index()] = ua;
+            orientations[fore.index()] = fa;
+            orientations[hand.index()] = fa;
+        }
+        (
+            placement,
+            SuitFrame::from_orientations(&self.body, t, root, orientations),
+        )
+    }
+
+    /// The body's capsules (base frame) into `msg` (its capsule buffer reused).
+    pub fn capsules_into(&mut self, grip: &Vector3<f64>, t: f64, msg: &mut BodyCapsules) {
+        let (placement, frame) = self.frame(grip, t);
+        capsules_of(&self.body, &frame, &placement, &mut self.caps);
+        msg.capsules.clear();
+        msg.capsules.extend(self.caps.iter().map(|c| Capsule {
+            segment: c.segment.index() as u8,
+            a: c.a.coords.into(),
+            b: c.b.coords.into(),
+            radius: c.radius,
+        }));
+    }
+}
+
+/// The shortest turn from `a` to `b`.
+fn turn(a: &Vector3<f64>, b: &Vector3<f64>) -> Rotation3<f64> {
+    Rotation3::rotation_between(a, b)
+        .unwrap_or_else(|| Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
+}
+
+/// A two-link arm from `shoulder` (upper arm `l1`, forearm `l2`) reaching with the palm, `palm`
+/// past the wrist, to `target`: the elbow down and out to the arm's side (`side` +1 left, -1
+/// right, suit frame); a target out of reach is reached for with the arm straight.
+fn reach(
+    shoulder: &Vector3<f64>,
+    target: &Vector3<f64>,
+    l1: f64,
+    l2: f64,
+    palm: f64,
+    side: f64,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let to = target - shoulder;
+    let u = if to.norm() > 1e-9 {
+        to.normalize()
+    } else {
+        -Vector3::z()
+    };
+    let wrist_d = (to.norm() - palm).clamp((l1 - l2).abs() + 1e-3, l1 + l2 - 1e-6);
+    let cos_a = ((l1 * l1 + wrist_d * wrist_d - l2 * l2) / (2.0 * l1 * wrist_d)).clamp(-1.0, 1.0);
+    let pole = Vector3::new(0.0, 0.4 * side, -1.0);
+    let p = pole - u * pole.dot(&u);
+    let p = if p.norm() > 1e-9 {
+        p.normalize()
+    } else {
+        Vector3::new(0.0, side, 0.0)
+    };
+    let elbow = shoulder + l1 * (cos_a * u + (1.0 - cos_a * cos_a).sqrt() * p);
+    (elbow, shoulder + u * wrist_d)
+}
+
+/// The flange's pose in a robot state.
+pub fn flange_of(state: &RobotState) -> Pose {
+    let [x, y, z, w] = state.flange_orientation;
+    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+    Pose::from_parts(
+        Translation3::from(Vector3::from(state.flange_position)),
+        q.to_rotation_matrix(),
+    )
+}
+
+/// The operator in the loop: their hands' wrench answering each state, their body when a
+/// frame is due. Pure; the node and the ideal runner drive it.
+pub struct OperatorLoop {
+    operator: Option<Operator>,
+    spec: OperatorSpec,
+    grip_local: Vector3<f64>,
+    body: OperatorBody,
+    msg: BodyCapsules,
+    frames: u64,
+}
+
+/// What the operator answers one state with.
+pub struct OperatorAnswer<'a> {
+    pub wrench: OperatorWrench,
+    /// Their body, when a frame is due.
+    pub body: Option<&'a BodyCapsules>,
+}
+
+impl OperatorLoop {
+    /// The operator of a scenario (`None` without one).
+    pub fn of(scenario: &Scenario) -> Result<Option<Self>, BodyError> {
+        let Some(spec) = &scenario.operator else {
+            return Ok(None);
+        };
+        let tool = scenario.tool.clone().unwrap_or_default().tool();
+        let mut msg = crate::replay::Replay::message(&spec.id);
+        msg.capsules.reserve(17);
+        Ok(Some(OperatorLoop {
+            operator: None,
+            spec: spec.clone(),
+            grip_local: tool.grip,
+            body: OperatorBody::new(spec)?,
+            msg,
+            frames: 0,
+        }))
+    }
+
+    /// The person id the body is published under.
+    pub fn id(&self) -> &str {
+        &self.spec.id
+    }
+
+    /// Answers the state at time `t` with seq `seq` and the flange at `flange`; the body when
+    /// its next frame is due at `t` (the first at once).
+    pub fn answer(&mut self, seq: u64, t: f64, flange: &Pose) -> OperatorAnswer<'_> {
+        let grip_local = self.grip_local;
+        let spec = &self.spec;
+        let op = self
+            .operator
+            .get_or_insert_with(|| Operator::new(spec, grip_local, flange));
+        let out = op.step(t, flange);
+        let wrench = OperatorWrench {
+            seq,
+            stamp: Stamp::now(),
+            time_s: t,
+            force: [out.wrench[0], out.wrench[1], out.wrench[2]],
+            torque: [out.wrench[3], out.wrench[4], out.wrench[5]],
+            target: out.target.into(),
+            grip: out.grip.into(),
+        };
+        let due = self.frames as f64 / BODY_RATE_HZ;
+        let body = if due_at(t, due) {
+            self.body.capsules_into(&out.grip, t, &mut self.msg);
+            self.msg.seq = self.frames;
+            self.msg.stamp = Stamp::now();
+            self.msg.time_s = t;
+            self.msg.recording_time_s = t;
+            self.frames += 1;
+            self.msg.next_time_s = self.frames as f64 / BODY_RATE_HZ;
+            Some(&self.msg)
+        } else {
+            None
+        };
+        OperatorAnswer { wrench, body }
+    }
+
+    /// The last body published (for repeats to a late subscriber), if any.
+    pub fn last_body(&self) -> Option<&BodyCapsules> {
+        (self.frames > 0).then_some(&self.msg)
+    }
+}
+
+/// What the operator node did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct OperatorStats {
+    /// States answered, and body frames published.
+    pub answered: u64,
+    pub frames: u64,
+}
+
+/// Runs the operator of `scenario` on `session` until `stop` is set: every robot state gets
+/// the hands' wrench on `operator/wrench`, the body goes to `human/capsules/<id>` at
+/// [`BODY_RATE_HZ`] of the twin's clock (repeated while the robot is idle, for whoever joins
+/// late).
+pub fn run(
+    session: &Session,
+    scenario: &Scenario,
+    prefix: &Prefix,
+    stop: &AtomicBool,
+) -> Result<OperatorStats, OperatorError> {
+    let Some(lp) = OperatorLoop::of(scenario)? else {
+        return Err(OperatorError::NoOperator(scenario.name.clone()));
+    };
+    let body_key = prefix.person_key(lp.id())?;
+    let wrench = Pub::new(session, prefix, &topics::OPERATOR_WRENCH)?;
+    let bodies: Pub<BodyCapsules> = Pub::at(session, body_key)?;
+    let shared = Arc::new(Mutex::new((
+        lp,
+        wrench,
+        bodies,
+        OperatorStats::default(),
+        None,
+    )));
+    let sh = shared.clone();
+    let _states = on_message(session, prefix, &topics::ROBOT_STATE, move |m, _| {
+        let Ok(state): Result<RobotState, _> = m else {
+            return;
+        };
+        let mut g = lock(&sh);
+        let (lp, wrench, bodies, stats, failure) = &mut *g;
+        let answer = lp.answer(state.seq, state.time_s, &flange_of(&state));
+        let (w, fresh) = (answer.wrench, answer.body.is_some());
+        // the body first: a controller in lockstep waits for it before it answers the state
+        let mut r = Ok(());
+        if fresh || state.mode == RobotMode::Idle {
+            if let Some(b) = lp.last_body() {
+                r = bodies.put(b);
+            }
+        }
+        if fresh {
+            stats.frames += 1;
+        }
+        let r = r.and_then(|()| wrench.put(&w));
+        stats.answered += 1;
+        if let Err(e) = r {
+            *failure = Some(e);
+        }
+    })?;
+    while !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(10));
+        if let Some(e) = lock(&shared).4.take() {
+            return Err(e.into());
+        }
+    }
+    let stats = lock(&shared).3;
+    Ok(stats)
+}
+
+/// Why the operator node could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum OperatorError {
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    #[error(transparent)]
+    Body(#[from] BodyError),
+    #[error(transparent)]
+    Person(#[from] twin_protocol::PrefixError),
+    #[error("scenario {0} has no [operator]")]
+    NoOperator(String),
+}
+
+/// `twin operator`'s command line.
+#[derive(Debug, Clone, PartialEq, clap::Args)]
+pub struct OperatorArgs {
+    #[command(flatten)]
+    pub zenoh: twin_bus::ZenohArgs,
+    /// The scenario (TOML) whose `[operator]` to play; default the one the twin serves.
+    #[arg(long)]
+    pub scenario: Option<std::path::PathBuf>,
+    /// Seconds to wait for the twin to serve its scenario.
+    #[arg(long, default_value_t = 60.0)]
+    pub wait_s: f64,
+}
+
+impl OperatorArgs {
+    /// The command line that parses back into these options (`twin run --split`'s child).
+    pub fn to_args(&self) -> Vec<std::ffi::OsString> {
+        let mut a = self.zenoh.to_args();
+        if let Some(p) = &self.scenario {
+            a.extend(["--scenario".into(), p.into()]);
+        }
+        a.extend(["--wait-s".into(), self.wait_s.to_string().into()]);
+        a
+    }
+}
+
+/// Runs `twin operator` until `stop` is set.
+pub fn main_with(args: &OperatorArgs, stop: &AtomicBool) -> anyhow::Result<OperatorStats> {
+    let prefix = args.zenoh.prefix()?;
+    let session = args.zenoh.open(twin_bus::Role::Connector)?;
+    let scenario = match &args.scenario {
+        Some(p) => Scenario::from_file(p)?,
+        None => {
+            let until = std::time::Instant::now()
+                + Duration::from_secs_f64(args.wait_s.clamp(0.1, 86_400.0));
+            loop {
+                if stop.load(Ordering::Relaxed) {
+                    return Ok(OperatorStats::default());
+                }
+                let r = twin_bus::query(
+                    &session,
+                    &prefix,
+                    &topics::SCENARIO,
+                    Duration::from_millis(250),
+                )?;
+                if let Some(r) = r {
+                    break Scenario::from_toml_str(&r.toml, "the twin's scenario")?;
+                }
+                anyhow::ensure!(
+                    std::time::Instant::now() < until,
+                    "no twin served its scenario on `{}` (is one running, on this endpoint and prefix?)",
+                    prefix.service_key(&topics::SCENARIO)
+                );
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+    };
+    Ok(run(&session, &scenario, &prefix, stop)?)
+}
