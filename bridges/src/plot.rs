@@ -395,8 +395,6 @@ fn compare<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)?;
-    let root = root.titled(title, ("sans-serif", 22))?;
     let figures: [(&str, Figure); 6] = [
         ("minimum robot-human distance (cm)", |r| {
             r.min_distance_m * 100.0
@@ -407,11 +405,32 @@ where
         ("max |dq| (rad/s)", |r| r.max_abs_joint_velocity),
         ("cycle time p99 (us)", |r| r.cycle_p99_us),
     ];
-    let cells = root.split_evenly((2, 3));
-    for (cell, (caption, f)) in cells.iter().zip(figures) {
-        let values: Vec<f64> = rows.iter().map(f).collect();
+    let labels: Vec<String> = rows.iter().map(|r| r.method.clone()).collect();
+    let panels: Vec<(String, Vec<f64>)> = figures
+        .iter()
+        .map(|(c, f)| (c.to_string(), rows.iter().map(f).collect()))
+        .collect();
+    bars(root, title, &labels, &panels, (2, 3))
+}
+
+/// Bar charts side by side: one panel per `(caption, a value per label)`, one bar per label,
+/// the label and its figure above it.
+fn bars<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    labels: &[String],
+    panels: &[(String, Vec<f64>)],
+    grid: (usize, usize),
+) -> Result<(), Err>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 22))?;
+    let cells = root.split_evenly(grid);
+    for (cell, (caption, values)) in cells.iter().zip(panels) {
         let (lo, hi) = range(values.iter().copied().chain([0.0]), 0.1);
-        let n = rows.len() as f64;
+        let n = labels.len() as f64;
         let mut chart = ChartBuilder::on(cell)
             .caption(caption, ("sans-serif", 16))
             .margin(8)
@@ -430,16 +449,15 @@ where
                 plotters::style::text_anchor::VPos::Bottom,
             ),
         );
-        for (i, (r, v)) in rows.iter().zip(&values).enumerate() {
+        for (i, (name, v)) in labels.iter().zip(values).enumerate() {
             let x = i as f64;
             chart.draw_series(std::iter::once(Rectangle::new(
                 [(x - 0.4, 0.0), (x + 0.4, *v)],
                 joint_color(i).mix(0.8).filled(),
             )))?;
-            // the method and its figure above its bar
             let top = if v.is_finite() { v.max(0.0) } else { 0.0 };
             chart.draw_series(std::iter::once(Text::new(
-                format!("{} {}", r.method, short(*v)),
+                format!("{name} {}", short(*v)),
                 (x, top),
                 label.clone(),
             )))?;
@@ -447,6 +465,31 @@ where
     }
     root.present()?;
     Ok(())
+}
+
+/// Bar charts of any table into `out/stem.{png,svg}`: one panel per `(caption, a value per
+/// label)` on a grid of `grid` (rows, columns) panels.
+pub fn plot_bars(
+    title: &str,
+    labels: &[String],
+    panels: &[(String, Vec<f64>)],
+    grid: (usize, usize),
+    out: &Path,
+    stem: &str,
+) -> Result<Vec<PathBuf>, PlotError> {
+    init_font();
+    if labels.is_empty() || panels.is_empty() {
+        return Err(PlotError::Input(out.into(), "nothing to draw".into()));
+    }
+    std::fs::create_dir_all(out).map_err(|e| PlotError::Io(out.into(), e))?;
+    let size = (500 * grid.1 as u32, 420 * grid.0 as u32 + 60);
+    render(
+        out,
+        stem,
+        size,
+        |a| bars(a, title, labels, panels, grid),
+        |a| bars(a, title, labels, panels, grid),
+    )
 }
 
 /// A figure with three significant digits.

@@ -330,6 +330,31 @@ impl HumanDistance {
         best
     }
 
+    /// Each held person's closest pair at `kin` (in the order they were added), over every
+    /// robot capsule, the base included: what speed and separation monitoring weighs person
+    /// by person, each at their own speed.
+    pub fn closest_of_each(&self, kin: &Kinematics, out: &mut ArrayVec<ClosestPair, MAX_PEOPLE>) {
+        out.clear();
+        let r = self.placed(kin);
+        for (sphere, from, to) in &self.groups {
+            let mut best: Option<ClosestPair> = None;
+            for (i, rc) in r.world().iter().enumerate() {
+                if best.is_some_and(|b| lower_bound(rc, sphere) >= b.distance) {
+                    continue;
+                }
+                for part in &self.parts[*from..*to] {
+                    if best.is_some_and(|b| lower_bound(rc, &part.capsule) >= b.distance) {
+                        continue;
+                    }
+                    self.offer(&mut best, rc, r.link(i), part);
+                }
+            }
+            if let Some(b) = best {
+                out.push(b);
+            }
+        }
+    }
+
     /// Keeps the pair of `rc` and `part` in `best` if it is closer.
     fn offer(
         &self,

@@ -308,10 +308,15 @@ impl TrackedPeople {
         let cost = ctl.people_mut();
         cost.clear();
         let mut not_held = 0;
-        for p in &self.people {
+        let mut held = [false; ROOM];
+        for (k, p) in self.people.iter().enumerate() {
             let skip = self.skip(&p.body.person);
+            let before = cost.people_held();
             if cost.push_person_without(&p.body.capsules, skip).is_err() {
                 not_held += 1;
+            }
+            if let Some(h) = held.get_mut(k) {
+                *h = cost.people_held() > before;
             }
         }
         debug_assert_eq!(
@@ -319,6 +324,14 @@ impl TrackedPeople {
             "status and the cost agree on who is held"
         );
         ctl.set_human_speed(s.speed_m_s);
+        // each held person's own speed, for separation monitoring person by person
+        ctl.set_people_speeds(
+            self.people
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| held.get(*k).copied().unwrap_or(false))
+                .map(|(_, p)| (key_of(&p.body.person), p.speed_m_s)),
+        );
         ctl.set_caution(s.stale > 0);
         ctl.set_unheld(not_held > 0);
         s
@@ -348,4 +361,11 @@ fn copy_body(to: &mut BodyCapsules, from: &BodyCapsules) {
     }
     to.capsules.clear();
     to.capsules.extend_from_slice(&from.capsules);
+}
+
+/// A person's key across cycles: FNV-1a of their id (the same in every process).
+pub fn key_of(id: &str) -> u64 {
+    id.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
 }

@@ -12,12 +12,13 @@ use crate::admittance::{admittance_step, wrench_to_base, AdmittanceParams, Admit
 use crate::controller::{Controller, ControllerConfig, Diagnostics, StepOutput, StepStatus};
 use crate::cost::{
     ClosestPair, Cost, CostEval, HumanDistance, JointLimitDistance, Manipulability, NoCost,
-    PlaneDistance,
+    PlaneDistance, MAX_PEOPLE,
 };
 use crate::solver::{SolverKind, MAX_VARS};
 use crate::ssm::{
-    stop_estimate, Ssm, SsmCycle, SCALE_DECREASE_PER_CYCLE, SCALE_RECOVERY_PER_CYCLE,
+    stop_estimate, Ssm, SsmCycle, SsmTarget, SCALE_DECREASE_PER_CYCLE, SCALE_RECOVERY_PER_CYCLE,
 };
+use arrayvec::ArrayVec;
 
 /// The controller settings a scenario asks for.
 pub fn controller_config(scenario: &Scenario) -> Result<ControllerConfig, ScenarioError> {
@@ -83,8 +84,10 @@ pub struct ScenarioController {
     reference: Reference,
     /// Speed and separation monitoring, when the scenario asks for it.
     ssm: Option<Ssm>,
-    /// The tracked people's speed (m/s), as the shell measured it from their capsules.
+    /// The tracked people's speed (m/s), as the shell measured it from their capsules: the
+    /// fastest, and each held person's with their key.
     human_speed: f64,
+    speeds: ArrayVec<(u64, f64), MAX_PEOPLE>,
     /// The task part of the last command (for the approach speed SSM attributes to the task).
     last_dq_task: Vector7,
     /// The wrist sensor as the controller knows it: where it sits, what to subtract from its
@@ -238,6 +241,7 @@ impl ScenarioController {
             reference: Reference::at(&kin0.tcp),
             ssm: scenario.ssm.map(Ssm::new),
             human_speed: 0.0,
+            speeds: ArrayVec::new(),
             last_dq_task: Vector7::zeros(),
             sensing: Sensing::of(scenario),
             unheld: false,
@@ -283,6 +287,7 @@ impl ScenarioController {
     /// capsule frames: speed and separation monitoring's v_h unless the scenario fixes it.
     pub fn set_human_speed(&mut self, v: f64) {
         self.human_speed = if v.is_finite() { v.max(0.0) } else { 0.0 };
+        self.speeds.clear();
     }
 
     /// Whether the last cycles ran with stale people.
@@ -398,7 +403,7 @@ impl ScenarioController {
         let jac = closest
             .as_ref()
             .map(|c| kin.point_jacobian_world(c.link, &c.robot_point));
-        let ssm = self.ssm_cycle(closest.as_ref(), jac.as_ref());
+        let ssm = self.ssm_cycle(kin, closest.as_ref(), jac.as_ref());
         self.protective = if self.unheld {
             (self.protective - SCALE_DECREASE_PER_CYCLE).max(0.0)
         } else {
@@ -479,16 +484,49 @@ impl ScenarioController {
     /// tracked.
     fn ssm_cycle(
         &mut self,
+        kin: &Kinematics,
         closest: Option<&ClosestPair>,
         jac: Option<&Matrix3x7>,
     ) -> Option<SsmCycle> {
         let (ssm, c, jac) = (self.ssm.as_mut()?, closest?, jac?);
         let last = self.controller.last_command();
-        // the distance shrinks at the point's velocity against the normal (body -> robot)
-        let approach = -c.normal.dot(&(jac * last.dq));
-        let task_approach = -c.normal.dot(&(jac * self.last_dq_task));
         let stop = stop_estimate(&self.controller.config().limits, &last.dq, &last.ddq);
-        let v_h = ssm.track_human_speed(self.human_speed);
-        Some(ssm.step(c.distance, approach, task_approach, v_h, &stop))
+        if self.human.people_held() <= 1 || self.speeds.len() != self.human.people_held() {
+            // one person (or one speed for all): the closest pair at the fastest speed
+            // the distance shrinks at the point's velocity against the normal (body -> robot)
+            let approach = -c.normal.dot(&(jac * last.dq));
+            let task_approach = -c.normal.dot(&(jac * self.last_dq_task));
+            let v_h = ssm.track_human_speed(self.human_speed);
+            return Some(ssm.step(c.distance, approach, task_approach, v_h, &stop));
+        }
+        // several: each person's own closest pair at their own speed, the tightest applied
+        // (a fast bystander does not shrink the room a slow operator's body leaves)
+        let mut each = ArrayVec::new();
+        self.human.closest_of_each(kin, &mut each);
+        let mut tightest: Option<SsmTarget> = None;
+        for (c, (key, speed)) in each.iter().zip(&self.speeds) {
+            let jac = kin.point_jacobian_world(c.link, &c.robot_point);
+            let approach = -c.normal.dot(&(jac * last.dq));
+            let task_approach = -c.normal.dot(&(jac * self.last_dq_task));
+            let v_h = ssm.track_speed_of(*key, *speed);
+            let t = ssm.target(c.distance, approach, task_approach, v_h, &stop);
+            tightest = Some(tightest.map_or(t, |x| x.tighter(t)));
+        }
+        ssm.forget_unseen();
+        tightest.map(|t| ssm.apply(&t))
+    }
+
+    /// Each held person's speed (m/s), in the order the cost holds them, with a key naming
+    /// the person across cycles: speed and separation monitoring then weighs each person at
+    /// their own speed (and holds each one's peak). Cleared by
+    /// [`ScenarioController::set_human_speed`].
+    pub fn set_people_speeds(&mut self, speeds: impl IntoIterator<Item = (u64, f64)>) {
+        self.speeds.clear();
+        for (key, v) in speeds {
+            let v = if v.is_finite() { v.max(0.0) } else { 0.0 };
+            if self.speeds.try_push((key, v)).is_err() {
+                break;
+            }
+        }
     }
 }

@@ -118,12 +118,42 @@ pub const SCALE_DECREASE_PER_CYCLE: f64 = 0.01;
 pub const MARGIN_M: f64 = 0.01;
 
 /// The monitor's state between cycles: the scale it applied last.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Ssm {
     pub spec: SsmSpec,
     scale: f64,
     null_scale: f64,
     held_speed: f64,
+    /// Each person's held speed (their key, the speed, seen this cycle).
+    held: arrayvec::ArrayVec<(u64, f64, bool), { crate::cost::MAX_PEOPLE }>,
+}
+
+/// What one person's separation asks of the scales in one cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SsmTarget {
+    /// The task scale and the null-space scale it allows.
+    pub task: f64,
+    pub null: f64,
+    pub protective_separation_m: f64,
+    pub approach_speed_m_s: f64,
+    pub human_speed_m_s: f64,
+}
+
+impl SsmTarget {
+    /// The more restrictive of two people's targets (each scale the smaller; the figures of
+    /// the one whose task scale is the smaller).
+    pub fn tighter(self, other: SsmTarget) -> SsmTarget {
+        let (first, second) = if other.task < self.task {
+            (other, self)
+        } else {
+            (self, other)
+        };
+        SsmTarget {
+            task: first.task,
+            null: first.null.min(second.null),
+            ..first
+        }
+    }
 }
 
 /// How fast the held peak of the person's measured speed comes down (m/s per s).
@@ -136,6 +166,7 @@ impl Ssm {
             scale: 1.0,
             null_scale: 1.0,
             held_speed: 0.0,
+            held: arrayvec::ArrayVec::new(),
         }
     }
 
@@ -165,6 +196,20 @@ impl Ssm {
         v_h: f64,
         stop: &StopEstimate,
     ) -> SsmCycle {
+        let t = self.target(distance, approach, task_approach, v_h, stop);
+        self.apply(&t)
+    }
+
+    /// What one person's separation asks of the scales this cycle (see [`Ssm::step`]); with
+    /// several people the most restrictive is applied ([`SsmTarget::tighter`]).
+    pub fn target(
+        &self,
+        distance: f64,
+        approach: f64,
+        task_approach: f64,
+        v_h: f64,
+        stop: &StopEstimate,
+    ) -> SsmTarget {
         // the scales ramp down before the joints brake: T_s grows by the ramp still to go
         let ramp = self.scale.max(self.null_scale) / SCALE_DECREASE_PER_CYCLE * twin_model::CYCLE_S;
         let stop = &StopEstimate {
@@ -175,7 +220,7 @@ impl Ssm {
         let standing = protective_separation(&self.spec, v_h, 0.0, stop);
         let allowed = allowed_approach_speed(&self.spec, d, v_h, stop);
         let null_approach = approach - task_approach;
-        let (task_target, null_target) = if d <= standing || d.is_nan() {
+        let (task, null) = if d <= standing || d.is_nan() {
             // too close even standing: a protective stop until the person steps back
             (0.0, 0.0)
         } else if approach > allowed && approach > 1e-9 {
@@ -189,6 +234,18 @@ impl Ssm {
         } else {
             (1.0, 1.0)
         };
+        SsmTarget {
+            task,
+            null,
+            protective_separation_m: sp,
+            approach_speed_m_s: approach,
+            human_speed_m_s: v_h,
+        }
+    }
+
+    /// Moves the scales towards `t` (down by [`SCALE_DECREASE_PER_CYCLE`] at most, up by
+    /// [`SCALE_RECOVERY_PER_CYCLE`]).
+    pub fn apply(&mut self, t: &SsmTarget) -> SsmCycle {
         let follow = |scale: f64, target: f64| {
             let next = if target < scale {
                 target.max(scale - SCALE_DECREASE_PER_CYCLE)
@@ -201,14 +258,51 @@ impl Ssm {
                 0.0
             }
         };
-        self.scale = follow(self.scale, task_target);
-        self.null_scale = follow(self.null_scale, null_target);
+        self.scale = follow(self.scale, t.task);
+        self.null_scale = follow(self.null_scale, t.null);
         SsmCycle {
-            protective_separation_m: sp,
-            approach_speed_m_s: approach,
-            human_speed_m_s: v_h,
+            protective_separation_m: t.protective_separation_m,
+            approach_speed_m_s: t.approach_speed_m_s,
+            human_speed_m_s: t.human_speed_m_s,
             scale: self.scale,
             null_scale: self.null_scale,
+        }
+    }
+
+    /// One person's speed to use, held at its peak per person as
+    /// [`Ssm::track_human_speed`] holds the one speed (`key` names the person across
+    /// cycles); call [`Ssm::forget_unseen`] once a cycle after the people's calls.
+    pub fn track_speed_of(&mut self, key: u64, measured: f64) -> f64 {
+        let i = match self.held.iter().position(|h| h.0 == key) {
+            Some(i) => i,
+            None => {
+                if self.held.try_push((key, 0.0, false)).is_err() {
+                    // more people than held speeds: the fastest held stands for them
+                    let v = self.held.iter().map(|h| h.1).fold(measured, f64::max);
+                    return self
+                        .spec
+                        .human_speed_m_s
+                        .unwrap_or_else(|| v.max(self.spec.min_human_speed_m_s));
+                }
+                self.held.len() - 1
+            }
+        };
+        let h = &mut self.held[i];
+        h.1 = (h.1 - HUMAN_SPEED_DECAY * twin_model::CYCLE_S)
+            .max(0.0)
+            .max(measured);
+        h.2 = true;
+        let v = h.1;
+        self.spec
+            .human_speed_m_s
+            .unwrap_or_else(|| v.max(self.spec.min_human_speed_m_s))
+    }
+
+    /// Drops the held speeds of the people not tracked this cycle.
+    pub fn forget_unseen(&mut self) {
+        self.held.retain(|h| h.2);
+        for h in &mut self.held {
+            h.2 = false;
         }
     }
 
@@ -217,6 +311,7 @@ impl Ssm {
         self.scale = 1.0;
         self.null_scale = 1.0;
         self.held_speed = 0.0;
+        self.held.clear();
     }
 }
 

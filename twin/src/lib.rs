@@ -8,6 +8,7 @@ pub mod bench_record;
 pub mod bench_replay;
 pub mod cli;
 pub mod compare;
+pub mod compare_guiding;
 pub mod echo;
 pub mod ideal;
 pub mod identify;

@@ -67,6 +67,18 @@ enum Command {
         #[command(flatten)]
         args: controller::node::ControllerArgs,
     },
+    /// The thesis's comparison of the hand-guiding controllers (Figures 2.65-2.67): each
+    /// guiding scenario on the ideal arm with the operator in the loop, with the
+    /// translational-only and the full admittance; writes compare-guiding.json, .md and bar
+    /// charts.
+    CompareGuiding {
+        /// Guiding scenarios (default: the triangle in x-y, the circles in x-y and y-z).
+        scenarios: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Identify the mass beyond the wrist sensor, its centre and the sensor's biases: the twin
     /// moves through static poses (jerk-limited, settled, averaged) and solves least squares;
     /// writes the compensation a scenario's `[compensation]` or `--payload` takes.
@@ -271,6 +283,18 @@ fn run(cli: Cli) -> Result<()> {
             eprintln!("{stats}");
         }
         Command::HumanTracker { command } => human_tracker::cli::run(command, &STOP)?,
+        Command::CompareGuiding {
+            scenarios,
+            out,
+            quiet,
+        } => {
+            let bar = twin::progress_bar(quiet, "twin compare-guiding");
+            let (c, _) = twin::compare_guiding::compare(&scenarios, twin::progress_to(&bar))?;
+            bar.finish_and_clear();
+            let files = twin::compare_guiding::write(&c, &out)?;
+            println!("{}", twin::compare_guiding::markdown(&c));
+            println!("wrote {} files into {}", files.len(), out.display());
+        }
         Command::IdentifyPayload {
             scenario,
             out,

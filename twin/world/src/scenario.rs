@@ -419,8 +419,25 @@ impl Scenario {
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
-        let text = resolve_compensation_file(&text, path)?;
-        Self::from_toml_str(&text, &path.display().to_string())
+        let dir = path.parent().unwrap_or(Path::new("")).to_path_buf();
+        Self::from_toml_str_resolving(&text, &path.display().to_string(), |file| {
+            let at = dir.join(file);
+            std::fs::read_to_string(&at).map_err(|e| ScenarioError::Io {
+                path: at.display().to_string(),
+                message: format!("compensation.file: {e}"),
+            })
+        })
+    }
+
+    /// [`Scenario::from_toml_str`] with `compensation = { file = "..." }` read by `load` (the
+    /// scenario then carries the file's figures wherever it is served).
+    pub fn from_toml_str_resolving(
+        text: &str,
+        source_name: &str,
+        load: impl Fn(&str) -> Result<String, ScenarioError>,
+    ) -> Result<Self, ScenarioError> {
+        let text = resolve_compensation_file(text, source_name, load)?;
+        Self::from_toml_str(&text, source_name)
     }
 
     /// Parses and validates TOML text; `source_name` names it in errors.
@@ -444,14 +461,18 @@ impl Scenario {
     }
 }
 
-/// A scenario's `compensation = { file = "..." }` replaced by the file's figures (relative to
-/// the scenario), so that the scenario carries them wherever it is served.
-fn resolve_compensation_file(text: &str, path: &Path) -> Result<String, ScenarioError> {
-    let source = path.display().to_string();
-    let mut doc: toml::Table = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-        source_name: source.clone(),
-        message: e.to_string(),
-    })?;
+/// A scenario's `compensation = { file = "..." }` replaced by the file's figures (read by
+/// `load`), so that the scenario carries them wherever it is served.
+fn resolve_compensation_file(
+    text: &str,
+    source: &str,
+    load: impl Fn(&str) -> Result<String, ScenarioError>,
+) -> Result<String, ScenarioError> {
+    let parse_err = |e: String| ScenarioError::Parse {
+        source_name: source.into(),
+        message: e,
+    };
+    let mut doc: toml::Table = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
     let Some(file) = doc
         .get("compensation")
         .and_then(|c| c.get("file"))
@@ -460,21 +481,11 @@ fn resolve_compensation_file(text: &str, path: &Path) -> Result<String, Scenario
     else {
         return Ok(text.to_string());
     };
-    let at = path.parent().unwrap_or(Path::new("")).join(&file);
-    let content = std::fs::read_to_string(&at).map_err(|e| ScenarioError::Io {
-        path: at.display().to_string(),
-        message: format!("compensation.file: {e}"),
-    })?;
-    let c = CompensationSpec::from_toml_str(&content, &at.display().to_string())?;
+    let content = load(&file)?;
+    let c = CompensationSpec::from_toml_str(&content, &file)?;
     doc.insert(
         "compensation".into(),
-        toml::Value::try_from(c).map_err(|e| ScenarioError::Parse {
-            source_name: source.clone(),
-            message: e.to_string(),
-        })?,
+        toml::Value::try_from(c).map_err(|e| parse_err(e.to_string()))?,
     );
-    toml::to_string(&doc).map_err(|e| ScenarioError::Parse {
-        source_name: source,
-        message: e.to_string(),
-    })
+    toml::to_string(&doc).map_err(|e| parse_err(e.to_string()))
 }

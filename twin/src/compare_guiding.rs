@@ -1,0 +1,310 @@
+//! `twin compare-guiding`: the thesis's comparison of the hand-guiding controllers (section
+//! 2.8, Figures 2.65-2.67) on the twin: each guiding scenario run on the ideal arm with the
+//! simulated operator in the loop, once per admittance controller, and the figures side by
+//! side: mean force, mean speed, mean distance from the path's plane, mean roll, pitch and yaw
+//! error, and the time a lap took. Impedance and the helping controller need the torque
+//! interface, which the twin does not have yet: the table says so.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use twin_world::{AdmittanceMode, EeCommand, Report, Scenario};
+
+use crate::ideal::InLoopPerson;
+use crate::run::{resolve, RunOptions};
+
+/// The guiding scenarios the comparison runs without arguments, embedded.
+pub const DEFAULT_SCENARIOS: [(&str, &str); 3] = [
+    (
+        "guide-triangle-xy",
+        include_str!("../../data/scenarios/guide-triangle-xy.toml"),
+    ),
+    (
+        "guide-circle-xy",
+        include_str!("../../data/scenarios/guide-circle-xy.toml"),
+    ),
+    (
+        "guide-circle-yz",
+        include_str!("../../data/scenarios/guide-circle-yz.toml"),
+    ),
+];
+
+/// The identified handle the embedded scenarios compensate with.
+const DRILL_HANDLE: &str = include_str!("../../data/payloads/drill-handle.toml");
+
+/// The controllers of section 2.8 the twin runs: the translational-only admittance (1 kg,
+/// 0.5 N s/m) and the full one (1 kg, 0.1 kg m^2, 0.5 N s/m, 0.5 N m s).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GuidingController {
+    TranslationalAdmittance,
+    FullAdmittance,
+    /// Not run: need the torque interface.
+    TranslationalImpedance,
+    Helping,
+}
+
+impl GuidingController {
+    /// The scenario's end-effector command for this controller.
+    fn command(&self) -> Option<EeCommand> {
+        let mode = match self {
+            GuidingController::TranslationalAdmittance => AdmittanceMode::Translational,
+            GuidingController::FullAdmittance => AdmittanceMode::Full,
+            _ => return None,
+        };
+        Some(EeCommand::Admittance {
+            mode,
+            wrench: [0.0; 6],
+            from_s: 0.0,
+            to_s: f64::INFINITY,
+            mass_kg: Some(1.0),
+            inertia_kg_m2: Some(0.1),
+            damping_n_s_m: Some(0.5),
+            damping_nm_s: Some(0.5),
+        })
+    }
+
+    pub fn label(&self) -> &'static str {
+        match self {
+            GuidingController::TranslationalAdmittance => "translational admittance",
+            GuidingController::FullAdmittance => "full admittance",
+            GuidingController::TranslationalImpedance => "translational impedance",
+            GuidingController::Helping => "helping",
+        }
+    }
+}
+
+/// One row of the comparison (`None` figures: not run).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct GuidingRow {
+    pub scenario: String,
+    pub controller: GuidingController,
+    pub mean_force_n: Option<f64>,
+    pub mean_speed_m_s: Option<f64>,
+    pub mean_plane_distance_m: Option<f64>,
+    pub mean_roll_error_deg: Option<f64>,
+    pub mean_pitch_error_deg: Option<f64>,
+    pub mean_yaw_error_deg: Option<f64>,
+    pub lap_time_s: Option<f64>,
+    /// The hand target's mean and largest distance from the grip (m).
+    pub mean_tracking_error_m: Option<f64>,
+    pub max_tracking_error_m: Option<f64>,
+    /// Cycles the robot would have refused.
+    pub limit_violations: Option<usize>,
+    /// Why a row was not run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
+}
+
+/// The comparison (`compare-guiding.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct GuidingComparison {
+    pub rows: Vec<GuidingRow>,
+}
+
+/// What the torque-interface rows say.
+pub const TORQUE_NOTE: &str =
+    "needs the joint torque interface and the arm's dynamics, which the twin does not have yet";
+
+/// A scenario to compare: a file, or an embedded default by name.
+fn load(which: &Option<PathBuf>, embedded: Option<(&str, &str)>) -> Result<(Scenario, RunOptions)> {
+    match (which, embedded) {
+        (Some(path), _) => {
+            let opts = RunOptions {
+                scenario_path: Some(path.clone()),
+                ..RunOptions::default()
+            };
+            Ok((Scenario::from_file(path)?, opts))
+        }
+        (None, Some((name, text))) => {
+            let s =
+                Scenario::from_toml_str_resolving(text, &format!("embedded {name}.toml"), |_| {
+                    Ok(DRILL_HANDLE.to_string())
+                })?;
+            Ok((s, RunOptions::default()))
+        }
+        (None, None) => anyhow::bail!("no scenario"),
+    }
+}
+
+/// Runs every scenario with both admittance controllers; `progress(done, total)`.
+pub fn compare(
+    scenarios: &[PathBuf],
+    mut progress: impl FnMut(usize, usize),
+) -> Result<(GuidingComparison, Vec<Report>)> {
+    let list: Vec<(Option<PathBuf>, Option<(&str, &str)>)> = if scenarios.is_empty() {
+        DEFAULT_SCENARIOS.iter().map(|e| (None, Some(*e))).collect()
+    } else {
+        scenarios.iter().map(|p| (Some(p.clone()), None)).collect()
+    };
+    let controllers = [
+        GuidingController::TranslationalAdmittance,
+        GuidingController::FullAdmittance,
+    ];
+    let total = list.len() * controllers.len();
+    let mut rows = Vec::new();
+    let mut reports = Vec::new();
+    for (k, (path, embedded)) in list.iter().enumerate() {
+        let (scenario, opts) = load(path, *embedded)?;
+        if scenario.operator.is_none() {
+            anyhow::bail!(
+                "scenario {} has no [operator]: nothing to guide",
+                scenario.name
+            );
+        }
+        // the scenario's people, as `twin compare` replays them (a bystander)
+        let people = if path.is_some() {
+            let (_, people, recordings) = resolve(&opts)?;
+            people.into_iter().zip(recordings).collect::<Vec<_>>()
+        } else {
+            Vec::new()
+        };
+        for (j, c) in controllers.iter().enumerate() {
+            let mut s = scenario.clone();
+            s.ee_command = c.command().expect("an admittance");
+            s.validate(&s.name.clone())?;
+            let mut in_loop = Vec::new();
+            for (p, rec) in &people {
+                in_loop.push(
+                    InLoopPerson::new(&p.id, rec.clone(), &p.placement)
+                        .with_context(|| format!("person `{}` has no frames", p.id))?
+                        .leaving_at(p.leave_s),
+                );
+            }
+            let report = crate::ideal::run_with_people(&s, None, &mut in_loop, |_, _| {})?;
+            progress(k * controllers.len() + j + 1, total);
+            let g = report.guiding;
+            rows.push(GuidingRow {
+                scenario: scenario.name.clone(),
+                controller: *c,
+                mean_force_n: g.map(|g| g.mean_force_n),
+                mean_speed_m_s: g.map(|g| g.mean_speed_m_s),
+                mean_plane_distance_m: g.map(|g| g.mean_plane_distance_m),
+                mean_roll_error_deg: g.map(|g| g.mean_roll_error_deg),
+                mean_pitch_error_deg: g.map(|g| g.mean_pitch_error_deg),
+                mean_yaw_error_deg: g.map(|g| g.mean_yaw_error_deg),
+                lap_time_s: g.map(|g| g.lap_time_s),
+                mean_tracking_error_m: g.map(|g| g.mean_tracking_error_m),
+                max_tracking_error_m: g.map(|g| g.max_tracking_error_m),
+                limit_violations: Some(report.limit_violations),
+                note: None,
+            });
+            reports.push(report);
+        }
+        for c in [
+            GuidingController::TranslationalImpedance,
+            GuidingController::Helping,
+        ] {
+            rows.push(GuidingRow {
+                scenario: scenario.name.clone(),
+                controller: c,
+                mean_force_n: None,
+                mean_speed_m_s: None,
+                mean_plane_distance_m: None,
+                mean_roll_error_deg: None,
+                mean_pitch_error_deg: None,
+                mean_yaw_error_deg: None,
+                lap_time_s: None,
+                mean_tracking_error_m: None,
+                max_tracking_error_m: None,
+                limit_violations: None,
+                note: Some(TORQUE_NOTE.into()),
+            });
+        }
+    }
+    Ok((GuidingComparison { rows }, reports))
+}
+
+/// The comparison as a Markdown table.
+pub fn markdown(c: &GuidingComparison) -> String {
+    let f = |v: Option<f64>, digits: usize| v.map_or("n/a".into(), |v| format!("{v:.digits$}"));
+    let mut s = String::from(
+        "| scenario | controller | mean force (N) | mean speed (m/s) | plane distance (mm) | roll / pitch / yaw error (deg) | lap time (s) | tracking error mean / max (mm) | limit violations |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in &c.rows {
+        if let Some(note) = &r.note {
+            s.push_str(&format!(
+                "| {} | {} | {note} |||||||\n",
+                r.scenario,
+                r.controller.label()
+            ));
+            continue;
+        }
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} / {} / {} | {} | {} / {} | {} |\n",
+            r.scenario,
+            r.controller.label(),
+            f(r.mean_force_n, 3),
+            f(r.mean_speed_m_s, 4),
+            f(r.mean_plane_distance_m.map(|v| v * 1e3), 3),
+            f(r.mean_roll_error_deg, 4),
+            f(r.mean_pitch_error_deg, 4),
+            f(r.mean_yaw_error_deg, 4),
+            f(r.lap_time_s, 2),
+            f(r.mean_tracking_error_m.map(|v| v * 1e3), 2),
+            f(r.max_tracking_error_m.map(|v| v * 1e3), 2),
+            r.limit_violations.map_or("n/a".into(), |v| v.to_string()),
+        ));
+    }
+    s
+}
+
+/// Writes `compare-guiding.json`, `compare-guiding.md` and a bar chart per scenario (PNG and
+/// SVG, the layout of Figures 2.65-2.67) into `out`; returns the files written.
+pub fn write(c: &GuidingComparison, out: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let json = out.join("compare-guiding.json");
+    std::fs::write(&json, serde_json::to_string_pretty(c)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    let md = out.join("compare-guiding.md");
+    std::fs::write(
+        &md,
+        format!(
+            "# twin compare-guiding\n\nEach scenario on the ideal arm with the simulated operator in the loop; impedance and the helping controller need the torque interface (not in the twin yet).\n\n{}",
+            markdown(c)
+        ),
+    )
+    .with_context(|| format!("writing {}", md.display()))?;
+    let mut files = vec![json, md];
+    let mut scenarios: Vec<&str> = c.rows.iter().map(|r| r.scenario.as_str()).collect();
+    scenarios.dedup();
+    for name in scenarios {
+        let run: Vec<&GuidingRow> = c
+            .rows
+            .iter()
+            .filter(|r| r.scenario == name && r.note.is_none())
+            .collect();
+        let labels: Vec<String> = run
+            .iter()
+            .map(|r| r.controller.label().to_string())
+            .collect();
+        type Pick = fn(&GuidingRow) -> Option<f64>;
+        let panels: [(&str, Pick); 6] = [
+            ("mean force (N)", |r| r.mean_force_n),
+            ("mean speed (m/s)", |r| r.mean_speed_m_s),
+            ("mean distance from the plane (mm)", |r| {
+                r.mean_plane_distance_m.map(|v| v * 1e3)
+            }),
+            ("mean roll error (deg)", |r| r.mean_roll_error_deg),
+            ("mean pitch error (deg)", |r| r.mean_pitch_error_deg),
+            ("mean yaw error (deg)", |r| r.mean_yaw_error_deg),
+        ];
+        let panels: Vec<(String, Vec<f64>)> = panels
+            .iter()
+            .map(|(cap, f)| {
+                let v = run.iter().map(|r| f(r).unwrap_or(f64::NAN)).collect();
+                (cap.to_string(), v)
+            })
+            .collect();
+        files.extend(bridges::plot::plot_bars(
+            &format!("{name}: the evaluation parameters (thesis Figures 2.65-2.67)"),
+            &labels,
+            &panels,
+            (2, 3),
+            out,
+            name,
+        )?);
+    }
+    Ok(files)
+}
