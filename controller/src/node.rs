@@ -484,6 +484,10 @@ pub struct ControllerArgs {
     /// Seconds to wait for the twin to serve its scenario.
     #[arg(long, default_value_t = 60.0)]
     pub wait_s: f64,
+    /// Compensate the wrist sensor's readings with this file from `twin identify-payload`
+    /// (in place of the scenario's `[compensation]`).
+    #[arg(long)]
+    pub payload: Option<PathBuf>,
 }
 
 impl ControllerArgs {
@@ -501,6 +505,9 @@ impl ControllerArgs {
         ]);
         if self.allow_unbounded_gpm {
             a.push("--allow-unbounded-gpm".into());
+        }
+        if let Some(p) = &self.payload {
+            a.extend(["--payload".into(), p.into()]);
         }
         a
     }
@@ -521,6 +528,24 @@ pub fn main_with(args: &ControllerArgs, stop: &AtomicBool) -> Result<NodeStats, 
         Err(NodeError::Stopped) => return Ok(NodeStats::default()),
         other => other?,
     };
+    let mut scenario = scenario;
+    if let Some(p) = &args.payload {
+        let text = std::fs::read_to_string(p).map_err(|e| ScenarioError::Io {
+            path: p.display().to_string(),
+            message: e.to_string(),
+        })?;
+        scenario.compensation = Some(twin_world::CompensationSpec::from_toml_str(
+            &text,
+            &p.display().to_string(),
+        )?);
+    }
+    if let Some(m) = ScenarioController::new(&scenario)?.uncompensated_tool() {
+        eprintln!(
+            "controller: {m} kg hang beyond the wrist sensor and no compensation is loaded \
+             ([compensation] or --payload FILE from `twin identify-payload`): the admittance \
+             will move the arm under their weight"
+        );
+    }
     let mut cfg = NodeConfig::new(scenario, prefix);
     cfg.deadline = Duration::from_secs_f64((args.deadline_ms / 1e3).clamp(1e-4, 60.0));
     cfg.allow_unbounded_gpm = args.allow_unbounded_gpm;

@@ -428,7 +428,11 @@ impl ScenarioController {
         let tracking = !matches!(self.scenario.ee_command, EeCommand::Admittance { .. });
         let twist = match &self.scenario.ee_command {
             EeCommand::Admittance { .. } => {
-                let w = world.wrench.unwrap_or_else(Vector6::zeros);
+                // a reading that is not finite moves nothing (and never reaches the integrator)
+                let w = world
+                    .wrench
+                    .filter(|w| w.iter().all(|v| v.is_finite()))
+                    .unwrap_or_else(Vector6::zeros);
                 let flange = *kin.frame(Link::Flange);
                 let (w, sensor) = match &self.sensing {
                     Some(s) => s.wrench(&w, &flange),

@@ -444,3 +444,23 @@ fn a_person_past_the_controllers_capacity_stops_the_arm_until_everyone_is_held()
     );
     assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
 }
+
+/// A guiding scenario in real time, its operator a node of the run: it runs like any other
+/// (the robot's bounds hold, the operator's body reaches the controller as a person).
+#[test]
+fn a_guiding_scenario_runs_in_real_time() {
+    let _turn = real_time_turn();
+    let r = twin_report(
+        "guide-rt.json",
+        &["run", &shipped("guide-circle-xy"), "--cycles", "2000"],
+    );
+    assert_eq!(r.report.cycles, 2000);
+    assert_eq!(r.report.limit_violations, 0);
+    let h = r
+        .report
+        .human
+        .clone()
+        .expect("the operator reached the controller");
+    assert_eq!(h.people, 1);
+    assert!(r.report.guiding.is_some());
+}

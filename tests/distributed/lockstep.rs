@@ -203,3 +203,48 @@ fn lockstep_with_two_people_moves_alike_in_every_layout() {
     assert_same_report_motion(&shared.report, &ideal);
     assert_same_people(&shared.report, &ideal);
 }
+
+/// Hand guiding: the operator's wrench answers each state and is read by the sensor in the
+/// next, their body is a tracked person: the ideal arm (the operator in its loop), one
+/// session, isolated sessions and processes (`twin operator` its own) move alike, bit for bit.
+#[test]
+fn guiding_with_the_operator_moves_alike_in_every_layout() {
+    let path = shipped("guide-circle-yz");
+    let args = ["run", path.as_str(), "--lockstep", "--cycles", "6000"];
+    let shared = twin_report("guide-shared.json", &args);
+    let g = shared.report.guiding.expect("guiding figures");
+    assert!(g.mean_speed_m_s > 0.05, "{g:?}");
+    assert_eq!(
+        shared.report.human.as_ref().unwrap().people,
+        1,
+        "the operator is a person"
+    );
+    for (name, extra) in [
+        ("guide-isolated.json", "--isolated"),
+        ("guide-split.json", "--split"),
+    ] {
+        let other = twin_report(name, &[&args[..], &[extra]].concat());
+        assert_same_motion(&shared, &other);
+        assert_eq!(other.report.guiding, shared.report.guiding);
+    }
+    let ideal = tmp("guide-ideal.json");
+    let o = Command::new(TWIN)
+        .args(["scenario", "run", &path, "--quiet", "--report"])
+        .arg(&ideal)
+        .output()
+        .unwrap();
+    succeeded(&o);
+    let mut ideal: twin_world::Report =
+        serde_json::from_str(&std::fs::read_to_string(&ideal).unwrap()).unwrap();
+    // the ideal run goes the scenario's whole length: compare its first 6000 cycles
+    ideal.time_series.truncate(6000);
+    for (a, b) in shared.report.time_series.iter().zip(&ideal.time_series) {
+        assert_eq!(a.q, b.q, "q at t = {}", a.t);
+        assert_eq!(a.dq, b.dq, "dq at t = {}", a.t);
+        assert_eq!(
+            a.human_distance, b.human_distance,
+            "distance at t = {}",
+            a.t
+        );
+    }
+}

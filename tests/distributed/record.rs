@@ -474,3 +474,42 @@ fn a_recorder_that_waits_for_room_loses_nothing_and_stops_when_asked() {
     assert_eq!(cut, None);
     assert!(keys["twin/robot/state"].len() > 100);
 }
+
+/// A guiding run recorded: the operator's wrench and body travel like every other message,
+/// and the sensor's readings carry the handle's weight and the operator's push.
+#[test]
+fn a_guiding_run_records_the_operator_and_the_sensor() {
+    let out = tmp("guiding.mcap");
+    let path = super::shipped("guide-triangle-xy");
+    let status = Command::new(TWIN)
+        .args([
+            "run",
+            &path,
+            "--lockstep",
+            "--quiet",
+            "--cycles",
+            "3000",
+            "--record",
+        ])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let (keys, cut) = by_key(&std::fs::read(&out).unwrap());
+    assert!(cut.is_none());
+    let ops = &keys["twin/operator/wrench"];
+    assert!(ops.len() >= 3000, "{}", ops.len());
+    assert!(keys.contains_key("twin/human/capsules/operator"));
+    let AnyMessage::OperatorWrench(late) = &ops[2500] else {
+        panic!()
+    };
+    // 2.5 s in, the operator pulls the handle along the path
+    assert!(late.force.iter().any(|f| f.abs() > 0.1), "{late:?}");
+    let AnyMessage::Wrench(w) = keys["twin/robot/wrench"].last().unwrap() else {
+        panic!()
+    };
+    // the handle (0.25 kg) beyond the sensor: about 2.5 N of weight in the reading
+    let f = nalgebra::Vector3::from(w.force).norm();
+    assert!((1.5..4.5).contains(&f), "{w:?}");
+}

@@ -63,6 +63,10 @@ pub struct RunArgs {
     /// ROS_DOMAIN_ID (default 0).
     #[arg(long, value_name = "DOMAIN_ID", num_args = 0..=1, default_missing_value = "0")]
     pub ros2: Option<u32>,
+    /// Compensate the wrist sensor's readings with this file from `twin identify-payload`
+    /// (in place of the scenario's `[compensation]`).
+    #[arg(long)]
+    pub payload: Option<PathBuf>,
 }
 
 impl RunArgs {
@@ -92,6 +96,7 @@ impl RunArgs {
             record: self.record.clone(),
             foxglove: self.foxglove.clone(),
             ros2: self.ros2,
+            payload: self.payload.clone(),
         })
     }
 }
@@ -276,6 +281,7 @@ mod tests {
             deadline_ms: 2.5,
             allow_unbounded_gpm: true,
             wait_s: 3.0,
+            payload: Some("/tmp/drill payload.toml".into()),
         };
         let argv = std::iter::once(OsString::from("controller")).chain(ctl.to_args());
         assert_eq!(Ctl::parse_from(argv).args, ctl);

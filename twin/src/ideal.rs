@@ -113,7 +113,9 @@ pub fn run_with_people(
         // the operator answers this state as its node would: the hands' wrench (read by the
         // sensor from the next cycle on) and the body when a frame is due
         let hands = operator.as_mut().map(|o| {
-            let flange = *twin.kinematics().frame(twin_model::Link::Flange);
+            // the flange as the robot state carries it (a quaternion), as the node reads it
+            let state = twin.state_message(k as u64, twin_protocol::Stepping::Lockstep, 0);
+            let flange = human_tracker::operator::flange_of(&state);
             let answer = o.answer(k as u64, t, &flange);
             if let Some(body) = answer.body {
                 tracked.update(body);

@@ -202,6 +202,14 @@ enum BenchCommand {
         #[arg(long, default_value_t = 60.0)]
         seconds: f64,
     },
+    /// What the sensor model and the simulated operator cost per cycle, against the same
+    /// cycle without them (the ideal-arm loop on guide-circle-yz).
+    Guiding {
+        #[arg(long, default_value_t = 10000)]
+        cycles: usize,
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+    },
     /// Echo pings back (the far end of `bench loop`'s separate-process row).
     Pong {
         #[command(flatten)]
@@ -372,6 +380,12 @@ fn run(cli: Cli) -> Result<()> {
                 "{}",
                 twin::bench::table(&rows, twin::bench::state_sized_payload().len())
             );
+        }
+        Command::Bench {
+            command: BenchCommand::Guiding { cycles, reps },
+        } => {
+            let rows = twin::bench_guiding::measure(cycles.max(100), reps)?;
+            print!("{}", twin::bench_guiding::table(&rows));
         }
         Command::Bench {
             command: BenchCommand::Record { seconds },

@@ -46,6 +46,8 @@ pub struct RunOptions {
     pub foxglove: Option<String>,
     /// Publish `/joint_states` and `/wrench` for ROS 2 (rmw_zenoh) on this domain.
     pub ros2: Option<u32>,
+    /// The sensor's compensation from this `twin identify-payload` file.
+    pub payload: Option<PathBuf>,
 }
 
 impl Default for RunOptions {
@@ -65,6 +67,7 @@ impl Default for RunOptions {
             record: None,
             foxglove: None,
             ros2: None,
+            payload: None,
         }
     }
 }
@@ -87,6 +90,9 @@ pub fn resolve(opts: &RunOptions) -> Result<(Scenario, Vec<PersonRun>, Vec<SuitR
         scenario.method = m;
         scenario.validate(&scenario.name.clone())?;
     }
+    if let Some(p) = &opts.payload {
+        scenario.compensation = Some(load_payload(p)?);
+    }
     let mut people = people_of(opts, &mut scenario);
     if opts.scenario_path.is_none() && opts.people.is_none() {
         for p in &mut people {
@@ -100,6 +106,16 @@ pub fn resolve(opts: &RunOptions) -> Result<(Scenario, Vec<PersonRun>, Vec<SuitR
         recordings.push(load_person(&p.file).with_context(|| format!("person `{}`", p.id))?);
     }
     Ok((scenario, people, recordings))
+}
+
+/// A compensation file (`twin identify-payload`'s output).
+pub fn load_payload(path: &std::path::Path) -> Result<twin_world::CompensationSpec> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading the payload file {}", path.display()))?;
+    Ok(twin_world::CompensationSpec::from_toml_str(
+        &text,
+        &path.display().to_string(),
+    )?)
 }
 
 /// A person's recording: the embedded one, or a file by its extension.
@@ -485,15 +501,18 @@ fn split(
     listen.extend(opts.listen.iter().cloned());
     // the twin serves the run's scenario: the embedded default, people or a method given on
     // the command line are not a file's, so it gets its own copy
-    let scenario_path =
-        if opts.people.is_some() || opts.method.is_some() || opts.scenario_path.is_none() {
-            let path = dir.join("scenario.toml");
-            std::fs::write(&path, scenario.to_toml())
-                .with_context(|| format!("writing {}", path.display()))?;
-            Some(path)
-        } else {
-            opts.scenario_path.clone()
-        };
+    let scenario_path = if opts.people.is_some()
+        || opts.method.is_some()
+        || opts.payload.is_some()
+        || opts.scenario_path.is_none()
+    {
+        let path = dir.join("scenario.toml");
+        std::fs::write(&path, scenario.to_toml())
+            .with_context(|| format!("writing {}", path.display()))?;
+        Some(path)
+    } else {
+        opts.scenario_path.clone()
+    };
     let sim_args = SimArgs {
         zenoh: zenoh(listen, vec![]),
         scenario: scenario_path,
@@ -510,6 +529,8 @@ fn split(
         deadline_ms: 5.0,
         allow_unbounded_gpm: true,
         wait_s: 60.0,
+        // the twin serves the run's scenario, its compensation included
+        payload: None,
     };
     let mut sim = Command::new(&exe);
     sim.arg("sim").args(sim_args.to_args());

@@ -1,0 +1,88 @@
+//! `twin bench guiding`: what the wrist sensor's model and the simulated operator cost per
+//! cycle, against the same cycle without them, in the same run (the ideal-arm loop: the twin's
+//! step, the controller, and with them the sensor reading and the operator's answer and body).
+
+use std::time::Instant;
+
+use anyhow::Result;
+use twin_world::Scenario;
+
+/// One row: a variant of the scenario and its cycle time.
+#[derive(Debug, Clone)]
+pub struct Row {
+    pub variant: &'static str,
+    pub cycles: usize,
+    /// Median over the repetitions of the mean cycle time (us).
+    pub cycle_us: f64,
+}
+
+/// The guide-circle-yz scenario with what each row takes away.
+fn variants() -> Result<Vec<(&'static str, Scenario)>> {
+    let (name, text) = crate::compare_guiding::DEFAULT_SCENARIOS[2];
+    let full = Scenario::from_toml_str_resolving(text, name, |_| {
+        Ok(include_str!("../../data/payloads/drill-handle.toml").to_string())
+    })?;
+    let mut sensor_only = full.clone();
+    sensor_only.operator = None;
+    let mut bare = sensor_only.clone();
+    bare.sensor = None;
+    bare.tool = None;
+    bare.compensation = None;
+    Ok(vec![
+        (
+            "admittance on a constant wrench, no sensor model (baseline)",
+            bare,
+        ),
+        (
+            "with the sensor model (weight, bias, drift, noise)",
+            sensor_only,
+        ),
+        (
+            "with the sensor model and the operator (wrench, body, a tracked person)",
+            full,
+        ),
+    ])
+}
+
+/// Runs each variant `reps` times, interleaved, for `cycles` cycles.
+pub fn measure(cycles: usize, reps: usize) -> Result<Vec<Row>> {
+    let vs = variants()?;
+    let mut times: Vec<Vec<f64>> = vec![Vec::new(); vs.len()];
+    for _ in 0..reps.max(1) {
+        for (k, (_, s)) in vs.iter().enumerate() {
+            let start = Instant::now();
+            crate::ideal::run(s, Some(cycles), |_, _| {})?;
+            times[k].push(start.elapsed().as_secs_f64() * 1e6 / cycles as f64);
+        }
+    }
+    Ok(vs
+        .iter()
+        .zip(times)
+        .map(|((v, _), mut t)| {
+            t.sort_by(f64::total_cmp);
+            Row {
+                variant: v,
+                cycles,
+                cycle_us: t[t.len() / 2],
+            }
+        })
+        .collect())
+}
+
+/// The rows as a table, each against the baseline.
+pub fn table(rows: &[Row]) -> String {
+    let base = rows.first().map_or(1.0, |r| r.cycle_us);
+    let mut s = String::from(
+        "| cycle | cycles | us per cycle | against the baseline |\n|---|---|---|---|\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {} | {:.2} | {:.2}x |\n",
+            r.variant,
+            r.cycles,
+            r.cycle_us,
+            r.cycle_us / base
+        ));
+    }
+    s
+}
