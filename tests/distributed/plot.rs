@@ -104,3 +104,51 @@ fn input_that_is_neither_a_report_nor_a_recording_is_named() {
     assert!(err.contains("not-a-report.json"), "{err}");
     assert!(err.contains("not a run report nor a compare.json"), "{err}");
 }
+
+/// `twin compare-guiding` on a fresh checkout: the table, its JSON and a chart per path.
+#[test]
+fn compare_guiding_writes_its_table_and_charts() {
+    let dir = tmp("compare-guiding");
+    let o = Command::new(TWIN)
+        .args(["compare-guiding", "--quiet", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let stdout = succeeded(&o);
+    assert!(
+        stdout.contains("| guide-triangle-xy | translational admittance |"),
+        "{stdout}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("compare-guiding.json")).unwrap())
+            .unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 12, "three paths, four controllers");
+    for key in [
+        "scenario",
+        "controller",
+        "mean_force_n",
+        "mean_speed_m_s",
+        "mean_plane_distance_m",
+        "mean_roll_error_deg",
+        "mean_pitch_error_deg",
+        "mean_yaw_error_deg",
+        "lap_time_s",
+    ] {
+        assert!(rows[0].get(key).is_some(), "{key}");
+    }
+    assert!(rows
+        .iter()
+        .any(|r| r["controller"] == "helping" && r["mean_force_n"].is_null()));
+    for stem in ["guide-triangle-xy", "guide-circle-xy", "guide-circle-yz"] {
+        for ext in ["png", "svg"] {
+            let f = dir.join(format!("{stem}.{ext}"));
+            assert!(
+                std::fs::metadata(&f).unwrap().len() > 1000,
+                "{}",
+                f.display()
+            );
+        }
+    }
+    assert!(dir.join("compare-guiding.md").exists());
+}

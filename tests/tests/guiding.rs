@@ -79,14 +79,15 @@ fn poses_that_only_spin_the_last_joint_are_refused_naming_what_they_leave_out() 
     let s = drill_flange();
     // the flange pointing straight down (the Panda's ready pose), turned about its own axis:
     // gravity always along the sensor's z
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
     let ready = [
         0.0,
-        -0.7854,
+        -FRAC_PI_4,
         0.0,
-        -2.3562,
+        -3.0 * FRAC_PI_4,
         0.0,
-        std::f64::consts::FRAC_PI_2,
-        0.7854,
+        FRAC_PI_2,
+        FRAC_PI_4,
     ];
     let poses: Vec<[f64; 7]> = (0..10)
         .map(|k| {

@@ -67,6 +67,17 @@ pub struct RunArgs {
     /// (in place of the scenario's `[compensation]`).
     #[arg(long)]
     pub payload: Option<PathBuf>,
+    /// The admittance's mode in place of the scenario's (a guiding scenario with the other
+    /// controller of the thesis's comparison).
+    #[arg(long, value_enum)]
+    pub admittance: Option<AdmittanceArg>,
+}
+
+/// `--admittance`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AdmittanceArg {
+    Full,
+    Translational,
 }
 
 impl RunArgs {
@@ -97,6 +108,10 @@ impl RunArgs {
             foxglove: self.foxglove.clone(),
             ros2: self.ros2,
             payload: self.payload.clone(),
+            admittance: self.admittance.map(|a| match a {
+                AdmittanceArg::Full => twin_world::AdmittanceMode::Full,
+                AdmittanceArg::Translational => twin_world::AdmittanceMode::Translational,
+            }),
         })
     }
 }

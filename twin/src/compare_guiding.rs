@@ -107,24 +107,31 @@ pub struct GuidingComparison {
 pub const TORQUE_NOTE: &str =
     "needs the joint torque interface and the arm's dynamics, which the twin does not have yet";
 
-/// A scenario to compare: a file, or an embedded default by name.
-fn load(which: &Option<PathBuf>, embedded: Option<(&str, &str)>) -> Result<(Scenario, RunOptions)> {
-    match (which, embedded) {
-        (Some(path), _) => {
-            let opts = RunOptions {
-                scenario_path: Some(path.clone()),
-                ..RunOptions::default()
-            };
-            Ok((Scenario::from_file(path)?, opts))
+/// A scenario to compare: a file, or an embedded default (its name and text).
+enum Source {
+    File(PathBuf),
+    Embedded(&'static str, &'static str),
+}
+
+impl Source {
+    fn load(&self) -> Result<(Scenario, RunOptions)> {
+        match self {
+            Source::File(path) => {
+                let opts = RunOptions {
+                    scenario_path: Some(path.clone()),
+                    ..RunOptions::default()
+                };
+                Ok((Scenario::from_file(path)?, opts))
+            }
+            Source::Embedded(name, text) => {
+                let s = Scenario::from_toml_str_resolving(
+                    text,
+                    &format!("embedded {name}.toml"),
+                    |_| Ok(DRILL_HANDLE.to_string()),
+                )?;
+                Ok((s, RunOptions::default()))
+            }
         }
-        (None, Some((name, text))) => {
-            let s =
-                Scenario::from_toml_str_resolving(text, &format!("embedded {name}.toml"), |_| {
-                    Ok(DRILL_HANDLE.to_string())
-                })?;
-            Ok((s, RunOptions::default()))
-        }
-        (None, None) => anyhow::bail!("no scenario"),
     }
 }
 
@@ -133,10 +140,13 @@ pub fn compare(
     scenarios: &[PathBuf],
     mut progress: impl FnMut(usize, usize),
 ) -> Result<(GuidingComparison, Vec<Report>)> {
-    let list: Vec<(Option<PathBuf>, Option<(&str, &str)>)> = if scenarios.is_empty() {
-        DEFAULT_SCENARIOS.iter().map(|e| (None, Some(*e))).collect()
+    let list: Vec<Source> = if scenarios.is_empty() {
+        DEFAULT_SCENARIOS
+            .iter()
+            .map(|(n, t)| Source::Embedded(n, t))
+            .collect()
     } else {
-        scenarios.iter().map(|p| (Some(p.clone()), None)).collect()
+        scenarios.iter().map(|p| Source::File(p.clone())).collect()
     };
     let controllers = [
         GuidingController::TranslationalAdmittance,
@@ -145,8 +155,8 @@ pub fn compare(
     let total = list.len() * controllers.len();
     let mut rows = Vec::new();
     let mut reports = Vec::new();
-    for (k, (path, embedded)) in list.iter().enumerate() {
-        let (scenario, opts) = load(path, *embedded)?;
+    for (k, source) in list.iter().enumerate() {
+        let (scenario, opts) = source.load()?;
         if scenario.operator.is_none() {
             anyhow::bail!(
                 "scenario {} has no [operator]: nothing to guide",
@@ -154,7 +164,7 @@ pub fn compare(
             );
         }
         // the scenario's people, as `twin compare` replays them (a bystander)
-        let people = if path.is_some() {
+        let people = if matches!(source, Source::File(_)) {
             let (_, people, recordings) = resolve(&opts)?;
             people.into_iter().zip(recordings).collect::<Vec<_>>()
         } else {

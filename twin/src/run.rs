@@ -48,6 +48,8 @@ pub struct RunOptions {
     pub ros2: Option<u32>,
     /// The sensor's compensation from this `twin identify-payload` file.
     pub payload: Option<PathBuf>,
+    /// The admittance's mode in place of the scenario's.
+    pub admittance: Option<twin_world::AdmittanceMode>,
 }
 
 impl Default for RunOptions {
@@ -68,6 +70,7 @@ impl Default for RunOptions {
             foxglove: None,
             ros2: None,
             payload: None,
+            admittance: None,
         }
     }
 }
@@ -92,6 +95,15 @@ pub fn resolve(opts: &RunOptions) -> Result<(Scenario, Vec<PersonRun>, Vec<SuitR
     }
     if let Some(p) = &opts.payload {
         scenario.compensation = Some(load_payload(p)?);
+    }
+    if let Some(m) = opts.admittance {
+        match &mut scenario.ee_command {
+            twin_world::EeCommand::Admittance { mode, .. } => *mode = m,
+            _ => bail!(
+                "--admittance: scenario {} does not use admittance control",
+                scenario.name
+            ),
+        }
     }
     let mut people = people_of(opts, &mut scenario);
     if opts.scenario_path.is_none() && opts.people.is_none() {

@@ -214,7 +214,7 @@ pub fn identify(readings: &[StaticReading]) -> Result<Identified, IdentifyError>
     } else {
         f64::INFINITY
     };
-    if !(condition <= MAX_CONDITION) {
+    if condition.is_nan() || condition > MAX_CONDITION {
         return Err(IdentifyError::IllConditioned {
             condition,
             limit: MAX_CONDITION,
