@@ -319,15 +319,26 @@ impl HumanDistance {
                 if best.is_some_and(|b| lower_bound(rc, sphere) >= b.distance) {
                     continue;
                 }
-                for part in &self.parts[*from..*to] {
-                    if best.is_some_and(|b| lower_bound(rc, &part.capsule) >= b.distance) {
-                        continue;
-                    }
-                    self.offer(&mut best, rc, r.link(i), part);
-                }
+                self.offer_parts(&mut best, rc, r.link(i), &self.parts[*from..*to]);
             }
         }
         best
+    }
+
+    /// Offers every part of `parts` not culled by its bounding sphere against `best`.
+    fn offer_parts(
+        &self,
+        best: &mut Option<ClosestPair>,
+        rc: &WorldCapsule,
+        link: Link,
+        parts: &[BodyPart],
+    ) {
+        for part in parts {
+            if best.is_some_and(|b| lower_bound(rc, &part.capsule) >= b.distance) {
+                continue;
+            }
+            self.offer(best, rc, link, part);
+        }
     }
 
     /// Each held person's closest pair at `kin` (in the order they were added), over every
@@ -342,12 +353,7 @@ impl HumanDistance {
                 if best.is_some_and(|b| lower_bound(rc, sphere) >= b.distance) {
                     continue;
                 }
-                for part in &self.parts[*from..*to] {
-                    if best.is_some_and(|b| lower_bound(rc, &part.capsule) >= b.distance) {
-                        continue;
-                    }
-                    self.offer(&mut best, rc, r.link(i), part);
-                }
+                self.offer_parts(&mut best, rc, r.link(i), &self.parts[*from..*to]);
             }
             if let Some(b) = best {
                 out.push(b);

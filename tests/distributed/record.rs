@@ -321,20 +321,8 @@ fn replay_into_a_controller_in_lockstep_reproduces_the_recorded_commands_bit_for
 #[test]
 fn replay_step_of_a_run_with_a_person_reproduces_every_command_and_says_so() {
     let out = tmp("replay-person.mcap");
-    let status = Command::new(TWIN)
-        .args([
-            "run",
-            "--lockstep",
-            "--quiet",
-            "--cycles",
-            "4000",
-            "--record",
-        ])
-        .arg(&out)
-        .stdout(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
+    // the default run's scenario with its person
+    record_run("human-path-nsbm.toml", 4000, &out);
     let (keys, _) = by_key(&std::fs::read(&out).unwrap());
     let commands = keys["twin/robot/command"].len();
     assert!(keys.keys().any(|k| k.contains("human/capsules/")));
@@ -480,22 +468,7 @@ fn a_recorder_that_waits_for_room_loses_nothing_and_stops_when_asked() {
 #[test]
 fn a_guiding_run_records_the_operator_and_the_sensor() {
     let out = tmp("guiding.mcap");
-    let path = super::shipped("guide-triangle-xy");
-    let status = Command::new(TWIN)
-        .args([
-            "run",
-            &path,
-            "--lockstep",
-            "--quiet",
-            "--cycles",
-            "3000",
-            "--record",
-        ])
-        .arg(&out)
-        .stdout(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
+    record_run("guide-triangle-xy.toml", 3000, &out);
     let (keys, cut) = by_key(&std::fs::read(&out).unwrap());
     assert!(cut.is_none());
     let ops = &keys["twin/operator/wrench"];

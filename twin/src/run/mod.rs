@@ -3,23 +3,24 @@
 //! (`--isolated`), or as separate processes (`--split`).
 
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
-use controller::node::{ControllerArgs, NodeConfig, NodeStats};
-use human_tracker::cli::{ImportArgs, ReplayArgs};
+use controller::node::{NodeConfig, NodeStats};
 use human_tracker::node::{Clock, ReplayConfig};
 pub use human_tracker::Placement;
 use human_tracker::{load_recording, ImportOptions, SuitRecording};
-use twin_bus::{config_with, free_loopback_endpoint, open, ZenohArgs};
+use twin_bus::{config_with, free_loopback_endpoint, open};
 use twin_protocol::{Prefix, Stepping};
 pub use twin_sim::Setting;
 use twin_sim::{RunReport, SimNodeConfig};
 use twin_world::{Method, PersonSpec, Scenario, DEFAULT_RUN_PERSON, DEFAULT_RUN_SCENARIO};
 
-use crate::cli::SimArgs;
+mod split;
+mod summary;
+use split::split;
+pub use summary::{label, summary};
 
 /// A run's options.
 #[derive(Debug, Clone)]
@@ -76,7 +77,7 @@ impl Default for RunOptions {
 }
 
 /// The shipped person's suit recording, embedded for the default run (no file needed).
-pub const EMBEDDED_PERSON: &[u8] = include_bytes!("../../data/humans/test_mocapbank.suit.mcap");
+pub const EMBEDDED_PERSON: &[u8] = include_bytes!("../../../data/humans/test_mocapbank.suit.mcap");
 
 /// The file name a person of the embedded default scenario gets: it is read from
 /// [`EMBEDDED_PERSON`], not from disk.
@@ -477,238 +478,4 @@ fn in_process(
     let mut report = result?;
     report.invalid_samples += stats.invalid_samples;
     Ok(report)
-}
-
-/// Kills the child on drop, so no node outlives a failed run.
-struct ChildGuard(Child);
-
-impl Drop for ChildGuard {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn split(
-    opts: &RunOptions,
-    scenario: &Scenario,
-    people: &[PersonRun],
-    sim_cfg: &SimNodeConfig,
-) -> Result<RunReport> {
-    let exe = match &opts.exe {
-        Some(e) => e.clone(),
-        None => std::env::current_exe().context("finding the twin executable")?,
-    };
-    let ep = free_loopback_endpoint()?;
-    let dir = std::env::temp_dir().join(format!("twin-run-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    let report_path = dir.join("report.json");
-    let zenoh = |listen: Vec<String>, connect: Vec<String>| ZenohArgs {
-        listen,
-        connect,
-        prefix: opts.prefix.as_str().into(),
-        ..ZenohArgs::default()
-    };
-    let mut listen = vec![ep.clone()];
-    listen.extend(opts.listen.iter().cloned());
-    // the twin serves the run's scenario: the embedded default, people or a method given on
-    // the command line are not a file's, so it gets its own copy
-    let scenario_path = if opts.people.is_some()
-        || opts.method.is_some()
-        || opts.payload.is_some()
-        || opts.scenario_path.is_none()
-    {
-        let path = dir.join("scenario.toml");
-        std::fs::write(&path, scenario.to_toml())
-            .with_context(|| format!("writing {}", path.display()))?;
-        Some(path)
-    } else {
-        opts.scenario_path.clone()
-    };
-    let sim_args = SimArgs {
-        zenoh: zenoh(listen, vec![]),
-        scenario: scenario_path,
-        lockstep: opts.stepping == Stepping::Lockstep,
-        cycles: Some(sim_cfg.cycles),
-        wait_s: 60.0,
-        report: Some(report_path.clone()),
-        quiet: true,
-    };
-    // the controller runs the scenario the twin serves: no file of its own
-    let ctl_args = ControllerArgs {
-        zenoh: zenoh(vec![], vec![ep.clone()]),
-        scenario: None,
-        deadline_ms: 5.0,
-        allow_unbounded_gpm: true,
-        wait_s: 60.0,
-        // the twin serves the run's scenario, its compensation included
-        payload: None,
-    };
-    let mut sim = Command::new(&exe);
-    sim.arg("sim").args(sim_args.to_args());
-    let mut ctl = Command::new(&exe);
-    ctl.arg("controller").args(ctl_args.to_args());
-    let mut twin = ChildGuard(
-        sim.stdout(Stdio::null())
-            .spawn()
-            .with_context(|| format!("starting {} sim", exe.display()))?,
-    );
-    let _controller = ChildGuard(
-        ctl.stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .with_context(|| format!("starting {} controller", exe.display()))?,
-    );
-    let mut _trackers = Vec::new();
-    if scenario.operator.is_some() {
-        // the operator plays the scenario the twin serves
-        let args = human_tracker::operator::OperatorArgs {
-            zenoh: zenoh(vec![], vec![ep.clone()]),
-            scenario: None,
-            wait_s: 60.0,
-        };
-        let mut cmd = Command::new(&exe);
-        cmd.arg("operator").args(args.to_args());
-        _trackers.push(ChildGuard(
-            cmd.stdout(Stdio::null())
-                .stderr(Stdio::null())
-                .spawn()
-                .with_context(|| format!("starting {} operator", exe.display()))?,
-        ));
-    }
-    for p in people {
-        let cfg = tracker_cfg(p, opts);
-        let file = if p.file == std::path::Path::new(EMBEDDED_PERSON_FILE) {
-            let path = dir.join(format!("{}.suit.mcap", p.id));
-            std::fs::write(&path, EMBEDDED_PERSON)
-                .with_context(|| format!("writing {}", path.display()))?;
-            path
-        } else {
-            p.file.clone()
-        };
-        let args = ReplayArgs {
-            file,
-            zenoh: zenoh(vec![], vec![ep.clone()]),
-            import: ImportArgs::default(),
-            person: p.id.clone(),
-            at: Some(format!(
-                "{},{},{}",
-                p.placement.at[0], p.placement.at[1], p.placement.at[2]
-            )),
-            yaw_deg: Some(p.placement.yaw_deg),
-            lockstep: cfg.clock == Clock::Twin,
-            fuse: false,
-            looped: cfg.looped,
-            max_frames: None,
-            leave_s: p.leave_s,
-            wait_s: 0.0,
-        };
-        let mut cmd = Command::new(&exe);
-        cmd.args(["human-tracker", "replay"]).args(args.to_args());
-        _trackers.push(ChildGuard(
-            cmd.stdout(Stdio::null())
-                .stderr(Stdio::null())
-                .spawn()
-                .with_context(|| {
-                    format!("starting {} human-tracker for `{}`", exe.display(), p.id)
-                })?,
-        ));
-    }
-    let status = twin.0.wait()?;
-    if !status.success() {
-        bail!("the twin process failed ({status})");
-    }
-    let text = std::fs::read_to_string(&report_path)
-        .with_context(|| format!("reading the twin's report {}", report_path.display()))?;
-    let mut report: RunReport = serde_json::from_str(&text)?;
-    report.setting = Setting::Split;
-    let _ = std::fs::remove_dir_all(&dir);
-    Ok(report)
-}
-
-/// A few lines for a person.
-pub fn summary(r: &RunReport) -> String {
-    let rep = &r.report;
-    let errors = if r.robot_errors.is_empty() {
-        "none".to_string()
-    } else {
-        r.robot_errors
-            .iter()
-            .map(|e| format!("{} at {:.3} s", e.error.name(), e.t))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    // the distance line says what it measures: to the obstacle plane (the cost's point and
-    // the arm's capsules); with people the human line below has the robot-human distance
-    let distance = match (&rep.human, rep.min_capsule_distance_m) {
-        (Some(_), _) => String::new(),
-        (None, Some(c)) => format!(
-            "min distance to the plane {:.4} m (the cost's point), {c:.4} m (the arm's capsules), ",
-            rep.min_distance_m
-        ),
-        (None, None) if rep.min_distance_m.is_finite() => {
-            format!("min clearance {:.4} (the cost's), ", rep.min_distance_m)
-        }
-        (None, None) => String::new(),
-    };
-    format!(
-        "{} ({}, {} {}): {} cycles, {:.3} s in {:.3} s ({:.0}x real time)\n\
-         {distance}null space active {:.0} %\n\
-         robot errors: {errors}; missed cycles {}\n\
-         loop latency p50 {:.0} us, p99 {:.0} us, max {:.0} us; controller p99 {:.1} us{}",
-        rep.scenario,
-        label(&rep.method),
-        label(&r.setting),
-        label(&r.stepping),
-        rep.cycles,
-        rep.duration_s,
-        r.wall_time_s,
-        rep.duration_s / r.wall_time_s.max(1e-9),
-        100.0 * rep.null_space_active_fraction,
-        r.missed_cycles,
-        r.loop_latency_us.p50,
-        r.loop_latency_us.p99,
-        r.loop_latency_us.max,
-        rep.cycle_time_us.p99,
-        match &rep.human {
-            Some(h) => format!(
-                "\nhuman: {} people, {} body frames reached the controller at {:.1} Hz, \
-                 oldest {:.0} ms; closest {:.4} m ({} - {}) at {:.2} s\n\
-                 below 0.15 m {:.2} s, below S_p while moving towards them {:.3} s, \
-                 someone stale {:.2} s{}",
-                h.people,
-                h.frames,
-                h.rate_hz,
-                1e3 * h.max_age_s,
-                h.min_distance_m,
-                h.closest_link,
-                h.closest_segment,
-                h.min_distance_at_s,
-                h.time_below_0_15_m_s,
-                h.time_below_sp_moving_s,
-                h.time_stale_s,
-                if h.over_capacity > 0 {
-                    format!(
-                        "\n{} people past the controller's capacity ({} held at most): \
-                         protective stop for {:.2} s",
-                        h.over_capacity,
-                        controller::MAX_PEOPLE,
-                        h.time_over_capacity_s
-                    )
-                } else {
-                    String::new()
-                },
-            ),
-            None => String::new(),
-        },
-    )
-}
-
-/// The snake-case name an enum has in reports (`real_time`, `nsbm`, ...).
-pub fn label(v: &impl serde::Serialize) -> String {
-    match serde_json::to_value(v) {
-        Ok(serde_json::Value::String(s)) => s,
-        Ok(other) => other.to_string(),
-        Err(_) => "?".into(),
-    }
 }
