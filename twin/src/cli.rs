@@ -209,6 +209,20 @@ pub struct SimArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Also be a robot libfranka connects to (FCI, robot server versions 5 and 10): listen on
+    /// HOST (port 1337, or HOST:PORT). With it the twin runs until Ctrl-C unless --cycles.
+    #[arg(long, value_name = "HOST", value_parser = parse_fci_address)]
+    pub fci: Option<std::net::SocketAddr>,
+}
+
+/// `HOST` (libfranka's port 1337) or `HOST:PORT`.
+pub fn parse_fci_address(s: &str) -> Result<std::net::SocketAddr, String> {
+    if let Ok(a) = s.parse::<std::net::SocketAddr>() {
+        return Ok(a);
+    }
+    s.parse::<std::net::IpAddr>()
+        .map(|ip| std::net::SocketAddr::new(ip, franka_fci::COMMAND_PORT))
+        .map_err(|_| format!("{s:?} is neither an IP address nor IP:PORT"))
 }
 
 impl SimArgs {
@@ -230,6 +244,9 @@ impl SimArgs {
         }
         if self.quiet {
             a.push("--quiet".into());
+        }
+        if let Some(f) = self.fci {
+            a.extend(["--fci".into(), f.to_string().into()]);
         }
         a
     }
@@ -273,6 +290,7 @@ mod tests {
             wait_s: 12.5,
             report: Some("/tmp/r.json".into()),
             quiet: true,
+            fci: Some("127.0.0.7:1337".parse().unwrap()),
         };
         let argv = std::iter::once(OsString::from("sim")).chain(sim.to_args());
         assert_eq!(Sim::parse_from(argv).args, sim);
@@ -287,6 +305,7 @@ mod tests {
             wait_s: 60.0,
             report: None,
             quiet: false,
+            fci: None,
         };
         assert_eq!(Sim::parse_from(["sim"]).args, bare);
 

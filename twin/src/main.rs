@@ -431,6 +431,15 @@ fn sim(args: &SimArgs) -> Result<()> {
         Stepping::RealTime
     };
     let mut cfg = SimNodeConfig::new(sc, args.zenoh.prefix()?, stepping);
+    cfg.fci = args.fci;
+    if args.fci.is_some() {
+        // a robot libfranka drives runs until stopped
+        cfg.cycles = 0;
+        eprintln!(
+            "twin fci: a robot for libfranka at {} (robot server versions 5 and 10); Ctrl-C to stop",
+            args.fci.map(|a| a.ip().to_string()).unwrap_or_default()
+        );
+    }
     if let Some(c) = args.cycles {
         cfg.cycles = c;
     }

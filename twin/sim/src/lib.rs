@@ -3,6 +3,7 @@
 //! world and report of each cycle) and its zenoh node ([`node`], a thin shell). It depends on
 //! the world, the model and the bus, never on the controller.
 
+pub mod fci;
 pub mod node;
 pub mod robot;
 pub mod twin;

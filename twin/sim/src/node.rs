@@ -24,6 +24,8 @@ use twin_protocol::{
 };
 use twin_world::{push_window, Percentiles, Report, Scenario, ScenarioError};
 
+use crate::fci::{FciServer, FciStats};
+use crate::robot::TickEvent;
 use crate::twin::{RobotErrorEvent, Twin};
 
 /// Why the twin could not run.
@@ -35,6 +37,11 @@ pub enum SimError {
     Scenario(#[from] ScenarioError),
     #[error("no controller took control within {0:?} (is one running and connected to this twin's endpoint and prefix?)")]
     NoController(Duration),
+    #[error("the FCI server could not listen on {address}: {source} (libfranka's port 1337 on that address must be free; any 127.x.y.z is a loopback address)")]
+    Fci {
+        address: std::net::SocketAddr,
+        source: std::io::Error,
+    },
 }
 
 /// What the twin node needs besides its session.
@@ -49,8 +56,11 @@ pub struct SimNodeConfig {
     /// Lockstep: how long a cycle waits for its command before it counts as missed (default
     /// 2 s; after a missed cycle at most [`LOCKSTEP_AFTER_MISS`]).
     pub lockstep_timeout: Duration,
-    /// How long to wait for a controller to take control.
+    /// How long to wait for a controller to take control (not with an FCI server, which
+    /// waits for its clients as a robot does).
     pub start_timeout: Duration,
+    /// Serve libfranka's FCI on this address (port 1337 for libfranka clients).
+    pub fci: Option<std::net::SocketAddr>,
 }
 
 impl SimNodeConfig {
@@ -63,6 +73,7 @@ impl SimNodeConfig {
             cycles,
             lockstep_timeout: Duration::from_secs(2),
             start_timeout: Duration::from_secs(30),
+            fci: None,
         }
     }
 }
@@ -111,6 +122,9 @@ pub struct RunReport {
     pub final_q: [f64; 7],
     pub final_dq: [f64; 7],
     pub final_mode: RobotMode,
+    /// What the FCI server saw, when the twin served one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fci: Option<FciStats>,
 }
 
 /// Lockstep: the wait for a command after a cycle that got none (the controller is likely
@@ -420,6 +434,12 @@ pub fn run(
     let endless = cfg.cycles == 0;
     let twin = Twin::new(&cfg.scenario, true, (!endless).then_some(cfg.cycles))?;
     let mut shell = Shell::open(session, cfg, twin)?;
+    let mut fci = match cfg.fci {
+        Some(address) => {
+            Some(FciServer::bind_to(address).map_err(|source| SimError::Fci { address, source })?)
+        }
+        None => None,
+    };
     let mut clock = Clock::new();
     let mut transport = Vec::with_capacity(cfg.cycles.clamp(1, 1 << 20));
     let waiting_since = Instant::now();
@@ -427,7 +447,19 @@ pub fn run(
     let (mut seq, mut last_command_seq) = (0u64, 0u64);
     let mut missed_last = false;
     loop {
+        if let Some(f) = &mut fci {
+            // a zenoh controller that has the moving robot keeps it
+            let owner = lock(&shell.inbox.0).owner.is_some();
+            let mut t = lock(&shell.twin);
+            let zenoh_driven = owner && t.robot().mode() == RobotMode::Move && !f.motion_active();
+            f.begin_cycle(&mut t, zenoh_driven);
+        }
         let (state, published) = shell.publish(seq, cfg.stepping, last_command_seq)?;
+        // libfranka's message ids start at 1 and increase by one a cycle
+        let message_id = seq + 1;
+        if let Some(f) = &mut fci {
+            f.send_state(&lock(&shell.twin), message_id);
+        }
         let (started, cycles) = {
             let t = lock(&shell.twin);
             (t.started(), t.cycles())
@@ -435,23 +467,57 @@ pub fn run(
         if stop.load(Ordering::Relaxed) || (started && !endless && cycles >= cfg.cycles) {
             break;
         }
-        let arrival = match cfg.stepping {
+        let fci_motion = fci.as_ref().is_some_and(|f| f.motion_active());
+        // with an FCI server, a robot nobody drives idles at the cycle rate in lockstep too
+        let fci_idle = fci.is_some() && !fci_motion && {
+            let t = lock(&shell.twin);
+            t.robot().mode() != RobotMode::Move || t.robot().stopping()
+        };
+        let mut fci_command = None;
+        let arrival = match (cfg.stepping, fci.as_mut()) {
+            (stepping, Some(f)) if fci_motion => {
+                fci_command = match stepping {
+                    Stepping::Lockstep => {
+                        let timeout = if missed_last {
+                            cfg.lockstep_timeout.min(LOCKSTEP_AFTER_MISS)
+                        } else {
+                            cfg.lockstep_timeout
+                        };
+                        f.await_command(message_id, timeout)
+                    }
+                    Stepping::RealTime => {
+                        clock.wait(published);
+                        f.take_command(message_id)
+                    }
+                };
+                let zenoh = lock(&shell.inbox.0).arrival(seq);
+                if zenoh.command.is_some() {
+                    f.refused_zenoh_command();
+                }
+                Arrival {
+                    command: None,
+                    diagnostics: None,
+                    latency: None,
+                    operator: zenoh.operator,
+                }
+            }
             // in reflex no controller commands: nothing to wait for
-            Stepping::Lockstep if state.mode == RobotMode::Reflex => {
+            (Stepping::Lockstep, _) if state.mode == RobotMode::Reflex => {
                 lock(&shell.inbox.0).arrival(seq)
             }
-            Stepping::Lockstep => {
+            (Stepping::Lockstep, _) => {
                 // a controller that answered the last state gets the whole wait (it may be
                 // waiting for a person's frame, or descheduled); one that missed it is likely
                 // gone, and the robot extrapolates to its reflex without a long wait a cycle
                 let timeout = match (started, missed_last) {
+                    _ if fci_idle => Duration::from_millis(1),
                     (false, _) => Duration::from_millis(20),
                     (true, false) => cfg.lockstep_timeout,
                     (true, true) => cfg.lockstep_timeout.min(LOCKSTEP_AFTER_MISS),
                 };
                 shell.await_command(seq, timeout)
             }
-            Stepping::RealTime => {
+            (Stepping::RealTime, _) => {
                 clock.wait(published);
                 lock(&shell.inbox.0).arrival(seq)
             }
@@ -462,12 +528,19 @@ pub fn run(
         if let Some(c) = &arrival.command {
             last_command_seq = c.seq;
         }
-        missed_last = started && arrival.command.is_none();
-        if state.mode == RobotMode::Idle {
+        if let Some(c) = &fci_command {
+            last_command_seq = c.message_id;
+        }
+        missed_last = started
+            && if fci_motion {
+                fci_command.is_none()
+            } else {
+                arrival.command.is_none()
+            };
+        if state.mode == RobotMode::Idle && !fci_motion {
             // whoever commands an idle robot takes it over
             lock(&shell.inbox.0).owner = arrival.command.map(|c| c.controller_id);
         }
-        let dq = arrival.command.map(|c| Vector7::from(c.dq));
         let cycle_us = arrival.diagnostics.map_or(0.0, |d| d.solve_time_us);
         // lockstep: the operator's answer to this state; real time: their newest
         let operator = arrival
@@ -475,11 +548,18 @@ pub fn run(
             .filter(|o| cfg.stepping == Stepping::RealTime || o.seq == seq);
         let (started, cycles) = {
             let mut t = lock(&shell.twin);
+            let dq = match (&fci, &fci_command) {
+                (Some(f), Some(c)) => f.joint_command(c, &t),
+                _ => arrival.command.map(|c| Vector7::from(c.dq)),
+            };
             t.set_operator(operator.as_ref());
-            t.step(dq.as_ref(), arrival.diagnostics.as_ref(), cycle_us);
+            let event: TickEvent = t.step(dq.as_ref(), arrival.diagnostics.as_ref(), cycle_us);
+            if let Some(f) = &mut fci {
+                f.after_cycle(&mut t, event, fci_command.as_ref());
+            }
             (t.started(), t.cycles())
         };
-        if !started && waiting_since.elapsed() > cfg.start_timeout {
+        if !started && fci.is_none() && waiting_since.elapsed() > cfg.start_timeout {
             return Err(SimError::NoController(cfg.start_timeout));
         }
         if started && started_at.is_none() {
@@ -492,7 +572,10 @@ pub fn run(
     }
     let wall_time_s = started_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
     let clock = (clock.overruns, wall_time_s);
-    finish(shell, cfg.stepping, setting, clock, transport, progress)
+    let fci = fci.map(|f| f.stats());
+    let mut report = finish(shell, cfg.stepping, setting, clock, transport, progress)?;
+    report.fci = fci;
+    Ok(report)
 }
 
 fn finish(
@@ -528,6 +611,7 @@ fn finish(
         final_q: outcome.final_state.q.into(),
         final_dq: outcome.final_state.dq.into(),
         final_mode: outcome.final_mode,
+        fci: None,
     })
 }
 

@@ -74,6 +74,17 @@ pub struct SimRobot {
     mode: RobotMode,
     error: FrankaError,
     missed: u32,
+    /// Braking to a stop asked for without an error (an FCI `StopMove`): idle once at rest.
+    stopping: bool,
+}
+
+/// Why a motion could not end as asked.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum FinishError {
+    #[error("the robot is not moving")]
+    NotMoving,
+    #[error("the motion ended at a velocity no single bounded step brings to rest ({0:?})")]
+    StillMoving(Bound),
 }
 
 /// libfranka's error for a broken bound.
@@ -96,6 +107,7 @@ impl SimRobot {
             mode: RobotMode::Idle,
             error: FrankaError::None,
             missed: 0,
+            stopping: false,
         }
     }
 
@@ -129,6 +141,14 @@ impl SimRobot {
 
     /// One cycle with the command that arrived for it, if any.
     pub fn tick(&mut self, command: Option<&Vector7>) -> TickEvent {
+        if self.stopping {
+            self.brake();
+            if self.at_rest() {
+                self.stopping = false;
+                self.mode = RobotMode::Idle;
+            }
+            return TickEvent::Stopping;
+        }
         match self.mode {
             RobotMode::Reflex => {
                 self.brake();
@@ -166,6 +186,42 @@ impl SimRobot {
                 }
             }
         }
+    }
+
+    /// Ends the motion with a command to rest, when one bounded step can bring the robot
+    /// there (as libfranka's last command of a motion must): the robot is then idle.
+    pub fn finish(&mut self) -> Result<(), FinishError> {
+        if self.mode != RobotMode::Move || self.stopping {
+            return Err(FinishError::NotMoving);
+        }
+        match self.check.check(&self.state, &Vector7::zeros()) {
+            Ok(next) => {
+                self.state = MotionState::at_rest(next.q);
+                self.mode = RobotMode::Idle;
+                self.missed = 0;
+                Ok(())
+            }
+            Err(v) => Err(FinishError::StillMoving(v.bound)),
+        }
+    }
+
+    /// Brakes along the jerk-limited stop and goes idle at rest, with no error (a stop the
+    /// client asked for).
+    pub fn stop(&mut self) {
+        if self.mode == RobotMode::Move {
+            self.stopping = true;
+        }
+    }
+
+    /// Whether the robot is braking to a stop it was asked for.
+    pub fn stopping(&self) -> bool {
+        self.stopping
+    }
+
+    /// Goes to reflex with `error` (a fault found outside the command check), braking.
+    pub fn abort(&mut self, error: FrankaError) -> TickEvent {
+        self.stopping = false;
+        self.raise(error)
     }
 
     fn raise(&mut self, error: FrankaError) -> TickEvent {

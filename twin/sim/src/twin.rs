@@ -12,7 +12,7 @@ use twin_world::{
     CycleRecord, ForceSensor, Report, ReportBuilder, Scenario, ScenarioError, ToolSpec, WorldFrame,
 };
 
-use crate::robot::{RecoverError, SimConfig, SimRobot, TickEvent};
+use crate::robot::{FinishError, RecoverError, SimConfig, SimRobot, TickEvent};
 
 /// A reflex the robot raised.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -249,6 +249,49 @@ impl Twin {
     /// Clears a reflex once the robot stands still (libfranka's `automaticErrorRecovery`).
     pub fn recover(&mut self) -> Result<FrankaError, RecoverError> {
         self.robot.recover()
+    }
+
+    /// Ends the current motion at rest (see [`SimRobot::finish`]).
+    pub fn finish_motion(&mut self) -> Result<(), FinishError> {
+        self.robot.finish()
+    }
+
+    /// Brakes to rest without an error, then idles (see [`SimRobot::stop`]).
+    pub fn stop_motion(&mut self) {
+        self.robot.stop()
+    }
+
+    /// Puts the robot in reflex with `error`, recorded as the reflexes it raised are.
+    pub fn abort(&mut self, error: FrankaError) {
+        if self.robot.mode() == RobotMode::Reflex {
+            return;
+        }
+        self.robot.abort(error);
+        self.robot_errors.push(RobotErrorEvent {
+            t: self.world.time_s,
+            error,
+        });
+    }
+
+    /// The wrench the world exerts on the arm (base frame; the torque about `point`, base
+    /// frame): the operator's hands at the grip and the scenario's applied wrench at the
+    /// flange. What a robot's external-wrench estimate would show, without its noise.
+    pub fn external_wrench(&self, point: &nalgebra::Vector3<f64>) -> Vector6 {
+        let flange = self.kin.frame(Link::Flange);
+        let r = flange.rotation;
+        let grip = match &self.sensor {
+            Some(s) => flange * nalgebra::Point3::from(s.grip()),
+            None => nalgebra::Point3::from(flange.translation.vector),
+        };
+        let f_hand = self.hand.fixed_rows::<3>(0).into_owned();
+        let mut tau = self.hand.fixed_rows::<3>(3) + (grip.coords - point).cross(&f_hand);
+        let mut f = f_hand;
+        if let Some(applied) = self.scenario.wrench_at(self.world.time_s) {
+            let fa = r * applied.fixed_rows::<3>(0);
+            f += fa;
+            tau += r * applied.fixed_rows::<3>(3) + (flange.translation.vector - point).cross(&fa);
+        }
+        Vector6::new(f[0], f[1], f[2], tau[0], tau[1], tau[2])
     }
 
     /// The report and what the robot went through; the twin goes on with an empty report

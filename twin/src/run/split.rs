@@ -69,6 +69,7 @@ pub(super) fn split(
         wait_s: 60.0,
         report: Some(report_path.clone()),
         quiet: true,
+        fci: sim_cfg.fci,
     };
     // the controller runs the scenario the twin serves: no file of its own
     let ctl_args = ControllerArgs {

@@ -294,6 +294,11 @@ impl ForceSensor {
         }
     }
 
+    /// Where the operator's hands hold the handle, in the flange frame.
+    pub fn grip(&self) -> Vector3<f64> {
+        self.grip
+    }
+
     /// The sensor's origin in the flange frame.
     pub fn offset(&self) -> Vector3<f64> {
         self.offset
