@@ -8,6 +8,7 @@
 
 mod examples;
 mod faults;
+mod fci;
 mod foxglove;
 mod human;
 mod lifecycle;

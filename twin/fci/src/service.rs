@@ -134,7 +134,7 @@ impl Command {
             .ok_or(DecodeError::UnknownCommand { version, code })
     }
 
-    /// libfranka's name of the command (its messages say "<name> command rejected").
+    /// libfranka's name of the command (its messages say "`NAME` command rejected").
     pub fn name(self) -> &'static str {
         match self {
             C::Connect => "Connect",
@@ -196,7 +196,9 @@ pub struct MoveRequest {
     pub maximum_velocity: [f64; 7],
 }
 
-/// A request, decoded.
+/// A request, decoded (a few per connection, never on the 1 kHz path: the collision
+/// thresholds' 416 bytes stay inline).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Request {
     Connect {

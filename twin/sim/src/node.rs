@@ -478,12 +478,18 @@ pub fn run(
             (stepping, Some(f)) if fci_motion => {
                 fci_command = match stepping {
                     Stepping::Lockstep => {
-                        let timeout = if missed_last {
+                        // until the motion's first command the client may still be reading
+                        // older states: the cycle goes on at the clock's pace and takes the
+                        // first command that comes; from then on each state waits for its own
+                        let first = !f.motion_commanded();
+                        let timeout = if first {
+                            Duration::from_millis(1)
+                        } else if missed_last {
                             cfg.lockstep_timeout.min(LOCKSTEP_AFTER_MISS)
                         } else {
                             cfg.lockstep_timeout
                         };
-                        f.await_command(message_id, timeout)
+                        f.await_command(message_id, timeout, first)
                     }
                     Stepping::RealTime => {
                         clock.wait(published);

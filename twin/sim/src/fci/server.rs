@@ -58,6 +58,8 @@ struct Inbox {
     generation: u64,
     requests: VecDeque<(u64, u32, Request)>,
     command: Option<(u64, RobotCommand)>,
+    /// The id of the newest command applied.
+    applied: u64,
     refused: u64,
     invalid: u64,
     notes: Vec<String>,
@@ -138,6 +140,14 @@ impl FciServer {
         self.address
     }
 
+    /// Whether the running FCI motion has had a command yet.
+    pub fn motion_commanded(&self) -> bool {
+        self.session
+            .as_ref()
+            .and_then(|(_, s, _, _)| s.motion())
+            .is_some_and(|m| m.commands > 0)
+    }
+
     /// Whether an FCI motion has the robot.
     pub fn motion_active(&self) -> bool {
         self.session
@@ -195,7 +205,8 @@ impl FciServer {
         let mut out = Vec::new();
         if let Some((_, session, _, _)) = &mut self.session {
             for (_, id, request) in requests.iter().filter(|(g, ..)| *g == gen) {
-                if let Handled::Reply(b) = session.handle(*id, request, twin, zenoh_driven, &mut notes)
+                if let Handled::Reply(b) =
+                    session.handle(*id, request, twin, zenoh_driven, &mut notes)
                 {
                     out.extend_from_slice(&b);
                 }
@@ -246,15 +257,25 @@ impl FciServer {
     }
 
     /// Lockstep: waits up to `timeout` for the command answering state `message_id` (or for
-    /// a request, which the next cycle answers, or the client leaving).
-    pub fn await_command(&self, message_id: u64, timeout: Duration) -> Option<RobotCommand> {
+    /// a request, which the next cycle answers, or the client leaving). `any_new`: a command
+    /// answering an earlier state will do (a motion's first, before the client has caught up
+    /// with the states).
+    pub fn await_command(
+        &self,
+        message_id: u64,
+        timeout: Duration,
+        any_new: bool,
+    ) -> Option<RobotCommand> {
         let gen = self.session.as_ref()?.0;
         let (m, cv) = &*self.shared;
         let deadline = Instant::now() + timeout;
         let mut g = lock(m);
         loop {
             if let Some((cg, c)) = g.command {
-                if cg == gen && c.message_id == message_id {
+                let fresh = c.message_id == message_id
+                    || (any_new && c.message_id > g.applied && c.message_id < message_id);
+                if cg == gen && fresh {
+                    g.applied = c.message_id;
                     return Some(c);
                 }
             }
@@ -273,10 +294,13 @@ impl FciServer {
     /// Real time: the command answering state `message_id`, if it came in time.
     pub fn take_command(&self, message_id: u64) -> Option<RobotCommand> {
         let gen = self.session.as_ref()?.0;
-        let g = lock(&self.shared.0);
-        g.command
+        let mut g = lock(&self.shared.0);
+        let c = g
+            .command
             .filter(|(cg, c)| *cg == gen && c.message_id == message_id)
-            .map(|(_, c)| c)
+            .map(|(_, c)| c)?;
+        g.applied = c.message_id;
+        Some(c)
     }
 
     /// The joint velocities the motion's command asks of the twin.
@@ -401,7 +425,8 @@ fn serve_client(
         return Ok(());
     };
     // Connect has the same layout in every version
-    let Ok(Request::Connect { version, udp_port }) = Request::decode(Version::V5, &header, &payload)
+    let Ok(Request::Connect { version, udp_port }) =
+        Request::decode(Version::V5, &header, &payload)
     else {
         return Err(ClientError::NotConnect);
     };
@@ -448,7 +473,11 @@ fn serve_client(
         generation
     };
     // the answer, then states stream from the next cycle on
-    stream.write_all(&connect_response(header.command_id, Status::Success, version))?;
+    stream.write_all(&connect_response(
+        header.command_id,
+        Status::Success,
+        version,
+    ))?;
     cv.notify_all();
     let result = (|| -> Result<(), ClientError> {
         while !stop.load(Ordering::Relaxed) {
@@ -457,13 +486,17 @@ fn serve_client(
             };
             let request = Request::decode(v, &header, &payload)?;
             let mut g = lock(m);
-            g.requests.push_back((generation, header.command_id, request));
+            g.requests
+                .push_back((generation, header.command_id, request));
             cv.notify_all();
         }
         Ok(())
     })();
     let mut g = lock(m);
-    if g.client.as_ref().is_some_and(|c| c.generation == generation) {
+    if g.client
+        .as_ref()
+        .is_some_and(|c| c.generation == generation)
+    {
         g.client = None;
     }
     if result.is_err() {
@@ -491,7 +524,10 @@ fn receive_loop(udp: UdpSocket, shared: Shared, stop: Arc<AtomicBool>) {
         };
         match RobotCommand::decode(version, &buf[..n]) {
             // the newest command stands; an older one arriving late does not replace it
-            Ok(c) if g.command.is_none_or(|(g0, old)| g0 != gen || c.message_id >= old.message_id) => {
+            Ok(c)
+                if g.command
+                    .is_none_or(|(g0, old)| g0 != gen || c.message_id >= old.message_id) =>
+            {
                 g.command = Some((gen, c));
                 cv.notify_all();
             }

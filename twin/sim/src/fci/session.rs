@@ -396,7 +396,10 @@ impl FciSession {
             a.set_column(col, &j.column(*joint));
         }
         let b = v - j.column(2) * dq3;
-        let x = a.lu().solve(&b).unwrap_or_else(|| Vector6::repeat(f64::NAN));
+        let x = a
+            .lu()
+            .solve(&b)
+            .unwrap_or_else(|| Vector6::repeat(f64::NAN));
         Vector7::from([x[0], x[1], dq3, x[2], x[3], x[4], x[5]])
     }
 
@@ -422,9 +425,13 @@ impl FciSession {
     ) -> Option<Vec<u8>> {
         let motion = self.motion.as_mut()?;
         let got = c.is_some();
-        self.window[self.window_next] = got;
-        self.window_next = (self.window_next + 1) % SUCCESS_WINDOW;
-        self.window_len = (self.window_len + 1).min(SUCCESS_WINDOW);
+        // the rate counts from the motion's first command (the client starts when it has
+        // seen the motion in a state)
+        if got || motion.commands > 0 {
+            self.window[self.window_next] = got;
+            self.window_next = (self.window_next + 1) % SUCCESS_WINDOW;
+            self.window_len = (self.window_len + 1).min(SUCCESS_WINDOW);
+        }
         if got {
             motion.commands += 1;
             self.commands += 1;
@@ -488,11 +495,16 @@ impl FciSession {
             (TwinMode::Idle, None) => RobotMode::Idle,
         };
         let errors = match mode {
-            TwinMode::Reflex => ErrorSet::default().with(error_name(twin.robot().error(), generator)),
+            TwinMode::Reflex => {
+                ErrorSet::default().with(error_name(twin.robot().error(), generator))
+            }
             _ => ErrorSet::default(),
         };
         let elbow = [s.q[2], s.q[3].signum()];
-        let hits = self.window[..self.window_len].iter().filter(|h| **h).count();
+        let hits = self.window[..self.window_len]
+            .iter()
+            .filter(|h| **h)
+            .count();
         let success = if self.window_len == 0 {
             1.0
         } else {

@@ -1,0 +1,296 @@
+//! The twin as the robot of unchanged libfranka programs: the official builds from PyPI
+//! (pylibfranka 0.21.3, robot server version 10; panda-python 1.1.1, which bundles libfranka
+//! 0.9.2, version 5) connect to `twin sim --fci`, read its state, run joint velocity and joint
+//! position motions, meet its reflexes by name, recover, read the client-side model and are
+//! refused the torque interface, while the same motion is seen over zenoh. No mock on either
+//! side: the client is `tests/python/fci_client.py`, written as a user writes one.
+
+use super::*;
+use std::sync::{Arc, Mutex};
+use twin_model::{Link, Panda};
+
+/// A loopback address whose port 1337 is free (libfranka always connects to 1337; every
+/// 127.x.y.z is loopback on Linux).
+fn free_fci_host() -> String {
+    let pid = std::process::id();
+    for k in 0..4096u32 {
+        let n = pid.wrapping_mul(31).wrapping_add(k * 7919) % (200 * 250);
+        let host = format!(
+            "127.{}.{}.{}",
+            10 + (n / 250) % 200,
+            n % 250 + 1,
+            2 + k % 250
+        );
+        if std::net::TcpListener::bind((host.as_str(), 1337)).is_ok() {
+            return host;
+        }
+    }
+    panic!("no loopback address with a free port 1337");
+}
+
+fn client_script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/fci_client.py")
+}
+
+/// Runs the client program against `host`; its JSON line, or a failure with its output.
+fn run_client(python: &str, host: &str, lib: &str, case: &str) -> serde_json::Value {
+    let out = Command::new(python)
+        .arg(client_script())
+        .args([host, lib, case])
+        .output()
+        .unwrap();
+    let stdout = succeeded(&out);
+    serde_json::from_str(stdout.lines().last().unwrap_or_default())
+        .unwrap_or_else(|e| panic!("{e}: {stdout}"))
+}
+
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+fn assert_close(what: &str, a: &[f64], b: &[f64], tol: f64) {
+    assert_eq!(a.len(), b.len(), "{what}");
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!(
+            (x - y).abs() <= tol,
+            "{what}[{i}]: {x} vs {y} (tolerance {tol})"
+        );
+    }
+}
+
+fn interrupt(p: &mut Proc) {
+    // SAFETY: kill(2) on our own child's pid, which has not been reaped yet.
+    assert_eq!(unsafe { libc::kill(p.0.id() as i32, libc::SIGINT) }, 0);
+    assert!(wait(p, Duration::from_secs(30)).success());
+}
+
+/// What zenoh showed of the arm meanwhile: states in motion and the last joint positions.
+#[derive(Default)]
+struct Seen {
+    moving: u64,
+    last_q: Option<[f64; 7]>,
+}
+
+fn drives_the_twin(lib: &str) {
+    let Some(python) = python_or_skip("pylibfranka and panda-python") else {
+        return;
+    };
+    let host = free_fci_host();
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp(&format!("fci-{lib}.json"));
+    let mut sim = spawn(&[
+        "sim",
+        "--fci",
+        &host,
+        "--lockstep",
+        "--quiet",
+        "--listen",
+        &ep,
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let session = open(config_with(&[], std::slice::from_ref(&ep)).unwrap()).unwrap();
+    let seen = Arc::new(Mutex::new(Seen::default()));
+    let s2 = seen.clone();
+    let _sub = twin_bus::on_message(
+        &session,
+        &Prefix::default(),
+        &topics::ROBOT_STATE,
+        move |m, _| {
+            if let Ok(s) = m {
+                let mut g = s2.lock().unwrap();
+                if s.mode == RobotMode::Move {
+                    g.moving += 1;
+                }
+                g.last_q = Some(s.q);
+            }
+        },
+    )
+    .unwrap();
+    // the twin listens once it streams over zenoh
+    let until = Instant::now() + Duration::from_secs(60);
+    while seen.lock().unwrap().last_q.is_none() {
+        assert!(Instant::now() < until, "the twin did not start");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let start = seen.lock().unwrap().last_q.unwrap();
+    let r = run_client(&python, &host, lib, "all");
+    // version 10 sends the state in single precision
+    let tol = if lib == "pylibfranka" { 1e-6 } else { 1e-9 };
+
+    assert_eq!(r["state"]["robot_mode"], "Idle");
+    assert_close("start", &floats(&r["state"]["q"]), &start, tol);
+
+    let v = &r["velocity"];
+    assert!(v["commands"].as_u64().unwrap() >= 1000);
+    assert_close(
+        "joint velocity motion",
+        &floats(&v["end"]["q"]),
+        &floats(&v["integrated"]),
+        tol,
+    );
+    assert!(
+        (floats(&v["end"]["q"])[3] - start[3] - 0.15).abs() < 1e-5,
+        "it moved"
+    );
+    assert_eq!(v["end"]["robot_mode"], "Idle");
+    assert_eq!(v["end"]["success_rate"], 1.0, "lockstep loses no command");
+
+    let p = &r["position"];
+    assert_close(
+        "joint position motion",
+        &floats(&p["end"]["q"]),
+        &floats(&p["last_command"]),
+        tol,
+    );
+
+    let name = "joint_motion_generator_velocity_discontinuity";
+    let step = r["step"]["message"].as_str().unwrap();
+    assert!(
+        step.contains(&format!("motion aborted by reflex! [\"{name}\"]")),
+        "{step}"
+    );
+    if lib == "pylibfranka" {
+        assert_eq!(r["step"]["type"], "ControlException");
+    }
+    assert_eq!(r["after_step"]["robot_mode"], "Reflex");
+    assert_eq!(r["after_step"]["current_errors"], serde_json::json!([name]));
+    assert_eq!(
+        r["after_step"]["last_motion_errors"],
+        serde_json::json!([name])
+    );
+    assert_eq!(r["recovered"]["robot_mode"], "Idle");
+    assert_eq!(r["recovered"]["current_errors"], serde_json::json!([]));
+
+    let torque = r["torque"]["message"].as_str().unwrap();
+    assert!(torque.contains("command not possible"), "{torque}");
+    let after = &r["after_torque"];
+    assert_close(
+        "a motion after the refusal",
+        &floats(&after["end"]["q"]),
+        &floats(&after["integrated"]),
+        tol,
+    );
+
+    if lib == "pylibfranka" {
+        // libfranka's own model, built from the URDF the twin serves, against the twin's
+        let m = &r["model"];
+        let q = Vector7::from_iterator(floats(&m["q"]));
+        let kin = Panda::default().forward_kinematics(&q);
+        let j = kin.jacobian();
+        let theirs = floats(&m["zero_jacobian"]); // column-major 6 x 7
+        let ours: Vec<f64> = (0..7)
+            .flat_map(|c| (0..6).map(move |r| (r, c)))
+            .map(|(r, c)| j[(r, c)])
+            .collect();
+        assert_close("zero Jacobian", &theirs, &ours, 1e-9);
+        let f = kin.frame(Link::Flange);
+        let pose = floats(&m["O_T_EE"]);
+        let t = f.translation.vector;
+        assert_close("O_T_EE position", &pose[12..15], t.as_slice(), 1e-6);
+        let rm = f.rotation.matrix();
+        let rot: Vec<f64> = (0..3)
+            .flat_map(|c| (0..3).map(move |r| (r, c)))
+            .map(|(r, c)| rm[(r, c)])
+            .collect();
+        let theirs_rot: Vec<f64> = [0, 1, 2, 4, 5, 6, 8, 9, 10]
+            .iter()
+            .map(|i| pose[*i])
+            .collect();
+        assert_close("O_T_EE rotation", &theirs_rot, &rot, 1e-6);
+    }
+
+    // zenoh saw the same arm, moving, and where it ended
+    let (moving, last_q) = {
+        let g = seen.lock().unwrap();
+        (g.moving, g.last_q.unwrap())
+    };
+    assert!(moving > 2000, "{moving} moving states over zenoh");
+    assert_close(
+        "zenoh's last state",
+        &last_q,
+        &floats(&after["end"]["q"]),
+        tol,
+    );
+
+    interrupt(&mut sim);
+    let rep = read_report(&report);
+    assert_eq!(
+        rep.robot_errors
+            .iter()
+            .map(|e| e.error.name())
+            .collect::<Vec<_>>(),
+        [name]
+    );
+    let fci = rep.fci.expect("FCI statistics in the report");
+    assert_eq!(fci.connections, 1);
+    assert_eq!(
+        fci.motions, 4,
+        "velocity, position, the step and one after the refusal"
+    );
+    assert_eq!(fci.reflexes, 1);
+    assert_eq!(fci.lost_cycles, 0);
+}
+
+#[test]
+fn pylibfranka_0_21_drives_the_twin() {
+    drives_the_twin("pylibfranka");
+}
+
+#[test]
+fn libfranka_0_9_drives_the_twin() {
+    drives_the_twin("panda_py");
+}
+
+/// A program that stops answering for 60 ms mid-motion: the real-time twin raises
+/// `communication_constraints_violation` (more than 20 cycles without a command), libfranka
+/// names it, and `automatic_error_recovery()` clears it.
+#[test]
+fn a_stalled_libfranka_program_is_stopped_and_recovers() {
+    let Some(python) = python_or_skip("pylibfranka and panda-python") else {
+        return;
+    };
+    let _turn = real_time_turn();
+    for lib in ["pylibfranka", "panda_py"] {
+        let host = free_fci_host();
+        let report = tmp(&format!("fci-stall-{lib}.json"));
+        let ep = free_loopback_endpoint().unwrap();
+        let mut sim = spawn(&[
+            "sim",
+            "--fci",
+            &host,
+            "--quiet",
+            "--listen",
+            &ep,
+            "--report",
+            report.to_str().unwrap(),
+        ]);
+        let (_s, mut states) = observer(&ep);
+        next_state(&mut states, Duration::from_secs(60));
+        let r = run_client(&python, &host, lib, "stall");
+        let name = "communication_constraints_violation";
+        let stall = r["stall"]["message"].as_str().unwrap_or_default();
+        assert!(stall.contains(&format!("[\"{name}\"]")), "{lib}: {stall}");
+        assert_eq!(
+            r["after_stall"]["current_errors"],
+            serde_json::json!([name])
+        );
+        assert_eq!(r["recovered"]["robot_mode"], "Idle");
+        assert_eq!(r["recovered"]["current_errors"], serde_json::json!([]));
+        interrupt(&mut sim);
+        let rep = read_report(&report);
+        assert_eq!(
+            rep.robot_errors
+                .iter()
+                .map(|e| e.error.name())
+                .collect::<Vec<_>>(),
+            [name],
+            "{lib}"
+        );
+        assert!(rep.fci.unwrap().lost_cycles > 20);
+    }
+}

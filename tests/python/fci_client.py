@@ -1,0 +1,234 @@
+"""A libfranka program, as a user writes one, driving the twin over FCI.
+
+    python fci_client.py HOST pylibfranka|panda_py all|stall
+
+`pylibfranka` (libfranka 0.21, robot server version 10) and `panda_py` (panda-python, which
+bundles libfranka 0.9.2: version 5) are the official builds from PyPI. `all` reads the state,
+runs a joint velocity and a joint position motion (each command integrated as the robot should),
+commands a velocity step (libfranka's ControlException names the reflex), recovers, reads the
+client-side model's Jacobian (version 10) and tries the torque interface (refused). `stall`
+(a twin in real time) stops answering for 60 ms in the middle of a motion. Prints one JSON
+object on its last line.
+"""
+import json
+import math
+import sys
+import time
+
+HOST, LIB, CASE = sys.argv[1:4]
+T = 0.001
+ERRORS = [
+    "joint_position_limits_violation", "cartesian_position_limits_violation",
+    "self_collision_avoidance_violation", "joint_velocity_violation",
+    "cartesian_velocity_violation", "force_control_safety_violation", "joint_reflex",
+    "cartesian_reflex", "max_goal_pose_deviation_violation", "max_path_pose_deviation_violation",
+    "cartesian_velocity_profile_safety_violation",
+    "joint_position_motion_generator_start_pose_invalid",
+    "joint_motion_generator_position_limits_violation",
+    "joint_motion_generator_velocity_limits_violation",
+    "joint_motion_generator_velocity_discontinuity",
+    "joint_motion_generator_acceleration_discontinuity",
+    "communication_constraints_violation",
+]
+
+
+def names(errors):
+    return [n for n in ERRORS if bool(getattr(errors, n, False))]
+
+
+class PyLibfranka:
+    """libfranka 0.21 through its official bindings: the active-control loop."""
+
+    def __init__(self, host):
+        import pylibfranka as f
+        self.f = f
+        self.robot = f.Robot(host, f.RealtimeConfig.kIgnore)
+
+    def read(self):
+        s = self.robot.read_once()
+        return s
+
+    def _loop(self, ctl, command_of, duration):
+        t, first, sent = 0.0, True, []
+        while True:
+            s, d = ctl.readOnce()
+            if first:
+                start, first = list(s.q), False
+            else:
+                t += d.to_sec()
+            values, cmd = command_of(t, start)
+            finished = t >= duration
+            cmd.motion_finished = finished
+            ctl.writeOnce(cmd)
+            sent.append(values)
+            if finished:
+                return start, sent
+
+    def velocity(self, profile, duration):
+        f = self.f
+        ctl = self.robot.start_joint_velocity_control(f.ControllerMode.JointImpedance)
+        return self._loop(ctl, lambda t, q0: (profile(t), f.JointVelocities(profile(t))), duration)
+
+    def position(self, path, duration):
+        f = self.f
+        ctl = self.robot.start_joint_position_control(f.ControllerMode.JointImpedance)
+        return self._loop(ctl, lambda t, q0: (path(t, q0), f.JointPositions(path(t, q0))), duration)
+
+    def recover(self):
+        self.robot.automatic_error_recovery()
+
+    def torque(self):
+        self.robot.start_torque_control()
+
+    def jacobian(self):
+        model = self.robot.load_model()
+        s = self.robot.read_once()
+        return list(s.q), list(model.zero_jacobian(s)), list(s.O_T_EE)
+
+
+class PandaPy:
+    """libfranka 0.9.2 through panda-python's bindings: the callback loop."""
+
+    def __init__(self, host):
+        from panda_py import libfranka as l
+        self.l = l
+        self.robot = l.Robot(host, realtime_config=l.RealtimeConfig.kIgnore)
+
+    def read(self):
+        return self.robot.read_once()
+
+    def _run(self, control, make, values_of, duration):
+        state = {"t": 0.0, "first": True, "start": None, "sent": []}
+
+        def callback(s, d):
+            if state["first"]:
+                state["start"], state["first"] = list(s.q), False
+            else:
+                state["t"] += d.to_sec()
+            values = values_of(state["t"], state["start"])
+            cmd = make(values)
+            cmd.motion_finished = state["t"] >= duration
+            state["sent"].append(values)
+            return cmd
+
+        # the rate limiter and the low-pass filter off (1 kHz cut-off): the program's own
+        # stream is what the robot checks
+        control(callback, limit_rate=False, cutoff_frequency=1000.0)
+        return state["start"], state["sent"]
+
+    def velocity(self, profile, duration):
+        l = self.l
+        return self._run(self.robot.control_joint_velocity, l.JointVelocities,
+                         lambda t, q0: profile(t), duration)
+
+    def position(self, path, duration):
+        l = self.l
+        return self._run(self.robot.control_joint_position, l.JointPositions, path, duration)
+
+    def recover(self):
+        self.robot.automatic_error_recovery()
+
+    def torque(self):
+        self.robot.control(lambda s, d: self.l.Torques([0.0] * 7))
+
+    def jacobian(self):
+        return None
+
+
+def state_of(s):
+    return {
+        "q": list(s.q),
+        "robot_mode": str(s.robot_mode).split(".")[-1].lstrip("k"),
+        "current_errors": names(s.current_errors),
+        "last_motion_errors": names(s.last_motion_errors),
+        "time_s": s.time.to_sec(),
+        "success_rate": s.control_command_success_rate,
+        "O_T_EE": list(s.O_T_EE),
+    }
+
+
+def fresh_state(robot):
+    """The state after a command: states queued while it was answered are older."""
+    time.sleep(0.05)
+    robot.read()
+    return state_of(robot.read())
+
+
+def integrated(start, sent):
+    q = list(start)
+    for v in sent:
+        q = [q[i] + v[i] * T for i in range(7)]
+    return q
+
+
+def error_of(e):
+    return {"type": type(e).__name__, "message": str(e)}
+
+
+def smooth(t, duration, peak):
+    return 0.0 if t >= duration else peak * (1 - math.cos(2 * math.pi * t / duration)) / 2
+
+
+def main():
+    robot = (PyLibfranka if LIB == "pylibfranka" else PandaPy)(HOST)
+    out = {"lib": LIB}
+    out["state"] = state_of(robot.read())
+    if CASE == "stall":
+        def stalling(t):
+            if abs(t - 0.3) < T / 2:
+                time.sleep(0.06)  # the program stops answering for 60 ms
+            return [0, 0, 0, 0, smooth(t, 1.0, 0.3), 0, 0]
+        try:
+            robot.velocity(stalling, 1.0)
+            out["stall"] = None
+        except Exception as e:  # libfranka's ControlException
+            out["stall"] = error_of(e)
+        out["after_stall"] = state_of(robot.read())
+        time.sleep(0.5)  # the arm brakes to a stop before recovery
+        robot.recover()
+        out["recovered"] = fresh_state(robot)
+        print(json.dumps(out))
+        return
+
+    # a joint velocity motion: a cosine bump on joints 4 and 5
+    start, sent = robot.velocity(lambda t: [0, 0, 0, smooth(t, 1.0, 0.3), -smooth(t, 1.0, 0.2), 0, 0], 1.0)
+    out["velocity"] = {"start": start, "integrated": integrated(start, sent),
+                       "commands": len(sent), "end": state_of(robot.read())}
+
+    # a joint position motion: joints 1 and 7 along a cosine path
+    def path(t, q0):
+        s = (1 - math.cos(math.pi * min(t, 1.0))) / 2
+        return [q0[0] + 0.2 * s, *q0[1:6], q0[6] - 0.3 * s]
+    start, sent = robot.position(path, 1.0)
+    out["position"] = {"start": start, "last_command": sent[-1], "commands": len(sent),
+                       "end": state_of(robot.read())}
+
+    # a velocity step: 0.5 rad/s on joint 1 from one cycle to the next
+    try:
+        robot.velocity(lambda t: [0.5 if t > 0.05 else 0.0, 0, 0, 0, 0, 0, 0], 0.5)
+        out["step"] = None
+    except Exception as e:
+        out["step"] = error_of(e)
+    out["after_step"] = state_of(robot.read())
+    time.sleep(0.3)
+    robot.recover()
+    out["recovered"] = fresh_state(robot)
+
+    jac = robot.jacobian()
+    if jac is not None:
+        q, j, o_t_ee = jac
+        out["model"] = {"q": q, "zero_jacobian": j, "O_T_EE": o_t_ee}
+
+    try:
+        robot.torque()
+        out["torque"] = None
+    except Exception as e:
+        out["torque"] = error_of(e)
+    # the twin runs on: a short motion after the refusal
+    start, sent = robot.velocity(lambda t: [0, 0, smooth(t, 0.2, 0.1), 0, 0, 0, 0], 0.2)
+    out["after_torque"] = {"integrated": integrated(start, sent), "end": state_of(robot.read())}
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
