@@ -294,3 +294,74 @@ fn a_stalled_libfranka_program_is_stopped_and_recovers() {
         assert!(rep.fci.unwrap().lost_cycles > 20);
     }
 }
+
+fn example() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/fci_joint_velocity.py")
+}
+
+/// `twin check` on libfranka's own smooth joint velocity example: no reflex and every margin
+/// below its bound; the same program with a 30 ms stall on the link every 0.5 s:
+/// `communication_constraints_violation`, with its time, and a non-zero exit.
+#[test]
+fn twin_check_passes_a_smooth_program_and_catches_a_stalling_link() {
+    let Some(python) = python_or_skip("pylibfranka") else {
+        return;
+    };
+    let _turn = real_time_turn();
+    let example = example();
+    let ex = example.to_str().unwrap();
+    let dir = tmp("check-smooth");
+    let out = Command::new(TWIN)
+        .args([
+            "check",
+            "--out",
+            dir.to_str().unwrap(),
+            "--",
+            &python,
+            ex,
+            "{host}",
+            "1.0",
+        ])
+        .output()
+        .unwrap();
+    let stdout = succeeded(&out);
+    assert!(stdout.contains("No reflex"), "{stdout}");
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("check.json")).unwrap()).unwrap();
+    assert_eq!(c["reflexes"], serde_json::json!([]));
+    for bound in ["velocity", "acceleration", "jerk"] {
+        let m = floats(&c["margins"][bound]);
+        assert!(m.iter().all(|x| *x < 1.0), "{bound}: {m:?}");
+        assert!(m[3] > 0.0, "{bound}: joint 4 moved");
+    }
+    assert!(floats(&c["margins"]["position"]).iter().all(|x| *x > 0.0));
+    assert!(c["margins"]["cycles"].as_u64().unwrap() >= 2000);
+    assert!(dir.join("check.md").exists());
+    assert!(
+        dir.join("margins").read_dir().unwrap().count() > 0,
+        "the plots"
+    );
+
+    let dir = tmp("check-stall");
+    let out = Command::new(TWIN)
+        .args([
+            "check",
+            "--out",
+            dir.to_str().unwrap(),
+            "--delay-ms",
+            "30",
+            "--delay-every-s",
+            "0.5",
+        ])
+        .args(["--", &python, ex, "{host}", "1.0"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "a reflex: exit 1");
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("check.json")).unwrap()).unwrap();
+    let reflexes = c["reflexes"].as_array().unwrap();
+    assert_eq!(reflexes.len(), 1, "{reflexes:?}");
+    assert_eq!(reflexes[0]["error"], "communication_constraints_violation");
+    assert!(reflexes[0]["t_s"].as_f64().unwrap() > 0.0);
+    assert!(c["lost_cycles"].as_u64().unwrap() > 20);
+}

@@ -7,6 +7,7 @@ pub mod bench;
 pub mod bench_guiding;
 pub mod bench_record;
 pub mod bench_replay;
+pub mod check;
 pub mod cli;
 pub mod compare;
 pub mod compare_guiding;

@@ -79,6 +79,14 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Pre-flight test of a controller: the twin with its FCI server on a free loopback
+    /// address, the program run against it (`{host}` and FRANKA_HOST), and what a real Panda
+    /// would have done: reflexes, margins to every bound, lost cycles, libfranka's rate
+    /// limiter. Exits 1 when a reflex was raised.
+    Check {
+        #[command(flatten)]
+        args: twin::check::CheckArgs,
+    },
     /// Identify the mass beyond the wrist sensor, its centre and the sensor's biases: the twin
     /// moves through static poses (jerk-limited, settled, averaged) and solves least squares;
     /// writes the compensation a scenario's `[compensation]` or `--payload` takes.
@@ -286,6 +294,14 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
         Command::Sim { args } => sim(&args)?,
+        Command::Check { args } => {
+            let (c, files) = twin::check::check(&args)?;
+            println!("{}", twin::check::markdown(&c));
+            println!("wrote {} files into {}", files.len(), args.out.display());
+            if !c.reflexes.is_empty() {
+                std::process::exit(1);
+            }
+        }
         Command::Controller { args } => {
             let stats = controller::node::main_with(&args, &STOP)?;
             eprintln!("{stats}");

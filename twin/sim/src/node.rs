@@ -61,6 +61,8 @@ pub struct SimNodeConfig {
     pub start_timeout: Duration,
     /// Serve libfranka's FCI on this address (port 1337 for libfranka clients).
     pub fci: Option<std::net::SocketAddr>,
+    /// Faults injected on the FCI link (real time).
+    pub fci_faults: crate::fci::LinkFaults,
 }
 
 impl SimNodeConfig {
@@ -74,6 +76,7 @@ impl SimNodeConfig {
             lockstep_timeout: Duration::from_secs(2),
             start_timeout: Duration::from_secs(30),
             fci: None,
+            fci_faults: crate::fci::LinkFaults::default(),
         }
     }
 }
@@ -436,7 +439,9 @@ pub fn run(
     let mut shell = Shell::open(session, cfg, twin)?;
     let mut fci = match cfg.fci {
         Some(address) => {
-            Some(FciServer::bind_to(address).map_err(|source| SimError::Fci { address, source })?)
+            let server =
+                FciServer::bind_to(address).map_err(|source| SimError::Fci { address, source })?;
+            Some(server.with_faults(cfg.fci_faults))
         }
         None => None,
     };

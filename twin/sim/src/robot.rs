@@ -13,7 +13,8 @@
 //!   Figures 3.2-3.3).
 
 use twin_model::{
-    stop_command, Bound, JointLimits, MotionCheck, MotionState, SafeBoundsConfig, Vector7,
+    stop_command, Bound, JointLimits, LimitViolation, MotionCheck, MotionState, SafeBoundsConfig,
+    Vector7,
 };
 use twin_protocol::{FrankaError, RobotMode};
 
@@ -76,6 +77,8 @@ pub struct SimRobot {
     missed: u32,
     /// Braking to a stop asked for without an error (an FCI `StopMove`): idle once at rest.
     stopping: bool,
+    /// The bound the last refused command broke, for the reflex it raised.
+    violation: Option<LimitViolation>,
 }
 
 /// Why a motion could not end as asked.
@@ -108,6 +111,7 @@ impl SimRobot {
             error: FrankaError::None,
             missed: 0,
             stopping: false,
+            violation: None,
         }
     }
 
@@ -122,6 +126,12 @@ impl SimRobot {
 
     pub fn error(&self) -> FrankaError {
         self.error
+    }
+
+    /// The joint and bound of the command the last reflex refused (`None` for a reflex that
+    /// was no broken bound, such as lost commands).
+    pub fn violation(&self) -> Option<LimitViolation> {
+        self.violation
     }
 
     /// Consecutive cycles without a command.
@@ -182,7 +192,10 @@ impl SimRobot {
                         self.state = self.state.advanced(&dq, self.period());
                         TickEvent::Violated(error_of(v.bound))
                     }
-                    Err(v) => self.raise(error_of(v.bound)),
+                    Err(v) => {
+                        self.violation = Some(v);
+                        self.raise(error_of(v.bound))
+                    }
                 }
             }
         }
@@ -225,6 +238,9 @@ impl SimRobot {
     }
 
     fn raise(&mut self, error: FrankaError) -> TickEvent {
+        if !matches!(self.violation, Some(v) if error_of(v.bound) == error) {
+            self.violation = None;
+        }
         self.mode = RobotMode::Reflex;
         self.error = error;
         self.brake();

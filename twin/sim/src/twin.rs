@@ -21,6 +21,13 @@ pub struct RobotErrorEvent {
     pub t: f64,
     /// libfranka's name.
     pub error: FrankaError,
+    /// The joint (1-7) whose bound the refused command broke, with its value and the bound.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub value: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit: Option<f64>,
 }
 
 /// What a finished twin hands over.
@@ -201,9 +208,13 @@ impl Twin {
         }
         let violation = match event {
             TickEvent::Raised(e) => {
+                let v = self.robot.violation();
                 self.robot_errors.push(RobotErrorEvent {
                     t: self.world.time_s,
                     error: e,
+                    joint: v.map(|v| v.joint),
+                    value: v.map(|v| v.value),
+                    limit: v.map(|v| v.limit),
                 });
                 (e != FrankaError::CommunicationConstraintsViolation).then_some(e)
             }
@@ -270,6 +281,9 @@ impl Twin {
         self.robot_errors.push(RobotErrorEvent {
             t: self.world.time_s,
             error,
+            joint: None,
+            value: None,
+            limit: None,
         });
     }
 

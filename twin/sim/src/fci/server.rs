@@ -18,6 +18,7 @@ use franka_fci::{
 use serde::{Deserialize, Serialize};
 use twin_model::Vector7;
 
+use super::faults::{Direction, LinkFaults};
 use super::session::{FciSession, Handled};
 use crate::robot::TickEvent;
 use crate::twin::Twin;
@@ -57,7 +58,7 @@ struct Inbox {
     client: Option<Client>,
     generation: u64,
     requests: VecDeque<(u64, u32, Request)>,
-    command: Option<(u64, RobotCommand)>,
+    command: Option<(u64, RobotCommand, Instant)>,
     /// The id of the newest command applied.
     applied: u64,
     refused: u64,
@@ -84,6 +85,7 @@ pub struct FciServer {
     buf: [u8; RobotState::size(Version::V5)],
     totals: FciStats,
     quiet: bool,
+    faults: LinkFaults,
 }
 
 impl FciServer {
@@ -127,7 +129,14 @@ impl FciServer {
                 ..FciStats::default()
             },
             quiet: false,
+            faults: LinkFaults::default(),
         })
+    }
+
+    /// Faults to inject on the link (see [`LinkFaults`]; real time).
+    pub fn with_faults(mut self, faults: LinkFaults) -> Self {
+        self.faults = faults;
+        self
     }
 
     /// No log lines on standard error.
@@ -250,6 +259,9 @@ impl FciServer {
         let Some((_, session, _, peer)) = &self.session else {
             return;
         };
+        if self.faults.stalled(message_id) || self.faults.lost(message_id, Direction::State) {
+            return;
+        }
         let state = session.state(twin, message_id);
         let n = state.encode(session.version(), &mut self.buf);
         // a full socket buffer or an unreachable port is a lost datagram, as on a network
@@ -271,7 +283,7 @@ impl FciServer {
         let deadline = Instant::now() + timeout;
         let mut g = lock(m);
         loop {
-            if let Some((cg, c)) = g.command {
+            if let Some((cg, c, _)) = g.command {
                 let fresh = c.message_id == message_id
                     || (any_new && c.message_id > g.applied && c.message_id < message_id);
                 if cg == gen && fresh {
@@ -294,11 +306,19 @@ impl FciServer {
     /// Real time: the command answering state `message_id`, if it came in time.
     pub fn take_command(&self, message_id: u64) -> Option<RobotCommand> {
         let gen = self.session.as_ref()?.0;
+        let f = &self.faults;
+        if f.stalled(message_id) || f.lost(message_id, Direction::Command) {
+            return None;
+        }
         let mut g = lock(&self.shared.0);
-        let c = g
+        let (c, arrived) = g
             .command
-            .filter(|(cg, c)| *cg == gen && c.message_id == message_id)
-            .map(|(_, c)| c)?;
+            .filter(|(cg, c, _)| *cg == gen && c.message_id == message_id)
+            .map(|(_, c, t)| (c, t))?;
+        // delayed past this cycle's deadline (now): lost
+        if arrived + f.delay(message_id) > Instant::now() {
+            return None;
+        }
         g.applied = c.message_id;
         Some(c)
     }
@@ -526,9 +546,9 @@ fn receive_loop(udp: UdpSocket, shared: Shared, stop: Arc<AtomicBool>) {
             // the newest command stands; an older one arriving late does not replace it
             Ok(c)
                 if g.command
-                    .is_none_or(|(g0, old)| g0 != gen || c.message_id >= old.message_id) =>
+                    .is_none_or(|(g0, old, _)| g0 != gen || c.message_id >= old.message_id) =>
             {
-                g.command = Some((gen, c));
+                g.command = Some((gen, c, Instant::now()));
                 cv.notify_all();
             }
             Ok(_) => {}
