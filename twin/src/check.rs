@@ -536,7 +536,8 @@ mod tests {
         assert!((m.acceleration[0] - 1.0 / 15.0).abs() < 1e-12);
         // from rest to 1 rad/s^2 in a cycle: 1000 rad/s^3 of 7500
         assert!((m.jerk[0] - 1000.0 / 7500.0).abs() < 1e-9);
-        assert!((m.position[3] - (-0.0698 - -2.3562)).abs() < 1e-12);
+        // joint 4 at -2.3562 is 0.7156 rad above its lower bound -3.0718
+        assert!((m.position[3] - (-2.3562 - -3.0718)).abs() < 1e-12);
         assert_eq!(
             c.rate_limiter().changed_cycles,
             1,
