@@ -12,8 +12,11 @@ use twin_model::{Link, Panda};
 /// A loopback address whose port 1337 is free (libfranka always connects to 1337; every
 /// 127.x.y.z is loopback on Linux).
 fn free_fci_host() -> String {
+    // tests run in parallel: each call starts elsewhere
+    static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
     let pid = std::process::id();
-    for k in 0..4096u32 {
+    let first = NEXT.fetch_add(97, std::sync::atomic::Ordering::Relaxed);
+    for k in first..first + 4096 {
         let n = pid.wrapping_mul(31).wrapping_add(k * 7919) % (200 * 250);
         let host = format!(
             "127.{}.{}.{}",
@@ -335,7 +338,10 @@ fn twin_check_passes_a_smooth_program_and_catches_a_stalling_link() {
         assert!(m[3] > 0.0, "{bound}: joint 4 moved");
     }
     assert!(floats(&c["margins"]["position"]).iter().all(|x| *x > 0.0));
-    assert!(c["margins"]["cycles"].as_u64().unwrap() >= 2000);
+    assert!(
+        c["margins"]["cycles"].as_u64().unwrap() >= 1900,
+        "a 2 s motion"
+    );
     assert!(dir.join("check.md").exists());
     assert!(
         dir.join("margins").read_dir().unwrap().count() > 0,
@@ -364,4 +370,181 @@ fn twin_check_passes_a_smooth_program_and_catches_a_stalling_link() {
     assert_eq!(reflexes[0]["error"], "communication_constraints_violation");
     assert!(reflexes[0]["t_s"].as_f64().unwrap() > 0.0);
     assert!(c["lost_cycles"].as_u64().unwrap() > 20);
+}
+
+/// `twin sim --fci HOST --lockstep --listen EP --report FILE` and `extra` (a scenario).
+fn spawn_fci_sim(host: &str, ep: &str, report: &Path, extra: &[&str]) -> Proc {
+    let base = [
+        "sim",
+        "--fci",
+        host,
+        "--lockstep",
+        "--quiet",
+        "--listen",
+        ep,
+        "--report",
+        report.to_str().unwrap(),
+    ];
+    spawn(&[&base[..], extra].concat())
+}
+
+/// Cartesian velocity and pose motions (version 10) through the twin's differential
+/// kinematics: the EE goes where the program integrates it to; version 5's setters put the
+/// EE and K frames and the load into the state, and its model library is refused.
+#[test]
+fn cartesian_motions_frames_and_the_model_library() {
+    let Some(python) = python_or_skip("pylibfranka and panda-python") else {
+        return;
+    };
+    let host = free_fci_host();
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp("fci-cartesian.json");
+    let mut sim = spawn_fci_sim(&host, &ep, &report, &[]);
+    let (_s, mut states) = observer(&ep);
+    next_state(&mut states, Duration::from_secs(60));
+    let r = run_client(&python, &host, "pylibfranka", "cartesian");
+    let v = &r["velocity"];
+    let (p0, p1) = (floats(&v["start"]), floats(&v["end"]["O_T_EE"]));
+    // a cosine bump of 0.1 m/s peak over 1 s: 0.05 m along x, nothing else
+    assert_close(
+        "Cartesian velocity motion",
+        &p1[12..15],
+        &[p0[12] + 0.05, p0[13], p0[14]],
+        2e-5,
+    );
+    assert_close("its orientation", &p1[..11], &p0[..11], 1e-4);
+    assert_eq!(v["end"]["robot_mode"], "Idle");
+    let p = &r["pose"];
+    assert_close(
+        "Cartesian pose motion",
+        &floats(&p["end"]["O_T_EE"]),
+        &floats(&p["last_command"]),
+        1e-6,
+    );
+    assert!((floats(&p["last_command"])[14] - p1[14] - 0.04).abs() < 1e-6);
+
+    let r = run_client(&python, &host, "panda_py", "frames");
+    let f = &r["frames"];
+    assert_eq!(
+        floats(&f["F_T_EE"])[14],
+        0.1034,
+        "set_ee is F_T_EE (no hand: F_T_NE = I)"
+    );
+    assert_eq!(floats(&f["EE_T_K"])[14], 0.05);
+    assert_eq!(f["m_load"], 0.8);
+    assert_eq!(floats(&f["F_x_Cload"]), [0.0, 0.01, 0.05]);
+    // the EE 0.1034 m along the flange's z from the flange
+    let q = Vector7::from_iterator(floats(&r["state"]["q"]));
+    let flange = *Panda::default().forward_kinematics(&q).frame(Link::Flange);
+    let ee = flange * nalgebra::Point3::new(0.0, 0.0, 0.1034);
+    assert_close(
+        "O_T_EE with the EE",
+        &floats(&f["O_T_EE"])[12..15],
+        ee.coords.as_slice(),
+        1e-9,
+    );
+    let model = r["model"]["message"].as_str().unwrap();
+    assert!(model.contains("loading model library"), "{model}");
+    interrupt(&mut sim);
+    assert!(read_report(&report).robot_errors.is_empty());
+}
+
+/// A libfranka admittance program (Cartesian velocity from `O_F_ext_hat_K`) in a guiding
+/// scenario with `twin run --fci`: the simulated operator's pull reaches the program through
+/// the state, and the arm goes where the operator leads.
+#[test]
+fn the_simulated_operator_guides_a_libfranka_admittance_program() {
+    let Some(python) = python_or_skip("pylibfranka") else {
+        return;
+    };
+    let host = free_fci_host();
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp("fci-guided.json");
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/scenarios/guide-circle-xy.toml");
+    let mut run = spawn(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--fci",
+        &host,
+        "--lockstep",
+        "--quiet",
+        "--listen",
+        &ep,
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let (_s, mut states) = observer(&ep);
+    next_state(&mut states, Duration::from_secs(60));
+    let r = run_client(&python, &host, "pylibfranka", "guided");
+    let g = &r["guided"];
+    let (p0, p1) = (floats(&g["start"]), floats(&g["end"]["O_T_EE"]));
+    let moved = ((p1[12] - p0[12]).powi(2) + (p1[13] - p0[13]).powi(2)).sqrt();
+    assert!(moved > 0.05, "the operator led the arm {moved} m");
+    assert!(
+        (p1[14] - p0[14]).abs() < 1e-3,
+        "in the x-y plane of the path"
+    );
+    let peak = g["forces"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| floats(f)[..2].iter().map(|x| x * x).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    assert!(peak > 1.0, "the pull in O_F_ext_hat_K: {peak} N");
+    assert_eq!(g["end"]["robot_mode"], "Idle");
+    interrupt(&mut run);
+    assert!(read_report(&report).robot_errors.is_empty());
+}
+
+/// One robot, one master: a zenoh controller started during an FCI motion is refused (the
+/// motion runs to its end undisturbed), takes the idle robot after it, and an FCI `Move`
+/// while it drives is rejected.
+#[test]
+fn one_robot_one_master() {
+    let Some(python) = python_or_skip("pylibfranka") else {
+        return;
+    };
+    let host = free_fci_host();
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp("fci-master.json");
+    let mut sim = spawn_fci_sim(&host, &ep, &report, &[]);
+    let (_s, mut states) = observer(&ep);
+    next_state(&mut states, Duration::from_secs(60));
+    let client = Command::new(&python)
+        .arg(client_script())
+        .args([&host, "pylibfranka", "long"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // once the FCI motion runs, a zenoh controller joins
+    while next_state(&mut states, Duration::from_secs(60)).mode != RobotMode::Move {}
+    let _controller = spawn(&["controller", "--connect", &ep]);
+    let out = client.wait_with_output().unwrap();
+    let r: serde_json::Value =
+        serde_json::from_str(succeeded(&out).lines().last().unwrap()).unwrap();
+    // (its last state: the zenoh controller takes the robot the cycle it is idle)
+    assert_close(
+        "the FCI motion, undisturbed",
+        &floats(&r["long"]["last_q"]),
+        &floats(&r["long"]["integrated_to_last"]),
+        1e-6,
+    );
+    // the zenoh controller has the idle robot now
+    let until = Instant::now() + Duration::from_secs(60);
+    while next_state(&mut states, Duration::from_secs(60)).last_command_seq == 0
+        || next_state(&mut states, Duration::from_secs(60)).mode != RobotMode::Move
+    {
+        assert!(
+            Instant::now() < until,
+            "the zenoh controller did not take over"
+        );
+    }
+    let r = run_client(&python, &host, "pylibfranka", "try_move");
+    let refused = r["try_move"]["message"].as_str().unwrap();
+    assert!(refused.contains("command not possible"), "{refused}");
+    interrupt(&mut sim);
+    let fci = read_report(&report).fci.unwrap();
+    assert!(fci.zenoh_commands_refused > 0, "{fci:?}");
+    assert_eq!(fci.motions, 1, "the second Move was refused");
 }

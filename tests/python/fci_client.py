@@ -52,6 +52,7 @@ class PyLibfranka:
         t, first, sent = 0.0, True, []
         while True:
             s, d = ctl.readOnce()
+            self.last = s
             if first:
                 start, first = list(s.q), False
             else:
@@ -62,6 +63,7 @@ class PyLibfranka:
             ctl.writeOnce(cmd)
             sent.append(values)
             if finished:
+                self.last_q = list(s.q)
                 return start, sent
 
     def velocity(self, profile, duration):
@@ -73,6 +75,48 @@ class PyLibfranka:
         f = self.f
         ctl = self.robot.start_joint_position_control(f.ControllerMode.JointImpedance)
         return self._loop(ctl, lambda t, q0: (path(t, q0), f.JointPositions(path(t, q0))), duration)
+
+    def cartesian_velocity(self, twist_of, duration):
+        f = self.f
+        ctl = self.robot.start_cartesian_velocity_control(f.ControllerMode.CartesianImpedance)
+        return self._loop(ctl, lambda t, q0: (twist_of(t), f.CartesianVelocities(twist_of(t))), duration)
+
+    def cartesian_pose(self, pose_of, duration):
+        f = self.f
+        ctl = self.robot.start_cartesian_pose_control(f.ControllerMode.CartesianImpedance)
+        state = {"start": None}
+
+        def command(t, q0):
+            if state["start"] is None:
+                state["start"] = list(self.last.O_T_EE_c)
+            pose = pose_of(t, state["start"])
+            return pose, f.CartesianPose(pose)
+        return self._loop(ctl, command, duration)
+
+    def guided(self, duration, mass=10.0, damping=60.0, tau=0.05):
+        """An admittance program: the EE moves as a mass-damper pushed by the external force."""
+        f = self.f
+        ctl = self.robot.start_cartesian_velocity_control(f.ControllerMode.CartesianImpedance)
+        t, first, v, force, forces = 0.0, True, [0.0] * 3, [0.0] * 3, []
+        while True:
+            s, d = ctl.readOnce()
+            if first:
+                start, first = list(s.O_T_EE), False
+            else:
+                t += d.to_sec()
+            a = T / (tau + T)
+            # after `duration` the program lets go of the force and brakes to rest
+            pushed = [s.O_F_ext_hat_K[i] if t < duration else 0.0 for i in range(3)]
+            force = [force[i] + a * (pushed[i] - force[i]) for i in range(3)]
+            forces.append(list(s.O_F_ext_hat_K[:3]))
+            d_now = damping if t < duration else 4 * damping
+            v = [v[i] + T * (force[i] - d_now * v[i]) / mass for i in range(3)]
+            finished = t >= duration and max(abs(x) for x in v) < 1e-4
+            cmd = f.CartesianVelocities([*v, 0.0, 0.0, 0.0])
+            cmd.motion_finished = finished
+            ctl.writeOnce(cmd)
+            if finished:
+                return start, forces
 
     def recover(self):
         self.robot.automatic_error_recovery()
@@ -147,11 +191,19 @@ def state_of(s):
     }
 
 
-def fresh_state(robot):
+def fresh_raw(robot):
     """The state after a command: states queued while it was answered are older."""
     time.sleep(0.05)
     robot.read()
-    return state_of(robot.read())
+    return robot.read()
+
+
+def fresh(robot):
+    return fresh_raw(robot)
+
+
+def fresh_state(robot):
+    return state_of(fresh_raw(robot))
 
 
 def integrated(start, sent):
@@ -173,6 +225,55 @@ def main():
     robot = (PyLibfranka if LIB == "pylibfranka" else PandaPy)(HOST)
     out = {"lib": LIB}
     out["state"] = state_of(robot.read())
+    if CASE == "cartesian":
+        # a Cartesian velocity bump along x (0.05 m), then a pose path up z (0.04 m)
+        start_pose = list(robot.read().O_T_EE)
+        robot.cartesian_velocity(lambda t: [smooth(t, 1.0, 0.1), 0, 0, 0, 0, 0], 1.0)
+        out["velocity"] = {"start": start_pose, "end": state_of(robot.read())}
+
+        def up(t, p0):
+            p = list(p0)
+            p[14] += 0.04 * (1 - math.cos(math.pi * min(t, 1.0))) / 2
+            return p
+        _, sent = robot.cartesian_pose(up, 1.0)
+        out["pose"] = {"last_command": sent[-1], "end": state_of(fresh(robot))}
+        print(json.dumps(out))
+        return
+    if CASE == "guided":
+        start, forces = robot.guided(float(sys.argv[4]) if len(sys.argv) > 4 else 3.0)
+        out["guided"] = {"start": start, "forces": forces[::50], "end": state_of(fresh(robot))}
+        print(json.dumps(out))
+        return
+    if CASE == "long":
+        start, sent = robot.velocity(lambda t: [0, 0, smooth(t, 3.0, 0.2), 0, 0, 0, 0], 3.0)
+        # the motion's last state: the commands before the last one integrated
+        out["long"] = {"last_q": robot.last_q, "integrated_to_last": integrated(start, sent[:-1])}
+        print(json.dumps(out))
+        return
+    if CASE == "try_move":
+        try:
+            robot.velocity(lambda t: [0] * 7, 0.1)
+            out["try_move"] = None
+        except Exception as e:
+            out["try_move"] = error_of(e)
+        print(json.dumps(out))
+        return
+    if CASE == "frames":
+        # version 5's setters: the EE and K frames and the load appear in the state
+        r = robot.robot
+        r.set_ee([1.0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0.0, 0.0, 0.1034, 1])
+        r.set_k([1.0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0.0, 0.0, 0.05, 1])
+        r.set_load(0.8, [0.0, 0.01, 0.05], [0.001, 0, 0, 0, 0.001, 0, 0, 0, 0.001])
+        s = fresh_raw(robot)
+        out["frames"] = {"F_T_EE": list(s.F_T_EE), "EE_T_K": list(s.EE_T_K), "m_load": s.m_load,
+                         "F_x_Cload": list(s.F_x_Cload), "O_T_EE": list(s.O_T_EE)}
+        try:
+            r.load_model()
+            out["model"] = None
+        except Exception as e:
+            out["model"] = error_of(e)
+        print(json.dumps(out))
+        return
     if CASE == "stall":
         def stalling(t):
             if abs(t - 0.3) < T / 2:

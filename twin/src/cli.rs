@@ -71,6 +71,11 @@ pub struct RunArgs {
     /// controller of the thesis's comparison).
     #[arg(long, value_enum)]
     pub admittance: Option<AdmittanceArg>,
+    /// A libfranka program drives the arm instead of the project's controller: the twin is a
+    /// robot libfranka connects to at HOST (port 1337, or HOST:PORT), with the scenario's
+    /// people, operator, recording and bridges around it; runs until Ctrl-C unless --cycles.
+    #[arg(long, value_name = "HOST", value_parser = parse_fci_address)]
+    pub fci: Option<std::net::SocketAddr>,
 }
 
 /// `--admittance`.
@@ -108,6 +113,7 @@ impl RunArgs {
             foxglove: self.foxglove.clone(),
             ros2: self.ros2,
             payload: self.payload.clone(),
+            fci: self.fci,
             admittance: self.admittance.map(|a| match a {
                 AdmittanceArg::Full => twin_world::AdmittanceMode::Full,
                 AdmittanceArg::Translational => twin_world::AdmittanceMode::Translational,

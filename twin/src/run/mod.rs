@@ -51,6 +51,9 @@ pub struct RunOptions {
     pub payload: Option<PathBuf>,
     /// The admittance's mode in place of the scenario's.
     pub admittance: Option<twin_world::AdmittanceMode>,
+    /// A libfranka program drives the arm through the twin's FCI server at this address, in
+    /// place of the project's controller.
+    pub fci: Option<std::net::SocketAddr>,
 }
 
 impl Default for RunOptions {
@@ -72,6 +75,7 @@ impl Default for RunOptions {
             ros2: None,
             payload: None,
             admittance: None,
+            fci: None,
         }
     }
 }
@@ -237,6 +241,17 @@ pub fn run(
         );
     }
     let mut sim_cfg = SimNodeConfig::new(scenario.clone(), opts.prefix.clone(), opts.stepping);
+    if let Some(a) = opts.fci {
+        // the program drives: the twin runs until stopped, as a robot does
+        sim_cfg.fci = Some(a);
+        sim_cfg.cycles = 0;
+        eprintln!(
+            "twin fci: a robot for libfranka at {} (robot server versions 5 and 10) in `{}`; \
+             Ctrl-C to stop",
+            a.ip(),
+            scenario.name
+        );
+    }
     if let Some(c) = opts.cycles {
         sim_cfg.cycles = c;
     }
@@ -450,14 +465,21 @@ fn in_process(
     let mut node_cfg = NodeConfig::new(scenario, opts.prefix.clone());
     node_cfg.allow_unbounded_gpm = true; // the twin is where raw GPM may be tried
     let (session, s2) = (ctl.clone(), stop.clone());
-    let controller = std::thread::Builder::new()
-        .name("controller".into())
-        .spawn(move || controller::node::run(&session, &node_cfg, &s2))?;
+    // with FCI, the libfranka program is the controller
+    let controller = match opts.fci {
+        Some(_) => None,
+        None => Some(
+            std::thread::Builder::new()
+                .name("controller".into())
+                .spawn(move || controller::node::run(&session, &node_cfg, &s2))?,
+        ),
+    };
     let result = twin_sim::node::run(twin, sim_cfg, opts.setting, progress, stop_run);
     stop.store(true, Ordering::Relaxed);
-    let stats: NodeStats = match controller.join() {
-        Ok(r) => r?,
-        Err(_) => bail!("the controller thread panicked"),
+    let stats = match controller.map(|c| c.join()) {
+        Some(Ok(r)) => r?,
+        Some(Err(_)) => bail!("the controller thread panicked"),
+        None => NodeStats::default(),
     };
     if let Some(t) = operator {
         match t.join() {

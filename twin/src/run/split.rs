@@ -90,12 +90,16 @@ pub(super) fn split(
             .spawn()
             .with_context(|| format!("starting {} sim", exe.display()))?,
     );
-    let _controller = ChildGuard(
-        ctl.stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .with_context(|| format!("starting {} controller", exe.display()))?,
-    );
+    // with FCI, the libfranka program is the controller
+    let _controller = match sim_cfg.fci {
+        Some(_) => None,
+        None => Some(ChildGuard(
+            ctl.stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .with_context(|| format!("starting {} controller", exe.display()))?,
+        )),
+    };
     let mut _trackers = Vec::new();
     if scenario.operator.is_some() {
         // the operator plays the scenario the twin serves
