@@ -4,6 +4,7 @@
 //! thin command line over these; this is the one crate that depends on every other.
 
 pub mod bench;
+pub mod bench_fci;
 pub mod bench_guiding;
 pub mod bench_record;
 pub mod bench_replay;

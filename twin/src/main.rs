@@ -218,6 +218,16 @@ enum BenchCommand {
         #[arg(long, default_value_t = 5)]
         reps: usize,
     },
+    /// The FCI loop's round trip with a Rust client and with pylibfranka against the zenoh
+    /// loop, on the twin's real-time clock, in the same run.
+    Fci {
+        /// Seconds of motion per client.
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        /// A Python with pylibfranka (default: $TWIN_PYTHON; the row is left out without).
+        #[arg(long)]
+        python: Option<PathBuf>,
+    },
     /// Echo pings back (the far end of `bench loop`'s separate-process row).
     Pong {
         #[command(flatten)]
@@ -396,6 +406,13 @@ fn run(cli: Cli) -> Result<()> {
                 "{}",
                 twin::bench::table(&rows, twin::bench::state_sized_payload().len())
             );
+        }
+        Command::Bench {
+            command: BenchCommand::Fci { seconds, python },
+        } => {
+            let python = python.or_else(|| std::env::var_os("TWIN_PYTHON").map(PathBuf::from));
+            let rows = twin::bench_fci::measure(seconds.clamp(0.5, 3600.0), python)?;
+            print!("{}", twin::bench_fci::table(&rows));
         }
         Command::Bench {
             command: BenchCommand::Guiding { cycles, reps },

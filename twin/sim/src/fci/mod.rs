@@ -3,10 +3,12 @@
 //! server version 5 (the Panda's, libfranka 0.9) or 10 (libfranka 0.18 and newer) as the
 //! client's `Connect` asks. Pure session logic in [`session`], sockets in [`server`].
 
+pub mod client;
 pub mod faults;
 pub mod server;
 pub mod session;
 
+pub use client::FciClient;
 pub use faults::LinkFaults;
 pub use server::{FciServer, FciStats};
 pub use session::{FciSession, Handled, PANDA_FCI_URDF};

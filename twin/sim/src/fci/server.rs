@@ -44,7 +44,13 @@ pub struct FciStats {
     pub zenoh_commands_refused: u64,
     /// Datagrams or requests that did not decode.
     pub invalid: u64,
+    /// State sent to its command received (us), over the commands applied.
+    #[serde(default)]
+    pub round_trip_us: twin_world::Percentiles,
 }
+
+/// Send times of the recent states, by message id.
+const SENT_RING: usize = 64;
 
 struct Client {
     generation: u64,
@@ -86,6 +92,8 @@ pub struct FciServer {
     totals: FciStats,
     quiet: bool,
     faults: LinkFaults,
+    sent: [(u64, Instant); SENT_RING],
+    round_trips: std::cell::RefCell<Vec<f64>>,
 }
 
 impl FciServer {
@@ -130,6 +138,8 @@ impl FciServer {
             },
             quiet: false,
             faults: LinkFaults::default(),
+            sent: [(0, Instant::now()); SENT_RING],
+            round_trips: std::cell::RefCell::new(Vec::with_capacity(1 << 16)),
         })
     }
 
@@ -266,6 +276,7 @@ impl FciServer {
         let n = state.encode(session.version(), &mut self.buf);
         // a full socket buffer or an unreachable port is a lost datagram, as on a network
         let _ = self.udp.send_to(&self.buf[..n], peer);
+        self.sent[(message_id as usize) % SENT_RING] = (message_id, Instant::now());
     }
 
     /// Lockstep: waits up to `timeout` for the command answering state `message_id` (or for
@@ -288,6 +299,9 @@ impl FciServer {
                     || (any_new && c.message_id > g.applied && c.message_id < message_id);
                 if cg == gen && fresh {
                     g.applied = c.message_id;
+                    let arrived = g.command.map(|(_, _, t)| t);
+                    drop(g);
+                    self.round_trip(c.message_id, arrived);
                     return Some(c);
                 }
             }
@@ -320,7 +334,17 @@ impl FciServer {
             return None;
         }
         g.applied = c.message_id;
+        drop(g);
+        self.round_trip(c.message_id, Some(arrived));
         Some(c)
+    }
+
+    fn round_trip(&self, id: u64, arrived: Option<Instant>) {
+        let (sid, sent) = self.sent[(id as usize) % SENT_RING];
+        if let (true, Some(a)) = (sid == id, arrived) {
+            let us = a.saturating_duration_since(sent).as_secs_f64() * 1e6;
+            twin_world::push_window(&mut self.round_trips.borrow_mut(), us);
+        }
     }
 
     /// The joint velocities the motion's command asks of the twin.
@@ -362,6 +386,7 @@ impl FciServer {
         let g = lock(&self.shared.0);
         t.refused_connections = g.refused;
         t.invalid = g.invalid;
+        t.round_trip_us = twin_world::Percentiles::of(&mut self.round_trips.borrow().clone());
         t
     }
 }
