@@ -8,7 +8,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use franka_fci::{MoveControllerMode, MoveMotionGenerator, MoveRequest, Request, RobotCommand, Version};
+use franka_fci::{
+    MoveControllerMode, MoveMotionGenerator, MoveRequest, Request, RobotCommand, Version,
+};
 use twin_protocol::{Prefix, Stepping};
 use twin_sim::fci::FciClient;
 use twin_sim::{Setting, SimNodeConfig};
@@ -39,7 +41,10 @@ fn free_address() -> Result<std::net::SocketAddr> {
 }
 
 /// The twin alone with its FCI server for `seconds` of motion, `client` driving it.
-fn fci_row(name: &str, client: impl FnOnce(std::net::SocketAddr) -> Result<()> + Send) -> Result<Row> {
+fn fci_row(
+    name: &str,
+    client: impl FnOnce(std::net::SocketAddr) -> Result<()> + Send,
+) -> Result<Row> {
     let address = free_address()?;
     let session = twin_bus::open(twin_bus::config_with(&[], &[])?)?;
     let mut cfg = SimNodeConfig::new(
@@ -51,11 +56,14 @@ fn fci_row(name: &str, client: impl FnOnce(std::net::SocketAddr) -> Result<()> +
     cfg.fci = Some(address);
     let stop = AtomicBool::new(false);
     let report = std::thread::scope(|scope| -> Result<_> {
-        let twin = scope.spawn(|| twin_sim::node::run(&session, &cfg, Setting::External, |_, _| {}, &stop));
+        let twin = scope
+            .spawn(|| twin_sim::node::run(&session, &cfg, Setting::External, |_, _| {}, &stop));
         std::thread::sleep(Duration::from_millis(300));
         let r = client(address);
         stop.store(true, Ordering::Relaxed);
-        let report = twin.join().map_err(|_| anyhow::anyhow!("the twin panicked"))??;
+        let report = twin
+            .join()
+            .map_err(|_| anyhow::anyhow!("the twin panicked"))??;
         r?;
         Ok(report)
     })?;
@@ -72,7 +80,10 @@ fn fci_row(name: &str, client: impl FnOnce(std::net::SocketAddr) -> Result<()> +
 fn rust_client(address: std::net::SocketAddr, seconds: f64) -> Result<()> {
     let mut c = FciClient::connect(address, Version::V10, Duration::from_secs(2))?;
     let (status, _) = c.request(&Request::GetRobotModel)?;
-    anyhow::ensure!(status == franka_fci::Status::Success, "GetRobotModel: {status:?}");
+    anyhow::ensure!(
+        status == franka_fci::Status::Success,
+        "GetRobotModel: {status:?}"
+    );
     let dev = franka_fci::service::DEFAULT_DEVIATION;
     let (status, _) = c.request(&Request::Move(MoveRequest {
         controller_mode: MoveControllerMode::JointImpedance,
@@ -82,7 +93,10 @@ fn rust_client(address: std::net::SocketAddr, seconds: f64) -> Result<()> {
         use_async_motion_generator: false,
         maximum_velocity: [0.0; 7],
     }))?;
-    anyhow::ensure!(status == franka_fci::Status::MotionStarted, "Move: {status:?}");
+    anyhow::ensure!(
+        status == franka_fci::Status::MotionStarted,
+        "Move: {status:?}"
+    );
     let end = Instant::now() + Duration::from_secs_f64(seconds);
     let mut finishing = false;
     loop {
@@ -101,7 +115,10 @@ fn rust_client(address: std::net::SocketAddr, seconds: f64) -> Result<()> {
         })?;
     }
     let status = c.move_end()?;
-    anyhow::ensure!(status == franka_fci::Status::Success, "the motion ended {status:?}");
+    anyhow::ensure!(
+        status == franka_fci::Status::Success,
+        "the motion ended {status:?}"
+    );
     Ok(())
 }
 
@@ -157,7 +174,9 @@ pub fn measure(seconds: f64, python: Option<PathBuf>) -> Result<Vec<Row>> {
             cycles: r.report.cycles as u64,
         });
     }
-    rows.push(fci_row("FCI, Rust client (loopback UDP)", |a| rust_client(a, seconds))?);
+    rows.push(fci_row("FCI, Rust client (loopback UDP)", |a| {
+        rust_client(a, seconds)
+    })?);
     if let Some(py) = python {
         rows.push(fci_row("FCI, pylibfranka 0.21 (loopback UDP)", |a| {
             python_client(&py, a, seconds)
@@ -182,10 +201,19 @@ pub fn table(rows: &[Row]) -> String {
     );
     let base = rows.first().map(|r| r.round_trip);
     for r in rows {
-        let (x50, x99) = base.map_or((1.0, 1.0), |b| (r.round_trip.p50 / b.p50, r.round_trip.p99 / b.p99));
+        let (x50, x99) = base.map_or((1.0, 1.0), |b| {
+            (r.round_trip.p50 / b.p50, r.round_trip.p99 / b.p99)
+        });
         s += &format!(
             "{:<46} {:>8.1} {:>8.1} {:>8.1} {:>6.2}x {:>6.2}x {:>5}/{}\n",
-            r.client, r.round_trip.p50, r.round_trip.p99, r.round_trip.max, x50, x99, r.lost, r.cycles
+            r.client,
+            r.round_trip.p50,
+            r.round_trip.p99,
+            r.round_trip.max,
+            x50,
+            x99,
+            r.lost,
+            r.cycles
         );
     }
     s

@@ -1,0 +1,161 @@
+//! The FCI server against the crate's own Rust client, for what libfranka's clients cannot be
+//! made to send: another library version, a second client, the torque interface asked for
+//! directly, a command that is not a number. The real twin node runs (a zenoh session of its
+//! own, real time), nothing is mocked.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use franka_fci::service::DEFAULT_DEVIATION;
+use franka_fci::{
+    MotionGeneratorMode, MoveControllerMode, MoveMotionGenerator, MoveRequest, Request,
+    RobotCommand, RobotMode, Status, Version,
+};
+use twin_protocol::{Prefix, Stepping};
+use twin_sim::fci::client::ClientError;
+use twin_sim::fci::FciClient;
+use twin_sim::{RunReport, Setting, SimNodeConfig};
+
+/// A loopback address with a free port (not 1337: the Rust client takes any port, and
+/// libfranka's tests keep 1337).
+fn address() -> std::net::SocketAddr {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    l.local_addr().unwrap()
+}
+
+/// Runs the twin with its FCI server at `a` while `f` talks to it; the twin's report.
+fn with_twin(f: impl FnOnce(std::net::SocketAddr)) -> RunReport {
+    let a = address();
+    let session = twin_bus::open(twin_bus::config_with(&[], &[]).unwrap()).unwrap();
+    let mut cfg = SimNodeConfig::new(
+        twin_world::load_or_default(None).unwrap(),
+        Prefix::default(),
+        Stepping::RealTime,
+    );
+    cfg.cycles = 0;
+    cfg.fci = Some(a);
+    let stop = AtomicBool::new(false);
+    std::thread::scope(|s| {
+        let twin =
+            s.spawn(|| twin_sim::node::run(&session, &cfg, Setting::External, |_, _| {}, &stop));
+        // the server listens once the twin has started
+        let until = std::time::Instant::now() + Duration::from_secs(30);
+        while std::net::TcpStream::connect(a).is_err() {
+            assert!(
+                std::time::Instant::now() < until,
+                "the FCI server did not listen"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        f(a);
+        stop.store(true, Ordering::Relaxed);
+        twin.join().unwrap().unwrap()
+    })
+}
+
+fn joint_velocity_move() -> Request {
+    Request::Move(MoveRequest {
+        controller_mode: MoveControllerMode::JointImpedance,
+        motion_generator: MoveMotionGenerator::JointVelocity,
+        maximum_path_deviation: DEFAULT_DEVIATION,
+        maximum_goal_pose_deviation: DEFAULT_DEVIATION,
+        use_async_motion_generator: false,
+        maximum_velocity: [0.0; 7],
+    })
+}
+
+const T: Duration = Duration::from_secs(5);
+
+#[test]
+fn versions_clients_and_refusals() {
+    let report = with_twin(|a| {
+        // a library of version 9 (libfranka 0.15-0.17) is told the version the twin speaks
+        match FciClient::connect_as(a, Version::V10, 9, T) {
+            Err(ClientError::Incompatible { server, asked }) => {
+                assert_eq!((server, asked), (10, 9))
+            }
+            Err(e) => panic!("{e}"),
+            Ok(_) => panic!("version 9 accepted"),
+        }
+        let mut c = FciClient::connect(a, Version::V10, T).unwrap();
+        // one robot, one client
+        assert!(matches!(
+            FciClient::connect(a, Version::V5, T),
+            Err(ClientError::Incompatible { .. })
+        ));
+        let (status, urdf) = c.request(&Request::GetRobotModel).unwrap();
+        assert_eq!(status, Status::Success);
+        let urdf = String::from_utf8(urdf).unwrap();
+        assert!(
+            urdf.contains("<link name=\"link8\">")
+                && urdf.contains("position_based_velocity_limits")
+        );
+        assert!(
+            !urdf.contains("finger"),
+            "the arm alone: libfranka's model assumes 7 joints"
+        );
+        // the torque interface asked for directly
+        let Request::Move(mut m) = joint_velocity_move() else {
+            unreachable!()
+        };
+        m.controller_mode = MoveControllerMode::ExternalController;
+        assert_eq!(
+            c.request(&Request::Move(m)).unwrap().0,
+            Status::CommandNotPossibleRejected
+        );
+        m.controller_mode = MoveControllerMode::JointImpedance;
+        m.motion_generator = MoveMotionGenerator::None;
+        assert_eq!(
+            c.request(&Request::Move(m)).unwrap().0,
+            Status::CommandNotPossibleRejected
+        );
+        // a frame that is no rigid transform
+        let (status, _) = c.request(&Request::SetEEToK { ee_t_k: [2.0; 16] }).unwrap();
+        assert_eq!(status, Status::InvalidArgumentRejected);
+
+        // a motion whose command is not a number: refused by the robot, never executed
+        assert_eq!(
+            c.request(&joint_velocity_move()).unwrap().0,
+            Status::MotionStarted
+        );
+        let mut sent = 0;
+        let mut q0 = None;
+        loop {
+            let s = c.read_state().unwrap();
+            if s.motion_generator_mode != MotionGeneratorMode::JointVelocity {
+                if sent > 0 {
+                    assert_eq!(s.robot_mode, RobotMode::Reflex);
+                    assert_eq!(s.q, q0.unwrap(), "the arm did not move");
+                    assert_eq!(
+                        s.reflex_reason.names().collect::<Vec<_>>(),
+                        ["joint_motion_generator_velocity_limits_violation"]
+                    );
+                    break;
+                }
+                continue;
+            }
+            q0.get_or_insert(s.q);
+            let mut dq = [0.0; 7];
+            if sent > 10 {
+                dq[2] = f64::NAN;
+            }
+            c.send_command(&RobotCommand {
+                message_id: s.message_id,
+                dq_c: dq,
+                ..RobotCommand::default()
+            })
+            .unwrap();
+            sent += 1;
+            assert!(sent < 10_000, "no reflex");
+        }
+        assert_eq!(c.move_end().unwrap(), Status::ReflexAborted);
+        assert_eq!(
+            c.request(&Request::AutomaticErrorRecovery).unwrap().0,
+            Status::Success
+        );
+    });
+    let fci = report.fci.unwrap();
+    assert_eq!(fci.connections, 1);
+    assert_eq!(fci.refused_connections, 2);
+    assert_eq!(fci.reflexes, 1);
+}
