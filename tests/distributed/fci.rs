@@ -302,29 +302,22 @@ fn example() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/fci_joint_velocity.py")
 }
 
-/// `twin check` on libfranka's own smooth joint velocity example: no reflex and every margin
-/// below its bound; the same program with a 30 ms stall on the link every 0.5 s:
-/// `communication_constraints_violation`, with its time, and a non-zero exit.
+/// `twin check --lockstep` on libfranka's own smooth joint velocity example: no reflex, no
+/// cycle lost and every margin below its bound; the same program with a 30 ms stall on the
+/// link every 0.5 s (decided by message id, as every fault): `communication_constraints_violation`
+/// and a non-zero exit. Lockstep sets the program's timing aside, so both verdicts are the
+/// stream's and the link's alone (the real-time stall is the test above).
 #[test]
 fn twin_check_passes_a_smooth_program_and_catches_a_stalling_link() {
     let Some(python) = python_or_skip("pylibfranka") else {
         return;
     };
-    let _turn = real_time_turn();
     let example = example();
     let ex = example.to_str().unwrap();
     let dir = tmp("check-smooth");
     let out = Command::new(TWIN)
-        .args([
-            "check",
-            "--out",
-            dir.to_str().unwrap(),
-            "--",
-            &python,
-            ex,
-            "{host}",
-            "1.0",
-        ])
+        .args(["check", "--lockstep", "--out", dir.to_str().unwrap()])
+        .args(["--", &python, ex, "{host}", "1.0"])
         .output()
         .unwrap();
     let stdout = succeeded(&out);
@@ -332,15 +325,23 @@ fn twin_check_passes_a_smooth_program_and_catches_a_stalling_link() {
     let c: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("check.json")).unwrap()).unwrap();
     assert_eq!(c["reflexes"], serde_json::json!([]));
+    assert_eq!(c["lost_cycles"], 0);
+    assert_eq!(c["success_rate"], 1.0);
     for bound in ["velocity", "acceleration", "jerk"] {
         let m = floats(&c["margins"][bound]);
         assert!(m.iter().all(|x| *x < 1.0), "{bound}: {m:?}");
         assert!(m[3] > 0.0, "{bound}: joint 4 moved");
     }
+    // joint 4 peaks at 0.5 rad/s of its 2.175
+    assert!((floats(&c["margins"]["velocity"])[3] - 0.5 / 2.175).abs() < 1e-3);
     assert!(floats(&c["margins"]["position"]).iter().all(|x| *x > 0.0));
     assert!(
-        c["margins"]["cycles"].as_u64().unwrap() >= 1900,
+        c["margins"]["cycles"].as_u64().unwrap() >= 1999,
         "a 2 s motion"
+    );
+    assert_eq!(
+        c["rate_limiter"]["changed_cycles"], 0,
+        "smooth: the limiter leaves it alone"
     );
     assert!(dir.join("check.md").exists());
     assert!(
@@ -350,15 +351,8 @@ fn twin_check_passes_a_smooth_program_and_catches_a_stalling_link() {
 
     let dir = tmp("check-stall");
     let out = Command::new(TWIN)
-        .args([
-            "check",
-            "--out",
-            dir.to_str().unwrap(),
-            "--delay-ms",
-            "30",
-            "--delay-every-s",
-            "0.5",
-        ])
+        .args(["check", "--lockstep", "--out", dir.to_str().unwrap()])
+        .args(["--delay-ms", "30", "--delay-every-s", "0.5"])
         .args(["--", &python, ex, "{host}", "1.0"])
         .output()
         .unwrap();
@@ -369,7 +363,10 @@ fn twin_check_passes_a_smooth_program_and_catches_a_stalling_link() {
     assert_eq!(reflexes.len(), 1, "{reflexes:?}");
     assert_eq!(reflexes[0]["error"], "communication_constraints_violation");
     assert!(reflexes[0]["t_s"].as_f64().unwrap() > 0.0);
-    assert!(c["lost_cycles"].as_u64().unwrap() > 20);
+    assert_eq!(
+        c["lost_cycles"], 21,
+        "the 21st cycle without a command stops the arm"
+    );
 }
 
 /// `twin sim --fci HOST --lockstep --listen EP --report FILE` and `extra` (a scenario).
@@ -547,4 +544,47 @@ fn one_robot_one_master() {
     let fci = read_report(&report).fci.unwrap();
     assert!(fci.zenoh_commands_refused > 0, "{fci:?}");
     assert_eq!(fci.motions, 1, "the second Move was refused");
+}
+
+/// `twin check --zenoh` checks the project's own controller the same way: it gets the twin's
+/// endpoint, drives the arm, and the report has its stream's margins and verdict.
+#[test]
+fn twin_check_takes_a_zenoh_controller() {
+    let _turn = real_time_turn();
+    let dir = tmp("check-zenoh");
+    let out = Command::new(TWIN)
+        .args([
+            "check",
+            "--zenoh",
+            "--duration-s",
+            "4",
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+        .args(["--", TWIN, "controller", "--connect", "{endpoint}"])
+        .output()
+        .unwrap();
+    // a reflex is a verdict (exit 1), not a failure of the check (exit 2)
+    assert!(
+        matches!(out.status.code(), Some(0 | 1)),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("check.json")).unwrap()).unwrap();
+    assert!(
+        c["margins"]["cycles"].as_u64().unwrap() > 1000,
+        "the controller drove the arm"
+    );
+    assert_eq!(
+        c["twin"]["fci"],
+        serde_json::Value::Null,
+        "no FCI server for a zenoh check"
+    );
+    assert_eq!(
+        c["reflexes"].as_array().unwrap().is_empty(),
+        out.status.code() == Some(0)
+    );
+    let v = floats(&c["margins"]["velocity"]);
+    assert!(v[0] > 0.5, "joint 1 moves in plane-nsbm: {v:?}");
 }

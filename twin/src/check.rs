@@ -3,7 +3,9 @@
 //! against it, and the report says what a real Panda would have done: every reflex with its
 //! joint and bound, the command stream's margins to each bound, cycles lost, the success rate,
 //! and how much libfranka's rate limiter would have changed the stream. Faults on the link
-//! ([`LinkFaults`]) and a busy neighbour on the cores test the program's timing.
+//! ([`LinkFaults`]) and a busy neighbour on the cores test the program's timing; `--lockstep`
+//! sets the program's timing aside (the faults still strike, by message id) for a repeatable
+//! verdict on its command stream.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -48,13 +50,21 @@ pub struct CheckArgs {
     /// Seed of the injected faults.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Lockstep: the twin waits for each command, so the program's own timing is set aside
+    /// and the run is repeatable; the link's faults still strike, decided by message id.
+    #[arg(long)]
+    pub lockstep: bool,
     /// The program is a zenoh controller: it gets the twin's endpoint (`{endpoint}` in its
     /// arguments, `TWIN_ZENOH_CONNECT`) instead of an FCI address.
     #[arg(long)]
     pub zenoh: bool,
-    /// The longest the program may run (s); it is killed after.
+    /// The longest the program may run (s); it is killed after and the check fails.
     #[arg(long, default_value_t = 600.0)]
     pub timeout_s: f64,
+    /// Stop the program after this many seconds as the end of the check (for a program that
+    /// runs until stopped, as the zenoh controller does).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
     /// The program and its arguments (`{host}` is replaced by the twin's FCI address, which
     /// is also in `FRANKA_HOST`).
     #[arg(last = true, required = true)]
@@ -265,7 +275,12 @@ pub fn check(args: &CheckArgs) -> Result<(CheckReport, Vec<PathBuf>)> {
     let limits = sc.limits()?;
     let endpoint = twin_bus::free_loopback_endpoint()?;
     let session = twin_bus::open(twin_bus::config_with(std::slice::from_ref(&endpoint), &[])?)?;
-    let mut cfg = SimNodeConfig::new(sc, Prefix::default(), Stepping::RealTime);
+    let stepping = if args.lockstep {
+        Stepping::Lockstep
+    } else {
+        Stepping::RealTime
+    };
+    let mut cfg = SimNodeConfig::new(sc, Prefix::default(), stepping);
     cfg.cycles = 0;
     let host = if args.zenoh {
         None
@@ -326,11 +341,19 @@ pub fn check(args: &CheckArgs) -> Result<(CheckReport, Vec<PathBuf>)> {
         let program = cmd.spawn();
         let exit = match program {
             Ok(mut child) => {
-                let until =
-                    Instant::now() + Duration::from_secs_f64(args.timeout_s.clamp(1.0, 86_400.0));
+                let started = Instant::now();
+                let until = started + Duration::from_secs_f64(args.timeout_s.clamp(1.0, 86_400.0));
                 loop {
                     if let Some(s) = child.try_wait()? {
                         break Ok(s.code());
+                    }
+                    if args
+                        .duration_s
+                        .is_some_and(|d| started.elapsed().as_secs_f64() >= d)
+                    {
+                        let _ = child.kill();
+                        let _ = child.wait();
+                        break Ok(None);
                     }
                     if Instant::now() > until {
                         let _ = child.kill();

@@ -77,7 +77,30 @@ pub fn summary(r: &RunReport) -> String {
             ),
             None => String::new(),
         },
-    )
+    ) + &match &r.fci {
+        Some(f) => format!(
+            "\nFCI at {}: {} clients ({} refused), {} motions, {} commands, {} cycles lost, \
+             {} motions ended by a reflex, round trip p50 {:.0} us p99 {:.0} us{}",
+            f.address,
+            f.connections,
+            f.refused_connections,
+            f.motions,
+            f.commands,
+            f.lost_cycles,
+            f.reflexes,
+            f.round_trip_us.p50,
+            f.round_trip_us.p99,
+            if f.zenoh_commands_refused > 0 {
+                format!(
+                    "; {} zenoh commands refused while an FCI motion had the robot",
+                    f.zenoh_commands_refused
+                )
+            } else {
+                String::new()
+            }
+        ),
+        None => String::new(),
+    }
 }
 
 /// The snake-case name an enum has in reports (`real_time`, `nsbm`, ...).

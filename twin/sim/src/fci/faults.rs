@@ -69,6 +69,16 @@ impl LinkFaults {
         (id.saturating_sub(burst - 1)..=id).any(|start| self.uniform(start, direction, 1) < p)
     }
 
+    /// Whether the exchange of cycle `id` fails whatever the client's timing: its state or
+    /// its command lost or stalled, or the command delayed past the cycle (lockstep decides
+    /// by this alone, so the same faults strike on every run).
+    pub fn exchange_lost(&self, id: u64) -> bool {
+        self.stalled(id)
+            || self.lost(id, Direction::State)
+            || self.lost(id, Direction::Command)
+            || self.delay(id) > Duration::from_millis(1)
+    }
+
     /// The delay of the command answering cycle `id`.
     pub fn delay(&self, id: u64) -> Duration {
         if self.jitter_ms <= 0.0 {

@@ -290,6 +290,9 @@ impl FciServer {
         any_new: bool,
     ) -> Option<RobotCommand> {
         let gen = self.session.as_ref()?.0;
+        if self.faults.exchange_lost(message_id) {
+            return None;
+        }
         let (m, cv) = &*self.shared;
         let deadline = Instant::now() + timeout;
         let mut g = lock(m);
