@@ -457,6 +457,7 @@ fn the_simulated_operator_guides_a_libfranka_admittance_program() {
     let host = free_fci_host();
     let ep = free_loopback_endpoint().unwrap();
     let report = tmp("fci-guided.json");
+    let recording = tmp("fci-guided.mcap");
     let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/scenarios/guide-circle-xy.toml");
     let mut run = spawn(&[
         "run",
@@ -467,6 +468,8 @@ fn the_simulated_operator_guides_a_libfranka_admittance_program() {
         "--quiet",
         "--listen",
         &ep,
+        "--record",
+        recording.to_str().unwrap(),
         "--report",
         report.to_str().unwrap(),
     ]);
@@ -491,6 +494,26 @@ fn the_simulated_operator_guides_a_libfranka_admittance_program() {
     assert_eq!(g["end"]["robot_mode"], "Idle");
     interrupt(&mut run);
     assert!(read_report(&report).robot_errors.is_empty());
+    // the recording has the FCI-driven arm, the operator's hands and the operator as a person
+    let bytes = std::fs::read(&recording).unwrap();
+    let (keys, cut) = super::record::by_key(&bytes);
+    assert_eq!(cut, None);
+    let states: Vec<&RobotState> = keys["twin/robot/state"]
+        .iter()
+        .filter_map(|m| match m {
+            twin_protocol::AnyMessage::RobotState(s) => Some(s),
+            _ => None,
+        })
+        .collect();
+    assert!(states.iter().filter(|s| s.mode == RobotMode::Move).count() > 2000);
+    let last = states.last().unwrap();
+    assert_close("the recorded arm", &last.q, &floats(&g["end"]["q"]), 1e-6);
+    assert!(keys["twin/operator/wrench"].len() > 2000);
+    assert!(
+        keys.keys().any(|k| k.starts_with("twin/human/capsules/")),
+        "{:?}",
+        keys.keys()
+    );
 }
 
 /// One robot, one master: a zenoh controller started during an FCI motion is refused (the

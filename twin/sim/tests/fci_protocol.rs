@@ -159,3 +159,60 @@ fn versions_clients_and_refusals() {
     assert_eq!(fci.refused_connections, 2);
     assert_eq!(fci.reflexes, 1);
 }
+
+/// `StopMove` in the middle of a motion (what libfranka sends when the program's loop throws):
+/// answered with success, the motion's `Move` ended preempted, the arm braking within its
+/// bounds to rest and idle, ready for the next motion.
+#[test]
+fn stop_move_brakes_to_rest_and_idles() {
+    let report = with_twin(|a| {
+        let mut c = FciClient::connect(a, Version::V5, T).unwrap();
+        assert_eq!(
+            c.request(&joint_velocity_move()).unwrap().0,
+            Status::MotionStarted
+        );
+        // ramp joint 1 up to 0.2 rad/s (1 rad/s^2, well inside the bounds)
+        let mut v = 0.0f64;
+        while v < 0.2 {
+            let s = c.read_state().unwrap();
+            if s.motion_generator_mode != MotionGeneratorMode::JointVelocity {
+                continue;
+            }
+            v = (v + 0.001).min(0.2);
+            let mut dq = [0.0; 7];
+            dq[0] = v;
+            c.send_command(&RobotCommand {
+                message_id: s.message_id,
+                dq_c: dq,
+                ..RobotCommand::default()
+            })
+            .unwrap();
+        }
+        let (status, _) = c.request(&Request::StopMove).unwrap();
+        assert_eq!(status, Status::Success);
+        assert_eq!(c.move_end().unwrap(), Status::Preempted);
+        // the arm brakes: from here on no mode of a motion, and it comes to rest
+        let limits = twin_model::JointLimits::panda();
+        let until = std::time::Instant::now() + Duration::from_secs(10);
+        loop {
+            let s = c.read_state().unwrap();
+            assert_eq!(s.motion_generator_mode, MotionGeneratorMode::Idle);
+            assert!(
+                s.dq[0].abs() <= limits.dq_max[0]
+                    && s.ddq_d[0].abs() <= limits.ddq_max[0] * 1.000001
+            );
+            if s.dq.iter().all(|x| x.abs() < 1e-9) && s.robot_mode == RobotMode::Idle {
+                break;
+            }
+            assert!(std::time::Instant::now() < until, "did not stop");
+        }
+        // and the next motion may start
+        assert_eq!(
+            c.request(&joint_velocity_move()).unwrap().0,
+            Status::MotionStarted
+        );
+        assert_eq!(c.request(&Request::StopMove).unwrap().0, Status::Success);
+    });
+    assert!(report.robot_errors.is_empty(), "{:?}", report.robot_errors);
+    assert_eq!(report.fci.unwrap().motions, 2);
+}
