@@ -162,6 +162,10 @@ pub struct BodyPart {
     /// (`twin_protocol::SEGMENT_NAMES`).
     pub person: u8,
     pub segment: u8,
+    /// How much of the capsule's radius is the growth of a person not seen for a while (m;
+    /// zero while tracked): the distance to where they were last seen is the pair's distance
+    /// plus this.
+    pub grown_m: f64,
 }
 
 /// The closest robot-human pair of one configuration.
@@ -239,6 +243,23 @@ impl HumanDistance {
         capsules: &[Capsule],
         skip: &[u8],
     ) -> Result<(), PersonNotHeld> {
+        self.push_person_grown(capsules, skip, 0.0)
+    }
+
+    /// [`HumanDistance::push_person_without`] with every capsule's radius grown by `grow_m`:
+    /// where a person not seen for a while may be by now (see
+    /// [`crate::people::unseen_growth_m`]).
+    pub fn push_person_grown(
+        &mut self,
+        capsules: &[Capsule],
+        skip: &[u8],
+        grow_m: f64,
+    ) -> Result<(), PersonNotHeld> {
+        let grow_m = if grow_m.is_finite() {
+            grow_m.max(0.0)
+        } else {
+            0.0
+        };
         let kept = |c: &&Capsule| !skip.contains(&c.segment);
         let n = capsules.iter().filter(kept).count();
         if n == 0 {
@@ -259,10 +280,11 @@ impl HumanDistance {
                 capsule: WorldCapsule {
                     a: Vector3::from(c.a),
                     b: Vector3::from(c.b),
-                    radius: c.radius,
+                    radius: c.radius + grow_m,
                 },
                 person,
                 segment: c.segment,
+                grown_m: grow_m,
             });
         }
         // the person's bounding sphere (as a capsule of zero length) for a cull in bulk

@@ -19,6 +19,25 @@ use crate::ssm::body_speed;
 /// if they stood where last seen, the activation full on and the task slowed.
 pub const MAX_AGE_S: f64 = 0.1;
 
+/// How fast a person not seen may have moved (m/s) unless the scenario's speed and
+/// separation monitoring fixes `human_speed_m_s`: ISO 13855's walking speed.
+pub const UNSEEN_SPEED_M_S: f64 = 1.6;
+
+/// How far past their last seen capsules a person `age_s` old may be by now: `v_h` times the
+/// age beyond `max_age_s` (the latency the stale threshold, and speed and separation
+/// monitoring's reaction time T_r, already budget for). Zero for a fresh person, so the costs
+/// and the separation are unchanged while the tracking holds; growing without bound while a
+/// tracker is gone, so that the separation slows and then stops the arm as the uncertainty
+/// reaches it, and it resumes when the person is seen again.
+pub fn unseen_growth_m(age_s: f64, max_age_s: f64, v_h: f64) -> f64 {
+    let g = v_h * (age_s - max_age_s);
+    if g.is_finite() {
+        g.max(0.0)
+    } else {
+        0.0
+    }
+}
+
 /// People whose bodies are kept without allocating (four times what the cost holds: the rest
 /// are still counted, with one allocation as each joins).
 pub const ROOM: usize = 4 * MAX_PEOPLE;
@@ -295,16 +314,18 @@ impl TrackedPeople {
         s
     }
 
-    /// Fills `ctl`'s people for the next cycle, in id order, and sets its caution (someone
-    /// stale or missing), the people's speed and the protective stop (someone not held) from
-    /// them; returns what [`TrackedPeople::status`] says.
+    /// Fills `ctl`'s people for the next cycle, in id order, each grown by where they may be
+    /// since last seen ([`unseen_growth_m`]), and sets its caution (someone stale or missing),
+    /// the people's speed and the protective stop (someone not held) from them; returns what
+    /// [`TrackedPeople::status`] says.
     pub fn fill(
         &self,
         ctl: &mut ScenarioController,
         max_age_s: f64,
         age_of: impl Fn(&BodyCapsules) -> f64,
     ) -> PeopleStatus {
-        let s = self.status(max_age_s, age_of);
+        let s = self.status(max_age_s, &age_of);
+        let v_h = ctl.unseen_speed_m_s();
         let cost = ctl.people_mut();
         cost.clear();
         let mut not_held = 0;
@@ -312,7 +333,11 @@ impl TrackedPeople {
         for (k, p) in self.people.iter().enumerate() {
             let skip = self.skip(&p.body.person);
             let before = cost.people_held();
-            if cost.push_person_without(&p.body.capsules, skip).is_err() {
+            let grow = unseen_growth_m(age_of(&p.body), max_age_s, v_h);
+            if cost
+                .push_person_grown(&p.body.capsules, skip, grow)
+                .is_err()
+            {
                 not_held += 1;
             }
             if let Some(h) = held.get_mut(k) {

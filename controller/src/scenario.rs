@@ -290,6 +290,16 @@ impl ScenarioController {
         self.speeds.clear();
     }
 
+    /// How fast a person not seen may have moved (m/s): the scenario's fixed
+    /// `human_speed_m_s` of speed and separation monitoring, else ISO 13855's 1.6 m/s.
+    pub fn unseen_speed_m_s(&self) -> f64 {
+        self.scenario
+            .ssm
+            .and_then(|s| s.human_speed_m_s)
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .unwrap_or(crate::people::UNSEEN_SPEED_M_S)
+    }
+
     /// Whether the last cycles ran with stale people.
     pub fn caution(&self) -> bool {
         self.caution

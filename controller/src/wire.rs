@@ -55,13 +55,16 @@ pub fn to_wire(
         people: 0,
         human_frames: 0,
         human_age_s: 0.0,
-        human_distance_m: cycle.closest.map_or(f64::INFINITY, |c| c.distance),
+        // to the person as last seen (a stale person's growth is the separation's to carry)
+        human_distance_m: cycle
+            .closest
+            .map_or(f64::INFINITY, |c| c.distance + c.part.grown_m),
         closest_link: cycle.closest.map_or(u8::MAX, |c| c.link.index() as u8),
         closest_segment: cycle.closest.map_or(u8::MAX, |c| c.part.segment),
         stale_people: 0,
-        protective_separation_m: cycle
-            .ssm
-            .map_or(f64::INFINITY, |s| s.protective_separation_m),
+        protective_separation_m: cycle.ssm.map_or(f64::INFINITY, |s| {
+            s.protective_separation_m + cycle.closest.map_or(0.0, |c| c.part.grown_m)
+        }),
         approach_speed_m_s: cycle.ssm.map_or(0.0, |s| s.approach_speed_m_s),
         ssm_scale: cycle.ssm.map_or(1.0, |s| s.scale),
         null_distance_rate_m_s: cycle.null_distance_rate_m_s,

@@ -179,3 +179,56 @@ fn a_person_the_cost_cannot_hold_stops_the_arm_until_everyone_is_held() {
         "the task is back at full speed: {last}"
     );
 }
+
+/// A person unseen for t seconds may be anywhere within v_h t of where they were: their
+/// capsules grow by 1.6 m/s (ISO 13855, or the scenario's fixed SSM speed) times the time past
+/// the 0.1 s the stale threshold budgets, and are back to their size once seen again.
+#[test]
+fn a_person_unseen_grows_by_where_they_may_have_walked() {
+    use controller::people::{unseen_growth_m, UNSEEN_SPEED_M_S};
+    assert_eq!(unseen_growth_m(0.05, 0.1, 1.6), 0.0, "fresh: unchanged");
+    assert!((unseen_growth_m(1.1, 0.1, 1.6) - 1.6).abs() < 1e-12);
+    assert_eq!(unseen_growth_m(f64::NAN, 0.1, 1.6), 0.0);
+    let mut people = TrackedPeople::default();
+    people.update(&body("bob", 0.8, 0));
+    let mut ctl = ScenarioController::new(&drill()).unwrap();
+    assert_eq!(ctl.unseen_speed_m_s(), UNSEEN_SPEED_M_S);
+    let radii = |c: &ScenarioController| {
+        c.people()
+            .parts()
+            .iter()
+            .map(|p| p.capsule.radius)
+            .collect::<Vec<_>>()
+    };
+    people.fill(&mut ctl, 0.1, |_| 0.02);
+    assert!(
+        radii(&ctl).iter().all(|r| *r == 0.05),
+        "tracked: as measured"
+    );
+    let status = people.fill(&mut ctl, 0.1, |_| 0.6);
+    assert_eq!(status.stale, 1);
+    assert!(
+        radii(&ctl).iter().all(|r| (r - 0.85).abs() < 1e-12),
+        "{:?}",
+        radii(&ctl)
+    );
+    assert!(ctl
+        .people()
+        .parts()
+        .iter()
+        .all(|p| (p.grown_m - 0.8).abs() < 1e-12));
+    // a scenario that fixes SSM's human speed grows its people at that speed
+    let mut sc = drill();
+    sc.ssm = Some(twin_world::SsmSpec {
+        human_speed_m_s: Some(0.5),
+        ..twin_world::SsmSpec::default()
+    });
+    let mut slow = ScenarioController::new(&sc).unwrap();
+    assert_eq!(slow.unseen_speed_m_s(), 0.5);
+    people.fill(&mut slow, 0.1, |_| 0.6);
+    assert!(radii(&slow).iter().all(|r| (r - 0.3).abs() < 1e-12));
+    // seen again: back to size
+    people.update(&body("bob", 0.8, 1));
+    people.fill(&mut ctl, 0.1, |_| 0.0);
+    assert!(radii(&ctl).iter().all(|r| *r == 0.05));
+}

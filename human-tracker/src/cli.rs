@@ -198,9 +198,28 @@ pub struct ReplayArgs {
     /// so and stops (the controller no longer avoids them).
     #[arg(long)]
     pub leave_s: Option<f64>,
+    /// A tracker that stalls and comes back: nothing published from FROM for SECONDS of the
+    /// driving clock, then the frame due by then (the person moved on meanwhile).
+    #[arg(long, value_name = "FROM,SECONDS")]
+    pub pause: Option<String>,
     /// Seconds to wait for the twin's scenario when --at is not given (0: do not ask).
     #[arg(long, default_value_t = 2.0)]
     pub wait_s: f64,
+}
+
+/// `--pause FROM,SECONDS`: a window of the driving clock, both finite and not negative.
+fn parse_pause(s: &str) -> Result<(f64, f64)> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| anyhow::anyhow!("--pause {s:?}: {e} (expected FROM,SECONDS)"))?;
+    match v[..] {
+        [from, len] if from.is_finite() && len.is_finite() && from >= 0.0 && len >= 0.0 => {
+            Ok((from, from + len))
+        }
+        _ => bail!("--pause {s:?}: expected FROM,SECONDS, two times in s, 0 or more"),
+    }
 }
 
 impl ReplayArgs {
@@ -231,6 +250,9 @@ impl ReplayArgs {
         if let Some(t) = self.leave_s {
             a.extend(["--leave-s".into(), t.to_string().into()]);
         }
+        if let Some(p) = &self.pause {
+            a.extend(["--pause".into(), p.into()]);
+        }
         a.extend(["--wait-s".into(), self.wait_s.to_string().into()]);
         a
     }
@@ -248,7 +270,8 @@ impl ReplayArgs {
     }
 }
 
-/// The subcommands.
+/// The subcommands (parsed once per process: the replay's options stay inline).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Import a capture (.bvh, .mvnx) as a suit recording (MCAP), raw IMU channels included.
@@ -373,6 +396,10 @@ pub fn replay(args: &ReplayArgs, stop: &AtomicBool) -> Result<crate::node::Repla
                 bail!("--leave-s must be a time in s, 0 or more, got {t}")
             }
             t => t,
+        },
+        pause: match &args.pause {
+            None => None,
+            Some(p) => Some(parse_pause(p)?),
         },
     };
     eprintln!(
@@ -531,6 +558,7 @@ mod tests {
             looped: true,
             max_frames: Some(12),
             leave_s: Some(4.5),
+            pause: Some("1.5,2".into()),
             wait_s: 0.0,
         };
         let argv = std::iter::once("replay".into()).chain(full.to_args());

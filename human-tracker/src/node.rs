@@ -49,6 +49,9 @@ pub struct ReplayConfig {
     /// The person walks out of the cell at this time on the driving clock (s): the node then
     /// says so (a body with no capsules) and stops; `None` stays for the whole run.
     pub leave_at_s: Option<f64>,
+    /// A stall: nothing published for driving-clock times in `[from, to)` (s), then the frame
+    /// due by then.
+    pub pause: Option<(f64, f64)>,
 }
 
 /// What the node did.
@@ -95,6 +98,7 @@ struct Shell {
     first_at: Option<f64>,
     max_frames: Option<u64>,
     leave_at: f64,
+    pause: Option<(f64, f64)>,
     done: bool,
 }
 
@@ -106,6 +110,9 @@ impl Shell {
         }
         if due_at(t, self.leave_at) {
             return self.leave(t);
+        }
+        if self.pause.is_some_and(|(from, to)| t >= from && t < to) {
+            return Ok(());
         }
         let Some(due) = self.replay.due(t) else {
             self.stats.ended = true;
@@ -196,6 +203,7 @@ pub fn run(
         first_at: None,
         max_frames: cfg.max_frames,
         leave_at: cfg.leave_at_s.unwrap_or(f64::INFINITY),
+        pause: cfg.pause,
         done: false,
     }));
     let poisoned = || BusError::Open("human-tracker state poisoned".into());

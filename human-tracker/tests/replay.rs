@@ -97,6 +97,7 @@ fn the_node_publishes_each_frame_at_the_recording_rate() {
         looped: false,
         max_frames: Some(15),
         leave_at_s: None,
+        pause: None,
     };
     let started = Instant::now();
     let stats =

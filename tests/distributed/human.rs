@@ -264,51 +264,8 @@ fn nsbm_with_the_human_cost_keeps_the_person_farther_than_no_cost() {
     );
 }
 
-/// A tracker that stops (here after 30 frames) leaves its person stale, not gone: the
-/// controller keeps them where last seen, says so in every diagnostics (the report's
-/// `time_stale_s`), and runs the task at a quarter of its speed.
-#[test]
-fn a_tracker_that_stops_leaves_its_person_stale_and_the_task_slowed() {
-    let ep = free_loopback_endpoint().unwrap();
-    let report = tmp("stale.json");
-    let scenario = shipped("human-path-nsbm");
-    let mut sim = spawn_lockstep_sim(&ep, "4000", &report, &["--scenario", &scenario]);
-    // the tracker first, and the controller once its first body is on the bus: lockstep
-    // runs far faster than a process starts, and the person must be there from the start
-    let watch = open(config_with(&[], std::slice::from_ref(&ep)).unwrap()).unwrap();
-    let bodies = watch
-        .declare_subscriber("twin/human/capsules/person1")
-        .wait()
-        .unwrap();
-    let suit = humans("test_mocapbank.suit.mcap");
-    let _tracker = spawn(&[
-        "human-tracker",
-        "replay",
-        &suit,
-        "--connect",
-        &ep,
-        "--lockstep",
-        "--max-frames",
-        "30",
-    ]);
-    assert!(
-        bodies
-            .recv_timeout(Duration::from_secs(60))
-            .unwrap()
-            .is_some(),
-        "no body from the tracker"
-    );
-    let _ctl = spawn(&["controller", "--connect", &ep]);
-    assert!(wait(&mut sim, Duration::from_secs(120)).success());
-    let r = read_report(&report);
-    let h = r.report.human.clone().expect("bodies arrived");
-    assert!(h.frames <= 30, "{h:?}");
-    // 30 frames are 1 s of the recording; the rest of the 4 s the person is stale
-    assert!(h.time_stale_s > 1.5, "{h:?}");
-    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
-    assert_eq!(r.report.limit_violations, 0);
-    // the end effector's speed along its circle: full while the person is fresh, a quarter
-    // once stale (the medians of each phase, after the first frame and the ramp)
+/// The end effector's speed (m/s) at each cycle of a run's time series.
+fn tcp_speeds(r: &RunReport) -> Vec<f64> {
     let panda = twin_model::Panda::default();
     let tcp = |q: &[f64; 7]| {
         panda
@@ -318,19 +275,136 @@ fn a_tracker_that_stops_leaves_its_person_stale_and_the_task_slowed() {
             .vector
     };
     let ts = &r.report.time_series;
-    let speed = |k: usize| (tcp(&ts[k + 1].q) - tcp(&ts[k].q)).norm() / 1e-3;
-    let stale_from = ts.len() - (h.time_stale_s * 1000.0).round() as usize;
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    let fresh = median((600..stale_from.min(1000)).map(speed).collect());
-    let stale = median((stale_from + 300..ts.len() - 1).map(speed).collect());
-    println!("end effector speed: fresh {fresh:.4} m/s, stale {stale:.4} m/s");
-    assert!(fresh > 0.05, "{fresh}");
+    (0..ts.len() - 1)
+        .map(|k| (tcp(&ts[k + 1].q) - tcp(&ts[k].q)).norm() / 1e-3)
+        .collect()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The shipped path scenario in lockstep as processes: the twin, a tracker with `tracker`'s
+/// extra options, and the controller once the first body is on the bus; `during` runs while
+/// the run does (with the bodies' subscriber). Its report.
+fn path_run_with_tracker(
+    name: &str,
+    cycles: &str,
+    tracker: &[&str],
+    during: impl FnOnce(
+        &mut Proc,
+        &twin_bus::zenoh::pubsub::Subscriber<
+            twin_bus::zenoh::handlers::FifoChannelHandler<twin_bus::zenoh::sample::Sample>,
+        >,
+    ),
+) -> RunReport {
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp(name);
+    let scenario = shipped("human-path-nsbm");
+    let mut sim = spawn_lockstep_sim(&ep, cycles, &report, &["--scenario", &scenario]);
+    // the tracker first, and the controller once its first body is on the bus: lockstep
+    // runs far faster than a process starts, and the person must be there from the start
+    let watch = open(config_with(&[], std::slice::from_ref(&ep)).unwrap()).unwrap();
+    let bodies = watch
+        .declare_subscriber("twin/human/capsules/person1")
+        .wait()
+        .unwrap();
+    let suit = humans("test_mocapbank.suit.mcap");
+    let args = [
+        &[
+            "human-tracker",
+            "replay",
+            &suit,
+            "--connect",
+            &ep,
+            "--lockstep",
+        ][..],
+        tracker,
+    ]
+    .concat();
+    let mut tracker = spawn(&args);
     assert!(
-        stale < 0.4 * fresh && stale > 0.1 * fresh,
-        "{stale} vs {fresh}"
+        bodies
+            .recv_timeout(Duration::from_secs(60))
+            .unwrap()
+            .is_some(),
+        "no body from the tracker"
+    );
+    let _ctl = spawn(&["controller", "--connect", &ep]);
+    during(&mut tracker, &bodies);
+    assert!(wait(&mut sim, Duration::from_secs(120)).success());
+    read_report(&report)
+}
+
+/// A killed tracker leaves its person stale, not gone: the controller keeps them where last
+/// seen, grown by where they may have walked since (1.6 m/s times the time unseen past the
+/// 0.1 s the separation budgets), says so in every diagnostics (`time_stale_s`), slows the
+/// task to a quarter, and speed and separation monitoring stops the arm as that uncertainty
+/// reaches it, within the bounds.
+#[test]
+fn a_killed_tracker_leaves_its_person_stale_and_the_arm_stops() {
+    let r = path_run_with_tracker("stale.json", "4000", &[], |tracker, bodies| {
+        // the tracker dies after 30 frames (1 s of the recording)
+        for _ in 1..30 {
+            assert!(bodies
+                .recv_timeout(Duration::from_secs(60))
+                .unwrap()
+                .is_some());
+        }
+        tracker.0.kill().unwrap();
+    });
+    let h = r.report.human.clone().expect("bodies arrived");
+    assert!((25..=40).contains(&h.frames), "{h:?}");
+    // the report measures to the person as last seen, not to the grown uncertainty
+    assert!(h.min_distance_m > 0.0, "{h:?}");
+    assert!(h.time_stale_s > 1.5, "{h:?}");
+    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
+    assert_eq!(r.report.limit_violations, 0);
+    let v = tcp_speeds(&r);
+    let stale_from = v.len() + 1 - (h.time_stale_s * 1000.0).round() as usize;
+    let fresh = median(v[600..stale_from.min(1000)].to_vec());
+    let last = median(v[v.len() - 500..].to_vec());
+    // where the arm stood still for good, and how long after the person went stale
+    let stopped_at = (stale_from..v.len())
+        .find(|k| v[*k..].iter().all(|s| *s < 1e-4))
+        .expect("the arm stops");
+    println!(
+        "end effector speed: fresh {fresh:.4} m/s, at the end {last:.6} m/s; stopped {:.3} s after the person went stale",
+        (stopped_at - stale_from) as f64 / 1000.0
+    );
+    assert!(fresh > 0.05, "{fresh}");
+    assert!(last < 1e-4, "{last}");
+    // it slowed first (the task at a quarter) and stopped once the growth reached it
+    assert!(stopped_at > stale_from + 100, "{stopped_at} {stale_from}");
+}
+
+/// A tracker that stalls for 2 s and comes back: the person goes stale, the arm slows and stops
+/// as the uncertainty grows to reach it, and moves on once the person is seen again.
+#[test]
+fn a_tracker_that_stalls_and_comes_back_stops_then_frees_the_arm() {
+    let r = path_run_with_tracker("stall.json", "6000", &["--pause", "1.5,2"], |_, _| {});
+    let h = r.report.human.clone().expect("bodies arrived");
+    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
+    assert_eq!(r.report.limit_violations, 0);
+    // stale from about 1.6 s (a frame interval and the 0.1 s threshold) to 3.5 s
+    assert!((1.7..2.1).contains(&h.time_stale_s), "{h:?}");
+    let v = tcp_speeds(&r);
+    let ms = |t: f64| (t * 1000.0) as usize;
+    let before = median(v[ms(0.8)..ms(1.5)].to_vec());
+    let stalled = v[ms(2.5)..ms(3.5)].iter().cloned().fold(0.0, f64::max);
+    let after = median(v[ms(5.0)..ms(5.9)].to_vec());
+    println!(
+        "end effector speed: before {before:.4} m/s, stalled (max) {stalled:.6}, after {after:.4}"
+    );
+    assert!(before > 0.05, "{before}");
+    assert!(
+        stalled < 1e-4,
+        "the arm stood while the person was unseen: {stalled}"
+    );
+    assert!(
+        after > 0.5 * before,
+        "it moves on once the person is seen: {after} vs {before}"
     );
 }
 

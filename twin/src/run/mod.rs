@@ -214,6 +214,7 @@ fn tracker_cfg(p: &PersonRun, opts: &RunOptions) -> ReplayConfig {
         looped: true,
         max_frames: None,
         leave_at_s: p.leave_s,
+        pause: None,
     }
 }
 

@@ -142,6 +142,7 @@ pub(super) fn split(
             looped: cfg.looped,
             max_frames: None,
             leave_s: p.leave_s,
+            pause: None,
             wait_s: 0.0,
         };
         let mut cmd = Command::new(&exe);
