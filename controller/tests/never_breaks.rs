@@ -157,3 +157,33 @@ proptest! {
         prop_assert!(r.is_ok(), "{}", r.unwrap_err());
     }
 }
+
+/// The same property over 10^7 cycles (1000 random cases of 10 000 cycles each, a fixed seed):
+/// `cargo test --release -p controller --test never_breaks -- --ignored` (about 10 minutes on
+/// two cores); CI runs the short version above. Prints the cycles run and the violations.
+#[test]
+#[ignore = "10^7 cycles: run with --release -- --ignored"]
+fn ten_million_cycles_never_break_a_bound() {
+    use proptest::strategy::ValueTree;
+    use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+    let mut runner = TestRunner::new_with_rng(
+        Config::default(),
+        TestRng::deterministic_rng(RngAlgorithm::ChaCha),
+    );
+    let (cases, cycles) = (1000usize, 10_000usize);
+    let mut failures = Vec::new();
+    let started = std::time::Instant::now();
+    for k in 0..cases {
+        let c = case().new_tree(&mut runner).unwrap().current();
+        if let Err(e) = run(&c, cycles) {
+            failures.push(format!("case {k} {c:?}: {e}"));
+        }
+    }
+    println!(
+        "{} cycles over {cases} cases ({} s): {} violations",
+        cases * cycles,
+        started.elapsed().as_secs(),
+        failures.len()
+    );
+    assert!(failures.is_empty(), "{failures:#?}");
+}

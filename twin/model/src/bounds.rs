@@ -170,10 +170,14 @@ pub fn stop_command(state: &MotionState, limits: &JointLimits, cfg: &SafeBoundsC
     Vector7::from_fn(|i, _| {
         let r = joint_rates(limits, cfg, i);
         let (dq, ddq) = (state.dq[i], state.ddq[i]);
+        // Braking from |dq| to zero is the mirror of speeding up from zero to |dq| with its
+        // peak exactly there: the first step of (3.15) from 0 towards |dq|, reversed. (The
+        // form that treats zero as a bound above |dq| has no root below it and would brake at
+        // full acceleration, running the velocity past zero.)
         let a_target = if dq > 0.0 {
-            max_first_step(r.j, dq, 0.0, t).map_or(-r.a, |u| u.clamp(-r.a, r.a))
+            max_first_step(r.j, 0.0, dq, t).map_or(-r.a, |u| (-u).clamp(-r.a, r.a))
         } else if dq < 0.0 {
-            max_first_step(r.j, -dq, 0.0, t).map_or(r.a, |u| (-u).clamp(-r.a, r.a))
+            max_first_step(r.j, 0.0, -dq, t).map_or(r.a, |u| u.clamp(-r.a, r.a))
         } else {
             0.0
         };
