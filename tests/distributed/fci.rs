@@ -9,6 +9,21 @@ use super::*;
 use std::sync::{Arc, Mutex};
 use twin_model::{Link, Panda};
 
+/// CI's venv interpreter when it has the official libfranka builds, or `None` after saying
+/// SKIPPED and why.
+fn libfranka_python() -> Option<String> {
+    let python = python_or_skip("pylibfranka and panda-python")?;
+    let ok = Command::new(&python)
+        .args(["-c", "import pylibfranka, panda_py"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        println!("SKIPPED: {python} has no pylibfranka / panda-python (.ci/run installs them)");
+        return None;
+    }
+    Some(python)
+}
+
 /// A loopback address whose port 1337 is free (libfranka always connects to 1337; every
 /// 127.x.y.z is loopback on Linux).
 fn free_fci_host() -> String {
@@ -79,7 +94,7 @@ struct Seen {
 }
 
 fn drives_the_twin(lib: &str) {
-    let Some(python) = python_or_skip("pylibfranka and panda-python") else {
+    let Some(python) = libfranka_python() else {
         return;
     };
     let host = free_fci_host();
@@ -254,7 +269,7 @@ fn libfranka_0_9_drives_the_twin() {
 /// names it, and `automatic_error_recovery()` clears it.
 #[test]
 fn a_stalled_libfranka_program_is_stopped_and_recovers() {
-    let Some(python) = python_or_skip("pylibfranka and panda-python") else {
+    let Some(python) = libfranka_python() else {
         return;
     };
     let _turn = real_time_turn();
@@ -309,7 +324,7 @@ fn example() -> PathBuf {
 /// stream's and the link's alone (the real-time stall is the test above).
 #[test]
 fn twin_check_passes_a_smooth_program_and_catches_a_stalling_link() {
-    let Some(python) = python_or_skip("pylibfranka") else {
+    let Some(python) = libfranka_python() else {
         return;
     };
     let example = example();
@@ -390,7 +405,7 @@ fn spawn_fci_sim(host: &str, ep: &str, report: &Path, extra: &[&str]) -> Proc {
 /// EE and K frames and the load into the state, and its model library is refused.
 #[test]
 fn cartesian_motions_frames_and_the_model_library() {
-    let Some(python) = python_or_skip("pylibfranka and panda-python") else {
+    let Some(python) = libfranka_python() else {
         return;
     };
     let host = free_fci_host();
@@ -451,7 +466,7 @@ fn cartesian_motions_frames_and_the_model_library() {
 /// the state, and the arm goes where the operator leads.
 #[test]
 fn the_simulated_operator_guides_a_libfranka_admittance_program() {
-    let Some(python) = python_or_skip("pylibfranka") else {
+    let Some(python) = libfranka_python() else {
         return;
     };
     let host = free_fci_host();
@@ -521,7 +536,7 @@ fn the_simulated_operator_guides_a_libfranka_admittance_program() {
 /// while it drives is rejected.
 #[test]
 fn one_robot_one_master() {
-    let Some(python) = python_or_skip("pylibfranka") else {
+    let Some(python) = libfranka_python() else {
         return;
     };
     let host = free_fci_host();
