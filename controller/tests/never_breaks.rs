@@ -159,7 +159,7 @@ proptest! {
 }
 
 /// The same property over 10^7 cycles (1000 random cases of 10 000 cycles each, a fixed seed):
-/// `cargo test --release -p controller --test never_breaks -- --ignored` (about 10 minutes on
+/// `cargo test --release -p controller --test never_breaks -- --ignored` (about 18 minutes on
 /// two cores); CI runs the short version above. Prints the cycles run and the violations.
 #[test]
 #[ignore = "10^7 cycles: run with --release -- --ignored"]
