@@ -28,24 +28,12 @@ pub struct Row {
     pub cycles: u64,
 }
 
-/// A loopback address with port 1337 free.
-fn free_address() -> Result<std::net::SocketAddr> {
-    for k in 0..2000u32 {
-        let ip = std::net::Ipv4Addr::new(127, 77, (k / 250) as u8, (k % 250) as u8 + 1);
-        let a = std::net::SocketAddr::new(ip.into(), franka_fci::COMMAND_PORT);
-        if std::net::TcpListener::bind(a).is_ok() {
-            return Ok(a);
-        }
-    }
-    anyhow::bail!("no loopback address with a free port 1337")
-}
-
 /// The twin alone with its FCI server for `seconds` of motion, `client` driving it.
 fn fci_row(
     name: &str,
     client: impl FnOnce(std::net::SocketAddr) -> Result<()> + Send,
 ) -> Result<Row> {
-    let address = free_address()?;
+    let address = twin_sim::fci::free_loopback_address()?;
     let session = twin_bus::open(twin_bus::config_with(&[], &[])?)?;
     let mut cfg = SimNodeConfig::new(
         twin_world::load_or_default(None)?,
@@ -84,15 +72,10 @@ fn rust_client(address: std::net::SocketAddr, seconds: f64) -> Result<()> {
         status == franka_fci::Status::Success,
         "GetRobotModel: {status:?}"
     );
-    let dev = franka_fci::service::DEFAULT_DEVIATION;
-    let (status, _) = c.request(&Request::Move(MoveRequest {
-        controller_mode: MoveControllerMode::JointImpedance,
-        motion_generator: MoveMotionGenerator::JointVelocity,
-        maximum_path_deviation: dev,
-        maximum_goal_pose_deviation: dev,
-        use_async_motion_generator: false,
-        maximum_velocity: [0.0; 7],
-    }))?;
+    let (status, _) = c.request(&Request::Move(MoveRequest::new(
+        MoveControllerMode::JointImpedance,
+        MoveMotionGenerator::JointVelocity,
+    )))?;
     anyhow::ensure!(
         status == franka_fci::Status::MotionStarted,
         "Move: {status:?}"

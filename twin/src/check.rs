@@ -234,20 +234,6 @@ impl StreamCheck {
     }
 }
 
-/// A loopback address whose port 1337 is free (every 127.x.y.z is loopback on Linux).
-fn free_fci_address() -> Result<std::net::SocketAddr> {
-    let seed = std::process::id() as u64 ^ Instant::now().elapsed().subsec_nanos() as u64;
-    for k in 0..2000u64 {
-        let n = (seed.wrapping_mul(2_654_435_761) + k * 7919) % 50_000;
-        let ip = std::net::Ipv4Addr::new(127, 100 + (n / 250 % 100) as u8, (n % 250) as u8 + 1, 1);
-        let a = std::net::SocketAddr::new(ip.into(), franka_fci::COMMAND_PORT);
-        if std::net::TcpListener::bind(a).is_ok() {
-            return Ok(a);
-        }
-    }
-    bail!("no loopback address with a free port 1337 (is the loopback interface up?)")
-}
-
 /// Keeps `fraction` of every core busy until `stop`.
 fn busy_neighbour(fraction: f64, stop: &AtomicBool) {
     let period = Duration::from_millis(10);
@@ -285,7 +271,7 @@ pub fn check(args: &CheckArgs) -> Result<(CheckReport, Vec<PathBuf>)> {
     let host = if args.zenoh {
         None
     } else {
-        let a = free_fci_address()?;
+        let a = twin_sim::fci::free_loopback_address()?;
         cfg.fci = Some(a);
         cfg.fci_faults = LinkFaults {
             seed: args.seed,

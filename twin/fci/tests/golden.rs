@@ -94,14 +94,11 @@ fn version_10_requests_of_pylibfranka() {
     assert_eq!(got[6], Request::AutomaticErrorRecovery);
     assert_eq!(
         got[7],
-        Request::Move(MoveRequest {
-            controller_mode: MoveControllerMode::JointImpedance,
-            motion_generator: MoveMotionGenerator::JointVelocity,
-            maximum_path_deviation: DEFAULT_DEVIATION,
-            maximum_goal_pose_deviation: DEFAULT_DEVIATION,
-            use_async_motion_generator: false,
-            maximum_velocity: [0.0; 7],
-        })
+        // what MoveRequest::new makes: libfranka's defaults
+        Request::Move(MoveRequest::new(
+            MoveControllerMode::JointImpedance,
+            MoveMotionGenerator::JointVelocity
+        ))
     );
     assert_eq!(got.len(), 8);
 }

@@ -6,7 +6,6 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use franka_fci::service::DEFAULT_DEVIATION;
 use franka_fci::{
     MotionGeneratorMode, MoveControllerMode, MoveMotionGenerator, MoveRequest, Request,
     RobotCommand, RobotMode, Status, Version,
@@ -54,14 +53,10 @@ fn with_twin(f: impl FnOnce(std::net::SocketAddr)) -> RunReport {
 }
 
 fn joint_velocity_move() -> Request {
-    Request::Move(MoveRequest {
-        controller_mode: MoveControllerMode::JointImpedance,
-        motion_generator: MoveMotionGenerator::JointVelocity,
-        maximum_path_deviation: DEFAULT_DEVIATION,
-        maximum_goal_pose_deviation: DEFAULT_DEVIATION,
-        use_async_motion_generator: false,
-        maximum_velocity: [0.0; 7],
-    })
+    Request::Move(MoveRequest::new(
+        MoveControllerMode::JointImpedance,
+        MoveMotionGenerator::JointVelocity,
+    ))
 }
 
 const T: Duration = Duration::from_secs(5);

@@ -8,8 +8,10 @@ use std::collections::VecDeque;
 use std::io::{Read, Write};
 use std::net::{IpAddr, Shutdown, SocketAddr, TcpListener, TcpStream, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
+use std::sync::{Arc, Condvar, Mutex, PoisonError};
+
 use std::time::{Duration, Instant};
+use twin_bus::lock;
 
 use franka_fci::service::connect_response;
 use franka_fci::{
@@ -73,10 +75,6 @@ struct Inbox {
 }
 
 type Shared = Arc<(Mutex<Inbox>, Condvar)>;
-
-fn lock(m: &Mutex<Inbox>) -> MutexGuard<'_, Inbox> {
-    m.lock().unwrap_or_else(PoisonError::into_inner)
-}
 
 /// The FCI server of one twin.
 pub struct FciServer {

@@ -161,11 +161,13 @@ impl FciSession {
         self.motion.as_ref()
     }
 
+    fn bytes(&self, command: Command, id: u32, status: Status, body: &[u8]) -> Vec<u8> {
+        encode_response(self.version, command, id, status, body)
+            .expect("a status of the command in this version")
+    }
+
     fn reply(&self, command: Command, id: u32, status: Status, body: &[u8]) -> Handled {
-        Handled::Reply(
-            encode_response(self.version, command, id, status, body)
-                .expect("a status of the command in this version"),
-        )
+        Handled::Reply(self.bytes(command, id, status, body))
     }
 
     /// Answers request `id` (not `Connect`, which the server answers before the session
@@ -187,21 +189,13 @@ impl FciSession {
                 self.reply(command, id, status, &[])
             }
             Request::StopMove => {
-                let mut out = Vec::new();
+                let mut out = self.bytes(command, id, Status::Success, &[]);
                 if let Some(m) = self.motion.take() {
                     twin.stop_motion();
-                    if let Handled::Reply(b) = self.reply(command, id, Status::Success, &[]) {
-                        out = b;
-                    }
                     // the stopped motion's Move ends preempted
-                    if let Handled::Reply(b) =
-                        self.reply(Command::Move, m.move_id, Status::Preempted, &[])
-                    {
-                        out.extend_from_slice(&b);
-                    }
-                    return Handled::Reply(out);
+                    out.extend(self.bytes(Command::Move, m.move_id, Status::Preempted, &[]));
                 }
-                self.reply(command, id, Status::Success, &[])
+                Handled::Reply(out)
             }
             Request::AutomaticErrorRecovery => {
                 if self.motion.is_some() {
@@ -345,10 +339,7 @@ impl FciSession {
         twin.recover().ok()?;
         self.pending_recovery = None;
         self.reflex_reason = ErrorSet::default();
-        match self.reply(Command::AutomaticErrorRecovery, id, Status::Success, &[]) {
-            Handled::Reply(b) => Some(b),
-            Handled::Later => None,
-        }
+        Some(self.bytes(Command::AutomaticErrorRecovery, id, Status::Success, &[]))
     }
 
     /// The flange-to-EE transform (`F_T_EE = F_T_NE NE_T_EE`; no hand: `F_T_NE` is identity).
@@ -462,10 +453,7 @@ impl FciSession {
             self.reflexes += 1;
         }
         self.motion = None;
-        match self.reply(Command::Move, move_id, status, &[]) {
-            Handled::Reply(b) => Some(b),
-            Handled::Later => None,
-        }
+        Some(self.bytes(Command::Move, move_id, status, &[]))
     }
 
     /// The robot state of the current cycle, with id `message_id`; `wrench` the external

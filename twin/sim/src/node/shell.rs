@@ -1,0 +1,308 @@
+//! The node's shell around [`Twin`]: the inbox its subscriptions fill (commands, diagnostics,
+//! the operator's answers, each command's latency), the real-time clock, and the publishers
+//! and services of one cycle.
+
+use std::sync::{Arc, Condvar, Mutex, PoisonError};
+use std::time::{Duration, Instant};
+
+use twin_bus::zenoh::pubsub::Subscriber;
+use twin_bus::zenoh::query::Queryable;
+use twin_bus::zenoh::Session;
+use twin_bus::{lock, on_message, serve, Pub};
+use twin_protocol::{
+    topics, Diagnostics, FrankaError, JointVelocityCommand, Obstacles, OperatorWrench,
+    RecoveryReply, RobotState, ScenarioReply, Stamp, Stepping, Wrench,
+};
+use twin_world::push_window;
+
+use super::{SimError, SimNodeConfig};
+use crate::twin::Twin;
+
+/// Publication times and diagnostics are kept for this many recent cycles.
+pub(super) const RING: usize = 64;
+
+/// Commands and diagnostics as they arrive, with the latency of each command against its
+/// state's publication. Fixed-size: nothing allocates per cycle (the latency window is
+/// reserved up front).
+pub(super) struct Inbox {
+    pub(super) latest: Option<JointVelocityCommand>,
+    /// Latency of `latest` (us), if its state's publication time was known.
+    pub(super) latest_latency: Option<f64>,
+    pub(super) published: [(u64, Instant); RING],
+    pub(super) diagnostics: [Option<Diagnostics>; RING],
+    pub(super) latencies: Vec<f64>,
+    pub(super) invalid: u64,
+    /// The controller the robot follows (set by its first applied command, cleared when idle).
+    pub(super) owner: Option<u64>,
+    /// Commands of other controllers, refused.
+    pub(super) foreign: u64,
+    /// The operator's newest message, and (lockstep) whether the operator lags: past one
+    /// wait for it, not waited for again until it answers a state.
+    pub(super) operator: Option<OperatorWrench>,
+    pub(super) operator_late: bool,
+}
+
+impl Inbox {
+    pub(super) fn published_at(&self, seq: u64) -> Option<Instant> {
+        let (s, t) = self.published[(seq as usize) % RING];
+        (s == seq).then_some(t)
+    }
+
+    pub(super) fn diagnostics_of(&self, seq: u64) -> Option<Diagnostics> {
+        self.diagnostics[(seq as usize) % RING].filter(|d| d.seq == seq)
+    }
+
+    /// The command for `seq` if it arrived, its diagnostics, and its latency.
+    pub(super) fn arrival(&self, seq: u64) -> Arrival {
+        let command = self.latest.filter(|c| c.seq == seq);
+        Arrival {
+            command,
+            diagnostics: command.and_then(|c| {
+                self.diagnostics_of(seq)
+                    .filter(|d| d.controller_id == c.controller_id)
+            }),
+            latency: command.and(self.latest_latency),
+            operator: self.operator,
+        }
+    }
+
+    /// Lockstep: whether the operator's answer to `seq` is still to come.
+    pub(super) fn operator_due(&self, expected: bool, seq: u64) -> bool {
+        expected && !self.operator_late && self.operator.is_none_or(|o| o.seq != seq)
+    }
+}
+
+/// What arrived for one cycle.
+pub(super) struct Arrival {
+    pub(super) command: Option<JointVelocityCommand>,
+    pub(super) diagnostics: Option<Diagnostics>,
+    pub(super) latency: Option<f64>,
+    /// The operator's newest message (in lockstep, the one answering this state if it came).
+    pub(super) operator: Option<OperatorWrench>,
+}
+
+/// Lockstep: how long a cycle whose command is in waits on for the operator's answer before
+/// the operator counts as lagging (the hands then hold as they were).
+pub(super) const OPERATOR_WAIT: Duration = Duration::from_secs(1);
+
+pub(super) type SharedInbox = Arc<(Mutex<Inbox>, Condvar)>;
+
+/// The twin's 1 kHz clock (real time).
+pub(super) struct Clock {
+    pub(super) base: Instant,
+    pub(super) tick: u64,
+    pub(super) overruns: u64,
+    pub(super) period: Duration,
+}
+
+impl Clock {
+    pub(super) fn new() -> Self {
+        Clock {
+            base: Instant::now(),
+            tick: 0,
+            overruns: 0,
+            period: Duration::from_secs_f64(twin_model::CYCLE_S),
+        }
+    }
+
+    /// Sleeps to the next tick. When this thread itself woke late, the controller still gets
+    /// 0.9 of a cycle after the state's publication (the twin's jitter is not the
+    /// controller's miss), and a stall over 5 cycles re-bases the clock instead of bursting.
+    pub(super) fn wait(&mut self, published: Instant) {
+        self.tick += 1;
+        let scheduled = self.base + self.period * self.tick as u32;
+        let next = scheduled.max(published + self.period.mul_f64(0.9));
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        }
+        if next > scheduled + self.period * 5 {
+            self.base = next;
+            self.tick = 0;
+            self.overruns += 1;
+        }
+    }
+}
+
+/// The node's subscriptions, services and publishers.
+pub(super) struct Shell {
+    pub(super) inbox: SharedInbox,
+    /// The scenario has a simulated operator: lockstep waits for their answers too.
+    pub(super) expects_operator: bool,
+    pub(super) twin: Arc<Mutex<Twin>>,
+    pub(super) state: Pub<RobotState>,
+    pub(super) obstacles: Pub<Obstacles>,
+    pub(super) wrench: Pub<Wrench>,
+    pub(super) _subscribers: [Subscriber<()>; 3],
+    pub(super) _services: [Queryable<()>; 2],
+}
+
+impl Shell {
+    pub(super) fn open(
+        session: &Session,
+        cfg: &SimNodeConfig,
+        twin: Twin,
+    ) -> Result<Self, SimError> {
+        let p = &cfg.prefix;
+        let inbox: SharedInbox = Arc::new((
+            Mutex::new(Inbox {
+                latest: None,
+                latest_latency: None,
+                published: [(u64::MAX, Instant::now()); RING],
+                diagnostics: [None; RING],
+                latencies: Vec::with_capacity(cfg.cycles.clamp(1, 1 << 20)),
+                invalid: 0,
+                owner: None,
+                foreign: 0,
+                operator: None,
+                operator_late: false,
+            }),
+            Condvar::new(),
+        ));
+        let twin = Arc::new(Mutex::new(twin));
+        let ib = inbox.clone();
+        let commands = on_message(session, p, &topics::ROBOT_COMMAND, move |m, now| {
+            let (mutex, cv) = &*ib;
+            let mut g = lock(mutex);
+            match m {
+                Ok(c) if g.owner.is_some_and(|o| o != c.controller_id) => g.foreign += 1,
+                Ok(c) => {
+                    let latency = g
+                        .published_at(c.seq)
+                        .map(|t| now.duration_since(t).as_secs_f64() * 1e6);
+                    if let Some(us) = latency {
+                        push_window(&mut g.latencies, us);
+                    }
+                    g.latest = Some(c);
+                    g.latest_latency = latency;
+                    cv.notify_all();
+                }
+                Err(_) => g.invalid += 1,
+            }
+        })?;
+        let ib = inbox.clone();
+        let operator = on_message(session, p, &topics::OPERATOR_WRENCH, move |m, _| {
+            let (mutex, cv) = &*ib;
+            let mut g = lock(mutex);
+            match m {
+                Ok(o) => {
+                    g.operator = Some(o);
+                    g.operator_late = false;
+                    cv.notify_all();
+                }
+                Err(_) => g.invalid += 1,
+            }
+        })?;
+        let ib = inbox.clone();
+        let diagnostics = on_message(session, p, &topics::CONTROLLER_DIAGNOSTICS, move |m, _| {
+            let (mutex, cv) = &*ib;
+            let mut g = lock(mutex);
+            match m {
+                // another controller's diagnostics must not stand for the owner's cycle
+                Ok(d) if g.owner.is_some_and(|o| o != d.controller_id) => {}
+                Ok(d) => {
+                    g.diagnostics[(d.seq as usize) % RING] = Some(d);
+                    cv.notify_all();
+                }
+                Err(_) => g.invalid += 1,
+            }
+        })?;
+        let tw = twin.clone();
+        let recover = serve(session, p, &topics::ROBOT_RECOVER, move || {
+            let (recovered, cleared, message) = match lock(&tw).recover() {
+                Ok(cleared) => (true, cleared, String::new()),
+                Err(e) => (false, FrankaError::None, e.to_string()),
+            };
+            RecoveryReply {
+                stamp: Stamp::now(),
+                cleared,
+                recovered,
+                message,
+            }
+        })?;
+        let reply = ScenarioReply {
+            stamp: Stamp::now(),
+            name: cfg.scenario.name.clone(),
+            toml: cfg.scenario.to_toml(),
+        };
+        let scenario = serve(session, p, &topics::SCENARIO, move || ScenarioReply {
+            stamp: Stamp::now(),
+            ..reply.clone()
+        })?;
+        Ok(Shell {
+            expects_operator: cfg.scenario.operator.is_some(),
+            state: Pub::new(session, p, &topics::ROBOT_STATE)?,
+            obstacles: Pub::new(session, p, &topics::WORLD_OBSTACLES)?,
+            wrench: Pub::new(session, p, &topics::ROBOT_WRENCH)?,
+            inbox,
+            twin,
+            _subscribers: [commands, diagnostics, operator],
+            _services: [recover, scenario],
+        })
+    }
+
+    /// Publishes the world and then the state of cycle `seq`; returns the state and when it
+    /// left.
+    pub(super) fn publish(
+        &mut self,
+        seq: u64,
+        stepping: Stepping,
+        last_command_seq: u64,
+    ) -> Result<(RobotState, Instant), SimError> {
+        let (state, world) = {
+            let twin = lock(&self.twin);
+            let w = twin.world();
+            (
+                twin.state_message(seq, stepping, last_command_seq),
+                (w.planes.clone(), w.wrench),
+            )
+        };
+        let (planes, wrench) = world;
+        if !planes.is_empty() {
+            self.obstacles.put(&Obstacles {
+                seq,
+                stamp: state.stamp,
+                time_s: state.time_s,
+                planes,
+            })?;
+        }
+        if let Some(w) = wrench {
+            self.wrench.put(&Wrench {
+                seq,
+                stamp: state.stamp,
+                force: [w[0], w[1], w[2]],
+                torque: [w[3], w[4], w[5]],
+            })?;
+        }
+        let published = Instant::now();
+        lock(&self.inbox.0).published[(seq as usize) % RING] = (seq, published);
+        self.state.put(&state)?;
+        Ok((state, published))
+    }
+
+    /// Lockstep: waits for the command answering `seq`, then briefly for its diagnostics (a
+    /// controller that publishes none costs a short wait, not a cycle).
+    pub(super) fn await_command(&self, seq: u64, timeout: Duration) -> Arrival {
+        let (mutex, cv) = &*self.inbox;
+        let g = lock(mutex);
+        let (g, _) = cv
+            .wait_timeout_while(g, timeout, |g| g.latest.is_none_or(|c| c.seq != seq))
+            .unwrap_or_else(PoisonError::into_inner);
+        // the operator's hands answer the same state (their push is in the next reading)
+        let op = self.expects_operator;
+        let (mut g, _) = cv
+            .wait_timeout_while(g, timeout.min(OPERATOR_WAIT), |g| {
+                g.latest.is_some_and(|c| c.seq == seq) && g.operator_due(op, seq)
+            })
+            .unwrap_or_else(PoisonError::into_inner);
+        if g.latest.is_some_and(|c| c.seq == seq) && g.operator_due(op, seq) {
+            g.operator_late = true;
+        }
+        let (g, _) = cv
+            .wait_timeout_while(g, Duration::from_millis(20), |g| {
+                g.latest.is_some_and(|c| c.seq == seq) && g.arrival(seq).diagnostics.is_none()
+            })
+            .unwrap_or_else(PoisonError::into_inner);
+        g.arrival(seq)
+    }
+}
