@@ -16,7 +16,8 @@ use crate::cost::{
 };
 use crate::solver::{SolverKind, MAX_VARS};
 use crate::ssm::{
-    stop_estimate, Ssm, SsmCycle, SsmTarget, SCALE_DECREASE_PER_CYCLE, SCALE_RECOVERY_PER_CYCLE,
+    stop_estimate, Approach, Ssm, SsmCycle, SsmTarget, SCALE_DECREASE_PER_CYCLE,
+    SCALE_RECOVERY_PER_CYCLE,
 };
 use arrayvec::ArrayVec;
 
@@ -508,10 +509,9 @@ impl ScenarioController {
         if self.human.people_held() <= 1 || self.speeds.len() != self.human.people_held() {
             // one person (or one speed for all): the closest pair at the fastest speed
             // the distance shrinks at the point's velocity against the normal (body -> robot)
-            let approach = -c.normal.dot(&(jac * last.dq));
-            let task_approach = -c.normal.dot(&(jac * self.last_dq_task));
+            let approach = Approach::at_point(jac, &c.normal, &last.dq, &self.last_dq_task);
             let v_h = ssm.track_human_speed(self.human_speed);
-            return Some(ssm.step(c.distance, approach, task_approach, v_h, &stop));
+            return Some(ssm.step(c.distance, &approach, v_h, &stop));
         }
         // several: each person's own closest pair at their own speed, the tightest applied
         // (a fast bystander does not shrink the room a slow operator's body leaves)
@@ -520,10 +520,9 @@ impl ScenarioController {
         let mut tightest: Option<SsmTarget> = None;
         for (c, (key, speed)) in each.iter().zip(&self.speeds) {
             let jac = kin.point_jacobian_world(c.link, &c.robot_point);
-            let approach = -c.normal.dot(&(jac * last.dq));
-            let task_approach = -c.normal.dot(&(jac * self.last_dq_task));
+            let approach = Approach::at_point(&jac, &c.normal, &last.dq, &self.last_dq_task);
             let v_h = ssm.track_speed_of(*key, *speed);
-            let t = ssm.target(c.distance, approach, task_approach, v_h, &stop);
+            let t = ssm.target(c.distance, &approach, v_h, &stop);
             tightest = Some(tightest.map_or(t, |x| x.tighter(t)));
         }
         ssm.forget_unseen();

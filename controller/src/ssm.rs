@@ -4,70 +4,168 @@
 //! above it. It is a second layer beside the null-space avoidance: the avoidance moves the arm
 //! away within the task, SSM slows the task itself.
 
-use twin_model::{JointLimits, Vector7};
+use nalgebra::Vector3;
+use twin_model::{JointLimits, Matrix3x7, Vector7};
 use twin_protocol::Capsule;
 use twin_world::SsmSpec;
 
 /// The robot's stop from a motion, as the twin's jerk-limited stop brakes it: every joint
-/// ramps its deceleration up to the bound at the jerk bound, holds it, and ramps it down.
+/// ramps its deceleration up to the bound at the jerk bound, holds it, and ramps it down, each
+/// on its own profile (a joint with little speed or a large acceleration bound stands first).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StopEstimate {
     /// T_s: until the slowest joint stands (s).
     pub time_s: f64,
+    /// Each joint's travel over its own stop per unit of its present speed (s): T_i / 2 for the
+    /// point-symmetric trapezoid, more where an acceleration in the wrong direction is first
+    /// taken back; 0 for a joint at rest.
+    pub joint_travel_s: [f64; 7],
 }
 
 impl StopEstimate {
-    /// S_s per m/s of the closest point's speed towards the person (s): the trapezoid's
-    /// velocity profile is point-symmetric about its middle, so the point travels v T_s / 2.
-    pub fn distance_per_speed_s(&self) -> f64 {
-        0.5 * self.time_s
+    /// A stop in which every joint brakes on one profile lasting `time_s` (travel T_s / 2 each).
+    pub fn uniform(time_s: f64) -> Self {
+        StopEstimate {
+            time_s,
+            joint_travel_s: [0.5 * time_s; 7],
+        }
+    }
+
+    /// The same stop begun after a linear ramp of the speeds to zero lasting `ramp_s` (the
+    /// SSM scales ramp down before the joints brake): counted as the ramp's travel (half its
+    /// time) and then the whole stop, which over-estimates both.
+    pub fn after_ramp(&self, ramp_s: f64) -> Self {
+        let mut out = *self;
+        out.time_s += ramp_s;
+        for k in &mut out.joint_travel_s {
+            *k += 0.5 * ramp_s;
+        }
+        out
+    }
+
+    /// S_s: how far the closest point may come towards the person while the arm stops,
+    /// whatever the coupling of the joints: `sum_i max(0, c_i dq_i) k_i`, each joint that moves
+    /// the point closer (`approach[i]` = c_i dq_i, its part of the approach speed, m/s) over its
+    /// own stop, and none of those that move it away counted against them, since they may stand
+    /// sooner. To first order in the stop's motion (the Jacobian of the present pose).
+    pub fn approach_distance(&self, approach: &Vector7) -> f64 {
+        (0..7)
+            .map(|i| approach[i].max(0.0) * self.joint_travel_s[i])
+            .sum()
+    }
+
+    /// The single-profile estimate v_r T_s / 2, as if every joint braked on the slowest one's
+    /// profile: too short when joints moving the point away stand before those moving it
+    /// closer (kept to compare against; SSM uses [`StopEstimate::approach_distance`]).
+    pub fn single_profile_distance(&self, v_r: f64) -> f64 {
+        v_r.max(0.0) * 0.5 * self.time_s
     }
 }
 
-/// T_s and S_s of a stop from joint velocities `dq` and accelerations `ddq`: for each joint
-/// `|ddq|/J` to take back an acceleration in the wrong direction, then `|dq|/A + A/J` for the
-/// jerk-limited trapezoid (A, J the acceleration and jerk bounds of Table 3.1).
+/// T_s, and each joint's travel, of a stop from joint velocities `dq` and accelerations `ddq`
+/// (A, J the acceleration and jerk bounds of Table 3.1): a joint accelerating in the wrong
+/// direction first takes it back in `|ddq|/J`, its speed rising by `ddq^2/2J` meanwhile; then
+/// the jerk-limited trapezoid from that peak lasts `v/A + A/J` and travels half its time at
+/// the peak (an upper bound also when the trapezoid has no constant part, by `v/A + A/J >=
+/// 2 sqrt(v/J)`).
 pub fn stop_estimate(limits: &JointLimits, dq: &Vector7, ddq: &Vector7) -> StopEstimate {
-    let mut t: f64 = 0.0;
+    let mut out = StopEstimate::uniform(0.0);
     for i in 0..7 {
-        let (a, j) = (limits.ddq_max[i], limits.dddq_max[i]);
+        let (a, j, v) = (limits.ddq_max[i], limits.dddq_max[i], dq[i].abs());
+        if v <= 1e-9 {
+            continue;
+        }
         let wrong = if dq[i] * ddq[i] > 0.0 {
-            ddq[i].abs() / j
+            ddq[i].abs()
         } else {
             0.0
         };
-        let ti = if dq[i].abs() > 1e-9 {
-            wrong + dq[i].abs() / a + a / j
-        } else {
-            0.0
-        };
-        t = t.max(ti);
+        let t1 = wrong / j;
+        let peak = v + wrong * wrong / (2.0 * j);
+        let t2 = peak / a + a / j;
+        out.time_s = out.time_s.max(t1 + t2);
+        out.joint_travel_s[i] = peak * (t1 + 0.5 * t2) / v;
     }
-    StopEstimate { time_s: t }
+    out
+}
+
+/// The motion SSM judges: the closest point's speed towards the person under the last
+/// command, and each joint's part of it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Approach {
+    /// v_r (m/s; negative moving away).
+    pub speed: f64,
+    /// The part of `speed` the task makes (the rest is the null-space motion's).
+    pub task: f64,
+    /// Each joint's part c_i dq_i of `speed` (m/s), c = -J_p^T n at the closest point.
+    pub joints: Vector7,
+}
+
+impl Approach {
+    /// From the closest point's positional Jacobian `jac`, the pair's normal `normal` (body to
+    /// robot), the commanded joint velocities `dq` and the task's part of them `dq_task`.
+    pub fn at_point(
+        jac: &Matrix3x7,
+        normal: &Vector3<f64>,
+        dq: &Vector7,
+        dq_task: &Vector7,
+    ) -> Self {
+        let c: Vector7 = -(jac.transpose() * normal);
+        let joints = c.component_mul(dq);
+        Approach {
+            speed: joints.sum(),
+            task: c.dot(dq_task),
+            joints,
+        }
+    }
+
+    /// An approach made by one joint alone (the first), `task` of it by the task.
+    pub fn single(speed: f64, task: f64) -> Self {
+        let mut joints = Vector7::zeros();
+        joints[0] = speed;
+        Approach {
+            speed,
+            task,
+            joints,
+        }
+    }
 }
 
 /// S_p = v_h (T_r + T_s) + v_r T_r + S_s + C + Z_d + Z_r (ISO/TS 15066 formula (1) with
-/// constant speeds), `v_r` the closest point's speed towards the person (only approach counts).
-pub fn protective_separation(spec: &SsmSpec, v_h: f64, v_r: f64, stop: &StopEstimate) -> f64 {
-    let v_r = v_r.max(0.0);
+/// constant speeds), v_r the closest point's speed towards the person (only approach counts)
+/// and S_s [`StopEstimate::approach_distance`].
+pub fn protective_separation(
+    spec: &SsmSpec,
+    v_h: f64,
+    approach: &Approach,
+    stop: &StopEstimate,
+) -> f64 {
     v_h.max(0.0) * (spec.reaction_time_s + stop.time_s)
-        + v_r * (spec.reaction_time_s + stop.distance_per_speed_s())
+        + approach.speed.max(0.0) * spec.reaction_time_s
+        + stop.approach_distance(&approach.joints)
         + spec.intrusion_distance_m
         + spec.human_uncertainty_m
         + spec.robot_uncertainty_m
 }
 
-/// The fastest approach at which `distance` still is at least S_p (m/s; 0 when even a
-/// standing robot is too close).
-pub fn allowed_approach_speed(spec: &SsmSpec, distance: f64, v_h: f64, stop: &StopEstimate) -> f64 {
-    let standing = protective_separation(spec, v_h, 0.0, stop);
-    let per_speed = spec.reaction_time_s + stop.distance_per_speed_s();
-    if distance <= standing {
+/// The fraction of the motion `approach` at which `distance` still is at least S_p (in
+/// [0, 1]; 0 when even a standing robot is too close): S_p's robot terms scale with the
+/// motion, the stop's duration taken as the present one's.
+pub fn allowed_fraction(
+    spec: &SsmSpec,
+    distance: f64,
+    v_h: f64,
+    approach: &Approach,
+    stop: &StopEstimate,
+) -> f64 {
+    let standing = protective_separation(spec, v_h, &Approach::default(), stop);
+    let demand = protective_separation(spec, v_h, approach, stop) - standing;
+    if distance.is_nan() || distance <= standing {
         0.0
-    } else if per_speed <= 0.0 {
-        f64::INFINITY
+    } else if demand <= distance - standing {
+        1.0
     } else {
-        (distance - standing) / per_speed
+        ((distance - standing) / demand).clamp(0.0, 1.0)
     }
 }
 
@@ -183,20 +281,19 @@ impl Ssm {
     }
 
     /// One cycle: `distance` the closest surface distance, `approach` the closest point's
-    /// speed towards the person under the last command, of which `task_approach` came from
-    /// the task (both m/s; the rest is null-space motion), `v_h` the person's speed. Each part
-    /// that approaches is scaled down in proportion to the approach the separation still
-    /// allows (by [`SCALE_DECREASE_PER_CYCLE`] at most); inside the S_p of a standing robot
-    /// both go to zero, a protective stop; they climb back at [`SCALE_RECOVERY_PER_CYCLE`].
+    /// motion towards the person under the last command (its speed, the task's part and each
+    /// joint's part), `v_h` the person's speed. Each part that approaches is scaled down in
+    /// proportion to the motion the separation still allows (by [`SCALE_DECREASE_PER_CYCLE`]
+    /// at most); inside the S_p of a standing robot both go to zero, a protective stop; they
+    /// climb back at [`SCALE_RECOVERY_PER_CYCLE`].
     pub fn step(
         &mut self,
         distance: f64,
-        approach: f64,
-        task_approach: f64,
+        approach: &Approach,
         v_h: f64,
         stop: &StopEstimate,
     ) -> SsmCycle {
-        let t = self.target(distance, approach, task_approach, v_h, stop);
+        let t = self.target(distance, approach, v_h, stop);
         self.apply(&t)
     }
 
@@ -205,32 +302,33 @@ impl Ssm {
     pub fn target(
         &self,
         distance: f64,
-        approach: f64,
-        task_approach: f64,
+        approach: &Approach,
         v_h: f64,
         stop: &StopEstimate,
     ) -> SsmTarget {
-        // the scales ramp down before the joints brake: T_s grows by the ramp still to go
+        // the scales ramp down before the joints brake: the stop begins after the ramp to go
         let ramp = self.scale.max(self.null_scale) / SCALE_DECREASE_PER_CYCLE * twin_model::CYCLE_S;
-        let stop = &StopEstimate {
-            time_s: stop.time_s + ramp,
-        };
+        let stop = &stop.after_ramp(ramp);
         let sp = protective_separation(&self.spec, v_h, approach, stop);
         let d = distance - MARGIN_M;
-        let standing = protective_separation(&self.spec, v_h, 0.0, stop);
-        let allowed = allowed_approach_speed(&self.spec, d, v_h, stop);
-        let null_approach = approach - task_approach;
-        let (task, null) = if d <= standing || d.is_nan() {
+        let f = allowed_fraction(&self.spec, d, v_h, approach, stop);
+        let null_approach = approach.speed - approach.task;
+        let (task, null) = if f <= 0.0 {
             // too close even standing: a protective stop until the person steps back
             (0.0, 0.0)
-        } else if approach > allowed && approach > 1e-9 {
+        } else if f < 1.0 {
             // both parts that approach shrink by the same factor
-            let f = (allowed / approach).clamp(0.0, 1.0);
             let shrink = |part: f64, scale: f64| if part > 0.0 { scale * f } else { 1.0 };
-            (
-                shrink(task_approach, self.scale),
-                shrink(null_approach, self.null_scale),
-            )
+            if approach.task > 0.0 || null_approach > 0.0 {
+                (
+                    shrink(approach.task, self.scale),
+                    shrink(null_approach, self.null_scale),
+                )
+            } else {
+                // the point moves away, but the joints moving it closer would stop after
+                // those moving it away: the task slows (the null motion is what moves away)
+                (self.scale * f, 1.0)
+            }
         } else {
             (1.0, 1.0)
         };
@@ -238,7 +336,7 @@ impl Ssm {
             task,
             null,
             protective_separation_m: sp,
-            approach_speed_m_s: approach,
+            approach_speed_m_s: approach.speed,
             human_speed_m_s: v_h,
         }
     }
@@ -324,47 +422,70 @@ mod tests {
         let spec = SsmSpec::default();
         let stop = stop_estimate(&JointLimits::panda(), &Vector7::zeros(), &Vector7::zeros());
         assert_eq!(stop.time_s, 0.0);
-        let sp = protective_separation(&spec, 1.6, 0.0, &stop);
+        let sp = protective_separation(&spec, 1.6, &Approach::default(), &stop);
         assert!((sp - (1.6 * 0.1 + 0.02 + 0.005)).abs() < 1e-12);
     }
 
     #[test]
-    fn the_allowed_approach_speed_makes_the_separation_exactly_the_distance() {
+    fn the_allowed_fraction_makes_the_separation_exactly_the_distance() {
         let spec = SsmSpec::default();
         let dq = Vector7::from_element(0.5);
         let stop = stop_estimate(&JointLimits::panda(), &dq, &Vector7::zeros());
         assert!(stop.time_s > 0.0);
-        let v = allowed_approach_speed(&spec, 0.6, 0.3, &stop);
-        assert!((protective_separation(&spec, 0.3, v, &stop) - 0.6).abs() < 1e-12);
-        assert_eq!(allowed_approach_speed(&spec, 0.01, 0.3, &stop), 0.0);
+        let fast = Approach {
+            speed: 1.5,
+            task: 1.5,
+            joints: Vector7::from_element(1.5 / 7.0),
+        };
+        let f = allowed_fraction(&spec, 0.2, 0.3, &fast, &stop);
+        assert!(f > 0.0 && f < 1.0, "{f}");
+        let scaled = Approach {
+            speed: fast.speed * f,
+            task: fast.task * f,
+            joints: fast.joints * f,
+        };
+        assert!((protective_separation(&spec, 0.3, &scaled, &stop) - 0.2).abs() < 1e-12);
+        assert_eq!(allowed_fraction(&spec, 0.01, 0.3, &fast, &stop), 0.0);
+        assert_eq!(allowed_fraction(&spec, 5.0, 0.3, &fast, &stop), 1.0);
     }
 
     #[test]
     fn the_scale_falls_at_once_and_recovers_slowly() {
         let mut ssm = Ssm::new(SsmSpec::default());
-        let stop = StopEstimate { time_s: 0.2 };
+        let stop = StopEstimate::uniform(0.2);
         // far: full scale
-        assert_eq!(ssm.step(2.0, 0.1, 0.1, 0.5, &stop).scale, 1.0);
+        assert_eq!(
+            ssm.step(2.0, &Approach::single(0.1, 0.1), 0.5, &stop).scale,
+            1.0
+        );
         // close and approaching: the scale ramps down, the ramp counted in the stop
-        let c = ssm.step(0.25, 0.2, 0.2, 0.5, &stop);
+        let c = ssm.step(0.25, &Approach::single(0.2, 0.2), 0.5, &stop);
         assert!(
             (c.scale - (1.0 - SCALE_DECREASE_PER_CYCLE)).abs() < 1e-12,
             "{c:?}"
         );
         let ramp = 1.0 / SCALE_DECREASE_PER_CYCLE * twin_model::CYCLE_S;
-        let longer = StopEstimate { time_s: 0.2 + ramp };
-        let sp = protective_separation(&ssm.spec, 0.5, 0.2, &longer);
+        let longer = StopEstimate::uniform(0.2).after_ramp(ramp);
+        let sp = protective_separation(&ssm.spec, 0.5, &Approach::single(0.2, 0.2), &longer);
         assert!((c.protective_separation_m - sp).abs() < 1e-12);
         // a little room: the scale settles where the allowed approach is met
         let mut s2 = Ssm::new(SsmSpec::default());
         let mut last = 1.0;
         for _ in 0..200 {
-            last = s2.step(0.4, 2.0 * last, 2.0 * last, 0.5, &stop).scale;
+            last = s2
+                .step(0.4, &Approach::single(2.0 * last, 2.0 * last), 0.5, &stop)
+                .scale;
         }
         // the null space did not approach: its scale stays 1 and sets the ramp
         let ramp = 1.0 / SCALE_DECREASE_PER_CYCLE * twin_model::CYCLE_S;
-        let st = StopEstimate { time_s: 0.2 + ramp };
-        let allowed = allowed_approach_speed(&s2.spec, 0.4 - MARGIN_M, 0.5, &st);
+        let st = StopEstimate::uniform(0.2).after_ramp(ramp);
+        let allowed = allowed_fraction(
+            &s2.spec,
+            0.4 - MARGIN_M,
+            0.5,
+            &Approach::single(2.0, 2.0),
+            &st,
+        ) * 2.0;
         assert!(last > 0.0 && last < 1.0, "{last}");
         assert!(
             (2.0 * last - allowed).abs() <= allowed * 0.05,
@@ -372,11 +493,38 @@ mod tests {
         );
         // too close even standing: down to zero, then back by small steps once far again
         let mut k = 0;
-        while ssm.step(0.05, 0.0, 0.0, 0.5, &stop).scale > 0.0 {
+        while ssm
+            .step(0.05, &Approach::single(0.0, 0.0), 0.5, &stop)
+            .scale
+            > 0.0
+        {
             k += 1;
             assert!(k <= 100);
         }
-        let back = ssm.step(2.0, 0.0, 0.0, 0.5, &stop).scale;
+        let back = ssm.step(2.0, &Approach::single(0.0, 0.0), 0.5, &stop).scale;
         assert!((back - SCALE_RECOVERY_PER_CYCLE).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_point_moving_away_still_slows_the_task_when_its_stop_would_bring_it_closer() {
+        let spec = SsmSpec::default();
+        let ssm = Ssm::new(spec);
+        // joint 2 brings the point closer at 0.3 m/s, joint 1 takes it away at 0.35 m/s
+        let mut joints = Vector7::zeros();
+        joints[0] = -0.35;
+        joints[1] = 0.3;
+        let away = Approach {
+            speed: joints.sum(),
+            task: joints.sum(),
+            joints,
+        };
+        let mut stop = StopEstimate::uniform(0.3);
+        stop.joint_travel_s[0] = 0.02;
+        let t = ssm.target(0.3, &away, 0.5, &stop);
+        assert!(away.speed < 0.0);
+        assert!(t.task < 1.0 && t.task > 0.0, "{t:?}");
+        assert_eq!(t.null, 1.0);
+        // the single-profile estimate saw nothing to slow: no approach, no stopping distance
+        assert_eq!(stop.single_profile_distance(away.speed), 0.0);
     }
 }

@@ -187,12 +187,14 @@ impl FciServer {
     /// Cycle start: follows a client that came or went, and answers its requests.
     /// `zenoh_driven`: a zenoh controller has the robot (an FCI `Move` is then refused).
     pub fn begin_cycle(&mut self, twin: &mut Twin, zenoh_driven: bool) {
+        let current = self.session.as_ref().map(|(gen, ..)| *gen);
         let (client, requests, notes) = {
             let mut g = lock(&self.shared.0);
-            let client = g
-                .client
-                .as_ref()
-                .map(|c| (c.generation, c.version, c.udp_peer, c.writer.try_clone()));
+            // the stream is cloned only for a new connection, not on every cycle
+            let client = g.client.as_ref().map(|c| {
+                let writer = (Some(c.generation) != current).then(|| c.writer.try_clone());
+                (c.generation, c.version, c.udp_peer, writer)
+            });
             let requests: Vec<_> = g.requests.drain(..).collect();
             (client, requests, std::mem::take(&mut g.notes))
         };
@@ -201,13 +203,17 @@ impl FciServer {
         }
         match (&self.session, client) {
             (Some((gen, ..)), Some((g, ..))) if *gen == g => {}
-            (_, Some((g, version, peer, Ok(writer)))) => {
+            (_, Some((g, version, peer, Some(Ok(writer))))) => {
                 self.retire();
                 self.totals.connections += 1;
                 self.log(format!("client {peer} connected ({version})"));
                 self.session = Some((g, FciSession::new(version), writer, peer));
             }
-            (_, Some((_, _, _, Err(e)))) => self.log(format!("client connection unusable: {e}")),
+            (_, Some((_, _, _, Some(Err(e))))) => {
+                self.log(format!("client connection unusable: {e}"))
+            }
+            // unreachable: a stream is cloned whenever the generation is not the session's
+            (_, Some((_, _, _, None))) => {}
             (Some(_), None) => {
                 self.retire();
                 self.log("client disconnected".into());
