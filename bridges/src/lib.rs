@@ -11,19 +11,25 @@
 //! - [`scene`]: the twin as Foxglove draws it (pure), for recordings and the live view.
 //! - [`viz`]: the live view, the Foxglove SDK's WebSocket server.
 
+#[cfg(feature = "node")]
 pub mod node;
+#[cfg(feature = "node")]
 pub mod plot;
 pub mod record;
 pub mod repair;
+#[cfg(feature = "node")]
 pub mod replay;
+#[cfg(feature = "node")]
 pub mod ros2;
 pub mod scene;
+#[cfg(feature = "node")]
 pub mod viz;
 
 use std::path::PathBuf;
 
 /// The MCAP crate the recordings are written and read with (its version, for readers).
 pub use mcap;
+#[cfg(feature = "node")]
 pub use node::{Overflow, RecordConfig, Recording};
 pub use record::{KeyStats, RecordStats, Recorder};
 

@@ -5,7 +5,10 @@
 use std::collections::{BTreeMap, HashMap};
 use std::io::{Seek, Write};
 
+use enumset::EnumSet;
+use mcap::read::Options;
 use mcap::records::MessageHeader;
+use mcap::MessageStream;
 use mcap::{Compression, WriteOptions};
 use twin_protocol::{parse_schema, ros2, AnyMessage};
 
@@ -373,12 +376,46 @@ pub fn topic_of(key: &str) -> String {
 
 /// The recorder's metadata (`twin.recording`) of a finished file, if it has one.
 pub fn read_metadata(bytes: &[u8]) -> Option<BTreeMap<String, String>> {
+    // the summary is read from the end: only a file whose every record is sane
+    if twin_mcap::bounded(bytes).stopped.is_some() {
+        return None;
+    }
     let summary = mcap::Summary::read(bytes).ok()??;
     let index = summary
         .metadata_indexes
         .iter()
         .find(|i| i.name == METADATA_NAME)?;
     mcap::read::metadata(bytes, index).ok().map(|m| m.metadata)
+}
+
+/// A recording's messages in file order, each `(key, decoded or why not)`.
+pub type Decoded = Vec<(String, Result<AnyMessage, String>)>;
+
+/// Decodes every message of the contract in a recording (for tests and tools; the
+/// recorder's own channels are left out), and says why the reading stopped early if it did.
+pub fn read_all(bytes: &[u8]) -> Result<(Decoded, Option<String>), RecordError> {
+    let opts: EnumSet<Options> = Options::IgnoreEndMagic.into();
+    let mut out = Vec::new();
+    let sane = twin_mcap::bounded(bytes);
+    // bytes that are no MCAP at all get the mcap crate's own error
+    let input = match sane.stopped {
+        Some(twin_mcap::Stop::NotMcap) => bytes,
+        _ => sane.bytes,
+    };
+    for m in MessageStream::new_with_options(input, opts)? {
+        match m {
+            Ok(m) => {
+                let Some(key) = channel_key(&m.channel) else {
+                    continue;
+                };
+                let enc = channel_encoding(&m.channel);
+                let decoded = AnyMessage::decode(&enc, &m.data).map_err(|e| e.to_string());
+                out.push((key, decoded));
+            }
+            Err(e) => return Ok((out, Some(e.to_string()))),
+        }
+    }
+    Ok((out, sane.stopped.map(|s| s.to_string())))
 }
 
 #[cfg(test)]

@@ -37,12 +37,23 @@ pub fn repair(input: &Path, output: &Path) -> Result<Repaired, RecordError> {
         return Err(RecordError::RepairInPlace(output.into()));
     }
     let bytes = read_mcap(input)?;
-    let opts: EnumSet<Options> = Options::IgnoreEndMagic.into();
     let out = File::create(output).map_err(|e| RecordError::Io(output.into(), e))?;
-    let mut recorder = Recorder::new(BufWriter::new(out))?;
+    repair_bytes(&bytes, BufWriter::new(out))
+}
+
+/// [`repair`] of a recording's bytes into any seekable writer (the file, or memory).
+pub fn repair_bytes<W: std::io::Write + std::io::Seek>(
+    bytes: &[u8],
+    out: W,
+) -> Result<Repaired, RecordError> {
+    let opts: EnumSet<Options> = Options::IgnoreEndMagic.into();
+    let mut recorder = Recorder::new(out)?;
+    // records past the first that declares more than it holds are left, as a cut
+    let sane = twin_mcap::bounded(bytes);
+    let bytes = sane.bytes;
     let mut cut = None;
     // attachments (the scenario) are top-level records
-    for record in LinearReader::new_with_options(&bytes, opts)? {
+    for record in LinearReader::new_with_options(bytes, opts)? {
         match record {
             Ok(Record::Attachment { header, data, .. }) if header.name == SCENARIO_ATTACHMENT => {
                 if let Ok(toml) = std::str::from_utf8(&data) {
@@ -53,7 +64,7 @@ pub fn repair(input: &Path, output: &Path) -> Result<Repaired, RecordError> {
             Err(_) => break,
         }
     }
-    for m in MessageStream::new_with_options(&bytes, opts)? {
+    for m in MessageStream::new_with_options(bytes, opts)? {
         match m {
             Ok(m) => {
                 let Some(key) = channel_key(&m.channel) else {
@@ -69,6 +80,7 @@ pub fn repair(input: &Path, output: &Path) -> Result<Repaired, RecordError> {
             }
         }
     }
+    let cut = cut.or(sane.stopped.map(|s| s.to_string()));
     let mut extra = BTreeMap::new();
     extra.insert(
         "repaired".to_string(),

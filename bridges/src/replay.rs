@@ -19,11 +19,12 @@ use twin_protocol::topics::{
     self, CONTROLLER_DIAGNOSTICS, HUMAN_CAPSULES, ROBOT_COMMAND, SCENARIO,
 };
 use twin_protocol::{
-    decode, parse_schema, AnyMessage, BodyCapsules, JointVelocityCommand, Message, Prefix,
-    RobotState, ScenarioReply, Stamp,
+    decode, parse_schema, BodyCapsules, JointVelocityCommand, Message, Prefix, RobotState,
+    ScenarioReply, Stamp,
 };
 
 use crate::record::{channel_encoding, channel_key, read_mcap, SCENARIO_ATTACHMENT};
+pub use crate::record::{read_all, Decoded};
 use crate::RecordError;
 
 /// How fast to publish.
@@ -125,7 +126,10 @@ pub fn replay(
     cfg: &ReplayConfig,
     stop: &AtomicBool,
 ) -> Result<ReplayStats, RecordError> {
-    let bytes = read_mcap(&cfg.file)?;
+    let file = read_mcap(&cfg.file)?;
+    // only the records that declare no more than they hold (the rest is reported as the cut)
+    let sane = twin_mcap::bounded(&file);
+    let bytes = sane.bytes;
     let opts: EnumSet<Options> = Options::IgnoreEndMagic.into();
     let filters = cfg
         .keys
@@ -145,7 +149,7 @@ pub fn replay(
 
     // the scenario, and (lockstep) which recorded states a command answered
     let mut scenario = None;
-    for record in LinearReader::new_with_options(&bytes, opts)? {
+    for record in LinearReader::new_with_options(bytes, opts)? {
         match record {
             Ok(Record::Attachment { header, data, .. }) if header.name == SCENARIO_ATTACHMENT => {
                 scenario = std::str::from_utf8(&data).ok().map(str::to_string);
@@ -167,7 +171,7 @@ pub fn replay(
     let mut answered = BTreeSet::new();
     let mut command_prefix = None;
     let mut publishers = HashMap::new();
-    for m in MessageStream::new_with_options(&bytes, opts)?.map_while(Result::ok) {
+    for m in MessageStream::new_with_options(bytes, opts)?.map_while(Result::ok) {
         let Some(key) = channel_key(&m.channel) else {
             continue;
         };
@@ -194,7 +198,7 @@ pub fn replay(
         (Some(toml), true) => {
             let prefix = match &cfg.prefix {
                 Some(p) => p.clone(),
-                None => recorded_prefix(&bytes, opts)
+                None => recorded_prefix(bytes, opts)
                     .and_then(|p| Prefix::new(&p).ok())
                     .unwrap_or_default(),
             };
@@ -266,11 +270,11 @@ pub fn replay(
     // recorder happened to write it; and the recorded commands, to compare the live ones with
     let is_body =
         |key: &str| split_prefix(key).is_some_and(|(_, t)| t.starts_with(HUMAN_CAPSULES.name));
-    let mut bodies = MessageStream::new_with_options(&bytes, opts)?
+    let mut bodies = MessageStream::new_with_options(bytes, opts)?
         .map_while(Result::ok)
         .filter(|m| step && channel_key(&m.channel).is_some_and(|k| is_body(&k)))
         .peekable();
-    let mut recorded_commands = MessageStream::new_with_options(&bytes, opts)?
+    let mut recorded_commands = MessageStream::new_with_options(bytes, opts)?
         .map_while(Result::ok)
         .filter(|m| {
             step && channel_key(&m.channel).is_some_and(|k| k.ends_with(ROBOT_COMMAND.name))
@@ -279,7 +283,7 @@ pub fn replay(
         .peekable();
     let started = Instant::now();
     let mut first_log = None;
-    for m in MessageStream::new_with_options(&bytes, opts)? {
+    for m in MessageStream::new_with_options(bytes, opts)? {
         if stop.load(Ordering::Relaxed) {
             break;
         }
@@ -362,6 +366,9 @@ pub fn replay(
             }
         }
     }
+    if stats.cut.is_none() && !stop.load(Ordering::Relaxed) {
+        stats.cut = sane.stopped.map(|s| s.to_string());
+    }
     Ok(stats)
 }
 
@@ -389,30 +396,6 @@ fn scenario_name(toml: &str) -> String {
             (k.trim() == "name").then(|| v.trim().trim_matches('"').to_string())
         })
         .unwrap_or_default()
-}
-
-/// A recording's messages in file order, each `(key, decoded or why not)`.
-pub type Decoded = Vec<(String, Result<AnyMessage, String>)>;
-
-/// Decodes every message of the contract in a recording (for tests and tools; the
-/// recorder's own channels are left out), and says why the reading stopped early if it did.
-pub fn read_all(bytes: &[u8]) -> Result<(Decoded, Option<String>), RecordError> {
-    let opts: EnumSet<Options> = Options::IgnoreEndMagic.into();
-    let mut out = Vec::new();
-    for m in MessageStream::new_with_options(bytes, opts)? {
-        match m {
-            Ok(m) => {
-                let Some(key) = channel_key(&m.channel) else {
-                    continue;
-                };
-                let enc = channel_encoding(&m.channel);
-                let decoded = AnyMessage::decode(&enc, &m.data).map_err(|e| e.to_string());
-                out.push((key, decoded));
-            }
-            Err(e) => return Ok((out, Some(e.to_string()))),
-        }
-    }
-    Ok((out, None))
 }
 
 #[cfg(test)]

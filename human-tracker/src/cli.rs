@@ -278,7 +278,8 @@ pub enum Command {
     Import {
         /// The capture.
         file: PathBuf,
-        /// The suit recording to write (.mcap).
+        /// The suit recording to write (.mcap; .mvnx writes an Xsens MVNX export instead,
+        /// for tools that read those).
         #[arg(long)]
         out: PathBuf,
         #[command(flatten)]
@@ -318,8 +319,15 @@ pub fn run(command: Command, stop: &AtomicBool) -> Result<()> {
             } else {
                 (load_recording(&file, &options)?, None)
             };
-            suit_file::write_file(&rec, &out)
-                .with_context(|| format!("writing {}", out.display()))?;
+            let as_mvnx = out
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("mvnx"));
+            if as_mvnx {
+                crate::mvnx::write_file(&rec, &out).map_err(anyhow::Error::from)
+            } else {
+                suit_file::write_file(&rec, &out).map_err(anyhow::Error::from)
+            }
+            .with_context(|| format!("writing {}", out.display()))?;
             println!(
                 "{name}: {} frames at {:.1} Hz, {:.2} m tall -> {}",
                 rec.frames.len(),

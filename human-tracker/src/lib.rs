@@ -12,17 +12,22 @@
 //! - [`fusion`]: orientation from raw IMU samples (Mahony's filter), validated on real foot
 //!   IMUs against motion capture by [`validate`];
 //! - [`replay`]: the frame due at a time and its capsules in the robot's base frame;
-//! - [`node`] and [`cli`]: the zenoh node and the `human-tracker` command line.
+//! - [`node`] and [`cli`]: the zenoh node and the `human-tracker` command line (feature
+//!   `node`, on by default; without it the crate is the pure importers and replay, as the
+//!   fuzz targets build it).
 
 pub mod body;
 pub mod bvh;
+#[cfg(feature = "node")]
 pub mod cli;
 pub mod fusion;
 pub mod import;
 pub mod imu;
 pub mod load;
 pub mod mvnx;
+#[cfg(feature = "node")]
 pub mod node;
+#[cfg(feature = "node")]
 pub mod operator;
 pub mod preset;
 pub mod recording;

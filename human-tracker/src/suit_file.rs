@@ -237,6 +237,13 @@ pub fn read(bytes: &[u8], name: &str) -> Result<SuitRecording, SuitFileError> {
         path: name.into(),
         message: e.to_string(),
     };
+    // a record declaring more than it holds would have the mcap crate allocate for it
+    if let Some(stop) = twin_mcap::bounded(bytes).stopped {
+        return Err(SuitFileError::Mcap {
+            path: name.into(),
+            message: stop.to_string(),
+        });
+    }
     let mut meta = None;
     let mut body = None;
     for record in mcap::read::LinearReader::new(bytes).map_err(mcap_err)? {

@@ -17,6 +17,7 @@ mod network;
 mod plot;
 mod record;
 mod ros2;
+mod security;
 
 pub(crate) use std::io::Write;
 pub(crate) use std::path::{Path, PathBuf};

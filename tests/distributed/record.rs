@@ -486,3 +486,28 @@ fn a_guiding_run_records_the_operator_and_the_sensor() {
     let f = nalgebra::Vector3::from(w.force).norm();
     assert!((1.5..4.5).contains(&f), "{w:?}");
 }
+
+/// A recording the fuzzer made (a chunk whose records ask the mcap crate for 52 GiB, which
+/// aborted the process) is repaired up to its bad chunk by the real binary: the command ends
+/// normally, says where and why it stopped, and the repaired file reads to its end.
+#[test]
+fn a_malformed_recording_is_repaired_up_to_its_bad_record_not_aborted_on() {
+    let bad = format!(
+        "{}/fuzz/regressions/recording/crash-b2c204f7175fc332f118e27ae879210cabb7a878",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let fixed = tmp("fuzzed-fixed.mcap");
+    let o = Command::new(TWIN)
+        .args(["record", "--repair", &bad, "--out"])
+        .arg(&fixed)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("was cut: a chunk's record"), "{err}");
+    // (the fuzzer's bytes need not decode as messages: only the file's structure is checked)
+    let (all, cut) = read_all(&std::fs::read(&fixed).unwrap()).unwrap();
+    assert_eq!(cut, None);
+    // the chunk before the bad one is kept whole
+    assert!(!all.is_empty());
+}

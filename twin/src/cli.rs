@@ -28,6 +28,16 @@ pub struct RunArgs {
     /// Also listen here, so outside tools (twin echo, Python) can join the run.
     #[arg(long, value_name = "ENDPOINT")]
     pub listen: Vec<String>,
+    /// With --split: the lab's zenoh configurations (scripts/make-lab-certs.sh): a router from
+    /// DIR/router.json5 and each node a client of it with its own DIR/NODE.json5 (mutual TLS,
+    /// the router's access control), in place of loopback TCP.
+    #[arg(
+        long,
+        value_name = "DIR",
+        requires = "split",
+        conflicts_with = "listen"
+    )]
+    pub zenoh_config_dir: Option<PathBuf>,
     /// Key prefix.
     #[arg(long, default_value = "twin")]
     pub prefix: String,
@@ -104,6 +114,7 @@ impl RunArgs {
                 Setting::Shared
             },
             listen: self.listen.clone(),
+            zenoh_config_dir: self.zenoh_config_dir.clone(),
             prefix: Prefix::new(&self.prefix)?,
             cycles: self.cycles,
             exe: None,

@@ -31,6 +31,9 @@ pub struct RunOptions {
     pub setting: Setting,
     /// Extra endpoints the run listens on, so outside tools can join.
     pub listen: Vec<String>,
+    /// `--split` with the lab's zenoh configurations: a router from `DIR/router.json5`, each
+    /// node a client with its own `DIR/NODE.json5`.
+    pub zenoh_config_dir: Option<PathBuf>,
     pub prefix: Prefix,
     /// Cycles to run (default: the scenario's duration).
     pub cycles: Option<usize>,
@@ -65,6 +68,7 @@ impl Default for RunOptions {
             stepping: Stepping::RealTime,
             setting: Setting::Shared,
             listen: vec![],
+            zenoh_config_dir: None,
             prefix: Prefix::default(),
             cycles: None,
             exe: None,

@@ -39,11 +39,45 @@ pub(super) fn split(
     let dir = std::env::temp_dir().join(format!("twin-run-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let report_path = dir.join("report.json");
-    let zenoh = |listen: Vec<String>, connect: Vec<String>| ZenohArgs {
-        listen,
-        connect,
-        prefix: opts.prefix.as_str().into(),
-        ..ZenohArgs::default()
+    // loopback TCP, the twin listening; or the lab's configurations, every node a client of
+    // a router with its own certificate
+    let lab = opts.zenoh_config_dir.as_deref();
+    let zenoh = |node: &str, listen: Vec<String>, connect: Vec<String>| match lab {
+        Some(dir) => ZenohArgs {
+            zenoh_config: Some(dir.join(format!("{node}.json5"))),
+            prefix: opts.prefix.as_str().into(),
+            ..ZenohArgs::default()
+        },
+        None => ZenohArgs {
+            listen,
+            connect,
+            prefix: opts.prefix.as_str().into(),
+            ..ZenohArgs::default()
+        },
+    };
+    let _router = match lab {
+        Some(dir) => {
+            for node in ["router", "twin", "controller"] {
+                let f = dir.join(format!("{node}.json5"));
+                if !f.is_file() {
+                    bail!(
+                        "{} not found: --zenoh-config-dir takes the folder \
+                         scripts/make-lab-certs.sh wrote",
+                        f.display()
+                    );
+                }
+            }
+            let mut cmd = Command::new(&exe);
+            cmd.args(["router", "--zenoh-config"])
+                .arg(dir.join("router.json5"));
+            Some(ChildGuard(
+                cmd.stdout(Stdio::null())
+                    .stderr(Stdio::null())
+                    .spawn()
+                    .with_context(|| format!("starting {} router", exe.display()))?,
+            ))
+        }
+        None => None,
     };
     let mut listen = vec![ep.clone()];
     listen.extend(opts.listen.iter().cloned());
@@ -62,7 +96,7 @@ pub(super) fn split(
         opts.scenario_path.clone()
     };
     let sim_args = SimArgs {
-        zenoh: zenoh(listen, vec![]),
+        zenoh: zenoh("twin", listen, vec![]),
         scenario: scenario_path,
         lockstep: opts.stepping == Stepping::Lockstep,
         cycles: Some(sim_cfg.cycles),
@@ -73,7 +107,7 @@ pub(super) fn split(
     };
     // the controller runs the scenario the twin serves: no file of its own
     let ctl_args = ControllerArgs {
-        zenoh: zenoh(vec![], vec![ep.clone()]),
+        zenoh: zenoh("controller", vec![], vec![ep.clone()]),
         scenario: None,
         deadline_ms: 5.0,
         allow_unbounded_gpm: true,
@@ -104,7 +138,7 @@ pub(super) fn split(
     if scenario.operator.is_some() {
         // the operator plays the scenario the twin serves
         let args = human_tracker::operator::OperatorArgs {
-            zenoh: zenoh(vec![], vec![ep.clone()]),
+            zenoh: zenoh("operator", vec![], vec![ep.clone()]),
             scenario: None,
             wait_s: 60.0,
         };
@@ -129,7 +163,7 @@ pub(super) fn split(
         };
         let args = ReplayArgs {
             file,
-            zenoh: zenoh(vec![], vec![ep.clone()]),
+            zenoh: zenoh("human-tracker", vec![], vec![ep.clone()]),
             import: ImportArgs::default(),
             person: p.id.clone(),
             at: Some(format!(
