@@ -230,6 +230,10 @@ pub struct SimArgs {
     /// HOST (port 1337, or HOST:PORT). With it the twin runs until Ctrl-C unless --cycles.
     #[arg(long, value_name = "HOST", value_parser = parse_fci_address)]
     pub fci: Option<std::net::SocketAddr>,
+    /// Every this many seconds of driven cycles, a line on stderr with the window's missed
+    /// cycles and loop-latency percentiles (for soaks; scripts/soak.sh reads them).
+    #[arg(long, value_name = "SECONDS")]
+    pub stats_every_s: Option<f64>,
 }
 
 /// `HOST` (libfranka's port 1337) or `HOST:PORT`.
@@ -264,6 +268,9 @@ impl SimArgs {
         }
         if let Some(f) = self.fci {
             a.extend(["--fci".into(), f.to_string().into()]);
+        }
+        if let Some(s) = self.stats_every_s {
+            a.extend(["--stats-every-s".into(), s.to_string().into()]);
         }
         a
     }
@@ -308,6 +315,7 @@ mod tests {
             report: Some("/tmp/r.json".into()),
             quiet: true,
             fci: Some("127.0.0.7:1337".parse().unwrap()),
+            stats_every_s: Some(600.0),
         };
         let argv = std::iter::once(OsString::from("sim")).chain(sim.to_args());
         assert_eq!(Sim::parse_from(argv).args, sim);
@@ -323,6 +331,7 @@ mod tests {
             report: None,
             quiet: false,
             fci: None,
+            stats_every_s: None,
         };
         assert_eq!(Sim::parse_from(["sim"]).args, bare);
 

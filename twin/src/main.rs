@@ -477,6 +477,13 @@ fn sim(args: &SimArgs) -> Result<()> {
         cfg.cycles = c;
     }
     cfg.start_timeout = Duration::from_secs_f64(args.wait_s.clamp(0.1, 86_400.0));
+    if let Some(s) = args.stats_every_s {
+        anyhow::ensure!(
+            s.is_finite() && s >= 0.001,
+            "--stats-every-s takes a number of seconds of at least 0.001, not {s}"
+        );
+        cfg.stats_every = Some((s / twin_model::CYCLE_S).round() as usize);
+    }
     let session = args.zenoh.open(Role::Listener)?;
     let b = twin::progress_bar(args.quiet, "twin sim");
     let r = twin_sim::node::run(

@@ -104,6 +104,7 @@ pub(super) fn split(
         report: Some(report_path.clone()),
         quiet: true,
         fci: sim_cfg.fci,
+        stats_every_s: None,
     };
     // the controller runs the scenario the twin serves: no file of its own
     let ctl_args = ControllerArgs {

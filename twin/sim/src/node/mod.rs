@@ -57,6 +57,9 @@ pub struct SimNodeConfig {
     pub fci: Option<std::net::SocketAddr>,
     /// Faults injected on the FCI link (real time).
     pub fci_faults: crate::fci::LinkFaults,
+    /// Every this many driven cycles, a line on stderr with the window's missed cycles and
+    /// loop-latency percentiles (a soak's figures over time; `None`: no lines).
+    pub stats_every: Option<usize>,
 }
 
 impl SimNodeConfig {
@@ -71,6 +74,7 @@ impl SimNodeConfig {
             start_timeout: Duration::from_secs(30),
             fci: None,
             fci_faults: crate::fci::LinkFaults::default(),
+            stats_every: None,
         }
     }
 }
@@ -158,6 +162,7 @@ pub fn run(
     let mut started_at: Option<Instant> = None;
     let (mut seq, mut last_command_seq) = (0u64, 0u64);
     let mut missed_last = false;
+    let mut window = Window::new(cfg.stats_every);
     loop {
         if let Some(f) = &mut fci {
             // a zenoh controller that has the moving robot keeps it
@@ -286,6 +291,9 @@ pub fn run(
         if started && cycles % 100 == 0 {
             progress(cycles, cfg.cycles);
         }
+        if started {
+            window.record(cycles, arrival.latency, missed_last);
+        }
         seq += 1;
     }
     let wall_time_s = started_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
@@ -294,6 +302,54 @@ pub fn run(
     let mut report = finish(shell, cfg.stepping, setting, clock, transport, progress)?;
     report.fci = fci;
     Ok(report)
+}
+
+/// The soak's figures of one window of driven cycles, printed when it fills.
+struct Window {
+    every: usize,
+    latencies: Vec<f64>,
+    missed: u64,
+    last_cycle: usize,
+}
+
+impl Window {
+    fn new(every: Option<usize>) -> Self {
+        let every = every.unwrap_or(0);
+        Window {
+            every,
+            // allocated once: the window is cleared, not regrown
+            latencies: Vec::with_capacity(every.min(1 << 24)),
+            missed: 0,
+            last_cycle: 0,
+        }
+    }
+
+    fn record(&mut self, cycle: usize, latency_us: Option<f64>, missed: bool) {
+        if self.every == 0 || cycle == self.last_cycle {
+            return;
+        }
+        self.last_cycle = cycle;
+        if let Some(l) = latency_us {
+            if self.latencies.len() < self.latencies.capacity() {
+                self.latencies.push(l);
+            }
+        }
+        self.missed += u64::from(missed);
+        if cycle % self.every == 0 {
+            let p = Percentiles::of(&mut self.latencies);
+            eprintln!(
+                "stats: t {:.0} s, cycles {}, missed {}, loop latency p50 {:.0} p99 {:.0} max {:.0} us",
+                cycle as f64 * twin_model::CYCLE_S,
+                self.every,
+                self.missed,
+                p.p50,
+                p.p99,
+                p.max
+            );
+            self.latencies.clear();
+            self.missed = 0;
+        }
+    }
 }
 
 fn finish(

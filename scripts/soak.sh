@@ -1,0 +1,102 @@
+#!/usr/bin/env bash
+# A soak: the twin, the controller, a human tracker, the operator, the recorder and the
+# Foxglove bridge, each its own process, in real time for MINUTES on the guided scenario with
+# a bystander; then a report of missed cycles and loop-latency percentiles per window (the
+# twin's own `--stats-every-s` lines), every process's memory (VmRSS) at the start and the end,
+# and whether each one lived to the end and grew by no more than the bound.
+# Usage: scripts/soak.sh [--minutes N] [--window-s S] [--bound-mib M] [--twin BIN] [--out DIR]
+#   defaults: 60 minutes, 600 s windows, 32 MiB, target/release/twin, target/soak
+# Exits 1 if a process died or grew beyond the bound; the figures are in DIR/soak.md.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+minutes=60; window=600; bound=32; twin=target/release/twin; out=target/soak
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --minutes) minutes=$2; shift 2 ;;
+    --window-s) window=$2; shift 2 ;;
+    --bound-mib) bound=$2; shift 2 ;;
+    --twin) twin=$2; shift 2 ;;
+    --out) out=$2; shift 2 ;;
+    *) echo "unknown option $1" >&2; exit 2 ;;
+  esac
+done
+[ -x "$twin" ] || { echo "no twin binary at $twin (cargo build --release -p twin)" >&2; exit 2; }
+rm -rf "$out"; mkdir -p "$out"
+port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
+fox=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
+ep="tcp/127.0.0.1:$port"
+scenario=data/scenarios/guide-circle-yz-bystander.toml
+names=(); pids=()
+start() {  # name, args...
+  local name=$1; shift
+  "$twin" "$@" >"$out/$name.out" 2>"$out/$name.log" &
+  names+=("$name"); pids+=($!)
+}
+cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; }
+trap cleanup EXIT
+start twin sim --listen "$ep" --scenario "$scenario" --cycles 0 --quiet \
+  --stats-every-s "$window" --report "$out/report.json" --wait-s 60
+sleep 1
+start controller controller --connect "$ep"
+start human-tracker human-tracker replay data/humans/test_mocapbank.suit.mcap --connect "$ep" \
+  --person bystander --loop --wait-s 30
+start operator operator --connect "$ep"
+start recorder record --connect "$ep" --out "$out/soak.mcap"
+start foxglove viz --connect "$ep" --foxglove "127.0.0.1:$fox"
+rss() { awk '/VmRSS/ {print int($2 / 1024)}' "/proc/$1/status" 2>/dev/null || echo dead; }
+# memory once every node runs and the first laps are under way
+sleep 30
+declare -A rss0
+for i in "${!pids[@]}"; do rss0[$i]=$(rss "${pids[$i]}"); done
+end=$(( $(date +%s) + minutes * 60 - 30 ))
+while [ "$(date +%s)" -lt "$end" ]; do
+  sleep 5
+  for i in "${!pids[@]}"; do
+    kill -0 "${pids[$i]}" 2>/dev/null || { echo "soak: ${names[$i]} died; its log:" >&2; tail -5 "$out/${names[$i]}.log" >&2; end=0; }
+  done
+done
+declare -A rss1 alive
+for i in "${!pids[@]}"; do
+  rss1[$i]=$(rss "${pids[$i]}")
+  if kill -0 "${pids[$i]}" 2>/dev/null; then alive[$i]=yes; else alive[$i]=no; fi
+done
+# the twin first (it writes its report on Ctrl-C), then the rest
+kill -INT "${pids[0]}" 2>/dev/null || true
+for _ in $(seq 100); do kill -0 "${pids[0]}" 2>/dev/null || break; sleep 0.1; done
+for i in "${!pids[@]}"; do kill -INT "${pids[$i]}" 2>/dev/null || true; done
+sleep 2
+failed=0
+{
+  echo "# soak: $minutes min in real time, every node its own process ($scenario)"
+  echo
+  echo "| window (s) | cycles | missed | loop latency p50 / p99 / max (us) |"
+  echo "|---|---|---|---|"
+  grep '^stats:' "$out/twin.log" | sed -E 's/stats: t ([0-9]+) s, cycles ([0-9]+), missed ([0-9]+), loop latency p50 ([0-9]+) p99 ([0-9]+) max ([0-9]+) us/| \1 | \2 | \3 | \4 \/ \5 \/ \6 |/' || true
+  echo
+  echo "| process | VmRSS start (MiB) | VmRSS end (MiB) | growth (MiB) | alive at the end |"
+  echo "|---|---|---|---|---|"
+  for i in "${!pids[@]}"; do
+    a=${rss0[$i]}; b=${rss1[$i]}
+    if [[ "$a" =~ ^[0-9]+$ && "$b" =~ ^[0-9]+$ ]]; then g=$((b - a)); else g="?"; fi
+    echo "| ${names[$i]} | $a | $b | $g | ${alive[$i]} |"
+    if [ "${alive[$i]}" != yes ] || [ "$g" = "?" ] || [ "$g" -gt "$bound" ]; then failed=1; fi
+  done
+  echo
+  if [ -f "$out/report.json" ]; then
+    python3 - "$out/report.json" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1]))
+l = r["loop_latency_us"]
+print("whole run: %d missed cycles, loop latency p50 %.0f p99 %.0f max %.0f us, robot errors %d"
+      % (r["missed_cycles"], l["p50"], l["p99"], l["max"], len(r["robot_errors"])))
+PY
+  fi
+  grep -h "recorded\|dropped" "$out/recorder.log" | tail -1 || true
+  echo
+  if [ "$failed" = 0 ]; then
+    echo "every process alive at the end, none grew by more than $bound MiB"
+  else
+    echo "FAILED: a process died or grew by more than $bound MiB"
+  fi
+} | tee "$out/soak.md"
+exit $failed
