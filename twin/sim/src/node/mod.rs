@@ -335,7 +335,7 @@ impl Window {
             }
         }
         self.missed += u64::from(missed);
-        if cycle % self.every == 0 {
+        if cycle.is_multiple_of(self.every) {
             let p = Percentiles::of(&mut self.latencies);
             eprintln!(
                 "stats: t {:.0} s, cycles {}, missed {}, loop latency p50 {:.0} p99 {:.0} max {:.0} us",
