@@ -202,7 +202,7 @@ impl OperatorLoop {
         let spec = &self.spec;
         let op = self
             .operator
-            .get_or_insert_with(|| Operator::new(spec, grip_local, flange));
+            .get_or_insert_with(|| Operator::new(spec, grip_local, flange).taking_hold_at(t));
         let out = op.step(t, flange);
         let wrench = OperatorWrench {
             seq,

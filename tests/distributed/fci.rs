@@ -66,12 +66,6 @@ fn assert_close(what: &str, a: &[f64], b: &[f64], tol: f64) {
     }
 }
 
-fn interrupt(p: &mut Proc) {
-    // SAFETY: kill(2) on our own child's pid, which has not been reaped yet.
-    assert_eq!(unsafe { libc::kill(p.0.id() as i32, libc::SIGINT) }, 0);
-    assert!(wait(p, Duration::from_secs(30)).success());
-}
-
 /// What zenoh showed of the arm meanwhile: states in motion and the last joint positions.
 #[derive(Default)]
 struct Seen {
@@ -287,6 +281,63 @@ fn a_stalled_libfranka_program_is_stopped_and_recovers() {
         );
         assert!(rep.fci.unwrap().lost_cycles > 20);
     }
+}
+
+/// A libfranka program killed mid-motion (SIGKILL: no stop sent, its socket closed by the
+/// kernel): the twin gets no command, raises `communication_constraints_violation` on the 21st
+/// cycle and brakes at the jerk-limited optimum's pace; the next program finds the error and
+/// clears it with `automatic_error_recovery()`.
+#[test]
+fn a_killed_libfranka_program_stops_the_robot_and_the_next_one_recovers() {
+    let Some(python) = libfranka_python() else {
+        return;
+    };
+    let _turn = real_time_turn();
+    let host = free_fci_host();
+    let report = tmp("fci-killed.json");
+    let ep = free_loopback_endpoint().unwrap();
+    let mut sim = spawn(&[
+        "sim",
+        "--fci",
+        &host,
+        "--quiet",
+        "--listen",
+        &ep,
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let (_s, mut states) = observer(&ep);
+    next_state(&mut states, Duration::from_secs(60));
+    let mut client = Proc(
+        Command::new(&python)
+            .arg(client_script())
+            .args([&host, "pylibfranka", "long"])
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let until = Instant::now() + Duration::from_secs(60);
+    loop {
+        let s = next_state(&mut states, Duration::from_secs(10));
+        if s.mode == RobotMode::Move && s.dq.iter().any(|v| v.abs() > 0.05) {
+            break;
+        }
+        assert!(Instant::now() < until, "the program never moved the arm");
+    }
+    client.0.kill().unwrap();
+    client.0.wait().unwrap();
+    let r = run_client(&python, &host, "pylibfranka", "recover");
+    let name = "communication_constraints_violation";
+    assert_eq!(r["found"]["current_errors"], serde_json::json!([name]));
+    assert_eq!(r["recovered"]["robot_mode"], "Idle");
+    assert_eq!(r["recovered"]["current_errors"], serde_json::json!([]));
+    interrupt(&mut sim);
+    let rep = read_report(&report);
+    super::outages::the_reflex(
+        "libfranka program killed",
+        &rep,
+        FrankaError::CommunicationConstraintsViolation,
+    );
 }
 
 fn example() -> PathBuf {

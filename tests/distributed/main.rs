@@ -14,6 +14,7 @@ mod human;
 mod lifecycle;
 mod lockstep;
 mod network;
+mod outages;
 mod plot;
 mod record;
 mod ros2;
@@ -128,6 +129,13 @@ pub(crate) fn wait(p: &mut Proc, limit: Duration) -> std::process::ExitStatus {
         assert!(Instant::now() < until, "process did not end in {limit:?}");
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+/// Ctrl-C to a run (`--cycles 0` runs until then), which must end well.
+pub(crate) fn interrupt(p: &mut Proc) {
+    // SAFETY: kill(2) on our own child's pid, which has not been reaped yet.
+    assert_eq!(unsafe { libc::kill(p.0.id() as i32, libc::SIGINT) }, 0);
+    assert!(wait(p, Duration::from_secs(30)).success());
 }
 
 pub(crate) fn read_report(path: &Path) -> RunReport {

@@ -65,7 +65,7 @@ fn twin_echo_with_nothing_to_hear_fails_and_says_why() {
 }
 
 /// Network namespaces joined by a veth pair: the twin in one, the controller in the other.
-struct Netns(Vec<String>);
+pub(crate) struct Netns(Vec<String>);
 
 impl Drop for Netns {
     fn drop(&mut self) {
@@ -75,7 +75,7 @@ impl Drop for Netns {
     }
 }
 
-fn ip(args: &[&str]) -> Result<(), String> {
+pub(crate) fn ip(args: &[&str]) -> Result<(), String> {
     let out = Command::new("ip")
         .args(args)
         .output()
@@ -91,7 +91,7 @@ fn ip(args: &[&str]) -> Result<(), String> {
     }
 }
 
-fn make_namespaces(a: &str, b: &str) -> Result<Netns, String> {
+pub(crate) fn make_namespaces(a: &str, b: &str) -> Result<Netns, String> {
     let guard = Netns(vec![a.into(), b.into()]);
     ip(&["netns", "add", a])?;
     ip(&["netns", "add", b])?;

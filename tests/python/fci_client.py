@@ -250,6 +250,13 @@ def main():
         out["long"] = {"last_q": robot.last_q, "integrated_to_last": integrated(start, sent[:-1])}
         print(json.dumps(out))
         return
+    if CASE == "recover":
+        # a new program after one was killed mid-motion: what it finds, then recovery
+        out["found"] = state_of(robot.read())
+        robot.recover()
+        out["recovered"] = fresh_state(robot)
+        print(json.dumps(out))
+        return
     if CASE == "try_move":
         try:
             robot.velocity(lambda t: [0] * 7, 0.1)

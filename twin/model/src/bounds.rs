@@ -194,6 +194,55 @@ pub fn stop_command(state: &MotionState, limits: &JointLimits, cfg: &SafeBoundsC
     })
 }
 
+/// The time-optimal stop of one joint from velocity `v` and acceleration `a` to rest (velocity
+/// and acceleration zero) under the acceleration bound `a_max` and the jerk bound `j_max`: the
+/// continuous bang-bang profile (jerk at its bound towards the peak deceleration, a plateau at
+/// `a_max` where it is reached, jerk back to zero). No stop under these bounds is shorter; a
+/// state already decelerating past what the jerk bound can undo in time (`a^2 / 2j > |v|`)
+/// first runs through zero, and the optimum counts the stop from there. The reflex's stop is
+/// measured against it.
+pub fn optimal_stop_time(v: f64, a: f64, a_max: f64, j_max: f64) -> f64 {
+    // orient so that the velocity is positive (or zero with a non-positive acceleration)
+    let (v, a) = if v < 0.0 || (v == 0.0 && a > 0.0) {
+        (-v, -a)
+    } else {
+        (v, a)
+    };
+    if v == 0.0 && a == 0.0 {
+        return 0.0;
+    }
+    let (am, j) = (a_max.max(f64::MIN_POSITIVE), j_max.max(f64::MIN_POSITIVE));
+    if a < 0.0 && a * a / (2.0 * j) > v {
+        // forced through zero: take the acceleration back to zero at once, then stop the
+        // opposite velocity that leaves from rest in acceleration
+        let v_end = v - a * a / (2.0 * j);
+        return -a / j + optimal_stop_time(v_end, 0.0, am, j);
+    }
+    // peak deceleration of the triangular profile: v + a^2 / 2j = a_p^2 / j
+    let a_p = (j * v + a * a / 2.0).sqrt();
+    if a_p <= am {
+        (a + a_p) / j + a_p / j
+    } else {
+        let plateau = (v + a * a / (2.0 * j) - am * am / j) / am;
+        (a + am) / j + plateau + am / j
+    }
+}
+
+/// The time-optimal stop of the whole arm from `state` (the slowest joint's
+/// [`optimal_stop_time`] under `limits`).
+pub fn optimal_stop_time_of(state: &MotionState, limits: &JointLimits) -> f64 {
+    (0..7)
+        .map(|i| {
+            optimal_stop_time(
+                state.dq[i],
+                state.ddq[i],
+                limits.ddq_max[i],
+                limits.dddq_max[i],
+            )
+        })
+        .fold(0.0, f64::max)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -206,6 +255,26 @@ mod tests {
         let peak = x0 + u * u / (2.0 * r) + u * t / 2.0;
         assert!((peak - bound).abs() < 1e-12);
         assert!(max_first_step(r, bound + 0.01, bound, t).is_none());
+    }
+
+    #[test]
+    fn the_optimal_stop_matches_its_profiles() {
+        // triangular from rest acceleration: v = a_p^2 / j, time 2 a_p / j
+        let (am, j) = (10.0, 5000.0);
+        let t = optimal_stop_time(0.02, 0.0, am, j);
+        assert!((t - 2.0 * (0.02f64 * j).sqrt() / j).abs() < 1e-12);
+        // with a plateau: v = 1, ramps of am / j each and (v - am^2/j) / am between
+        let t = optimal_stop_time(1.0, 0.0, am, j);
+        assert!((t - (2.0 * am / j + (1.0 - am * am / j) / am)).abs() < 1e-12);
+        // symmetric in the sign, zero at rest
+        assert_eq!(
+            optimal_stop_time(-1.0, 0.0, am, j),
+            optimal_stop_time(1.0, 0.0, am, j)
+        );
+        assert_eq!(optimal_stop_time(0.0, 0.0, am, j), 0.0);
+        // already decelerating shortens it; accelerating away lengthens it
+        assert!(optimal_stop_time(0.5, -5.0, am, j) < optimal_stop_time(0.5, 0.0, am, j));
+        assert!(optimal_stop_time(0.5, 5.0, am, j) > optimal_stop_time(0.5, 0.0, am, j));
     }
 
     #[test]

@@ -26,7 +26,10 @@ mod payload;
 pub mod proximity;
 mod rotation;
 
-pub use bounds::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};
+pub use bounds::{
+    optimal_stop_time, optimal_stop_time_of, safe_bounds, stop_command, SafeBounds,
+    SafeBoundsConfig,
+};
 pub use capsules::{Capsule, LinkCapsules};
 pub use error::ModelError;
 pub use kinematics::{Kinematics, Link, Panda, DH, FLANGE_D};

@@ -5,11 +5,15 @@
 //! against that floor over a grid of such states: it crosses zero only when the state forces
 //! it, and then by no more than the floor and one cycle's worth of jerk.
 
-use twin_model::{stop_command, JointLimits, MotionCheck, MotionState, SafeBoundsConfig, Vector7};
+use twin_model::{
+    optimal_stop_time, stop_command, JointLimits, MotionCheck, MotionState, SafeBoundsConfig,
+    Vector7,
+};
 
 /// The stop from `dq0`, `ddq0` on joint `i` (others at rest): the largest velocity of the
-/// opposite sign it reaches before it stands, every step checked against the bounds.
-fn crossing(i: usize, dq0: f64, ddq0: f64) -> f64 {
+/// opposite sign it reaches before it stands, and the cycles it takes, every step checked
+/// against the bounds.
+fn crossing(i: usize, dq0: f64, ddq0: f64) -> (f64, usize) {
     let limits = JointLimits::panda();
     let cfg = SafeBoundsConfig::default();
     let check = MotionCheck::new(limits);
@@ -17,14 +21,14 @@ fn crossing(i: usize, dq0: f64, ddq0: f64) -> f64 {
     s.dq[i] = dq0;
     s.ddq[i] = ddq0;
     let mut worst: f64 = 0.0;
-    for _ in 0..5000 {
+    for k in 1..5000 {
         let dq = stop_command(&s, &limits, &cfg);
         s = check.check(&s, &dq).expect("the stop keeps the bounds");
         if s.dq[i] * dq0 < 0.0 {
             worst = worst.max(s.dq[i].abs());
         }
         if s.dq.iter().all(|v| v.abs() < 1e-12) && s.ddq.iter().all(|a| a.abs() < 1e-9) {
-            return worst;
+            return (worst, k);
         }
     }
     panic!("no stop from {dq0}, {ddq0} on joint {}", i + 1);
@@ -43,7 +47,7 @@ fn the_stop_crosses_zero_only_as_far_as_the_jerk_bound_forces() {
                 let a = -fa * a_max; // decelerating a positive velocity
                 let v = fv * limits.dq_max[i];
                 let floor = (a * a / (2.0 * j) - v).max(0.0);
-                let c = crossing(i, v, a);
+                let (c, _) = crossing(i, v, a);
                 // one cycle of the discrete profile: a jerk step's velocity, and the first
                 // step's own acceleration
                 let slack = j * t * t + a.abs() * t;
@@ -63,5 +67,44 @@ fn the_stop_crosses_zero_only_as_far_as_the_jerk_bound_forces() {
     }
     println!(
         "largest forced crossing {forced_max:.4} rad/s; the stop's largest excess over it {worst_excess:.5} rad/s"
+    );
+}
+
+/// The reflex's stop against the time-optimal stop under the same bounds, over a grid of
+/// velocities and accelerations of either sign: never shorter (the optimum is a lower bound,
+/// which checks it), and longer by at most a few cycles of the discrete profile.
+#[test]
+fn the_stop_takes_no_longer_than_the_jerk_limited_optimum() {
+    let limits = JointLimits::panda();
+    let t = 1e-3;
+    let mut worst: f64 = 0.0;
+    for i in [0usize, 3, 4, 6] {
+        let (a_max, j) = (limits.ddq_max[i], limits.dddq_max[i]);
+        for fv in [-0.9, -0.3, -0.01, 0.0, 0.001, 0.05, 0.4, 0.95] {
+            for fa in [-0.9, -0.4, 0.0, 0.3, 0.9] {
+                let (v, a) = (fv * limits.dq_max[i], fa * a_max);
+                if v == 0.0 && a == 0.0 {
+                    continue;
+                }
+                let (_, cycles) = crossing(i, v, a);
+                let took = cycles as f64 * t;
+                let optimum = optimal_stop_time(v, a, a_max, j);
+                assert!(
+                    took >= optimum - t,
+                    "joint {}: v {v:.3}, a {a:.2}: {took} s beats the optimum {optimum} s",
+                    i + 1
+                );
+                assert!(
+                    took <= optimum + 4.0 * t,
+                    "joint {}: v {v:.3}, a {a:.2}: the stop took {took:.4} s, the optimum {optimum:.4} s",
+                    i + 1
+                );
+                worst = worst.max(took - optimum);
+            }
+        }
+    }
+    println!(
+        "the stop's largest excess over the optimum: {:.1} ms",
+        worst * 1e3
     );
 }

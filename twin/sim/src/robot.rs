@@ -135,6 +135,11 @@ impl SimRobot {
     }
 
     /// Consecutive cycles without a command.
+    /// The bounds the robot enforces.
+    pub fn limits(&self) -> &JointLimits {
+        &self.cfg.limits
+    }
+
     pub fn missed(&self) -> u32 {
         self.missed
     }

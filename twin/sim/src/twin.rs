@@ -28,6 +28,35 @@ pub struct RobotErrorEvent {
     pub value: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub limit: Option<f64>,
+    /// Cycles in a row the moving robot had no command when it raised this (21 for
+    /// `communication_constraints_violation`: more than libfranka's 20 it tolerates).
+    #[serde(default)]
+    pub cycles_without_command: u32,
+    /// How long the stop took, from the cycle that raised it to the robot at rest (s);
+    /// `None` while it still brakes when the run ends.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop_s: Option<f64>,
+    /// The time-optimal stop from the state the robot raised it in, under the same
+    /// acceleration and jerk bounds (s): no stop is shorter
+    /// ([`twin_model::optimal_stop_time_of`]).
+    #[serde(default)]
+    pub optimal_stop_s: f64,
+}
+
+impl RobotErrorEvent {
+    fn raised(t: f64, error: FrankaError, state: &MotionState, robot: &SimRobot) -> Self {
+        let v = robot.violation();
+        RobotErrorEvent {
+            t,
+            error,
+            joint: v.map(|v| v.joint),
+            value: v.map(|v| v.value),
+            limit: v.map(|v| v.limit),
+            cycles_without_command: robot.missed(),
+            stop_s: None,
+            optimal_stop_s: twin_model::optimal_stop_time_of(state, robot.limits()),
+        }
+    }
 }
 
 /// What a finished twin hands over.
@@ -53,6 +82,8 @@ pub struct Twin {
     started: bool,
     report: ReportBuilder,
     robot_errors: Vec<RobotErrorEvent>,
+    /// The cycle the latest reflex was raised in, while its stop is under way.
+    braking_since: Option<usize>,
     missed_cycles: u64,
     /// The wrist sensor, when the scenario simulates one (`[sensor]`).
     sensor: Option<ForceSensor>,
@@ -106,6 +137,7 @@ impl Twin {
             started: false,
             report,
             robot_errors: Vec::with_capacity(16),
+            braking_since: None,
             missed_cycles: 0,
         })
     }
@@ -183,6 +215,12 @@ impl Twin {
         }
     }
 
+    /// The operator's hands leave the handle (their node went silent): the sensor reads the
+    /// tool alone from the next cycle, and an admittance controller comes to rest.
+    pub fn release_hands(&mut self) {
+        self.hand = Vector6::zeros();
+    }
+
     /// The true load on the sensor and its bias (`None` without a simulated sensor).
     pub fn sensor_load(&self) -> Option<twin_model::SensorLoad> {
         self.sensor.as_ref().map(|s| s.load)
@@ -208,14 +246,13 @@ impl Twin {
         }
         let violation = match event {
             TickEvent::Raised(e) => {
-                let v = self.robot.violation();
-                self.robot_errors.push(RobotErrorEvent {
-                    t: self.world.time_s,
-                    error: e,
-                    joint: v.map(|v| v.joint),
-                    value: v.map(|v| v.value),
-                    limit: v.map(|v| v.limit),
-                });
+                self.robot_errors.push(RobotErrorEvent::raised(
+                    self.world.time_s,
+                    e,
+                    &before,
+                    &self.robot,
+                ));
+                self.braking_since = Some(self.report.cycles());
                 (e != FrankaError::CommunicationConstraintsViolation).then_some(e)
             }
             TickEvent::Violated(e) => Some(e),
@@ -254,6 +291,16 @@ impl Twin {
             ));
         }
         self.operator = None;
+        if let Some(from) = self.braking_since {
+            if self.robot.at_rest() {
+                // the raising cycle braked too: it counts
+                let cycles = self.report.cycles() - from;
+                if let Some(e) = self.robot_errors.last_mut() {
+                    e.stop_s = Some(cycles as f64 * self.robot.period());
+                }
+                self.braking_since = None;
+            }
+        }
         event
     }
 
@@ -277,14 +324,12 @@ impl Twin {
         if self.robot.mode() == RobotMode::Reflex {
             return;
         }
+        let before = *self.robot.state();
         self.robot.abort(error);
-        self.robot_errors.push(RobotErrorEvent {
-            t: self.world.time_s,
-            error,
-            joint: None,
-            value: None,
-            limit: None,
-        });
+        let mut event = RobotErrorEvent::raised(self.world.time_s, error, &before, &self.robot);
+        (event.joint, event.value, event.limit) = (None, None, None);
+        self.robot_errors.push(event);
+        self.braking_since = Some(self.report.cycles());
     }
 
     /// The wrench the world exerts on the arm (base frame; the torque about `point`, base

@@ -10,7 +10,20 @@ pub fn summary(r: &RunReport) -> String {
     } else {
         r.robot_errors
             .iter()
-            .map(|e| format!("{} at {:.3} s", e.error.name(), e.t))
+            .map(|e| {
+                let stop = match e.stop_s {
+                    Some(s) => format!(
+                        "stopped in {s:.3} s, jerk-limited optimum {:.3} s",
+                        e.optimal_stop_s
+                    ),
+                    None => "still braking at the end".into(),
+                };
+                let silent = match e.cycles_without_command {
+                    0 => String::new(),
+                    n => format!("{n} cycles without a command, "),
+                };
+                format!("{} at {:.3} s ({silent}{stop})", e.error.name(), e.t)
+            })
             .collect::<Vec<_>>()
             .join(", ")
     };
@@ -30,7 +43,7 @@ pub fn summary(r: &RunReport) -> String {
     format!(
         "{} ({}, {} {}): {} cycles, {:.3} s in {:.3} s ({:.0}x real time)\n\
          {distance}null space active {:.0} %\n\
-         robot errors: {errors}; missed cycles {}\n\
+         robot errors: {errors}; missed cycles {}{}\n\
          loop latency p50 {:.0} us, p99 {:.0} us, max {:.0} us; controller p99 {:.1} us{}",
         rep.scenario,
         label(&rep.method),
@@ -42,6 +55,10 @@ pub fn summary(r: &RunReport) -> String {
         rep.duration_s / r.wall_time_s.max(1e-9),
         100.0 * rep.null_space_active_fraction,
         r.missed_cycles,
+        match r.late_commands {
+            0 => String::new(),
+            n => format!(", {n} commands came after their cycle (never acted on)"),
+        },
         r.loop_latency_us.p50,
         r.loop_latency_us.p99,
         r.loop_latency_us.max,

@@ -224,6 +224,8 @@ pub struct Operator {
     start: Pose,
     grip_local: Vector3<f64>,
     last: Option<(f64, Pose)>,
+    /// Scenario time they took hold (s): their path starts then, from where the handle was.
+    held_at: f64,
 }
 
 impl Operator {
@@ -235,7 +237,16 @@ impl Operator {
             start: *flange * Pose::translation(grip_local.x, grip_local.y, grip_local.z),
             grip_local,
             last: None,
+            held_at: 0.0,
         }
+    }
+
+    /// The same operator taking hold at scenario time `t` (a new operator node mid-run): the
+    /// path starts then, as it starts at 0 for one there from the beginning, instead of
+    /// pulling the handle at once to where the path would have been by `t`.
+    pub fn taking_hold_at(mut self, t: f64) -> Self {
+        self.held_at = t;
+        self
     }
 
     /// The grip's pose at a flange pose.
@@ -246,7 +257,7 @@ impl Operator {
 
     /// The hand target at `t` (base frame) and its velocity.
     pub fn target(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
-        let (s, v) = self.spec.progress(t);
+        let (s, v) = self.spec.progress((t - self.held_at).max(0.0));
         let e = self.spec.extent_m;
         let p = self.start.translation.vector + self.spec.path.point(e, s);
         // the direction of travel, by a small step along the path

@@ -113,6 +113,10 @@ pub struct RunReport {
     pub invalid_samples: u64,
     /// Commands from a second controller while the robot followed another, refused.
     pub foreign_commands: u64,
+    /// Commands that came after their cycle had ended: counted, never acted on (the robot had
+    /// extrapolated without them).
+    #[serde(default)]
+    pub late_commands: u64,
     /// Times the twin's own 1 kHz clock stalled over 5 cycles and was re-based (real time).
     pub clock_overruns: u64,
     /// Wall-clock time from the first command to the end (s): scenario time over this is the
@@ -127,6 +131,10 @@ pub struct RunReport {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fci: Option<FciStats>,
 }
+
+/// Cycles without a word from the operator's node after which its hands leave the handle
+/// (0.1 s): a silent operator is not pushing the arm on with their last push.
+pub const OPERATOR_SILENT_CYCLES: u64 = 100;
 
 /// Lockstep: the wait for a command after a cycle that got none (the controller is likely
 /// gone: 20 such cycles to its reflex take 2 s, not 20 full waits).
@@ -276,6 +284,12 @@ pub fn run(
                 _ => arrival.command.map(|c| Vector7::from(c.dq)),
             };
             t.set_operator(operator.as_ref());
+            if arrival
+                .operator
+                .is_some_and(|o| seq > o.seq + OPERATOR_SILENT_CYCLES)
+            {
+                t.release_hands();
+            }
             let event: TickEvent = t.step(dq.as_ref(), arrival.diagnostics.as_ref(), cycle_us);
             if let Some(f) = &mut fci {
                 f.after_cycle(&mut t, event, fci_command.as_ref());
@@ -360,9 +374,9 @@ fn finish(
     mut transport: Vec<f64>,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<RunReport, SimError> {
-    let (mut latencies, invalid, foreign) = {
+    let (mut latencies, invalid, foreign, late) = {
         let g = lock(&shell.inbox.0);
-        (g.latencies.clone(), g.invalid, g.foreign)
+        (g.latencies.clone(), g.invalid, g.foreign, g.late)
     };
     let outcome = {
         let mut twin = lock(&shell.twin);
@@ -382,6 +396,7 @@ fn finish(
         clock_overruns,
         wall_time_s,
         foreign_commands: foreign,
+        late_commands: late,
         final_q: outcome.final_state.q.into(),
         final_dq: outcome.final_state.dq.into(),
         final_mode: outcome.final_mode,

@@ -36,6 +36,10 @@ pub(super) struct Inbox {
     pub(super) owner: Option<u64>,
     /// Commands of other controllers, refused.
     pub(super) foreign: u64,
+    /// The newest state published: a command answering an older one came past its cycle.
+    pub(super) newest: Option<u64>,
+    /// Commands that came after their cycle had ended, never acted on.
+    pub(super) late: u64,
     /// The operator's newest message, and (lockstep) whether the operator lags: past one
     /// wait for it, not waited for again until it answers a state.
     pub(super) operator: Option<OperatorWrench>,
@@ -154,6 +158,8 @@ impl Shell {
                 invalid: 0,
                 owner: None,
                 foreign: 0,
+                newest: None,
+                late: 0,
                 operator: None,
                 operator_late: false,
             }),
@@ -166,6 +172,8 @@ impl Shell {
             let mut g = lock(mutex);
             match m {
                 Ok(c) if g.owner.is_some_and(|o| o != c.controller_id) => g.foreign += 1,
+                // its cycle is over: the robot extrapolated without it, and nothing acts on it
+                Ok(c) if g.newest.is_some_and(|n| c.seq < n) => g.late += 1,
                 Ok(c) => {
                     let latency = g
                         .published_at(c.seq)
@@ -275,7 +283,11 @@ impl Shell {
             })?;
         }
         let published = Instant::now();
-        lock(&self.inbox.0).published[(seq as usize) % RING] = (seq, published);
+        {
+            let mut g = lock(&self.inbox.0);
+            g.published[(seq as usize) % RING] = (seq, published);
+            g.newest = Some(seq);
+        }
         self.state.put(&state)?;
         Ok((state, published))
     }

@@ -1,0 +1,621 @@
+//! Outages: each node of a run killed mid-run, the router killed and restarted, the link
+//! between two network namespaces cut and restored, and a link that delays, jitters and
+//! stalls. For each the twin's own report gives the reflex (cycles without a command when it
+//! was raised), its stop against the jerk-limited optimum from the state it started in, and
+//! the commands that came past their cycle; a watcher checks every state it sees for the
+//! robot's bounds and for a command acted on past its deadline. Lockstep wherever the fault
+//! allows it, so that nothing depends on this machine's timing.
+
+use std::net::{TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
+use super::*;
+use twin_sim::RobotErrorEvent;
+
+/// Every robot state of a run as it arrives, checked on the way: consecutive states keep the
+/// robot's bounds, and a state whose last applied command changed applied the command that
+/// answered the state just before it (none acted on past its cycle). `offset`: the command id
+/// of state `seq` (0 for zenoh, 1 for FCI's message ids).
+struct Watch {
+    states: Arc<Mutex<Vec<RobotState>>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<Result<usize, String>>>,
+}
+
+impl Watch {
+    fn new(connect: &str, mode: Option<&str>, offset: u64) -> Self {
+        let mut cfg = config_with(&[], &[connect.to_string()]).unwrap();
+        if let Some(m) = mode {
+            cfg.insert_json5("mode", &format!("\"{m}\"")).unwrap();
+        }
+        let session = open(cfg).unwrap();
+        let mut sub =
+            Sub::<RobotState>::new(&session, &Prefix::default(), &topics::ROBOT_STATE).unwrap();
+        let states = Arc::new(Mutex::new(Vec::<RobotState>::new()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (st, sp) = (states.clone(), stop.clone());
+        let thread = std::thread::spawn(move || {
+            let _session = session;
+            let check = MotionCheck::new(JointLimits::panda());
+            let mut checked = 0;
+            let mut prev: Option<RobotState> = None;
+            while !sp.load(Ordering::Relaxed) {
+                let s = match sub.recv_timeout(Duration::from_millis(50)) {
+                    Received::Message(s) => s,
+                    Received::Invalid(e) => return Err(format!("invalid robot state: {e}")),
+                    Received::Timeout => continue,
+                };
+                if let Some(p) = prev.filter(|p| s.seq == p.seq + 1) {
+                    let before = MotionState {
+                        q: Vector7::from(p.q),
+                        dq: Vector7::from(p.dq),
+                        ddq: Vector7::from(p.ddq_c),
+                    };
+                    if let Err(v) = check.check(&before, &Vector7::from(s.dq)) {
+                        return Err(format!("state {} broke a bound: {v}", s.seq));
+                    }
+                    if s.last_command_seq != p.last_command_seq
+                        && s.last_command_seq != p.seq + offset
+                    {
+                        return Err(format!(
+                            "state {} acted on command {}, past its cycle",
+                            s.seq, s.last_command_seq
+                        ));
+                    }
+                    checked += 1;
+                }
+                prev = Some(s);
+                st.lock().unwrap().push(s);
+            }
+            Ok(checked)
+        });
+        Watch {
+            states,
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    /// Waits (up to `limit`) for a state that satisfies `what`, seen after `from` states.
+    fn until(
+        &self,
+        from: usize,
+        limit: Duration,
+        what: &str,
+        pred: impl Fn(&RobotState) -> bool,
+    ) -> (usize, RobotState) {
+        let until = Instant::now() + limit;
+        loop {
+            {
+                let v = self.states.lock().unwrap();
+                if let Some(k) = (from..v.len()).find(|k| pred(&v[*k])) {
+                    return (k, v[k]);
+                }
+            }
+            if self.thread.as_ref().is_some_and(|t| t.is_finished()) {
+                panic!("the watcher stopped before {what}");
+            }
+            assert!(Instant::now() < until, "no state with {what} in {limit:?}");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    fn seen(&self) -> usize {
+        self.states.lock().unwrap().len()
+    }
+
+    /// Stops watching; panics with what broke, else the consecutive pairs it checked.
+    fn finish(mut self) -> usize {
+        self.stop.store(true, Ordering::Relaxed);
+        match self.thread.take().unwrap().join().unwrap() {
+            Ok(n) => n,
+            Err(e) => panic!("{e}"),
+        }
+    }
+}
+
+/// The one reflex a fault raised, with its figures printed and checked: raised after at most
+/// 21 cycles without a command (the real robot's 20 tolerated), the stop no slower than the
+/// time-optimal stop from its state but for the discrete profile's few cycles.
+pub(crate) fn the_reflex(fault: &str, r: &RunReport, error: FrankaError) -> RobotErrorEvent {
+    assert_eq!(r.robot_errors.len(), 1, "{fault}: {:?}", r.robot_errors);
+    let e = r.robot_errors[0].clone();
+    assert_eq!(e.error, error, "{fault}");
+    let stop = e.stop_s.expect("the robot came to rest");
+    println!(
+        "FAULT {fault}: {} after {} cycles without a command; stop {:.3} s, jerk-limited optimum {:.3} s; \
+         {} cycles missed, {} commands past their cycle",
+        e.error.name(),
+        e.cycles_without_command,
+        stop,
+        e.optimal_stop_s,
+        r.missed_cycles,
+        r.late_commands
+    );
+    assert!(e.cycles_without_command <= 21, "{fault}: {e:?}");
+    assert!(
+        stop <= e.optimal_stop_s + 0.004,
+        "{fault}: the stop took {stop} s, the optimum {} s",
+        e.optimal_stop_s
+    );
+    assert!(stop >= e.optimal_stop_s - 0.001, "{fault}: {e:?}");
+    e
+}
+
+/// `twin recover` (the documented step after a reflex) against `connect`.
+fn recover(connect: &[&str]) {
+    let out = Command::new(TWIN)
+        .arg("recover")
+        .args(connect)
+        .output()
+        .unwrap();
+    succeeded(&out);
+}
+
+/// Waits for the arm to move again after state `k` (a controller took the recovered robot).
+fn moves_again(watch: &Watch, k: usize) {
+    watch.until(k, Duration::from_secs(60), "motion after recovery", |s| {
+        s.mode == RobotMode::Move && s.dq.iter().any(|v| v.abs() > 1e-3)
+    });
+}
+
+/// The largest joint speed in `states[from..]`.
+fn max_speed(states: &[RobotState]) -> f64 {
+    states
+        .iter()
+        .flat_map(|s| s.dq)
+        .fold(0.0, |m, v| m.max(v.abs()))
+}
+
+/// A killed controller in lockstep: the twin waits for it, then extrapolates 20 cycles and
+/// raises `communication_constraints_violation` on the 21st, brakes at the optimum's pace;
+/// `twin recover` and a new controller take the run to its end.
+#[test]
+fn a_killed_controller_is_survived_and_a_new_one_resumes_after_recovery() {
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp("outage-controller.json");
+    let scenario = slow_scenario();
+    // endless: a robot in reflex runs on without waiting, and the run must outlast recovery
+    let mut sim = spawn_lockstep_sim(
+        &ep,
+        "0",
+        &report,
+        &["--scenario", scenario.to_str().unwrap()],
+    );
+    let watch = Watch::new(&ep, None, 0);
+    let mut ctl = spawn(&["controller", "--connect", &ep]);
+    watch.until(0, Duration::from_secs(60), "motion", |s| {
+        s.mode == RobotMode::Move && s.time_s > 0.5
+    });
+    ctl.0.kill().unwrap();
+    ctl.0.wait().unwrap();
+    let (k, _) = watch.until(0, Duration::from_secs(60), "reflex and rest", |s| {
+        s.mode == RobotMode::Reflex && s.dq.iter().all(|v| *v == 0.0)
+    });
+    recover(&["--connect", &ep]);
+    let _ctl2 = spawn(&["controller", "--connect", &ep]);
+    moves_again(&watch, k);
+    interrupt(&mut sim);
+    let r = read_report(&report);
+    assert!(watch.finish() > 500);
+    the_reflex(
+        "controller killed",
+        &r,
+        FrankaError::CommunicationConstraintsViolation,
+    );
+    assert_eq!(r.late_commands, 0);
+    assert_eq!(r.final_mode, RobotMode::Move);
+}
+
+/// A killed operator lets go of the handle: after 0.1 s without a word from them the sensor
+/// reads the tool alone, the admittance comes to rest, and their body is kept stale, not
+/// dropped; no reflex. A new `twin operator` takes hold where the handle stands and guides
+/// on along its path from there.
+#[test]
+fn a_killed_operator_lets_go_and_the_arm_comes_to_rest_then_a_new_one_guides_on() {
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp("outage-operator.json");
+    let scenario = shipped("guide-circle-yz");
+    let mut sim = spawn_lockstep_sim(&ep, "9000", &report, &["--scenario", &scenario]);
+    let watch = Watch::new(&ep, None, 0);
+    let mut op = spawn(&["operator", "--connect", &ep]);
+    let _ctl = spawn(&["controller", "--connect", &ep]);
+    // 3 s in, the operator pulls the handle along the circle
+    watch.until(0, Duration::from_secs(120), "guiding", |s| s.time_s > 3.0);
+    op.0.kill().unwrap();
+    op.0.wait().unwrap();
+    // the arm comes to rest and stays: 0.5 s of states without motion
+    let (k, rest) = watch.until(0, Duration::from_secs(120), "rest", |s| {
+        s.time_s > 3.2 && s.dq.iter().all(|v| v.abs() < 1e-6)
+    });
+    watch.until(k, Duration::from_secs(120), "0.5 s at rest", |s| {
+        s.time_s > rest.time_s + 0.5
+    });
+    let still = {
+        let v = watch.states.lock().unwrap();
+        max_speed(&v[k..])
+    };
+    assert!(still < 1e-6, "the arm stays at rest: {still}");
+    let _op2 = spawn(&["operator", "--connect", &ep]);
+    assert!(wait(&mut sim, Duration::from_secs(300)).success());
+    let r = read_report(&report);
+    let states = watch.states.lock().unwrap().clone();
+    assert!(watch.finish() > 8000);
+    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
+    assert_eq!(r.report.limit_violations, 0);
+    let h = r.report.human.expect("the operator is a person");
+    assert_eq!(h.people, 1, "the operator kept, never dropped: {h:?}");
+    assert!(h.time_stale_s > 0.3, "{h:?}");
+    let after = states.iter().filter(|s| s.time_s > rest.time_s + 1.0);
+    let moved = after
+        .flat_map(|s| s.dq)
+        .fold(0.0, |m: f64, v| m.max(v.abs()));
+    println!(
+        "FAULT operator killed: at rest {:.3} s after the kill, stale {:.2} s, no reflex; a new operator guided on (max |dq| {moved:.3} rad/s)",
+        rest.time_s - 3.0,
+        h.time_stale_s
+    );
+    assert!(moved > 1e-3, "a new operator guides the arm on: {moved}");
+}
+
+/// Nodes that meet through a router: the router killed mid-run leaves the twin without
+/// commands (`communication_constraints_violation`, braked at the optimum's pace); restarted
+/// on its address, every client finds it again, and `twin recover` frees the robot for the
+/// controller, which never left.
+#[test]
+fn a_killed_router_restarted_reconnects_every_node_and_the_run_recovers() {
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp("outage-router.json");
+    let scenario = slow_scenario();
+    let mut router = spawn(&["router", "--listen", &ep]);
+    let client = ["--mode", "client", "--connect", &ep];
+    let mut sim = spawn(
+        &[
+            &[
+                "sim",
+                "--lockstep",
+                "--quiet",
+                "--cycles",
+                "0",
+                "--scenario",
+                scenario.to_str().unwrap(),
+                "--report",
+                report.to_str().unwrap(),
+            ][..],
+            &client,
+        ]
+        .concat(),
+    );
+    let watch = Watch::new(&ep, Some("client"), 0);
+    let _ctl = spawn(&[&["controller"][..], &client].concat());
+    watch.until(0, Duration::from_secs(60), "motion", |s| {
+        s.mode == RobotMode::Move && s.time_s > 0.5
+    });
+    router.0.kill().unwrap();
+    router.0.wait().unwrap();
+    let before = watch.seen();
+    // nothing reaches anyone now; the router back on its address after 6 s (the twin's wait
+    // for a command and its 20 extrapolated cycles take 4)
+    std::thread::sleep(Duration::from_secs(6));
+    let _router = spawn(&["router", "--listen", &ep]);
+    let (k, _) = watch.until(before, Duration::from_secs(60), "reflex at rest", |s| {
+        s.mode == RobotMode::Reflex && s.dq.iter().all(|v| *v == 0.0)
+    });
+    recover(&client);
+    moves_again(&watch, k);
+    interrupt(&mut sim);
+    let r = read_report(&report);
+    watch.finish();
+    the_reflex(
+        "router killed",
+        &r,
+        FrankaError::CommunicationConstraintsViolation,
+    );
+    assert_eq!(r.final_mode, RobotMode::Move);
+}
+
+/// A TCP relay that delays every chunk by `delay_us` (plus up to `jitter_us`, in order, as TCP
+/// delivers) and, one chunk in `stall_every`, holds the stream 200 ms as a lost segment's
+/// retransmission does: `tc netem` in user space, for machines without it. The delay can be
+/// changed while it runs.
+struct Relay {
+    listen: String,
+    delay_us: Arc<AtomicU64>,
+}
+
+impl Relay {
+    fn to(target: &str, delay_us: u64, jitter_us: u64, stall_every: u64) -> Relay {
+        let target = target.trim_start_matches("tcp/").to_string();
+        let l = TcpListener::bind("127.0.0.1:0").unwrap();
+        let listen = format!("tcp/{}", l.local_addr().unwrap());
+        let delay = Arc::new(AtomicU64::new(delay_us));
+        let d = delay.clone();
+        std::thread::spawn(move || {
+            for (n, inbound) in l.incoming().enumerate() {
+                let Ok(inbound) = inbound else { return };
+                // the node retries until the twin listens
+                let Ok(outbound) = TcpStream::connect(&target) else {
+                    continue;
+                };
+                for (k, (from, to)) in [
+                    (inbound.try_clone().unwrap(), outbound.try_clone().unwrap()),
+                    (outbound, inbound),
+                ]
+                .into_iter()
+                .enumerate()
+                {
+                    let d = d.clone();
+                    let seed = (n as u64 * 2 + k as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+                    std::thread::spawn(move || pipe(from, to, d, jitter_us, stall_every, seed));
+                }
+            }
+        });
+        Relay {
+            listen,
+            delay_us: delay,
+        }
+    }
+}
+
+/// One direction of the relay: a reader that stamps each chunk with its due time, a writer
+/// that sends it then.
+fn pipe(
+    mut from: TcpStream,
+    mut to: TcpStream,
+    delay_us: Arc<AtomicU64>,
+    jitter_us: u64,
+    stall_every: u64,
+    mut seed: u64,
+) {
+    use std::io::Read;
+    let (tx, rx) = std::sync::mpsc::channel::<(Instant, Vec<u8>)>();
+    std::thread::spawn(move || {
+        for (due, chunk) in rx {
+            let now = Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
+            }
+            if to.write_all(&chunk).is_err() {
+                return;
+            }
+        }
+        let _ = to.shutdown(std::net::Shutdown::Both);
+    });
+    let mut buf = vec![0u8; 64 * 1024];
+    let mut last_due = Instant::now();
+    loop {
+        let n = match from.read(&mut buf) {
+            Ok(0) | Err(_) => return,
+            Ok(n) => n,
+        };
+        // xorshift: the jitter and the stalls, reproducible per direction
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        let mut us = delay_us.load(Ordering::Relaxed) + seed % (jitter_us + 1);
+        if stall_every > 0 && (seed >> 32).is_multiple_of(stall_every) {
+            us += 200_000;
+        }
+        // in order, as TCP delivers
+        let due = (Instant::now() + Duration::from_micros(us)).max(last_due);
+        last_due = due;
+        if tx.send((due, buf[..n].to_vec())).is_err() {
+            return;
+        }
+    }
+}
+
+/// Lockstep over a link that delays (1 ms, up to 2 ms of jitter) and stalls 200 ms one chunk
+/// in 200: slower, and not one bit of the motion different from the same run on loopback; no
+/// cycle missed, no command late.
+#[test]
+fn lockstep_over_a_delaying_jittering_stalling_link_moves_alike() {
+    let ep = free_loopback_endpoint().unwrap();
+    let relay = Relay::to(&ep, 1000, 2000, 200);
+    let report = tmp("outage-relay.json");
+    let scenario = shipped("welding-nsbm");
+    let mut sim = spawn_lockstep_sim(&ep, "1500", &report, &["--scenario", &scenario]);
+    // a client: it reaches the twin through the relay only (a peer would learn the twin's
+    // own address by gossip and may go round it)
+    let _ctl = spawn(&["controller", "--mode", "client", "--connect", &relay.listen]);
+    assert!(wait(&mut sim, Duration::from_secs(300)).success());
+    let r = read_report(&report);
+    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
+    // commands to the idle states before the start may come after the twin moved on: those
+    // are counted late; once it moves, every command is waited for
+    assert_eq!(r.missed_cycles, 0);
+    let local = twin_report(
+        "outage-relay-local.json",
+        &["run", &scenario, "--lockstep", "--cycles", "1500"],
+    );
+    assert_same_motion(&local, &r);
+    println!(
+        "FAULT impaired link (lockstep): delay 1-3 ms, 200 ms stalls; same motion bit for bit, loop latency p50 {:.0} us, max {:.0} us, {} commands to idle states late",
+        r.loop_latency_us.p50, r.loop_latency_us.max, r.late_commands
+    );
+}
+
+/// In real time a link that starts delaying by 3 ms each way brings every command after its
+/// cycle: each is counted and none acted on, the robot extrapolates 20 cycles and raises
+/// `communication_constraints_violation` on the 21st, and stops at the optimum's pace.
+#[test]
+fn a_link_turned_slow_in_real_time_stops_the_robot_and_no_late_command_is_acted_on() {
+    let _turn = real_time_turn();
+    let ep = free_loopback_endpoint().unwrap();
+    let relay = Relay::to(&ep, 0, 0, 0);
+    let report = tmp("outage-slow.json");
+    let scenario = slow_scenario();
+    let mut sim = spawn(&[
+        "sim",
+        "--quiet",
+        "--listen",
+        &ep,
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--cycles",
+        "4000",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    let watch = Watch::new(&ep, None, 0);
+    // a client: it reaches the twin through the relay only (a peer would learn the twin's
+    // own address by gossip and may go round it)
+    let _ctl = spawn(&["controller", "--mode", "client", "--connect", &relay.listen]);
+    watch.until(0, Duration::from_secs(60), "motion", |s| {
+        s.mode == RobotMode::Move && s.time_s > 0.5
+    });
+    relay.delay_us.store(3000, Ordering::Relaxed);
+    assert!(wait(&mut sim, Duration::from_secs(60)).success());
+    let r = read_report(&report);
+    assert!(watch.finish() > 1000);
+    // the reflex may come from the delay only: none before it
+    the_reflex(
+        "link delayed 3 ms (real time)",
+        &r,
+        FrankaError::CommunicationConstraintsViolation,
+    );
+    assert!(r.late_commands >= 20, "{}", r.late_commands);
+}
+
+/// A third namespace pair for the watcher: the test process reaches the twin's namespace
+/// over its own veth while the twin-controller link is cut.
+fn link_to_root(ns: &str, dev: &str) -> Result<(), String> {
+    let peer = format!("{dev}r");
+    network::ip(&["link", "add", dev, "type", "veth", "peer", "name", &peer])?;
+    network::ip(&["link", "set", dev, "netns", ns])?;
+    network::ip(&["-n", ns, "addr", "add", "10.78.0.2/24", "dev", dev])?;
+    network::ip(&["-n", ns, "link", "set", dev, "up"])?;
+    network::ip(&["addr", "add", "10.78.0.1/24", "dev", &peer])?;
+    network::ip(&["link", "set", &peer, "up"])?;
+    Ok(())
+}
+
+/// The twin in one namespace, the controller in another, their link cut for 6 s and
+/// restored: the twin raises `communication_constraints_violation` and brakes at the
+/// optimum's pace; the commands the cut held back arrive after their cycles and are counted,
+/// none acted on; once restored, `twin recover` and the same controller take the run on.
+#[test]
+fn a_cut_link_between_namespaces_stops_the_robot_and_the_run_recovers_when_restored() {
+    let id = std::process::id() % 100_000;
+    let (a, b) = (format!("tca{id}"), format!("tcb{id}"));
+    let _ns = match network::make_namespaces(&a, &b) {
+        Ok(ns) => ns,
+        Err(reason) => {
+            println!("SKIPPED: network namespaces unavailable here ({reason})");
+            return;
+        }
+    };
+    let side = format!("tc{id}w");
+    if let Err(reason) = link_to_root(&a, &side) {
+        println!("SKIPPED: no veth to the test's namespace ({reason})");
+        return;
+    }
+    let report = tmp("outage-cut.json");
+    let scenario = slow_scenario();
+    let mut sim = Proc(
+        Command::new("ip")
+            .args(["netns", "exec", &a, TWIN, "sim", "--lockstep", "--quiet"])
+            .args(["--listen", "tcp/0.0.0.0:7447", "--cycles", "0"])
+            .arg("--scenario")
+            .arg(&scenario)
+            .arg("--report")
+            .arg(&report)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let watch = Watch::new("tcp/10.78.0.2:7447", None, 0);
+    let _ctl = Proc(
+        Command::new("ip")
+            .args(["netns", "exec", &b, TWIN, "controller"])
+            .args(["--connect", "tcp/10.77.0.1:7447"])
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    watch.until(0, Duration::from_secs(60), "motion", |s| {
+        s.mode == RobotMode::Move && s.time_s > 0.5
+    });
+    let dev = format!("{b}v");
+    network::ip(&["-n", &b, "link", "set", &dev, "down"]).unwrap();
+    let before = watch.seen();
+    std::thread::sleep(Duration::from_secs(6));
+    network::ip(&["-n", &b, "link", "set", &dev, "up"]).unwrap();
+    let (k, _) = watch.until(before, Duration::from_secs(60), "reflex at rest", |s| {
+        s.mode == RobotMode::Reflex && s.dq.iter().all(|v| *v == 0.0)
+    });
+    recover(&["--connect", "tcp/10.78.0.2:7447"]);
+    moves_again(&watch, k);
+    interrupt(&mut sim);
+    let r = read_report(&report);
+    watch.finish();
+    the_reflex(
+        "link cut 6 s (namespaces)",
+        &r,
+        FrankaError::CommunicationConstraintsViolation,
+    );
+    assert_eq!(r.final_mode, RobotMode::Move);
+}
+
+/// `tc netem` on the link between two namespaces (2 ms delay, 1 ms jitter, 2 % loss), in
+/// lockstep: the same motion as on loopback. Skips, saying why, where the kernel has no netem.
+#[test]
+fn lockstep_under_tc_netem_moves_alike() {
+    let id = std::process::id() % 100_000;
+    let (a, b) = (format!("tna{id}"), format!("tnb{id}"));
+    let _ns = match network::make_namespaces(&a, &b) {
+        Ok(ns) => ns,
+        Err(reason) => {
+            println!("SKIPPED: network namespaces unavailable here ({reason})");
+            return;
+        }
+    };
+    let dev = format!("{b}v");
+    let netem = Command::new("tc")
+        .args(["-n", &b, "qdisc", "add", "dev", &dev, "root", "netem"])
+        .args(["delay", "2ms", "1ms", "loss", "2%"])
+        .output();
+    match netem {
+        Ok(o) if o.status.success() => {}
+        Ok(o) => {
+            println!(
+                "SKIPPED: tc netem refused here ({}); the user-space relay tests cover delay, jitter and stalls",
+                String::from_utf8_lossy(&o.stderr).trim()
+            );
+            return;
+        }
+        Err(e) => {
+            println!("SKIPPED: no tc here ({e})");
+            return;
+        }
+    }
+    let report = tmp("outage-netem.json");
+    let scenario = shipped("welding-nsbm");
+    let mut sim = Proc(
+        Command::new("ip")
+            .args(["netns", "exec", &a, TWIN, "sim", "--lockstep", "--quiet"])
+            .args(["--listen", "tcp/10.77.0.1:7447", "--cycles", "800"])
+            .args(["--scenario", &scenario, "--report"])
+            .arg(&report)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let _ctl = Proc(
+        Command::new("ip")
+            .args(["netns", "exec", &b, TWIN, "controller"])
+            .args(["--connect", "tcp/10.77.0.1:7447"])
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    assert!(wait(&mut sim, Duration::from_secs(300)).success());
+    let r = read_report(&report);
+    let local = twin_report(
+        "outage-netem-local.json",
+        &["run", &scenario, "--lockstep", "--cycles", "800"],
+    );
+    assert_same_motion(&local, &r);
+    println!("FAULT tc netem (lockstep): same motion bit for bit");
+}
