@@ -153,6 +153,18 @@ fn recover(connect: &[&str]) {
     succeeded(&out);
 }
 
+/// `twin record` of everything on `ep` into `out`, waiting for room rather than dropping.
+fn recorder(ep: &str, out: &Path) -> Proc {
+    Proc(
+        Command::new(TWIN)
+            .args(["record", "--connect", ep, "--block-when-full", "--out"])
+            .arg(out)
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    )
+}
+
 /// Waits for the arm to move again after state `k` (a controller took the recovered robot).
 fn moves_again(watch: &Watch, k: usize) {
     watch.until(k, Duration::from_secs(60), "motion after recovery", |s| {
@@ -184,6 +196,9 @@ fn a_killed_controller_is_survived_and_a_new_one_resumes_after_recovery() {
         &["--scenario", scenario.to_str().unwrap()],
     );
     let watch = Watch::new(&ep, None, 0);
+    // a recorder across the fault and the recovery: it keeps every state
+    let recording = tmp("outage-controller.mcap");
+    let mut rec = recorder(&ep, &recording);
     let mut ctl = spawn(&["controller", "--connect", &ep]);
     watch.until(0, Duration::from_secs(60), "motion", |s| {
         s.mode == RobotMode::Move && s.time_s > 0.5
@@ -197,8 +212,24 @@ fn a_killed_controller_is_survived_and_a_new_one_resumes_after_recovery() {
     let _ctl2 = spawn(&["controller", "--connect", &ep]);
     moves_again(&watch, k);
     interrupt(&mut sim);
+    interrupt(&mut rec);
     let r = read_report(&report);
     assert!(watch.finish() > 500);
+    let bytes = std::fs::read(&recording).unwrap();
+    let meta = super::record::summary_metadata(&bytes);
+    // nothing dropped (commands have holes where no controller commanded: those are gaps)
+    assert_eq!(meta["dropped"], "0", "{meta:?}");
+    let (keys, cut) = super::record::by_key(&bytes);
+    assert_eq!(cut, None);
+    let seqs = super::record::seqs(&keys["twin/robot/state"]);
+    let reflex = keys["twin/robot/state"].iter().any(
+        |m| matches!(m, twin_protocol::AnyMessage::RobotState(s) if s.mode == RobotMode::Reflex),
+    );
+    assert!(reflex, "the recording has the reflex");
+    assert!(
+        seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "every state kept"
+    );
     the_reflex(
         "controller killed",
         &r,
@@ -206,6 +237,59 @@ fn a_killed_controller_is_survived_and_a_new_one_resumes_after_recovery() {
     );
     assert_eq!(r.late_commands, 0);
     assert_eq!(r.final_mode, RobotMode::Move);
+}
+
+/// A recorder killed mid-run (SIGKILL: no summary, a chunk cut): the run goes on as if it had
+/// never been there (the same motion as the run alone, to the bit), and its file keeps every
+/// state it had written, in order without a gap, mended by `twin record --repair`.
+#[test]
+fn a_killed_recorder_leaves_the_run_alone_and_its_file_keeps_what_it_had() {
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp("outage-recorder.json");
+    let scenario = shipped("welding-nsbm");
+    let mut sim = spawn_lockstep_sim(&ep, "4000", &report, &["--scenario", &scenario]);
+    let recording = tmp("outage-recorder.mcap");
+    let mut rec = recorder(&ep, &recording);
+    let watch = Watch::new(&ep, None, 0);
+    let _ctl = spawn(&["controller", "--connect", &ep]);
+    // a few chunks on disk (one closes every 256 KiB or second), then the kill
+    let t0 = Instant::now();
+    while std::fs::metadata(&recording).map_or(0, |m| m.len()) < 2 * 256 * 1024 {
+        assert!(t0.elapsed() < Duration::from_secs(120), "nothing recorded");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    rec.0.kill().unwrap();
+    rec.0.wait().unwrap();
+    let killed_at = watch.seen();
+    assert!(wait(&mut sim, Duration::from_secs(120)).success());
+    let r = read_report(&report);
+    watch.finish();
+    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
+    let alone = twin_report(
+        "outage-recorder-alone.json",
+        &["run", &scenario, "--lockstep", "--cycles", "4000"],
+    );
+    assert_same_motion(&alone, &r);
+    let fixed = tmp("outage-recorder-fixed.mcap");
+    let o = Command::new(TWIN)
+        .args(["record", "--repair"])
+        .arg(&recording)
+        .arg("--out")
+        .arg(&fixed)
+        .output()
+        .unwrap();
+    succeeded(&o);
+    let (keys, cut) = super::record::by_key(&std::fs::read(&fixed).unwrap());
+    assert_eq!(cut, None);
+    let seqs = super::record::seqs(&keys["twin/robot/state"]);
+    assert!(seqs.len() > 500, "{} states kept", seqs.len());
+    assert!(seqs.windows(2).all(|w| w[1] == w[0] + 1), "no gap");
+    println!(
+        "FAULT recorder killed: the run unchanged to the bit; {} states kept (seq {}..={}), the run had published {killed_at} by the kill",
+        seqs.len(),
+        seqs[0],
+        seqs[seqs.len() - 1]
+    );
 }
 
 /// A killed operator lets go of the handle: after 0.1 s without a word from them the sensor
@@ -217,7 +301,9 @@ fn a_killed_operator_lets_go_and_the_arm_comes_to_rest_then_a_new_one_guides_on(
     let ep = free_loopback_endpoint().unwrap();
     let report = tmp("outage-operator.json");
     let scenario = shipped("guide-circle-yz");
-    let mut sim = spawn_lockstep_sim(&ep, "9000", &report, &["--scenario", &scenario]);
+    // endless: after the kill nothing waits for the operator, and the run must outlast the
+    // new one's start
+    let mut sim = spawn_lockstep_sim(&ep, "0", &report, &["--scenario", &scenario]);
     let watch = Watch::new(&ep, None, 0);
     let mut op = spawn(&["operator", "--connect", &ep]);
     let _ctl = spawn(&["controller", "--connect", &ep]);
@@ -238,10 +324,18 @@ fn a_killed_operator_lets_go_and_the_arm_comes_to_rest_then_a_new_one_guides_on(
     };
     assert!(still < 1e-6, "the arm stays at rest: {still}");
     let _op2 = spawn(&["operator", "--connect", &ep]);
-    assert!(wait(&mut sim, Duration::from_secs(300)).success());
+    let (again, _) = watch.until(k, Duration::from_secs(120), "guided again", |s| {
+        s.time_s > rest.time_s + 1.0 && s.dq.iter().any(|v| v.abs() > 1e-3)
+    });
+    // a second of the new operator's guiding
+    let t_again = watch.states.lock().unwrap()[again].time_s;
+    watch.until(again, Duration::from_secs(120), "a second of it", |s| {
+        s.time_s > t_again + 1.0
+    });
+    interrupt(&mut sim);
     let r = read_report(&report);
     let states = watch.states.lock().unwrap().clone();
-    assert!(watch.finish() > 8000);
+    assert!(watch.finish() > 4000);
     assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
     assert_eq!(r.report.limit_violations, 0);
     let h = r.report.human.expect("the operator is a person");
@@ -461,7 +555,16 @@ fn a_link_turned_slow_in_real_time_stops_the_robot_and_no_late_command_is_acted_
     let watch = Watch::new(&ep, None, 0);
     // a client: it reaches the twin through the relay only (a peer would learn the twin's
     // own address by gossip and may go round it)
-    let _ctl = spawn(&["controller", "--mode", "client", "--connect", &relay.listen]);
+    // it answers even the states the delay makes old (its own deadline is 5 ms)
+    let _ctl = spawn(&[
+        "controller",
+        "--mode",
+        "client",
+        "--connect",
+        &relay.listen,
+        "--deadline-ms",
+        "50",
+    ]);
     watch.until(0, Duration::from_secs(60), "motion", |s| {
         s.mode == RobotMode::Move && s.time_s > 0.5
     });

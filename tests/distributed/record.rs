@@ -39,11 +39,11 @@ pub(crate) fn by_key(bytes: &[u8]) -> (BTreeMap<String, Vec<AnyMessage>>, Option
     (out, cut)
 }
 
-fn seqs(ms: &[AnyMessage]) -> Vec<u64> {
+pub(crate) fn seqs(ms: &[AnyMessage]) -> Vec<u64> {
     ms.iter().map(|m| m.seq().unwrap()).collect()
 }
 
-fn summary_metadata(bytes: &[u8]) -> BTreeMap<String, String> {
+pub(crate) fn summary_metadata(bytes: &[u8]) -> BTreeMap<String, String> {
     let summary = mcap::Summary::read(bytes).unwrap().expect("a summary");
     let index = summary
         .metadata_indexes

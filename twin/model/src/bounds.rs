@@ -212,6 +212,7 @@ pub fn optimal_stop_time(v: f64, a: f64, a_max: f64, j_max: f64) -> f64 {
         return 0.0;
     }
     let (am, j) = (a_max.max(f64::MIN_POSITIVE), j_max.max(f64::MIN_POSITIVE));
+    let a = a.clamp(-am, am);
     if a < 0.0 && a * a / (2.0 * j) > v {
         // forced through zero: take the acceleration back to zero at once, then stop the
         // opposite velocity that leaves from rest in acceleration

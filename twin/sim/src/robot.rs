@@ -134,12 +134,12 @@ impl SimRobot {
         self.violation
     }
 
-    /// Consecutive cycles without a command.
     /// The bounds the robot enforces.
     pub fn limits(&self) -> &JointLimits {
         &self.cfg.limits
     }
 
+    /// Consecutive cycles without a command.
     pub fn missed(&self) -> u32 {
         self.missed
     }

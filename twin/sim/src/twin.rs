@@ -219,6 +219,7 @@ impl Twin {
     /// tool alone from the next cycle, and an admittance controller comes to rest.
     pub fn release_hands(&mut self) {
         self.hand = Vector6::zeros();
+        self.operator = None;
     }
 
     /// The true load on the sensor and its bias (`None` without a simulated sensor).
@@ -328,8 +329,14 @@ impl Twin {
         self.robot.abort(error);
         let mut event = RobotErrorEvent::raised(self.world.time_s, error, &before, &self.robot);
         (event.joint, event.value, event.limit) = (None, None, None);
+        // the abort braked once already, outside a cycle: it counts as the stop's first
+        if self.robot.at_rest() {
+            event.stop_s = Some(self.robot.period());
+            self.braking_since = None;
+        } else {
+            self.braking_since = Some(self.report.cycles().saturating_sub(1));
+        }
         self.robot_errors.push(event);
-        self.braking_since = Some(self.report.cycles());
     }
 
     /// The wrench the world exerts on the arm (base frame; the torque about `point`, base

@@ -234,6 +234,10 @@ pub fn run(
             }
             // in reflex no controller commands: nothing to wait for
             (Stepping::Lockstep, _) if state.mode == RobotMode::Reflex => {
+                if state.dq.iter().all(|v| *v == 0.0) {
+                    // standing until someone recovers it: at the cycle rate, not a flood
+                    std::thread::sleep(clock.period);
+                }
                 lock(&shell.inbox.0).arrival(seq)
             }
             (Stepping::Lockstep, _) => {
@@ -270,7 +274,13 @@ pub fn run(
             };
         if state.mode == RobotMode::Idle && !fci_motion {
             // whoever commands an idle robot takes it over
-            lock(&shell.inbox.0).owner = arrival.command.map(|c| c.controller_id);
+            let mut g = lock(&shell.inbox.0);
+            let owner = arrival.command.map(|c| c.controller_id);
+            if owner != g.owner {
+                // a new controller: whether it sends diagnostics is to be seen
+                g.sends_diagnostics = false;
+            }
+            g.owner = owner;
         }
         let cycle_us = arrival.diagnostics.map_or(0.0, |d| d.solve_time_us);
         // lockstep: the operator's answer to this state; real time: their newest

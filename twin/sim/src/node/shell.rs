@@ -11,7 +11,7 @@ use twin_bus::zenoh::Session;
 use twin_bus::{lock, on_message, serve, Pub};
 use twin_protocol::{
     topics, Diagnostics, FrankaError, JointVelocityCommand, Obstacles, OperatorWrench,
-    RecoveryReply, RobotState, ScenarioReply, Stamp, Stepping, Wrench,
+    RecoveryReply, RobotMode, RobotState, ScenarioReply, Stamp, Stepping, Wrench,
 };
 use twin_world::push_window;
 
@@ -38,6 +38,12 @@ pub(super) struct Inbox {
     pub(super) foreign: u64,
     /// The newest state published: a command answering an older one came past its cycle.
     pub(super) newest: Option<u64>,
+    /// The recent states published while the robot moved (by seq, as `published`): only a
+    /// command to one of those is late (an idle robot just moved on to its next state).
+    pub(super) moving: [u64; RING],
+    /// The owner has sent diagnostics with its commands: lockstep waits for them as for the
+    /// command (a controller that sends none costs a short wait).
+    pub(super) sends_diagnostics: bool,
     /// Commands that came after their cycle had ended, never acted on.
     pub(super) late: u64,
     /// The operator's newest message, and (lockstep) whether the operator lags: past one
@@ -159,6 +165,8 @@ impl Shell {
                 owner: None,
                 foreign: 0,
                 newest: None,
+                moving: [u64::MAX; RING],
+                sends_diagnostics: false,
                 late: 0,
                 operator: None,
                 operator_late: false,
@@ -172,14 +180,21 @@ impl Shell {
             let mut g = lock(mutex);
             match m {
                 Ok(c) if g.owner.is_some_and(|o| o != c.controller_id) => g.foreign += 1,
-                // its cycle is over: the robot extrapolated without it, and nothing acts on it
-                Ok(c) if g.newest.is_some_and(|n| c.seq < n) => g.late += 1,
                 Ok(c) => {
                     let latency = g
                         .published_at(c.seq)
                         .map(|t| now.duration_since(t).as_secs_f64() * 1e6);
                     if let Some(us) = latency {
                         push_window(&mut g.latencies, us);
+                    }
+                    if g.newest.is_some_and(|n| c.seq < n) {
+                        // its cycle is over: the moving robot extrapolated without it, and
+                        // nothing acts on it (an idle one just went on to its next state)
+                        let slot = (c.seq as usize) % RING;
+                        if g.moving[slot] == c.seq || g.published_at(c.seq).is_none() {
+                            g.late += 1;
+                        }
+                        return;
                     }
                     g.latest = Some(c);
                     g.latest_latency = latency;
@@ -210,6 +225,7 @@ impl Shell {
                 Ok(d) if g.owner.is_some_and(|o| o != d.controller_id) => {}
                 Ok(d) => {
                     g.diagnostics[(d.seq as usize) % RING] = Some(d);
+                    g.sends_diagnostics = true;
                     cv.notify_all();
                 }
                 Err(_) => g.invalid += 1,
@@ -286,6 +302,11 @@ impl Shell {
         {
             let mut g = lock(&self.inbox.0);
             g.published[(seq as usize) % RING] = (seq, published);
+            g.moving[(seq as usize) % RING] = if state.mode == RobotMode::Move {
+                seq
+            } else {
+                u64::MAX
+            };
             g.newest = Some(seq);
         }
         self.state.put(&state)?;
@@ -310,8 +331,13 @@ impl Shell {
         if g.latest.is_some_and(|c| c.seq == seq) && g.operator_due(op, seq) {
             g.operator_late = true;
         }
+        let wait = if g.sends_diagnostics {
+            timeout
+        } else {
+            Duration::from_millis(20)
+        };
         let (g, _) = cv
-            .wait_timeout_while(g, Duration::from_millis(20), |g| {
+            .wait_timeout_while(g, wait, |g| {
                 g.latest.is_some_and(|c| c.seq == seq) && g.arrival(seq).diagnostics.is_none()
             })
             .unwrap_or_else(PoisonError::into_inner);
