@@ -3,7 +3,10 @@
 # Foxglove bridge, each its own process, in real time for MINUTES on the guided scenario with
 # a bystander; then a report of missed cycles and loop-latency percentiles per window (the
 # twin's own `--stats-every-s` lines), every process's memory (VmRSS) at the start and the end,
-# and whether each one lived to the end and grew by no more than the bound.
+# and whether each one lived to the end and grew by no more than the bound. A reflex (a stall
+# of 20 cycles on a loaded machine is one) is cleared as a lab's supervisor would, by `twin
+# recover` every 5 s once the arm stands, and counted: the hour goes on instead of idling in
+# reflex, and the report says how many there were.
 # Usage: scripts/soak.sh [--minutes N] [--window-s S] [--bound-mib M] [--twin BIN] [--out DIR]
 #   defaults: 60 minutes, 600 s windows, 32 MiB, target/release/twin, target/soak
 # Exits 1 if a process died or grew beyond the bound; the figures are in DIR/soak.md.
@@ -32,7 +35,10 @@ start() {  # name, args...
   "$twin" "$@" >"$out/$name.out" 2>"$out/$name.log" &
   names+=("$name"); pids+=($!)
 }
-cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; }
+cleanup() {
+  [ -n "${supervisor:-}" ] && kill "$supervisor" 2>/dev/null
+  for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
+}
 trap cleanup EXIT
 start twin sim --listen "$ep" --scenario "$scenario" --cycles 0 --quiet \
   --stats-every-s "$window" --report "$out/report.json" --wait-s 60
@@ -43,6 +49,11 @@ start human-tracker human-tracker replay data/humans/test_mocapbank.suit.mcap --
 start operator operator --connect "$ep"
 start recorder record --connect "$ep" --out "$out/soak.mcap"
 start foxglove viz --connect "$ep" --foxglove "127.0.0.1:$fox"
+# the supervisor: `twin recover` clears a reflex once the arm stands, and says so
+( while sleep 5; do
+    "$twin" recover --connect "$ep" --timeout-s 2 2>/dev/null | grep '^recovered' >> "$out/recoveries.log" || true
+  done ) &
+supervisor=$!
 rss() { awk '/VmRSS/ {print int($2 / 1024)}' "/proc/$1/status" 2>/dev/null || echo dead; }
 # memory once every node runs and the first laps are under way
 sleep 30
@@ -60,6 +71,7 @@ for i in "${!pids[@]}"; do
   rss1[$i]=$(rss "${pids[$i]}")
   if kill -0 "${pids[$i]}" 2>/dev/null; then alive[$i]=yes; else alive[$i]=no; fi
 done
+kill "$supervisor" 2>/dev/null || true
 # the twin first (it writes its report on Ctrl-C), then the rest
 kill -INT "${pids[0]}" 2>/dev/null || true
 for _ in $(seq 100); do kill -0 "${pids[0]}" 2>/dev/null || break; sleep 0.1; done
@@ -69,9 +81,9 @@ failed=0
 {
   echo "# soak: $minutes min in real time, every node its own process ($scenario)"
   echo
-  echo "| window (s) | cycles | missed | loop latency p50 / p99 / max (us) |"
-  echo "|---|---|---|---|"
-  grep '^stats:' "$out/twin.log" | sed -E 's/stats: t ([0-9]+) s, cycles ([0-9]+), missed ([0-9]+), loop latency p50 ([0-9]+) p99 ([0-9]+) max ([0-9]+) us/| \1 | \2 | \3 | \4 \/ \5 \/ \6 |/' || true
+  echo "| window (s) | cycles | missed while moving | reflexes | loop latency p50 / p99 / max (us) |"
+  echo "|---|---|---|---|---|"
+  grep '^stats:' "$out/twin.log" | sed -E 's/stats: t ([0-9]+) s, cycles ([0-9]+), missed ([0-9]+), reflexes ([0-9]+), loop latency p50 ([0-9]+) p99 ([0-9]+) max ([0-9]+) us/| \1 | \2 | \3 | \4 | \5 \/ \6 \/ \7 |/' || true
   echo
   echo "| process | VmRSS start (MiB) | VmRSS end (MiB) | growth (MiB) | alive at the end |"
   echo "|---|---|---|---|---|"
@@ -87,10 +99,15 @@ failed=0
 import json, sys
 r = json.load(open(sys.argv[1]))
 l = r["loop_latency_us"]
-print("whole run: %d missed cycles, loop latency p50 %.0f p99 %.0f max %.0f us, robot errors %d"
-      % (r["missed_cycles"], l["p50"], l["p99"], l["max"], len(r["robot_errors"])))
+from collections import Counter
+errors = Counter(str(e["error"]) for e in r["robot_errors"])
+print("whole run: %d missed cycles, loop latency p50 %.0f p99 %.0f max %.0f us, robot errors %d%s"
+      % (r["missed_cycles"], l["p50"], l["p99"], l["max"], len(r["robot_errors"]),
+         "".join(" (%s %d)" % kv for kv in sorted(errors.items()))))
 PY
   fi
+  echo "reflexes cleared by the supervisor: $(wc -l < "$out/recoveries.log" 2>/dev/null || echo 0)"
+  echo
   grep -h "recorded\|dropped" "$out/recorder.log" | tail -1 || true
   echo
   if [ "$failed" = 0 ]; then

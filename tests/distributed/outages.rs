@@ -432,6 +432,8 @@ impl Relay {
                 let Ok(outbound) = TcpStream::connect(&target) else {
                     continue;
                 };
+                // as zenoh's own sockets: no Nagle delay on the small messages of a cycle
+                let _ = (inbound.set_nodelay(true), outbound.set_nodelay(true));
                 for (k, (from, to)) in [
                     (inbound.try_clone().unwrap(), outbound.try_clone().unwrap()),
                     (outbound, inbound),

@@ -287,7 +287,7 @@ pub fn run(
         let operator = arrival
             .operator
             .filter(|o| cfg.stepping == Stepping::RealTime || o.seq == seq);
-        let (started, cycles) = {
+        let (started, cycles, raised) = {
             let mut t = lock(&shell.twin);
             let dq = match (&fci, &fci_command) {
                 (Some(f), Some(c)) => f.joint_command(c, &t),
@@ -304,7 +304,11 @@ pub fn run(
             if let Some(f) = &mut fci {
                 f.after_cycle(&mut t, event, fci_command.as_ref());
             }
-            (t.started(), t.cycles())
+            (
+                t.started(),
+                t.cycles(),
+                matches!(event, TickEvent::Raised(_)),
+            )
         };
         if !started && fci.is_none() && waiting_since.elapsed() > cfg.start_timeout {
             return Err(SimError::NoController(cfg.start_timeout));
@@ -316,7 +320,9 @@ pub fn run(
             progress(cycles, cfg.cycles);
         }
         if started {
-            window.record(cycles, arrival.latency, missed_last);
+            // a robot standing in reflex or idle misses nothing: only a moving one's count
+            let missed = missed_last && state.mode == RobotMode::Move;
+            window.record(cycles, arrival.latency, missed, raised);
         }
         seq += 1;
     }
@@ -333,6 +339,7 @@ struct Window {
     every: usize,
     latencies: Vec<f64>,
     missed: u64,
+    reflexes: u64,
     last_cycle: usize,
 }
 
@@ -344,11 +351,12 @@ impl Window {
             // allocated once: the window is cleared, not regrown
             latencies: Vec::with_capacity(every.min(1 << 24)),
             missed: 0,
+            reflexes: 0,
             last_cycle: 0,
         }
     }
 
-    fn record(&mut self, cycle: usize, latency_us: Option<f64>, missed: bool) {
+    fn record(&mut self, cycle: usize, latency_us: Option<f64>, missed: bool, raised: bool) {
         if self.every == 0 || cycle == self.last_cycle {
             return;
         }
@@ -359,19 +367,22 @@ impl Window {
             }
         }
         self.missed += u64::from(missed);
+        self.reflexes += u64::from(raised);
         if cycle.is_multiple_of(self.every) {
             let p = Percentiles::of(&mut self.latencies);
             eprintln!(
-                "stats: t {:.0} s, cycles {}, missed {}, loop latency p50 {:.0} p99 {:.0} max {:.0} us",
+                "stats: t {:.0} s, cycles {}, missed {}, reflexes {}, loop latency p50 {:.0} p99 {:.0} max {:.0} us",
                 cycle as f64 * twin_model::CYCLE_S,
                 self.every,
                 self.missed,
+                self.reflexes,
                 p.p50,
                 p.p99,
                 p.max
             );
             self.latencies.clear();
             self.missed = 0;
+            self.reflexes = 0;
         }
     }
 }
