@@ -59,12 +59,24 @@ rss() { awk '/VmRSS/ {print int($2 / 1024)}' "/proc/$1/status" 2>/dev/null || ec
 sleep 30
 declare -A rss0
 for i in "${!pids[@]}"; do rss0[$i]=$(rss "${pids[$i]}"); done
+# every process's memory once a window, to tell a plateau from a slope
+t0=$(date +%s); next=$((t0 + window))
+printf '| s |' > "$out/rss.md"; for n in "${names[@]}"; do printf ' %s |' "$n" >> "$out/rss.md"; done
+printf '\n|---|' >> "$out/rss.md"; for _ in "${names[@]}"; do printf -- '---|' >> "$out/rss.md"; done
+printf '\n| 30 |' >> "$out/rss.md"; for i in "${!pids[@]}"; do printf ' %s |' "${rss0[$i]}" >> "$out/rss.md"; done
+echo >> "$out/rss.md"
 end=$(( $(date +%s) + minutes * 60 - 30 ))
 while [ "$(date +%s)" -lt "$end" ]; do
   sleep 5
   for i in "${!pids[@]}"; do
     kill -0 "${pids[$i]}" 2>/dev/null || { echo "soak: ${names[$i]} died; its log:" >&2; tail -5 "$out/${names[$i]}.log" >&2; end=0; }
   done
+  if [ "$(date +%s)" -ge "$next" ]; then
+    printf '| %s |' $(( $(date +%s) - t0 + 30 )) >> "$out/rss.md"
+    for i in "${!pids[@]}"; do printf ' %s |' "$(rss "${pids[$i]}")" >> "$out/rss.md"; done
+    echo >> "$out/rss.md"
+    next=$((next + window))
+  fi
 done
 declare -A rss1 alive
 for i in "${!pids[@]}"; do
@@ -84,6 +96,10 @@ failed=0
   echo "| window (s) | cycles | missed while moving | reflexes | loop latency p50 / p99 / max (us) |"
   echo "|---|---|---|---|---|"
   grep '^stats:' "$out/twin.log" | sed -E 's/stats: t ([0-9]+) s, cycles ([0-9]+), missed ([0-9]+), reflexes ([0-9]+), loop latency p50 ([0-9]+) p99 ([0-9]+) max ([0-9]+) us/| \1 | \2 | \3 | \4 | \5 \/ \6 \/ \7 |/' || true
+  echo
+  echo "memory (VmRSS, MiB) by the time since the start (s):"
+  echo
+  cat "$out/rss.md"
   echo
   echo "| process | VmRSS start (MiB) | VmRSS end (MiB) | growth (MiB) | alive at the end |"
   echo "|---|---|---|---|---|"

@@ -493,7 +493,7 @@ fn a_guiding_run_records_the_operator_and_the_sensor() {
 #[test]
 fn a_malformed_recording_is_repaired_up_to_its_bad_record_not_aborted_on() {
     let bad = format!(
-        "{}/fuzz/regressions/recording/crash-b2c204f7175fc332f118e27ae879210cabb7a878",
+        "{}/../tests/fuzz/regressions/recording/crash-b2c204f7175fc332f118e27ae879210cabb7a878",
         env!("CARGO_MANIFEST_DIR")
     );
     let fixed = tmp("fuzzed-fixed.mcap");
