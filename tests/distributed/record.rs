@@ -489,7 +489,8 @@ fn a_guiding_run_records_the_operator_and_the_sensor() {
 
 /// A recording the fuzzer made (a chunk whose records ask the mcap crate for 52 GiB, which
 /// aborted the process) is repaired up to its bad chunk by the real binary: the command ends
-/// normally, says where and why it stopped, and the repaired file reads to its end.
+/// normally, says where and why it stopped, and the repaired file reads to its end and keeps
+/// the reason in its metadata.
 #[test]
 fn a_malformed_recording_is_repaired_up_to_its_bad_record_not_aborted_on() {
     let bad = format!(
@@ -506,8 +507,16 @@ fn a_malformed_recording_is_repaired_up_to_its_bad_record_not_aborted_on() {
     assert!(o.status.success(), "{err}");
     assert!(err.contains("was cut: a chunk's record"), "{err}");
     // (the fuzzer's bytes need not decode as messages: only the file's structure is checked)
-    let (all, cut) = read_all(&std::fs::read(&fixed).unwrap()).unwrap();
+    let bytes = std::fs::read(&fixed).unwrap();
+    let (all, cut) = read_all(&bytes).unwrap();
     assert_eq!(cut, None);
-    // the chunk before the bad one is kept whole
-    assert!(!all.is_empty());
+    // the bad chunk is the input's first (at byte 3763): nothing before it holds a message,
+    // and the repaired file says where and why the input ended
+    assert!(all.is_empty(), "{} messages", all.len());
+    let meta = summary_metadata(&bytes);
+    assert!(
+        meta["repaired"].contains("at byte 3763"),
+        "{:?}",
+        meta.get("repaired")
+    );
 }
