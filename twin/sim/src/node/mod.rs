@@ -274,13 +274,7 @@ pub fn run(
             };
         if state.mode == RobotMode::Idle && !fci_motion {
             // whoever commands an idle robot takes it over
-            let mut g = lock(&shell.inbox.0);
-            let owner = arrival.command.map(|c| c.controller_id);
-            if owner != g.owner {
-                // a new controller: whether it sends diagnostics is to be seen
-                g.sends_diagnostics = false;
-            }
-            g.owner = owner;
+            lock(&shell.inbox.0).owner = arrival.command.map(|c| c.controller_id);
         }
         let cycle_us = arrival.diagnostics.map_or(0.0, |d| d.solve_time_us);
         // lockstep: the operator's answer to this state; real time: their newest

@@ -41,9 +41,10 @@ pub(super) struct Inbox {
     /// The recent states published while the robot moved (by seq, as `published`): only a
     /// command to one of those is late (an idle robot just moved on to its next state).
     pub(super) moving: [u64; RING],
-    /// The owner has sent diagnostics with its commands: lockstep waits for them as for the
-    /// command (a controller that sends none costs a short wait).
-    pub(super) sends_diagnostics: bool,
+    /// A controller whose command once came without diagnostics within lockstep's whole wait:
+    /// it sends none, and its later cycles wait for them only briefly. Every other controller's
+    /// diagnostics are waited for as its command is, so that a slow link cannot lose them.
+    pub(super) without_diagnostics: Option<u64>,
     /// Commands that came after their cycle had ended, never acted on.
     pub(super) late: u64,
     /// The operator's newest message, and (lockstep) whether the operator lags: past one
@@ -166,7 +167,7 @@ impl Shell {
                 foreign: 0,
                 newest: None,
                 moving: [u64::MAX; RING],
-                sends_diagnostics: false,
+                without_diagnostics: None,
                 late: 0,
                 operator: None,
                 operator_late: false,
@@ -225,7 +226,6 @@ impl Shell {
                 Ok(d) if g.owner.is_some_and(|o| o != d.controller_id) => {}
                 Ok(d) => {
                     g.diagnostics[(d.seq as usize) % RING] = Some(d);
-                    g.sends_diagnostics = true;
                     cv.notify_all();
                 }
                 Err(_) => g.invalid += 1,
@@ -331,16 +331,21 @@ impl Shell {
         if g.latest.is_some_and(|c| c.seq == seq) && g.operator_due(op, seq) {
             g.operator_late = true;
         }
-        let wait = if g.sends_diagnostics {
-            timeout
-        } else {
+        let id = g.latest.filter(|c| c.seq == seq).map(|c| c.controller_id);
+        let wait = if id.is_some() && g.without_diagnostics == id {
             Duration::from_millis(20)
+        } else {
+            timeout
         };
-        let (g, _) = cv
+        let (mut g, _) = cv
             .wait_timeout_while(g, wait, |g| {
                 g.latest.is_some_and(|c| c.seq == seq) && g.arrival(seq).diagnostics.is_none()
             })
             .unwrap_or_else(PoisonError::into_inner);
-        g.arrival(seq)
+        let arrival = g.arrival(seq);
+        if arrival.command.is_some() && arrival.diagnostics.is_none() {
+            g.without_diagnostics = id;
+        }
+        arrival
     }
 }
