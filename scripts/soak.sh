@@ -36,7 +36,7 @@ start() {  # name, args...
   names+=("$name"); pids+=($!)
 }
 cleanup() {
-  [ -n "${supervisor:-}" ] && kill "$supervisor" 2>/dev/null
+  if [ -n "${supervisor:-}" ]; then kill "$supervisor" 2>/dev/null || true; fi
   for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
 }
 trap cleanup EXIT
