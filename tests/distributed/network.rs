@@ -108,16 +108,36 @@ pub(crate) fn make_namespaces(a: &str, b: &str) -> Result<Netns, String> {
     Ok(guard)
 }
 
-#[test]
-fn twin_and_controller_in_two_network_namespaces() {
+/// Two namespaces named `tag` a/b and this process, joined as [`make_namespaces`] joins
+/// them, or `None` after saying SKIPPED and why.
+pub(crate) fn namespaces_or_skip(tag: &str) -> Option<(Netns, String, String)> {
     let id = std::process::id() % 100_000;
-    let (a, b) = (format!("twa{id}"), format!("twb{id}"));
-    let _ns = match make_namespaces(&a, &b) {
-        Ok(ns) => ns,
+    let (a, b) = (format!("{tag}a{id}"), format!("{tag}b{id}"));
+    match make_namespaces(&a, &b) {
+        Ok(ns) => Some((ns, a, b)),
         Err(reason) => {
             println!("SKIPPED: network namespaces unavailable here ({reason})");
-            return;
+            None
         }
+    }
+}
+
+/// `twin ARGS` inside namespace `ns`, its stdout discarded.
+pub(crate) fn twin_in(ns: &str, args: &[&str]) -> Proc {
+    Proc(
+        Command::new("ip")
+            .args(["netns", "exec", ns, TWIN])
+            .args(args)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+#[test]
+fn twin_and_controller_in_two_network_namespaces() {
+    let Some((_ns, a, b)) = namespaces_or_skip("tw") else {
+        return;
     };
     let report = tmp("netns.json");
     let mut sim = Proc(

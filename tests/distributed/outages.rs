@@ -602,43 +602,33 @@ fn link_to_root(ns: &str, dev: &str) -> Result<(), String> {
 /// none acted on; once restored, `twin recover` and the same controller take the run on.
 #[test]
 fn a_cut_link_between_namespaces_stops_the_robot_and_the_run_recovers_when_restored() {
-    let id = std::process::id() % 100_000;
-    let (a, b) = (format!("tca{id}"), format!("tcb{id}"));
-    let _ns = match network::make_namespaces(&a, &b) {
-        Ok(ns) => ns,
-        Err(reason) => {
-            println!("SKIPPED: network namespaces unavailable here ({reason})");
-            return;
-        }
+    let Some((_ns, a, b)) = network::namespaces_or_skip("tc") else {
+        return;
     };
-    let side = format!("tc{id}w");
+    let side = format!("{a}w");
     if let Err(reason) = link_to_root(&a, &side) {
         println!("SKIPPED: no veth to the test's namespace ({reason})");
         return;
     }
     let report = tmp("outage-cut.json");
     let scenario = slow_scenario();
-    let mut sim = Proc(
-        Command::new("ip")
-            .args(["netns", "exec", &a, TWIN, "sim", "--lockstep", "--quiet"])
-            .args(["--listen", "tcp/0.0.0.0:7447", "--cycles", "0"])
-            .arg("--scenario")
-            .arg(&scenario)
-            .arg("--report")
-            .arg(&report)
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap(),
+    let mut sim = network::twin_in(
+        &a,
+        &[
+            &[
+                "sim",
+                "--lockstep",
+                "--quiet",
+                "--listen",
+                "tcp/0.0.0.0:7447",
+            ][..],
+            &["--cycles", "0", "--scenario", scenario.to_str().unwrap()],
+            &["--report", report.to_str().unwrap()],
+        ]
+        .concat(),
     );
     let watch = Watch::new("tcp/10.78.0.2:7447", None, 0);
-    let _ctl = Proc(
-        Command::new("ip")
-            .args(["netns", "exec", &b, TWIN, "controller"])
-            .args(["--connect", "tcp/10.77.0.1:7447"])
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let _ctl = network::twin_in(&b, &["controller", "--connect", "tcp/10.77.0.1:7447"]);
     watch.until(0, Duration::from_secs(60), "motion", |s| {
         s.mode == RobotMode::Move && s.time_s > 0.5
     });
@@ -667,14 +657,8 @@ fn a_cut_link_between_namespaces_stops_the_robot_and_the_run_recovers_when_resto
 /// lockstep: the same motion as on loopback. Skips, saying why, where the kernel has no netem.
 #[test]
 fn lockstep_under_tc_netem_moves_alike() {
-    let id = std::process::id() % 100_000;
-    let (a, b) = (format!("tna{id}"), format!("tnb{id}"));
-    let _ns = match network::make_namespaces(&a, &b) {
-        Ok(ns) => ns,
-        Err(reason) => {
-            println!("SKIPPED: network namespaces unavailable here ({reason})");
-            return;
-        }
+    let Some((_ns, a, b)) = network::namespaces_or_skip("tn") else {
+        return;
     };
     let dev = format!("{b}v");
     let netem = Command::new("tc")
@@ -697,24 +681,22 @@ fn lockstep_under_tc_netem_moves_alike() {
     }
     let report = tmp("outage-netem.json");
     let scenario = shipped("welding-nsbm");
-    let mut sim = Proc(
-        Command::new("ip")
-            .args(["netns", "exec", &a, TWIN, "sim", "--lockstep", "--quiet"])
-            .args(["--listen", "tcp/10.77.0.1:7447", "--cycles", "800"])
-            .args(["--scenario", &scenario, "--report"])
-            .arg(&report)
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap(),
+    let mut sim = network::twin_in(
+        &a,
+        &[
+            &[
+                "sim",
+                "--lockstep",
+                "--quiet",
+                "--listen",
+                "tcp/10.77.0.1:7447",
+            ][..],
+            &["--cycles", "800", "--scenario", &scenario],
+            &["--report", report.to_str().unwrap()],
+        ]
+        .concat(),
     );
-    let _ctl = Proc(
-        Command::new("ip")
-            .args(["netns", "exec", &b, TWIN, "controller"])
-            .args(["--connect", "tcp/10.77.0.1:7447"])
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let _ctl = network::twin_in(&b, &["controller", "--connect", "tcp/10.77.0.1:7447"]);
     assert!(wait(&mut sim, Duration::from_secs(300)).success());
     let r = read_report(&report);
     let local = twin_report(
