@@ -8,18 +8,11 @@ fn a_killed_controller_stops_the_robot_with_communication_constraints_violation(
     let ep = free_loopback_endpoint().unwrap();
     let scenario = slow_scenario();
     let report = tmp("killed.json");
-    let mut sim = spawn(&[
-        "sim",
-        "--quiet",
-        "--listen",
+    let mut sim = spawn_real_time_sim(
         &ep,
-        "--scenario",
-        scenario.to_str().unwrap(),
-        "--cycles",
-        "4000",
-        "--report",
-        report.to_str().unwrap(),
-    ]);
+        &report,
+        &["--scenario", scenario.to_str().unwrap(), "--cycles", "4000"],
+    );
     let (_s, mut states) = observer(&ep);
     let mut ctl = spawn(&[
         "controller",

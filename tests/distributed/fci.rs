@@ -247,16 +247,7 @@ fn a_stalled_libfranka_program_is_stopped_and_recovers() {
         let host = free_fci_host();
         let report = tmp(&format!("fci-stall-{lib}.json"));
         let ep = free_loopback_endpoint().unwrap();
-        let mut sim = spawn(&[
-            "sim",
-            "--fci",
-            &host,
-            "--quiet",
-            "--listen",
-            &ep,
-            "--report",
-            report.to_str().unwrap(),
-        ]);
+        let mut sim = spawn_real_time_sim(&ep, &report, &["--fci", &host]);
         let (_s, mut states) = observer(&ep);
         next_state(&mut states, Duration::from_secs(60));
         let r = run_client(&python, &host, lib, "stall");
@@ -296,16 +287,7 @@ fn a_killed_libfranka_program_stops_the_robot_and_the_next_one_recovers() {
     let host = free_fci_host();
     let report = tmp("fci-killed.json");
     let ep = free_loopback_endpoint().unwrap();
-    let mut sim = spawn(&[
-        "sim",
-        "--fci",
-        &host,
-        "--quiet",
-        "--listen",
-        &ep,
-        "--report",
-        report.to_str().unwrap(),
-    ]);
+    let mut sim = spawn_real_time_sim(&ep, &report, &["--fci", &host]);
     let (_s, mut states) = observer(&ep);
     next_state(&mut states, Duration::from_secs(60));
     let mut client = Proc(

@@ -57,18 +57,7 @@ fn an_endless_twin_recovers_and_takes_a_new_controller() {
     let scenario = slow_scenario();
     let sc = scenario.to_str().unwrap();
     let report = tmp("endless.json");
-    let mut sim = spawn(&[
-        "sim",
-        "--quiet",
-        "--listen",
-        &ep,
-        "--scenario",
-        sc,
-        "--cycles",
-        "0",
-        "--report",
-        report.to_str().unwrap(),
-    ]);
+    let mut sim = spawn_real_time_sim(&ep, &report, &["--scenario", sc, "--cycles", "0"]);
     let (_s, mut states) = observer(&ep);
     let until_mode = |states: &mut Sub<RobotState>, mode: RobotMode, still: bool| loop {
         let s = next_state(states, Duration::from_secs(30));

@@ -114,6 +114,20 @@ pub(crate) fn spawn_lockstep_sim(ep: &str, cycles: &str, report: &Path, extra: &
     spawn(&[&base[..], extra].concat())
 }
 
+/// `twin sim --quiet --listen EP --report FILE` in real time, and any `extra` options
+/// (`--cycles`, a scenario, `--fci HOST`).
+pub(crate) fn spawn_real_time_sim(ep: &str, report: &Path, extra: &[&str]) -> Proc {
+    let base = [
+        "sim",
+        "--quiet",
+        "--listen",
+        ep,
+        "--report",
+        report.to_str().unwrap(),
+    ];
+    spawn(&[&base[..], extra].concat())
+}
+
 pub(crate) fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("twin-tests-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

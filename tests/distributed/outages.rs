@@ -542,18 +542,11 @@ fn a_link_turned_slow_in_real_time_stops_the_robot_and_no_late_command_is_acted_
     let relay = Relay::to(&ep, 0, 0, 0);
     let report = tmp("outage-slow.json");
     let scenario = slow_scenario();
-    let mut sim = spawn(&[
-        "sim",
-        "--quiet",
-        "--listen",
+    let mut sim = spawn_real_time_sim(
         &ep,
-        "--scenario",
-        scenario.to_str().unwrap(),
-        "--cycles",
-        "4000",
-        "--report",
-        report.to_str().unwrap(),
-    ]);
+        &report,
+        &["--scenario", scenario.to_str().unwrap(), "--cycles", "4000"],
+    );
     let watch = Watch::new(&ep, None, 0);
     // a client: it reaches the twin through the relay only (a peer would learn the twin's
     // own address by gossip and may go round it)

@@ -22,6 +22,7 @@ pub mod arrivals;
 pub mod control;
 pub mod counts;
 pub mod guiding;
+pub mod histogram;
 pub mod operator;
 pub mod report;
 pub mod scenario;
@@ -31,10 +32,11 @@ mod validate;
 
 pub use control::{Activation, AdmittanceMode, Method, SolverChoice};
 pub use counts::{CountKey, Counts};
+pub use histogram::Histogram;
 pub use operator::{GuidingPath, Operator, OperatorOutput, OperatorSpec, GUIDING_SEGMENTS};
 pub use report::{
-    push_window, CycleRecord, CycleStatus, GuidingFigures, HumanArrivals, Percentiles, Report,
-    ReportBuilder, Sample,
+    CycleRecord, CycleStatus, GuidingFigures, HumanArrivals, Percentiles, Report, ReportBuilder,
+    Sample,
 };
 pub use scenario::{
     load_or_default, BoundOverride, CostSpec, EeCommand, Obstacle, PersonSpec, Scenario,

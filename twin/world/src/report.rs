@@ -14,6 +14,7 @@ pub use crate::arrivals::{HumanArrivals, CLOSE_M, MOVING_TOWARDS_M_S};
 use crate::counts::{CountKey, Counts};
 pub use crate::guiding::GuidingFigures;
 use crate::guiding::GuidingTrack;
+use crate::histogram::Histogram;
 use crate::scenario::{CostSpec, Scenario};
 use crate::timeline::WorldFrame;
 
@@ -32,18 +33,6 @@ pub mod infinite_as_null {
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
         Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
     }
-}
-
-/// Samples kept for percentiles: about 17 minutes at 1 kHz; past that the older half goes, so
-/// an endless run keeps bounded memory and percentiles of its recent past.
-pub const PERCENTILE_WINDOW: usize = 1 << 20;
-
-/// Appends a sample, dropping the older half when the window is full.
-pub fn push_window(samples: &mut Vec<f64>, x: f64) {
-    if samples.len() >= PERCENTILE_WINDOW {
-        samples.drain(..PERCENTILE_WINDOW / 2);
-    }
-    samples.push(x);
 }
 
 /// Percentiles of a time (us).
@@ -276,7 +265,7 @@ pub struct ReportBuilder {
     period: f64,
     plane_link: Link,
     report: Report,
-    cycle_us: Vec<f64>,
+    cycle_us: Histogram,
     active: usize,
     weighted_increase: f64,
     weight: f64,
@@ -291,7 +280,6 @@ impl ReportBuilder {
     /// A report for `scenario` starting at the kinematics `kin0` of its start pose, room
     /// reserved for `expected_cycles` (so recording allocates nothing up to them).
     pub fn new(scenario: &Scenario, kin0: &Kinematics, expected_cycles: usize) -> Self {
-        let room = expected_cycles.min(PERCENTILE_WINDOW);
         ReportBuilder {
             capsules: LinkCapsules::panda(),
             task: scenario.task_selection(),
@@ -319,9 +307,9 @@ impl ReportBuilder {
                 solver_counts: Counts::default(),
                 human: None,
                 guiding: None,
-                time_series: Vec::with_capacity(room),
+                time_series: Vec::with_capacity(expected_cycles),
             },
-            cycle_us: Vec::with_capacity(room),
+            cycle_us: Histogram::new(),
             active: 0,
             weighted_increase: 0.0,
             weight: 0.0,
@@ -385,7 +373,7 @@ impl ReportBuilder {
                 if d.solver != SolverCode::None {
                     self.report.solver_counts.add(d.solver);
                 }
-                push_window(&mut self.cycle_us, c.cycle_us);
+                self.cycle_us.record(c.cycle_us);
                 self.arrivals.add(c.t, d);
                 // the reference motion integrates the executed task twist
                 let x = Vector3::new(d.twist[0], d.twist[1], d.twist[2]) * d.task_scale;
@@ -471,7 +459,7 @@ impl ReportBuilder {
         } else {
             0.0
         };
-        self.report.cycle_time_us = Percentiles::of(&mut self.cycle_us);
+        self.report.cycle_time_us = self.cycle_us.percentiles();
         self.report.human = self.arrivals.finish(self.period);
         self.report.guiding = self.guiding.as_ref().and_then(GuidingTrack::finish);
         self.report

@@ -91,7 +91,7 @@ pub struct FciServer {
     quiet: bool,
     faults: LinkFaults,
     sent: [(u64, Instant); SENT_RING],
-    round_trips: std::cell::RefCell<Vec<f64>>,
+    round_trips: std::cell::RefCell<twin_world::Histogram>,
 }
 
 impl FciServer {
@@ -137,7 +137,7 @@ impl FciServer {
             quiet: false,
             faults: LinkFaults::default(),
             sent: [(0, Instant::now()); SENT_RING],
-            round_trips: std::cell::RefCell::new(Vec::with_capacity(1 << 16)),
+            round_trips: std::cell::RefCell::new(twin_world::Histogram::new()),
         })
     }
 
@@ -350,7 +350,7 @@ impl FciServer {
         let (sid, sent) = self.sent[(id as usize) % SENT_RING];
         if let (true, Some(a)) = (sid == id, arrived) {
             let us = a.saturating_duration_since(sent).as_secs_f64() * 1e6;
-            twin_world::push_window(&mut self.round_trips.borrow_mut(), us);
+            self.round_trips.borrow_mut().record(us);
         }
     }
 
@@ -393,7 +393,7 @@ impl FciServer {
         let g = lock(&self.shared.0);
         t.refused_connections = g.refused;
         t.invalid = g.invalid;
-        t.round_trip_us = twin_world::Percentiles::of(&mut self.round_trips.borrow().clone());
+        t.round_trip_us = self.round_trips.borrow().percentiles();
         t
     }
 }

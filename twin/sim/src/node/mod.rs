@@ -16,7 +16,7 @@ use twin_bus::zenoh::Session;
 use twin_bus::{lock, BusError};
 use twin_model::Vector7;
 use twin_protocol::{topics, Prefix, RecoveryReply, RobotMode, Stepping};
-use twin_world::{push_window, Percentiles, Report, Scenario, ScenarioError};
+use twin_world::{Histogram, Percentiles, Report, Scenario, ScenarioError};
 
 use crate::fci::{FciServer, FciStats};
 use crate::robot::TickEvent;
@@ -104,7 +104,8 @@ pub struct RunReport {
     pub robot_errors: Vec<RobotErrorEvent>,
     /// Cycles in which no command for the current state arrived in time.
     pub missed_cycles: u64,
-    /// Robot state published to its command received by the twin (us).
+    /// Robot state published to its command received by the twin (us), over the whole run
+    /// (from a fixed-memory histogram: within 0.4 %, the maximum exact).
     pub loop_latency_us: Percentiles,
     /// The same minus the controller's own computation of each cycle: what the messaging
     /// costs (us).
@@ -165,7 +166,7 @@ pub fn run(
         None => None,
     };
     let mut clock = Clock::new();
-    let mut transport = Vec::with_capacity(cfg.cycles.clamp(1, 1 << 20));
+    let mut transport = Histogram::new();
     let waiting_since = Instant::now();
     let mut started_at: Option<Instant> = None;
     let (mut seq, mut last_command_seq) = (0u64, 0u64);
@@ -258,7 +259,7 @@ pub fn run(
             }
         };
         if let (Some(l), Some(d)) = (arrival.latency, arrival.diagnostics) {
-            push_window(&mut transport, (l - d.solve_time_us).max(0.0));
+            transport.record((l - d.solve_time_us).max(0.0));
         }
         if let Some(c) = &arrival.command {
             last_command_seq = c.seq;
@@ -331,7 +332,7 @@ pub fn run(
 /// The soak's figures of one window of driven cycles, printed when it fills.
 struct Window {
     every: usize,
-    latencies: Vec<f64>,
+    latencies: Histogram,
     missed: u64,
     reflexes: u64,
     last_cycle: usize,
@@ -343,7 +344,7 @@ impl Window {
         Window {
             every,
             // allocated once: the window is cleared, not regrown
-            latencies: Vec::with_capacity(every.min(1 << 24)),
+            latencies: Histogram::new(),
             missed: 0,
             reflexes: 0,
             last_cycle: 0,
@@ -356,14 +357,12 @@ impl Window {
         }
         self.last_cycle = cycle;
         if let Some(l) = latency_us {
-            if self.latencies.len() < self.latencies.capacity() {
-                self.latencies.push(l);
-            }
+            self.latencies.record(l);
         }
         self.missed += u64::from(missed);
         self.reflexes += u64::from(raised);
         if cycle.is_multiple_of(self.every) {
-            let p = Percentiles::of(&mut self.latencies);
+            let p = self.latencies.percentiles();
             eprintln!(
                 "stats: t {:.0} s, cycles {}, missed {}, reflexes {}, loop latency p50 {:.0} p99 {:.0} max {:.0} us",
                 cycle as f64 * twin_model::CYCLE_S,
@@ -386,12 +385,12 @@ fn finish(
     stepping: Stepping,
     setting: Setting,
     (clock_overruns, wall_time_s): (u64, f64),
-    mut transport: Vec<f64>,
+    transport: Histogram,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<RunReport, SimError> {
-    let (mut latencies, invalid, foreign, late) = {
+    let (latencies, invalid, foreign, late) = {
         let g = lock(&shell.inbox.0);
-        (g.latencies.clone(), g.invalid, g.foreign, g.late)
+        (g.latencies.percentiles(), g.invalid, g.foreign, g.late)
     };
     let outcome = {
         let mut twin = lock(&shell.twin);
@@ -405,8 +404,8 @@ fn finish(
         setting,
         robot_errors: outcome.robot_errors,
         missed_cycles: outcome.missed_cycles,
-        loop_latency_us: Percentiles::of(&mut latencies),
-        loop_transport_us: Percentiles::of(&mut transport),
+        loop_latency_us: latencies,
+        loop_transport_us: transport.percentiles(),
         invalid_samples: invalid,
         clock_overruns,
         wall_time_s,

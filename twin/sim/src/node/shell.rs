@@ -13,7 +13,7 @@ use twin_protocol::{
     topics, Diagnostics, FrankaError, JointVelocityCommand, Obstacles, OperatorWrench,
     RecoveryReply, RobotMode, RobotState, ScenarioReply, Stamp, Stepping, Wrench,
 };
-use twin_world::push_window;
+use twin_world::Histogram;
 
 use super::{SimError, SimNodeConfig};
 use crate::twin::Twin;
@@ -22,15 +22,15 @@ use crate::twin::Twin;
 pub(super) const RING: usize = 64;
 
 /// Commands and diagnostics as they arrive, with the latency of each command against its
-/// state's publication. Fixed-size: nothing allocates per cycle (the latency window is
-/// reserved up front).
+/// state's publication. Fixed-size: nothing allocates per cycle (the latency histogram's
+/// memory is set up front).
 pub(super) struct Inbox {
     pub(super) latest: Option<JointVelocityCommand>,
     /// Latency of `latest` (us), if its state's publication time was known.
     pub(super) latest_latency: Option<f64>,
     pub(super) published: [(u64, Instant); RING],
     pub(super) diagnostics: [Option<Diagnostics>; RING],
-    pub(super) latencies: Vec<f64>,
+    pub(super) latencies: Histogram,
     pub(super) invalid: u64,
     /// The controller the robot follows (set by its first applied command, cleared when idle).
     pub(super) owner: Option<u64>,
@@ -161,7 +161,7 @@ impl Shell {
                 latest_latency: None,
                 published: [(u64::MAX, Instant::now()); RING],
                 diagnostics: [None; RING],
-                latencies: Vec::with_capacity(cfg.cycles.clamp(1, 1 << 20)),
+                latencies: Histogram::new(),
                 invalid: 0,
                 owner: None,
                 foreign: 0,
@@ -186,7 +186,7 @@ impl Shell {
                         .published_at(c.seq)
                         .map(|t| now.duration_since(t).as_secs_f64() * 1e6);
                     if let Some(us) = latency {
-                        push_window(&mut g.latencies, us);
+                        g.latencies.record(us);
                     }
                     if g.newest.is_some_and(|n| c.seq < n) {
                         // its cycle is over: the moving robot extrapolated without it, and
