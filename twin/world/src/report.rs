@@ -278,7 +278,7 @@ pub struct ReportBuilder {
 
 impl ReportBuilder {
     /// A report for `scenario` starting at the kinematics `kin0` of its start pose, room
-    /// reserved for `expected_cycles` (so recording allocates nothing up to them).
+    /// reserved for `expected_cycles` up to 2^20 (so recording allocates nothing up to them).
     pub fn new(scenario: &Scenario, kin0: &Kinematics, expected_cycles: usize) -> Self {
         ReportBuilder {
             capsules: LinkCapsules::panda(),
@@ -307,7 +307,9 @@ impl ReportBuilder {
                 solver_counts: Counts::default(),
                 human: None,
                 guiding: None,
-                time_series: Vec::with_capacity(expected_cycles),
+                // room up front for up to 2^20 cycles (about 17 minutes at 1 kHz); a longer
+                // run's series grows as it goes, and an endless one keeps none
+                time_series: Vec::with_capacity(expected_cycles.min(1 << 20)),
             },
             cycle_us: Histogram::new(),
             active: 0,
