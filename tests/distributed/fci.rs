@@ -395,18 +395,11 @@ fn twin_check_passes_a_smooth_program_and_catches_a_stalling_link() {
 
 /// `twin sim --fci HOST --lockstep --listen EP --report FILE` and `extra` (a scenario).
 fn spawn_fci_sim(host: &str, ep: &str, report: &Path, extra: &[&str]) -> Proc {
-    let base = [
-        "sim",
-        "--fci",
-        host,
-        "--lockstep",
-        "--quiet",
-        "--listen",
+    spawn_real_time_sim(
         ep,
-        "--report",
-        report.to_str().unwrap(),
-    ];
-    spawn(&[&base[..], extra].concat())
+        report,
+        &[&["--fci", host, "--lockstep"][..], extra].concat(),
+    )
 }
 
 /// Cartesian velocity and pose motions (version 10) through the twin's differential

@@ -605,20 +605,12 @@ fn a_cut_link_between_namespaces_stops_the_robot_and_the_run_recovers_when_resto
     }
     let report = tmp("outage-cut.json");
     let scenario = slow_scenario();
-    let mut sim = network::twin_in(
+    let mut sim = lockstep_twin_in(
         &a,
-        &[
-            &[
-                "sim",
-                "--lockstep",
-                "--quiet",
-                "--listen",
-                "tcp/0.0.0.0:7447",
-            ][..],
-            &["--cycles", "0", "--scenario", scenario.to_str().unwrap()],
-            &["--report", report.to_str().unwrap()],
-        ]
-        .concat(),
+        "tcp/0.0.0.0:7447",
+        "0",
+        scenario.to_str().unwrap(),
+        &report,
     );
     let watch = Watch::new("tcp/10.78.0.2:7447", None, 0);
     let _ctl = network::twin_in(&b, &["controller", "--connect", "tcp/10.77.0.1:7447"]);
@@ -674,21 +666,7 @@ fn lockstep_under_tc_netem_moves_alike() {
     }
     let report = tmp("outage-netem.json");
     let scenario = shipped("welding-nsbm");
-    let mut sim = network::twin_in(
-        &a,
-        &[
-            &[
-                "sim",
-                "--lockstep",
-                "--quiet",
-                "--listen",
-                "tcp/10.77.0.1:7447",
-            ][..],
-            &["--cycles", "800", "--scenario", &scenario],
-            &["--report", report.to_str().unwrap()],
-        ]
-        .concat(),
-    );
+    let mut sim = lockstep_twin_in(&a, "tcp/10.77.0.1:7447", "800", &scenario, &report);
     let _ctl = network::twin_in(&b, &["controller", "--connect", "tcp/10.77.0.1:7447"]);
     assert!(wait(&mut sim, Duration::from_secs(300)).success());
     let r = read_report(&report);
@@ -698,4 +676,20 @@ fn lockstep_under_tc_netem_moves_alike() {
     );
     assert_same_motion(&local, &r);
     println!("FAULT tc netem (lockstep): same motion bit for bit");
+}
+
+/// `twin sim --lockstep --quiet` inside namespace `ns`, listening on `listen`, for `cycles`
+/// of `scenario`, its report to `report`.
+fn lockstep_twin_in(ns: &str, listen: &str, cycles: &str, scenario: &str, report: &Path) -> Proc {
+    let args = [
+        "sim",
+        "--lockstep",
+        "--quiet",
+        "--listen",
+        listen,
+        "--cycles",
+        cycles,
+    ];
+    let tail = ["--scenario", scenario, "--report", report.to_str().unwrap()];
+    network::twin_in(ns, &[&args[..], &tail].concat())
 }

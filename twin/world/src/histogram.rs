@@ -48,11 +48,8 @@ impl Histogram {
             return;
         }
         self.n += 1;
-        self.max = if self.n == 1 {
-            x.max(0.0)
-        } else {
-            self.max.max(x)
-        };
+        // the maximum starts at zero, where a negative sample counts
+        self.max = self.max.max(x);
         match bucket(x) {
             Some(i) => self.counts[i] += 1,
             None => self.zeros += 1,
@@ -109,9 +106,9 @@ impl Histogram {
     }
 }
 
-/// The bucket of `x`, or `None` when it counts as zero.
+/// The bucket of `x` (not a NaN), or `None` when it counts as zero.
 fn bucket(x: f64) -> Option<usize> {
-    if x.is_nan() || x < f64::powi(2.0, MIN_EXP) {
+    if x < f64::powi(2.0, MIN_EXP) {
         return None;
     }
     let bits = x.to_bits();
