@@ -34,36 +34,47 @@ errors = []
 done = threading.Event()
 
 
+def check(key, payload, att):
+    """One sample's key, CDR payload and attachment checked; its entry for the report."""
+    domain, topic, type_name, type_hash = key.split("/")
+    name = TYPES[topic]
+    assert int(domain) == DOMAIN, key
+    assert type_name == dds(name), key
+    assert type_hash == store.hash_rihs01(name), (type_hash, store.hash_rihs01(name))
+    msg = store.deserialize_cdr(payload, name)
+    again = bytes(store.serialize_cdr(msg, name))
+    assert again == payload, "rosbags serialises the same message to other bytes"
+    seq, ts = struct.unpack_from("<qq", att, 0)
+    assert att[16] == 16 and len(att) == 33, att.hex()
+    entry = {"seq": seq, "ts": ts, "gid": att[17:].hex()}
+    if topic == "joint_states":
+        entry["names"] = list(msg.name)
+        entry["position"] = [float(x) for x in msg.position]
+    else:
+        entry["force"] = [msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z]
+    entry["frame_id"] = msg.header.frame_id
+    return topic, entry
+
+
+raw = {t: [] for t in TYPES}
+
+
 def on_sample(sample):
+    # the callback only keeps the bytes (a reliable subscriber that keeps up with the
+    # publisher, so that a gap in the sequence numbers is the bridge's drop, not this
+    # script's slowness); the checks run once enough samples are in
     key = str(sample.key_expr)
-    try:
-        domain, topic, type_name, type_hash = key.split("/")
-        name = TYPES[topic]
-        assert int(domain) == DOMAIN, key
-        assert type_name == dds(name), key
-        assert type_hash == store.hash_rihs01(name), (type_hash, store.hash_rihs01(name))
-        payload = bytes(sample.payload.to_bytes())
-        msg = store.deserialize_cdr(payload, name)
-        again = bytes(store.serialize_cdr(msg, name))
-        assert again == payload, "rosbags serialises the same message to other bytes"
-        att = bytes(sample.attachment.to_bytes())
-        seq, ts = struct.unpack_from("<qq", att, 0)
-        assert att[16] == 16 and len(att) == 33, att.hex()
-        entry = {"seq": seq, "ts": ts, "gid": att[17:].hex()}
-        if topic == "joint_states":
-            entry["names"] = list(msg.name)
-            entry["position"] = [float(x) for x in msg.position]
-            entry["frame_id"] = msg.header.frame_id
-        else:
-            entry["force"] = [msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z]
-            entry["frame_id"] = msg.header.frame_id
-        with lock:
-            seen[topic].append(entry)
-            if all(len(v) >= COUNT for v in seen.values()):
-                done.set()
-    except Exception as e:  # reported, not swallowed
-        with lock:
-            errors.append(f"{key}: {e!r}")
+    topic = key.split("/")[1] if key.count("/") == 3 else None
+    with lock:
+        if done.is_set():
+            return
+        if topic not in raw:
+            errors.append(f"{key}: not a topic of the bridge")
+            done.set()
+            return
+        att = sample.attachment
+        raw[topic].append((key, bytes(sample.payload.to_bytes()), bytes(att.to_bytes()) if att else b""))
+        if all(len(v) >= COUNT for v in raw.values()):
             done.set()
 
 
@@ -74,6 +85,14 @@ with zenoh.open(conf) as session:
     tokens = [str(r.ok.key_expr) for r in session.liveliness().get(f"@ros2_lv/{DOMAIN}/**", timeout=5.0) if r.ok]
     for s in subs:
         s.undeclare()
+
+for topic, samples in raw.items():
+    for key, payload, att in samples:
+        try:
+            t, entry = check(key, payload, att)
+            seen[t].append(entry)
+        except Exception as e:  # reported, not swallowed
+            errors.append(f"{key}: {e!r}")
 
 print(json.dumps({
     "errors": errors,
