@@ -23,6 +23,8 @@ use twin_world::{Histogram, Percentiles, Report, Scenario, ScenarioError};
 use franka_fci::RobotCommand;
 use twin_fci_server::{FciServer, FciStats, LinkFaults};
 use twin_sim::policy::{self, CycleView, Driver, Plan, Policy, Wait};
+use twin_sim::robot::{error_of, FinishError};
+use twin_sim::torque::CollisionThresholds;
 use twin_sim::{RobotErrorEvent, TickEvent, Twin};
 
 /// Why the twin could not run.
@@ -96,6 +98,10 @@ pub enum Setting {
     External,
 }
 
+fn is_zero(n: &u64) -> bool {
+    *n == 0
+}
+
 /// The report of a run on the twin: the metrics plus what the robot saw.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunReport {
@@ -121,6 +127,10 @@ pub struct RunReport {
     /// extrapolated without them).
     #[serde(default)]
     pub late_commands: u64,
+    /// Commands of the other interface than the running motion's (a velocity command in a
+    /// torque motion or the reverse), or torques that could not start a motion: refused.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub refused_commands: u64,
     /// Times the twin's own 1 kHz clock stalled over 5 cycles and was re-based (real time).
     pub clock_overruns: u64,
     /// Wall-clock time from the first command to the end (s): scenario time over this is the
@@ -139,7 +149,7 @@ pub struct RunReport {
 pub use twin_sim::policy::{LOCKSTEP_AFTER_MISS, OPERATOR_SILENT_CYCLES};
 
 mod shell;
-use shell::{Arrival, Clock, Shell};
+use shell::{Arrival, Clock, Command, Shell};
 
 /// Runs the twin on `session` for `cfg.cycles` cycles after a controller takes control (or
 /// until `stop` is set); `progress(cycle, total)` every 100 cycles.
@@ -155,6 +165,7 @@ pub fn run(
     let wall_time_s = node.started_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
     let clock = (node.clock.overruns, wall_time_s);
     let fci = node.fci.map(|f| f.stats());
+    let refused = node.refused;
     let mut report = finish(
         node.shell,
         cfg.stepping,
@@ -164,6 +175,7 @@ pub fn run(
         progress,
     )?;
     report.fci = fci;
+    report.refused_commands = refused;
     Ok(report)
 }
 
@@ -181,6 +193,8 @@ struct Node<'a> {
     seq: u64,
     last_command_seq: u64,
     missed_last: bool,
+    /// Zenoh commands of the wrong interface, refused.
+    refused: u64,
     window: Window,
 }
 
@@ -214,6 +228,7 @@ impl<'a> Node<'a> {
             seq: 0,
             last_command_seq: 0,
             missed_last: false,
+            refused: 0,
             window: Window::new(cfg.stats_every),
         })
     }
@@ -358,9 +373,15 @@ impl<'a> Node<'a> {
             .operator
             .filter(|o| self.policy.operator_counts(o.seq, seq));
         let mut t = lock(&self.shell.twin);
+        let zenoh = arrival.command.filter(|_| fci_command.is_none());
         let dq = match (&self.fci, fci_command) {
             (Some(f), Some(c)) => f.joint_command(c, &t),
-            _ => arrival.command.map(|c| Vector7::from(c.dq)),
+            _ => zenoh.and_then(|c| {
+                zenoh_command(&mut t, &c).unwrap_or_else(|Refused| {
+                    self.refused += 1;
+                    None
+                })
+            }),
         };
         t.set_operator(operator.as_ref());
         if arrival
@@ -370,6 +391,12 @@ impl<'a> Node<'a> {
             t.release_hands();
         }
         let event: TickEvent = t.step(dq.as_ref(), arrival.diagnostics.as_ref(), cycle_us);
+        if zenoh.is_some_and(|c| c.finished) && dq.is_some() && event == TickEvent::Applied {
+            // the controller hands the robot back: idle if it stands, a reflex if it moves
+            if let Err(FinishError::StillMoving(bound)) = t.finish_motion() {
+                t.abort(error_of(bound));
+            }
+        }
         if let Some(f) = &mut self.fci {
             f.after_cycle(&mut t, event, fci_command);
         }
@@ -380,6 +407,30 @@ impl<'a> Node<'a> {
         )
     }
 }
+
+/// What the twin acts on for a zenoh command: a torque command on an idle robot starts a torque
+/// motion (the robot modelling the scenario's tool, libfranka's default collision behaviour);
+/// a command of the other interface than the running motion's is refused (counted); a torque
+/// command while the robot stands in reflex is ignored, as a velocity command is.
+fn zenoh_command(t: &mut Twin, c: &Command) -> Result<Option<Vector7>, Refused> {
+    let mode = t.robot().mode();
+    let torque_motion = mode == RobotMode::Move && t.torque_controlled();
+    match (c.torque, mode) {
+        (true, RobotMode::Move) if !torque_motion => Err(Refused),
+        (false, RobotMode::Move) if torque_motion => Err(Refused),
+        (true, RobotMode::Idle) => {
+            let load = t.tool_load();
+            t.start_torque(load, CollisionThresholds::default())
+                .map_err(|_| Refused)?;
+            Ok(Some(Vector7::from(c.values)))
+        }
+        (true, RobotMode::Move) | (false, _) => Ok(Some(Vector7::from(c.values))),
+        (true, _) => Ok(None),
+    }
+}
+
+/// A zenoh command the robot would not act on.
+struct Refused;
 
 /// The soak's figures of one window of driven cycles, printed when it fills.
 struct Window {
@@ -463,6 +514,7 @@ fn finish(
         wall_time_s,
         foreign_commands: foreign,
         late_commands: late,
+        refused_commands: 0,
         final_q: outcome.final_state.q.into(),
         final_dq: outcome.final_state.dq.into(),
         final_mode: outcome.final_mode,

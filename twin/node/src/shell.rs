@@ -10,8 +10,9 @@ use twin_bus::zenoh::query::Queryable;
 use twin_bus::zenoh::Session;
 use twin_bus::{lock, on_message, serve, Pub};
 use twin_protocol::{
-    topics, Diagnostics, FrankaError, JointVelocityCommand, Obstacles, OperatorWrench,
-    RecoveryReply, RobotMode, RobotState, ScenarioReply, Stamp, Stepping, Wrench,
+    topics, DecodeError, Diagnostics, FrankaError, JointTorqueCommand, JointTorques,
+    JointVelocityCommand, Message, Obstacles, OperatorWrench, Prefix, RecoveryReply, RobotMode,
+    RobotState, ScenarioReply, Stamp, Stepping, Topic, Wrench,
 };
 use twin_types::Chain;
 use twin_world::Histogram;
@@ -22,11 +23,48 @@ use twin_sim::Twin;
 /// Publication times and diagnostics are kept for this many recent cycles.
 pub(crate) const RING: usize = 64;
 
+/// A zenoh command of either interface, as the inbox keeps it: the robot follows one controller
+/// and, within a motion, one interface (the motion's first command chooses it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Command {
+    pub(crate) seq: u64,
+    pub(crate) controller_id: u64,
+    /// Joint velocities (rad/s) or, when `torque`, link torques without gravity (N m).
+    pub(crate) values: [f64; 7],
+    pub(crate) torque: bool,
+    /// The controller hands the robot back (libfranka's `MotionFinished`).
+    pub(crate) finished: bool,
+}
+
+impl From<JointVelocityCommand> for Command {
+    fn from(c: JointVelocityCommand) -> Self {
+        Command {
+            seq: c.seq,
+            controller_id: c.controller_id,
+            values: c.dq,
+            torque: false,
+            finished: c.finished,
+        }
+    }
+}
+
+impl From<JointTorqueCommand> for Command {
+    fn from(c: JointTorqueCommand) -> Self {
+        Command {
+            seq: c.seq,
+            controller_id: c.controller_id,
+            values: c.tau,
+            torque: true,
+            finished: c.finished,
+        }
+    }
+}
+
 /// Commands and diagnostics as they arrive, with the latency of each command against its
 /// state's publication. Fixed-size: nothing allocates per cycle (the latency histogram's
 /// memory is set up front).
 pub(crate) struct Inbox {
-    pub(crate) latest: Option<JointVelocityCommand>,
+    pub(crate) latest: Option<Command>,
     /// Latency of `latest` (us), if its state's publication time was known.
     pub(crate) latest_latency: Option<f64>,
     pub(crate) published: [(u64, Instant); RING],
@@ -86,7 +124,7 @@ impl Inbox {
 
 /// What arrived for one cycle.
 pub(crate) struct Arrival {
-    pub(crate) command: Option<JointVelocityCommand>,
+    pub(crate) command: Option<Command>,
     pub(crate) diagnostics: Option<Diagnostics>,
     pub(crate) latency: Option<f64>,
     /// The operator's newest message (in lockstep, the one answering this state if it came).
@@ -136,6 +174,45 @@ impl Clock {
     }
 }
 
+/// Subscribes to one interface's commands: each goes into the inbox, unless it is another
+/// controller's (refused), its cycle is over (late) or it does not decode (invalid).
+fn on_command<M: Message + Into<Command>>(
+    session: &Session,
+    p: &Prefix,
+    topic: &Topic<M>,
+    inbox: &SharedInbox,
+) -> Result<Subscriber<()>, twin_bus::BusError> {
+    let ib = inbox.clone();
+    on_message(session, p, topic, move |m: Result<M, DecodeError>, now| {
+        let (mutex, cv) = &*ib;
+        let mut g = lock(mutex);
+        match m.map(Into::into) {
+            Ok(c) if g.owner.is_some_and(|o| o != c.controller_id) => g.foreign += 1,
+            Ok(c) => {
+                let latency = g
+                    .published_at(c.seq)
+                    .map(|t| now.duration_since(t).as_secs_f64() * 1e6);
+                if let Some(us) = latency {
+                    g.latencies.record(us);
+                }
+                if g.newest.is_some_and(|n| c.seq < n) {
+                    // its cycle is over: the moving robot extrapolated without it, and
+                    // nothing acts on it (an idle one just went on to its next state)
+                    let slot = (c.seq as usize) % RING;
+                    if g.moving[slot] == c.seq || g.published_at(c.seq).is_none() {
+                        g.late += 1;
+                    }
+                    return;
+                }
+                g.latest = Some(c);
+                g.latest_latency = latency;
+                cv.notify_all();
+            }
+            Err(_) => g.invalid += 1,
+        }
+    })
+}
+
 /// The node's subscriptions, services and publishers.
 pub(crate) struct Shell {
     pub(crate) inbox: SharedInbox,
@@ -145,7 +222,8 @@ pub(crate) struct Shell {
     pub(crate) state: Pub<RobotState>,
     pub(crate) obstacles: Pub<Obstacles>,
     pub(crate) wrench: Pub<Wrench>,
-    pub(crate) _subscribers: [Subscriber<()>; 3],
+    pub(crate) torques: Pub<JointTorques>,
+    pub(crate) _subscribers: [Subscriber<()>; 4],
     pub(crate) _services: [Queryable<()>; 2],
 }
 
@@ -176,35 +254,8 @@ impl Shell {
             Condvar::new(),
         ));
         let twin = Arc::new(Mutex::new(twin));
-        let ib = inbox.clone();
-        let commands = on_message(session, p, &topics::ROBOT_COMMAND, move |m, now| {
-            let (mutex, cv) = &*ib;
-            let mut g = lock(mutex);
-            match m {
-                Ok(c) if g.owner.is_some_and(|o| o != c.controller_id) => g.foreign += 1,
-                Ok(c) => {
-                    let latency = g
-                        .published_at(c.seq)
-                        .map(|t| now.duration_since(t).as_secs_f64() * 1e6);
-                    if let Some(us) = latency {
-                        g.latencies.record(us);
-                    }
-                    if g.newest.is_some_and(|n| c.seq < n) {
-                        // its cycle is over: the moving robot extrapolated without it, and
-                        // nothing acts on it (an idle one just went on to its next state)
-                        let slot = (c.seq as usize) % RING;
-                        if g.moving[slot] == c.seq || g.published_at(c.seq).is_none() {
-                            g.late += 1;
-                        }
-                        return;
-                    }
-                    g.latest = Some(c);
-                    g.latest_latency = latency;
-                    cv.notify_all();
-                }
-                Err(_) => g.invalid += 1,
-            }
-        })?;
+        let commands = on_command(session, p, &topics::ROBOT_COMMAND, &inbox)?;
+        let torque_commands = on_command(session, p, &topics::ROBOT_TORQUE_COMMAND, &inbox)?;
         let ib = inbox.clone();
         let operator = on_message(session, p, &topics::OPERATOR_WRENCH, move |m, _| {
             let (mutex, cv) = &*ib;
@@ -259,9 +310,10 @@ impl Shell {
             state: Pub::new(session, p, &topics::ROBOT_STATE)?,
             obstacles: Pub::new(session, p, &topics::WORLD_OBSTACLES)?,
             wrench: Pub::new(session, p, &topics::ROBOT_WRENCH)?,
+            torques: Pub::new(session, p, &topics::ROBOT_TORQUES)?,
             inbox,
             twin,
-            _subscribers: [commands, diagnostics, operator],
+            _subscribers: [commands, torque_commands, diagnostics, operator],
             _services: [recover, scenario],
         })
     }
@@ -274,12 +326,14 @@ impl Shell {
         stepping: Stepping,
         last_command_seq: u64,
     ) -> Result<(RobotState, Instant), SimError> {
-        let (state, world) = {
+        let (state, world, torques) = {
             let twin = lock(&self.twin);
             let w = twin.world();
+            let torques = twin.has_dynamics().then(|| twin.torques());
             (
                 twin.state_message(seq, stepping, last_command_seq),
                 (w.planes.clone(), w.wrench),
+                torques,
             )
         };
         let (planes, wrench) = world;
@@ -297,6 +351,16 @@ impl Shell {
                 stamp: state.stamp,
                 force: [w[0], w[1], w[2]],
                 torque: [w[3], w[4], w[5]],
+            })?;
+        }
+        if let Some(t) = torques {
+            self.torques.put(&JointTorques {
+                seq,
+                stamp: state.stamp,
+                tau_j: t.tau_j.into(),
+                tau_j_d: t.tau_j_d.into(),
+                dtau_j: t.dtau_j.into(),
+                tau_ext: t.tau_ext.into(),
             })?;
         }
         let published = Instant::now();

@@ -26,6 +26,7 @@ mod messages;
 pub mod ros2;
 mod services;
 pub mod topics;
+mod torque;
 mod world;
 
 use serde::Serialize;
@@ -33,6 +34,7 @@ use serde::Serialize;
 pub use error::{DecodeError, PrefixError};
 pub use messages::*;
 pub use topics::{Prefix, Service, Topic};
+pub use torque::{JointTorqueCommand, JointTorques};
 pub use twin_types::{Coded, Stamp};
 
 /// Zenoh encoding of every message: the schema goes after the `;`.
@@ -115,6 +117,8 @@ pub enum AnyMessage {
     Obstacles(Obstacles),
     BodyCapsules(BodyCapsules),
     OperatorWrench(OperatorWrench),
+    JointTorqueCommand(JointTorqueCommand),
+    JointTorques(JointTorques),
     RecoveryReply(RecoveryReply),
     ScenarioReply(ScenarioReply),
 }
@@ -130,6 +134,8 @@ impl AnyMessage {
             AnyMessage::Obstacles(m) => Some(m.seq),
             AnyMessage::BodyCapsules(m) => Some(m.seq),
             AnyMessage::OperatorWrench(m) => Some(m.seq),
+            AnyMessage::JointTorqueCommand(m) => Some(m.seq),
+            AnyMessage::JointTorques(m) => Some(m.seq),
             AnyMessage::RecoveryReply(_) | AnyMessage::ScenarioReply(_) => None,
         }
     }
@@ -144,6 +150,8 @@ impl AnyMessage {
             AnyMessage::Obstacles(m) => m.stamp,
             AnyMessage::BodyCapsules(m) => m.stamp,
             AnyMessage::OperatorWrench(m) => m.stamp,
+            AnyMessage::JointTorqueCommand(m) => m.stamp,
+            AnyMessage::JointTorques(m) => m.stamp,
             AnyMessage::RecoveryReply(m) => m.stamp,
             AnyMessage::ScenarioReply(m) => m.stamp,
         }
@@ -161,6 +169,8 @@ impl AnyMessage {
             Obstacles::TYPE => AnyMessage::Obstacles(decode(s, bytes)?),
             BodyCapsules::TYPE => AnyMessage::BodyCapsules(decode(s, bytes)?),
             OperatorWrench::TYPE => AnyMessage::OperatorWrench(decode(s, bytes)?),
+            JointTorqueCommand::TYPE => AnyMessage::JointTorqueCommand(decode(s, bytes)?),
+            JointTorques::TYPE => AnyMessage::JointTorques(decode(s, bytes)?),
             RecoveryReply::TYPE => AnyMessage::RecoveryReply(decode(s, bytes)?),
             ScenarioReply::TYPE => AnyMessage::ScenarioReply(decode(s, bytes)?),
             other => {

@@ -11,6 +11,7 @@
 //! `ros2msg` encoding asks.
 
 use crate::messages::*;
+use crate::torque::{JointTorqueCommand, JointTorques};
 use crate::Message;
 
 /// A message's ROS 2 type name and its definition with every nested type.
@@ -85,6 +86,33 @@ pub const JOINT_VELOCITY_COMMAND: Ros2Schema = Ros2Schema {
          uint64 controller_id\n\
          float64[7] dq\n\
          bool finished\n"
+    ),
+};
+
+/// `twin.JointTorqueCommand/1`.
+pub const JOINT_TORQUE_COMMAND: Ros2Schema = Ros2Schema {
+    name: "twin_msgs/msg/JointTorqueCommand",
+    definition: with_header!(
+        "# twin.JointTorqueCommand/1: link-side torques without gravity (N m)\n\
+         std_msgs/Header header\n\
+         uint64 seq\n\
+         uint64 controller_id\n\
+         float64[7] tau\n\
+         bool finished\n"
+    ),
+};
+
+/// `twin.JointTorques/1`.
+pub const JOINT_TORQUES: Ros2Schema = Ros2Schema {
+    name: "twin_msgs/msg/JointTorques",
+    definition: with_header!(
+        "# twin.JointTorques/1: libfranka's tau_J, tau_J_d, dtau_J, tau_ext_hat_filtered\n\
+         std_msgs/Header header\n\
+         uint64 seq\n\
+         float64[7] tau_j\n\
+         float64[7] tau_j_d\n\
+         float64[7] dtau_j\n\
+         float64[7] tau_ext\n"
     ),
 };
 
@@ -241,6 +269,8 @@ pub fn schema_of(twin_type: &str) -> Option<Ros2Schema> {
     Some(match twin_type {
         RobotState::TYPE => ROBOT_STATE,
         JointVelocityCommand::TYPE => JOINT_VELOCITY_COMMAND,
+        JointTorqueCommand::TYPE => JOINT_TORQUE_COMMAND,
+        JointTorques::TYPE => JOINT_TORQUES,
         Wrench::TYPE => WRENCH,
         Diagnostics::TYPE => DIAGNOSTICS,
         Obstacles::TYPE => OBSTACLES,
@@ -253,9 +283,11 @@ pub fn schema_of(twin_type: &str) -> Option<Ros2Schema> {
 }
 
 /// Every schema, for tests and documentation.
-pub const ALL: [Ros2Schema; 9] = [
+pub const ALL: [Ros2Schema; 11] = [
     ROBOT_STATE,
     JOINT_VELOCITY_COMMAND,
+    JOINT_TORQUE_COMMAND,
+    JOINT_TORQUES,
     WRENCH,
     DIAGNOSTICS,
     OBSTACLES,

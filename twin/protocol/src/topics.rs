@@ -4,6 +4,7 @@ use std::marker::PhantomData;
 
 use crate::error::PrefixError;
 use crate::messages::*;
+use crate::torque::{JointTorqueCommand, JointTorques};
 use crate::Message;
 
 /// The key prefix every node of one twin shares (default `twin`); two twins on one network
@@ -101,6 +102,13 @@ impl<R> Service<R> {
 pub const ROBOT_STATE: Topic<RobotState> = Topic::new("robot/state");
 /// Joint-velocity commands, from the controller.
 pub const ROBOT_COMMAND: Topic<JointVelocityCommand> = Topic::new("robot/command");
+/// Joint-torque commands, from a torque controller: below the command key, so that the robot
+/// follows one controller at a time whichever interface it uses (a motion's first command
+/// chooses it, as libfranka's `Move` does).
+pub const ROBOT_TORQUE_COMMAND: Topic<JointTorqueCommand> = Topic::new("robot/command/torque");
+/// The sensed and estimated joint torques of each state, beside it (the dynamic twin, and any
+/// torque motion).
+pub const ROBOT_TORQUES: Topic<JointTorques> = Topic::new("robot/torques");
 /// The wrist force/torque sensor, sensor frame.
 pub const ROBOT_WRENCH: Topic<Wrench> = Topic::new("robot/wrench");
 /// What the controller did each cycle.
@@ -118,10 +126,12 @@ pub const ROBOT_RECOVER: Service<RecoveryReply> = Service::new("robot/recover");
 pub const SCENARIO: Service<ScenarioReply> = Service::new("scenario");
 
 /// Every topic's name and the schema it carries, for help texts and recorders.
-pub fn all() -> [(&'static str, &'static str); 7] {
+pub fn all() -> [(&'static str, &'static str); 9] {
     [
         (ROBOT_STATE.name, RobotState::TYPE),
         (ROBOT_COMMAND.name, JointVelocityCommand::TYPE),
+        (ROBOT_TORQUE_COMMAND.name, JointTorqueCommand::TYPE),
+        (ROBOT_TORQUES.name, JointTorques::TYPE),
         (ROBOT_WRENCH.name, Wrench::TYPE),
         (CONTROLLER_DIAGNOSTICS.name, Diagnostics::TYPE),
         (WORLD_OBSTACLES.name, Obstacles::TYPE),

@@ -191,6 +191,32 @@ fn every_definition_walks_its_message_to_the_last_byte() {
     assert_eq!(v["dq[6]"], Value::F(0.5));
     assert_eq!(v["finished"], Value::I(1));
 
+    let torque = JointTorqueCommand {
+        seq: 8,
+        controller_id: 3,
+        stamp: stamp(),
+        tau: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.25],
+        finished: false,
+    };
+    let v = walk(&ros2::JOINT_TORQUE_COMMAND, &bytes(&torque));
+    assert_eq!(v["controller_id"], Value::I(3));
+    assert_eq!(v["tau[6]"], Value::F(-1.25));
+    assert_eq!(v["finished"], Value::I(0));
+
+    let torques = JointTorques {
+        seq: 8,
+        stamp: stamp(),
+        tau_j: [1.0; 7],
+        tau_j_d: [2.0; 7],
+        dtau_j: [3.0; 7],
+        tau_ext: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 4.0],
+    };
+    let v = walk(&ros2::JOINT_TORQUES, &bytes(&torques));
+    assert_eq!(v["seq"], Value::I(8));
+    assert_eq!(v["tau_j_d[0]"], Value::F(2.0));
+    assert_eq!(v["dtau_j[3]"], Value::F(3.0));
+    assert_eq!(v["tau_ext[6]"], Value::F(4.0));
+
     let wrench = Wrench {
         seq: 5,
         stamp: stamp(),
@@ -323,6 +349,8 @@ fn every_type_of_the_contract_has_a_definition() {
     for t in [
         RobotState::TYPE,
         JointVelocityCommand::TYPE,
+        JointTorqueCommand::TYPE,
+        JointTorques::TYPE,
         Wrench::TYPE,
         Diagnostics::TYPE,
         Obstacles::TYPE,
@@ -344,6 +372,6 @@ fn every_type_of_the_contract_has_a_definition() {
             }
         }
     }
-    assert_eq!(ros2::ALL.len(), 9);
+    assert_eq!(ros2::ALL.len(), 11);
     assert!(ros2::schema_of("twin.Nope").is_none());
 }

@@ -153,6 +153,46 @@ fn non_finite_commands_are_refused_naming_the_field() {
 }
 
 #[test]
+fn non_finite_torques_are_refused_naming_the_field() {
+    let mut c = JointTorqueCommand {
+        seq: 1,
+        controller_id: 7,
+        stamp: stamp(),
+        tau: [0.0; 7],
+        finished: false,
+    };
+    c.tau[6] = f64::INFINITY;
+    assert_eq!(
+        decode::<JointTorqueCommand>(None, &bytes(&c)),
+        Err(DecodeError::NonFinite {
+            message: "twin.JointTorqueCommand",
+            field: "tau"
+        })
+    );
+    let mut t = JointTorques {
+        seq: 1,
+        stamp: stamp(),
+        tau_j: [0.0; 7],
+        tau_j_d: [0.0; 7],
+        dtau_j: [0.0; 7],
+        tau_ext: [0.0; 7],
+    };
+    t.dtau_j[2] = f64::NAN;
+    assert_eq!(
+        decode::<JointTorques>(None, &bytes(&t)),
+        Err(DecodeError::NonFinite {
+            message: "twin.JointTorques",
+            field: "dtau_j"
+        })
+    );
+    // a command is not a state of torques: the schema says so
+    assert!(matches!(
+        decode::<JointTorques>(Some(&schema::<JointTorqueCommand>()), &bytes(&c)),
+        Err(DecodeError::WrongType { .. })
+    ));
+}
+
+#[test]
 fn big_endian_and_short_input_are_named() {
     assert_eq!(
         decode::<Wrench>(None, &[0, 0, 0, 0, 1, 2]),
@@ -232,15 +272,18 @@ proptest! {
         round_trip(&Wrench { seq, stamp: Stamp::default(), force: f, torque: t })?;
         round_trip(&OperatorWrench { seq, stamp: Stamp::default(), time_s: 0.5, force: f, torque: t, target: t, grip: f })?;
         round_trip(&JointVelocityCommand { seq, controller_id: seq ^ 5, stamp: Stamp::default(), dq, finished: fin })?;
+        round_trip(&JointTorqueCommand { seq, controller_id: seq ^ 3, stamp: Stamp::default(), tau: dq, finished: fin })?;
+        round_trip(&JointTorques { seq, stamp: Stamp::default(), tau_j: dq, tau_j_d: dq.map(|v| -v), dtau_j: dq, tau_ext: dq })?;
         round_trip(&RecoveryReply { stamp: Stamp::default(), cleared: FrankaError::CommunicationConstraintsViolation,
             recovered: fin, message: msg })?;
     }
 
     /// Any bytes, any schema of the contract: an error or a message, never a panic.
     #[test]
-    fn garbage_never_panics(garbage in prop::collection::vec(any::<u8>(), 0..600), which in 0usize..8, keep in 0usize..600) {
+    fn garbage_never_panics(garbage in prop::collection::vec(any::<u8>(), 0..600), which in 0usize..10, keep in 0usize..600) {
         let schemas = [schema::<RobotState>(), schema::<JointVelocityCommand>(), schema::<Wrench>(),
-            schema::<Diagnostics>(), schema::<Obstacles>(), schema::<BodyCapsules>(), schema::<RecoveryReply>(), schema::<OperatorWrench>()];
+            schema::<Diagnostics>(), schema::<Obstacles>(), schema::<BodyCapsules>(), schema::<RecoveryReply>(), schema::<OperatorWrench>(),
+            schema::<JointTorqueCommand>(), schema::<JointTorques>()];
         let _ = AnyMessage::decode(&schemas[which], &garbage);
         // a valid message with its tail cut or bytes flipped
         let mut b = bytes(&state());

@@ -375,9 +375,9 @@ impl JointTracking {
         self.plant.tau_j()
     }
 
-    /// Puts the arm where another motion left it (a torque motion handed back), at rest.
-    pub fn resume_at(&mut self, q: Vector7) {
-        self.plant.set_rest(q);
+    /// Takes the arm over where a torque motion left it, moving as it moved.
+    pub fn resume_from(&mut self, plant: &Plant) {
+        self.plant.continue_from(plant);
     }
 
     /// How closely the arm followed so far.

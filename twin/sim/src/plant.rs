@@ -140,13 +140,15 @@ impl Plant {
         self.tau_j = self.target - self.apparent_inertia.component_mul(&ddq) - motor_loss;
     }
 
-    /// Puts the arm at `q` at rest (a reset, or the kinematic twin handing over).
-    pub fn set_rest(&mut self, q: Vector7) {
-        self.q = q;
-        self.dq = Vector7::zeros();
-        self.ddq = Vector7::zeros();
-        self.target = self.dynamics.gravity(&q, &self.gravity);
-        self.tau_j = self.target;
+    /// Takes on the motion state of another plant of the same arm (a torque motion handing the
+    /// arm to the joint controller): position, velocity, acceleration and the loop's torque,
+    /// so that the hand-over is continuous.
+    pub fn continue_from(&mut self, other: &Plant) {
+        self.q = other.q;
+        self.dq = other.dq;
+        self.ddq = other.ddq;
+        self.target = other.target;
+        self.tau_j = other.tau_j;
     }
 
     /// Kinetic energy of links, load and the motors' apparent inertia (J).

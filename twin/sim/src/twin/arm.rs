@@ -78,6 +78,23 @@ impl Twin {
         Ok(())
     }
 
+    /// Whether the arm has a dynamic plant now (the dynamic model, or a torque motion on the
+    /// kinematic twin): its torques are then the plant's.
+    pub fn has_dynamics(&self) -> bool {
+        self.torque.is_some() || self.tracking.is_some()
+    }
+
+    /// The load a zenoh torque controller's robot models: the scenario's tool, as the robot's
+    /// end-effector setting would give it (none without a tool).
+    pub fn tool_load(&self) -> twin_model::Load {
+        self.scenario
+            .tool
+            .as_ref()
+            .map_or_else(twin_model::Load::none, |t| {
+                twin_model::Load::from_payload(&t.tool().whole)
+            })
+    }
+
     /// Whether a torque motion runs.
     pub fn torque_controlled(&self) -> bool {
         self.torque.is_some()
@@ -119,21 +136,25 @@ impl Twin {
         self.kin.jacobian().transpose() * self.external_wrench(&flange)
     }
 
-    /// The joint controller takes the arm where a torque motion left it.
-    pub(super) fn resume_tracking(&mut self) {
-        let q = self.robot.state().q;
+    /// Ends a torque motion, if one runs: the robot's own controller takes the arm over where
+    /// the plant left it, moving as it moved (its kinematic stop starts from that state, and the
+    /// joint controller's plant continues the torque motion's). Whether one ran.
+    pub(super) fn end_torque(&mut self) -> bool {
+        let Some(motion) = self.torque.take() else {
+            return false;
+        };
+        self.robot.take_over();
         if let Some(t) = &mut self.tracking {
-            t.resume_at(q);
+            t.resume_from(motion.plant());
         }
+        true
     }
 
     /// The torque motion's cycle, or the robot's own tick.
     pub(super) fn tick(&mut self, command: Option<&Vector7>) -> TickEvent {
         let moving = self.robot.mode() == RobotMode::Move && !self.robot.stopping();
         let Some(motion) = self.torque.as_mut().filter(|_| moving) else {
-            if self.torque.take().is_some() {
-                self.resume_tracking();
-            }
+            self.end_torque();
             return self.robot.tick(command);
         };
         let flange = self.kin.frame(Link::Flange).translation.vector;
@@ -157,9 +178,7 @@ impl Twin {
                 }
             }
             Err(e) => {
-                self.torque = None;
-                self.robot.take_over();
-                self.resume_tracking();
+                self.end_torque();
                 self.robot.abort(e)
             }
         }

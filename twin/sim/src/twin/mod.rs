@@ -349,8 +349,7 @@ impl Twin {
     /// Ends the current motion at rest (see [`SimRobot::finish`]); a torque motion hands the
     /// arm to the robot's own controller, which brakes it to rest.
     pub fn finish_motion(&mut self) -> Result<(), FinishError> {
-        if self.torque.take().is_some() {
-            self.robot.take_over();
+        if self.end_torque() {
             self.robot.stop();
             return Ok(());
         }
@@ -359,9 +358,7 @@ impl Twin {
 
     /// Brakes to rest without an error, then idles (see [`SimRobot::stop`]).
     pub fn stop_motion(&mut self) {
-        if self.torque.take().is_some() {
-            self.robot.take_over();
-        }
+        self.end_torque();
         self.robot.stop()
     }
 
@@ -370,9 +367,7 @@ impl Twin {
         if self.robot.mode() == RobotMode::Reflex {
             return;
         }
-        if self.torque.take().is_some() {
-            self.robot.take_over();
-        }
+        self.end_torque();
         let before = *self.robot.state();
         self.robot.abort(error);
         let mut event = RobotErrorEvent::raised(self.world.time_s, error, &before, &self.robot);
