@@ -76,7 +76,8 @@ fn torque_programs_run(lib: &str) {
         let message = r[case]["message"].as_str().unwrap();
         assert!(
             message.contains(&format!("motion aborted by reflex! [\"{name}\"]")),
-            "{case}: {message}"
+            "{case}: {message}; the twin: {}",
+            std::fs::read_to_string(&report).unwrap_or_default()
         );
         assert_eq!(r[format!("recovered_{case}")]["robot_mode"], "Idle");
     }
@@ -129,4 +130,69 @@ fn pylibfranka_0_21_torque_programs_run_on_the_twin() {
 #[test]
 fn libfranka_0_9_torque_programs_run_on_the_twin() {
     torque_programs_run("panda_py");
+}
+
+/// The physics through libfranka's own model (pylibfranka 0.21), on a twin whose plant is the
+/// rigid-body model alone (friction off, no motor inertia, a torque loop without lag): a
+/// program commanding M(q) a + c(q, dq) sees the acceleration a, and after a push the arm
+/// coasts with its kinetic energy 1/2 dq' M dq kept to the integrator's order. Nothing here is
+/// tuned: with the transmission modelled these hold only as far as it allows.
+#[test]
+fn computed_torque_and_a_free_coast_through_libfrankas_model() {
+    let Some(python) = libfranka_python() else {
+        return;
+    };
+    let mut sc = twin_world::load_or_default(None).unwrap();
+    sc.tool = None;
+    sc.robot.dynamics.friction = twin_model::FrictionModel::None;
+    sc.robot.dynamics.motor_inertia_kg_m2 = [0.0; 7];
+    sc.robot.dynamics.motor_friction_nm = [0.0; 7];
+    sc.robot.dynamics.torque_bandwidth_hz = 1e5;
+    let file = tmp("rigid.toml");
+    std::fs::write(&file, sc.to_toml()).unwrap();
+    let host = free_fci_host();
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp("fci-physics.json");
+    let sim = SimArgs {
+        scenario: Some(file),
+        fci: super::fci::fci_at(&host),
+        lockstep: true,
+        ..real_time_sim(&ep, &report)
+    };
+    let mut sim = spawn(sim.argv());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/fci_torque.py");
+    let out = Command::new(&python)
+        .arg(script)
+        .args([host.as_str(), "pylibfranka", "physics"])
+        .output()
+        .unwrap();
+    let stdout = succeeded(&out);
+    interrupt(&mut sim);
+    let r: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or_default())
+        .unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    let twin = std::fs::read_to_string(&report).unwrap_or_default();
+    let fci: serde_json::Value = serde_json::from_str(&twin).unwrap();
+    println!("{r}\n{}", fci["fci"]);
+    let c = &r["computed"];
+    assert!(c["cycles"].as_u64().unwrap() >= 499);
+    let (error, peak) = (
+        c["max_error"].as_f64().unwrap(),
+        c["max_acceleration"].as_f64().unwrap(),
+    );
+    assert!(peak >= 0.99, "{c}");
+    // the command is M and c of the cycle's first state, the plant integrates through the
+    // cycle: the difference is of order dt (and version 10's single-precision state)
+    assert!(error < 0.01 * peak, "asked for a, the arm showed a within {error}");
+    let e = &r["coast"];
+    let (min, max) = (e["min"].as_f64().unwrap(), e["max"].as_f64().unwrap());
+    assert!(min > 1e-3, "the push set the arm moving: {e}");
+    // the robot's compensation of gravity is that of the cycle's first state, held through
+    // the cycle while the arm moves on: a first-order drift of about dq' G dq dt / 2 of power
+    // (G the gravity torque's gradient), here some 0.3 % over 0.3 s; friction left on, or a
+    // term missing between the model and the plant, would show as far more
+    assert!(
+        (max - min) / max < 1e-2,
+        "the coast keeps its energy: {e}"
+    );
+    assert!(read_report(&report).robot_errors.is_empty());
 }

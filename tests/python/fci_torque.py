@@ -1,19 +1,25 @@
 """Torque-controlled libfranka programs, as a user writes them, on the twin's dynamic arm.
 
-    python fci_torque.py HOST pylibfranka|panda_py
+    python fci_torque.py HOST pylibfranka|panda_py [physics]
 
 `pylibfranka` (libfranka 0.21, robot server version 10: its active-control loop) or `panda_py`
 (panda-python's libfranka 0.9.2, version 5: the callback loop). In turn: libfranka's own model
 at the twin's state (version 10 builds it from the URDF the twin serves), a zero-torque loop,
 a joint impedance loop holding its pose, a torque step beyond the 1000 N m/s rate, a torque
 beyond joint 7's range, each reflex recovered. Prints one JSON object on its last line.
+
+`physics` (pylibfranka, on a twin without friction, motor inertia or torque lag) instead
+commands M(q) a + c(q, dq) from libfranka's own model and reports the acceleration the arm
+shows against a, then coasts after a push and reports the kinetic energy 1/2 dq' M dq.
 """
 import json
+import math
 import sys
 import time
 from pathlib import Path
 
 HOST, LIB = sys.argv[1:3]
+MODE = sys.argv[3] if len(sys.argv) > 3 else "programs"
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples" / "python"))
 from twin_names import LIBFRANKA_ERRORS as ERRORS  # noqa: E402
 
@@ -118,8 +124,58 @@ def fresh(robot):
     return robot.read()
 
 
+def mass_times(model, s, a):
+    m = model.mass(s)  # column-major 7x7
+    return [sum(m[i + 7 * j] * a[j] for j in range(7)) for i in range(7)]
+
+
+def physics(robot):
+    """Computed torque through libfranka's model, and the energy of a free coast."""
+    model = robot.model()
+    amplitude = [0.5, 0.3, 0.0, -0.8, 0.0, 0.6, 1.0]  # rad/s^2
+
+    def accel(t):
+        # zero for the first 50 ms, while the client's first commands may still answer states
+        # the twin sent as the motion started (a cycle's command then acts on a later one)
+        t = max(t - 0.05, 0.0)
+        return [a * math.sin(2.0 * math.pi * t / 0.5) for a in amplitude]
+    log = []
+
+    def computed(t, s):
+        a = accel(t)
+        log.append((list(s.dq), a))
+        c = model.coriolis(s)
+        return [m + ci for m, ci in zip(mass_times(model, s, a), c)]
+    robot.torque_loop(computed, 0.55)
+    # a command answers its state; the next state shows the cycle's acceleration
+    worst, peak = 0.0, 0.0
+    for (dq0, a), (dq1, _) in zip(log, log[1:]):
+        for i in range(7):
+            worst = max(worst, abs((dq1[i] - dq0[i]) / 0.001 - a[i]))
+            peak = max(peak, abs(a[i]))
+    out = {"computed": {"cycles": len(log), "max_error": worst, "max_acceleration": peak}}
+    time.sleep(0.3)
+
+    # a short push, then zero torque: the robot compensates gravity, nothing else acts
+    energies = []
+
+    def coast(t, s):
+        if t >= 0.1:
+            energies.append(0.5 * sum(d * m for d, m in zip(s.dq, mass_times(model, s, s.dq))))
+            return [0.0] * 7
+        a = min(t, 0.1 - t)
+        return [60.0 * a, 30.0 * a, 0, -60.0 * a, 0, 0, 0]
+    robot.torque_loop(coast, 0.4)
+    out["coast"] = {"first": energies[0], "last": energies[-1], "min": min(energies),
+                    "max": max(energies), "cycles": len(energies)}
+    print(json.dumps(out))
+
+
 def main():
     robot = (PyLibfranka if LIB == "pylibfranka" else PandaPy)(HOST)
+    if MODE == "physics":
+        physics(robot)
+        return
     out = {"lib": LIB}
     s = robot.read()
     out["start"] = state_of(s)
@@ -168,9 +224,12 @@ def main():
     out["recovered_step"] = state_of(fresh(robot))
 
     # joint 6 ramped at 990 N m/s past its 12 N m (its inertia lets it reach the range before
-    # its velocity bound; joint 7's would not)
+    # its velocity bound; joint 7's would not), after 50 ms at zero: the motion's first
+    # commands may answer states the twin had already sent while the client started
+    def ramp(t, s):
+        return [0, 0, 0, 0, 0, min(990.0 * max(t - 0.05, 0.0), 20.0), 0]
     try:
-        robot.torque_loop(lambda t, s: [0, 0, 0, 0, 0, min(990.0 * t, 20.0), 0], 0.2)
+        robot.torque_loop(ramp, 0.2)
         out["beyond"] = None
     except Exception as e:
         out["beyond"] = error_of(e)
