@@ -135,3 +135,41 @@ fn twin_check_takes_a_zenoh_controller() {
         "joint 1 moves in plane-nsbm: {v:?}"
     );
 }
+
+/// `twin check --lockstep` on a torque program (the shipped joint impedance example, libfranka
+/// 0.21's torque loop): no reflex, and the margins have the torque rows: every joint's sensed
+/// torque within its range, the command's rate within the robot's 1000 N m/s, joint 4's swing
+/// among them.
+#[test]
+fn twin_check_measures_a_torque_programs_torques() {
+    let Some(python) = libfranka_python() else {
+        return;
+    };
+    let example =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/fci_joint_impedance.py");
+    let dir = tmp("check-torque");
+    let program = [python.as_str(), example.to_str().unwrap(), "{host}", "1.0"];
+    let args = CheckArgs {
+        lockstep: true,
+        ..check(&dir, &program)
+    };
+    let out = Command::new(TWIN).args(args.argv()).output().unwrap();
+    let stdout = succeeded(&out);
+    assert!(stdout.contains("No reflex"), "{stdout}");
+    assert!(stdout.contains("torque rate"), "{stdout}");
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("check.json")).unwrap()).unwrap();
+    let t = &c["margins"]["torque"];
+    assert!(
+        t["cycles"].as_u64().unwrap() >= 999,
+        "a 1 s torque motion: {t}"
+    );
+    let torque = floats(&t["torque"]);
+    let rate = floats(&t["rate"]);
+    assert!(torque.iter().all(|x| *x > 0.0 && *x < 1.0), "{torque:?}");
+    // the arm's weight: some 5 N m of its 87 on joint 2 in the folded start pose, over 2 N m
+    // of 12 on joint 6
+    assert!(torque[1] > 0.03 && torque[5] > 0.15, "{torque:?}");
+    assert!(rate.iter().all(|x| *x < 1.0), "{rate:?}");
+    assert!(rate[3] > 0.0, "joint 4 swings: {rate:?}");
+}

@@ -182,7 +182,10 @@ fn computed_torque_and_a_free_coast_through_libfrankas_model() {
     assert!(peak >= 0.99, "{c}");
     // the command is M and c of the cycle's first state, the plant integrates through the
     // cycle: the difference is of order dt (and version 10's single-precision state)
-    assert!(error < 0.01 * peak, "asked for a, the arm showed a within {error}");
+    assert!(
+        error < 0.01 * peak,
+        "asked for a, the arm showed a within {error}"
+    );
     let e = &r["coast"];
     let (min, max) = (e["min"].as_f64().unwrap(), e["max"].as_f64().unwrap());
     assert!(min > 1e-3, "the push set the arm moving: {e}");
@@ -190,9 +193,6 @@ fn computed_torque_and_a_free_coast_through_libfrankas_model() {
     // the cycle while the arm moves on: a first-order drift of about dq' G dq dt / 2 of power
     // (G the gravity torque's gradient), here some 0.3 % over 0.3 s; friction left on, or a
     // term missing between the model and the plant, would show as far more
-    assert!(
-        (max - min) / max < 1e-2,
-        "the coast keeps its energy: {e}"
-    );
+    assert!((max - min) / max < 1e-2, "the coast keeps its energy: {e}");
     assert!(read_report(&report).robot_errors.is_empty());
 }

@@ -23,7 +23,9 @@ use twin_fci_server::LinkFaults;
 use twin_node::{RunReport, Setting, SimNodeConfig};
 use twin_protocol::{topics, Prefix, RobotMode, RobotState, Stepping};
 
-pub use report::{markdown, CheckReport, FaultsApplied, Margins, RateLimiterEffect, Reflex};
+pub use report::{
+    markdown, CheckReport, FaultsApplied, Margins, RateLimiterEffect, Reflex, TorqueMargins,
+};
 pub use stream::{limit_rate, StreamCheck};
 
 use report::{check_report, write};
@@ -167,6 +169,19 @@ pub fn check(args: &CheckArgs) -> Result<(CheckReport, Vec<PathBuf>)> {
                 if g.1.len() < 600_000 && (s.mode != RobotMode::Idle || !g.1.is_empty()) {
                     g.1.push(s);
                 }
+            }
+        },
+    )?;
+    // a torque program's torques, each just before its state
+    let s3 = stream.clone();
+    let _torques = twin_bus::on_message(
+        &session,
+        &Prefix::default(),
+        &topics::ROBOT_TORQUES,
+        move |m, _| {
+            if let Ok(t) = m {
+                let mut g = s3.lock().unwrap_or_else(|e| e.into_inner());
+                g.0.observe_torques(&t);
             }
         },
     )?;

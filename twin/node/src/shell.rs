@@ -329,7 +329,9 @@ impl Shell {
         let (state, world, torques) = {
             let twin = lock(&self.twin);
             let w = twin.world();
-            let torques = twin.has_dynamics().then(|| twin.torques());
+            let torques = twin
+                .has_dynamics()
+                .then(|| (twin.torques(), twin.torque_controlled()));
             (
                 twin.state_message(seq, stepping, last_command_seq),
                 (w.planes.clone(), w.wrench),
@@ -353,7 +355,7 @@ impl Shell {
                 torque: [w[3], w[4], w[5]],
             })?;
         }
-        if let Some(t) = torques {
+        if let Some((t, controlled)) = torques {
             self.torques.put(&JointTorques {
                 seq,
                 stamp: state.stamp,
@@ -361,6 +363,7 @@ impl Shell {
                 tau_j_d: t.tau_j_d.into(),
                 dtau_j: t.dtau_j.into(),
                 tau_ext: t.tau_ext.into(),
+                controlled,
             })?;
         }
         let published = Instant::now();

@@ -9,8 +9,8 @@ use twin_bus::{Pub, Received, Sub};
 use twin_model::{JointLimits, MotionCheck, MotionState, Vector7};
 use twin_node::{RunReport, Setting, SimNodeConfig};
 use twin_protocol::{
-    topics, FrankaError, JointTorqueCommand, JointTorques, JointVelocityCommand, Prefix,
-    RobotMode, RobotState, Stamp, Stepping,
+    topics, FrankaError, JointTorqueCommand, JointTorques, JointVelocityCommand, Prefix, RobotMode,
+    RobotState, Stamp, Stepping,
 };
 use twin_world::robot::RobotModel;
 
@@ -154,7 +154,10 @@ fn zero_torque_holds_and_a_torque_turns_its_joint() {
             c.send([0.0; 7], false);
         }
         let drift = max_abs((0..7).map(|i| c.last.q[i] - q0[i]));
-        assert!(drift < 1e-4, "the arm drifted {drift} rad under zero torque");
+        assert!(
+            drift < 1e-4,
+            "the arm drifted {drift} rad under zero torque"
+        );
         let t = c.last_torques.unwrap();
         assert!(max_abs(t.tau_ext) < 0.05, "{:?}", t.tau_ext);
 
@@ -168,7 +171,11 @@ fn zero_torque_holds_and_a_torque_turns_its_joint() {
         let (s, t) = c.send(tau, false);
         assert_eq!(t.tau_j_d, tau);
         assert!(s.dq[6] > 0.05, "joint 7 turns: {:?}", s.dq);
-        assert!(max_abs(s.dq[..6].iter().copied()) < 0.2 * s.dq[6], "{:?}", s.dq);
+        assert!(
+            max_abs(s.dq[..6].iter().copied()) < 0.2 * s.dq[6],
+            "{:?}",
+            s.dq
+        );
         // ramped back down to zero, friction brings it to rest
         for k in (0..100).rev() {
             tau[6] = 0.5 * k as f64 / 100.0;
@@ -177,7 +184,11 @@ fn zero_torque_holds_and_a_torque_turns_its_joint() {
         for _ in 0..1500 {
             c.send([0.0; 7], false);
         }
-        assert!(max_abs(c.last.dq) < 1e-3, "the joint stops: {:?}", c.last.dq);
+        assert!(
+            max_abs(c.last.dq) < 1e-3,
+            "the joint stops: {:?}",
+            c.last.dq
+        );
         // standing, the controller hands the robot back: its own controller brings the arm
         // to rest, and it idles
         let (s, _) = c.send([0.0; 7], true);

@@ -112,7 +112,8 @@ pub const JOINT_TORQUES: Ros2Schema = Ros2Schema {
          float64[7] tau_j\n\
          float64[7] tau_j_d\n\
          float64[7] dtau_j\n\
-         float64[7] tau_ext\n"
+         float64[7] tau_ext\n\
+         bool controlled\n"
     ),
 };
 

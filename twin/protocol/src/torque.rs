@@ -62,6 +62,8 @@ pub struct JointTorques {
     pub dtau_j: [f64; 7],
     /// `tau_ext_hat_filtered`: the external torque the robot estimates.
     pub tau_ext: [f64; 7],
+    /// A torque motion runs: `tau_j_d` is its controller's command.
+    pub controlled: bool,
 }
 
 impl Message for JointTorques {
@@ -76,6 +78,7 @@ impl Message for JointTorques {
         w.f64s(&self.tau_j_d);
         w.f64s(&self.dtau_j);
         w.f64s(&self.tau_ext);
+        w.bool(self.controlled);
     }
 
     fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
@@ -86,6 +89,7 @@ impl Message for JointTorques {
             tau_j_d: r.f64s()?,
             dtau_j: r.f64s()?,
             tau_ext: r.f64s()?,
+            controlled: r.bool()?,
         };
         for (field, v) in [
             ("tau_j", &m.tau_j),

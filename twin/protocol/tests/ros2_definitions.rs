@@ -210,12 +210,14 @@ fn every_definition_walks_its_message_to_the_last_byte() {
         tau_j_d: [2.0; 7],
         dtau_j: [3.0; 7],
         tau_ext: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 4.0],
+        controlled: true,
     };
     let v = walk(&ros2::JOINT_TORQUES, &bytes(&torques));
     assert_eq!(v["seq"], Value::I(8));
     assert_eq!(v["tau_j_d[0]"], Value::F(2.0));
     assert_eq!(v["dtau_j[3]"], Value::F(3.0));
     assert_eq!(v["tau_ext[6]"], Value::F(4.0));
+    assert_eq!(v["controlled"], Value::I(1));
 
     let wrench = Wrench {
         seq: 5,

@@ -176,6 +176,7 @@ fn non_finite_torques_are_refused_naming_the_field() {
         tau_j_d: [0.0; 7],
         dtau_j: [0.0; 7],
         tau_ext: [0.0; 7],
+        controlled: false,
     };
     t.dtau_j[2] = f64::NAN;
     assert_eq!(
@@ -273,7 +274,7 @@ proptest! {
         round_trip(&OperatorWrench { seq, stamp: Stamp::default(), time_s: 0.5, force: f, torque: t, target: t, grip: f })?;
         round_trip(&JointVelocityCommand { seq, controller_id: seq ^ 5, stamp: Stamp::default(), dq, finished: fin })?;
         round_trip(&JointTorqueCommand { seq, controller_id: seq ^ 3, stamp: Stamp::default(), tau: dq, finished: fin })?;
-        round_trip(&JointTorques { seq, stamp: Stamp::default(), tau_j: dq, tau_j_d: dq.map(|v| -v), dtau_j: dq, tau_ext: dq })?;
+        round_trip(&JointTorques { seq, stamp: Stamp::default(), tau_j: dq, tau_j_d: dq.map(|v| -v), dtau_j: dq, tau_ext: dq, controlled: fin })?;
         round_trip(&RecoveryReply { stamp: Stamp::default(), cleared: FrankaError::CommunicationConstraintsViolation,
             recovered: fin, message: msg })?;
     }

@@ -33,6 +33,19 @@ pub struct Margins {
     pub position: [f64; 7],
     /// Cycles they were taken over.
     pub cycles: u64,
+    /// A torque program's: its torques against their bounds (none without a torque motion).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torque: Option<TorqueMargins>,
+}
+
+/// Per joint, over the cycles a torque motion ran: the largest sensed link torque |tau_J| as a
+/// fraction of the joint's range (87 / 12 N m) and the largest rate of the command tau_J_d as
+/// a fraction of the robot's 1000 N m/s.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TorqueMargins {
+    pub torque: [f64; 7],
+    pub rate: [f64; 7],
+    pub cycles: u64,
 }
 
 /// What libfranka's rate limiter (its joint velocity `limitRate`, the Panda's constants of
@@ -190,6 +203,10 @@ pub fn markdown(c: &CheckReport) -> String {
     row(&mut t, "acceleration", &m.acceleration, 3);
     row(&mut t, "jerk", &m.jerk, 3);
     row(&mut t, "position (rad)", &m.position, 3);
+    if let Some(tm) = &m.torque {
+        row(&mut t, "torque", &tm.torque, 3);
+        row(&mut t, "torque rate", &tm.rate, 3);
+    }
     s += &format!(
         "Margins over {} driven cycles (fractions of each bound; position: closest approach, rad):\n\n{t}",
         m.cycles

@@ -2,9 +2,10 @@
 //! libfranka's rate limiter would have changed.
 
 use twin_model::{JointLimits, CYCLE_S};
-use twin_protocol::{RobotMode, RobotState};
+use twin_protocol::{JointTorques, RobotMode, RobotState};
+use twin_sim::torque::{DTAU_MAX, TAU_MAX};
 
-use super::{Margins, RateLimiterEffect};
+use super::{Margins, RateLimiterEffect, TorqueMargins};
 
 /// libfranka 0.9's `kMaxJointJerk`, `kMaxJointAcceleration` and velocity limits less its
 /// margins (`kLimitEps` and three lost packets' worth of acceleration), rate_limiting.h.
@@ -39,6 +40,10 @@ pub struct StreamCheck {
     margins: Margins,
     limiter: RateLimiterEffect,
     last: Option<([f64; 7], [f64; 7])>,
+    /// The torques published beside the coming state (they go out just before it).
+    torques: Option<JointTorques>,
+    /// The last torque command of the running torque motion.
+    last_tau_d: Option<[f64; 7]>,
 }
 
 impl StreamCheck {
@@ -51,21 +56,56 @@ impl StreamCheck {
                 jerk: [0.0; 7],
                 position: [f64::INFINITY; 7],
                 cycles: 0,
+                torque: None,
             },
             limiter: RateLimiterEffect {
                 changed_cycles: 0,
                 max_change: [0.0; 7],
             },
             last: None,
+            torques: None,
+            last_tau_d: None,
         }
+    }
+
+    /// The torques of the state that comes next (the dynamic twin publishes them first).
+    pub fn observe_torques(&mut self, t: &JointTorques) {
+        self.torques = Some(*t);
+    }
+
+    /// A torque motion's state: its torques against their bounds; the rate of its first
+    /// command counts from zero, as the robot's check does.
+    fn observe_torque_motion(&mut self, t: &JointTorques) {
+        let last = self.last_tau_d.unwrap_or([0.0; 7]);
+        let m = self.margins.torque.get_or_insert(TorqueMargins {
+            torque: [0.0; 7],
+            rate: [0.0; 7],
+            cycles: 0,
+        });
+        for i in 0..7 {
+            m.torque[i] = m.torque[i].max(t.tau_j[i].abs() / TAU_MAX[i]);
+            let rate = (t.tau_j_d[i] - last[i]).abs() / CYCLE_S;
+            m.rate[i] = m.rate[i].max(rate / DTAU_MAX);
+        }
+        m.cycles += 1;
+        self.last_tau_d = Some(t.tau_j_d);
     }
 
     /// One state; only the cycles a motion drives (mode `Move`) count.
     pub fn observe(&mut self, s: &RobotState) {
+        let torques = self
+            .torques
+            .take()
+            .filter(|t| t.seq == s.seq && t.controlled);
         if s.mode != RobotMode::Move {
             // a stop or idle: the next motion starts from rest
             self.last = None;
+            self.last_tau_d = None;
             return;
+        }
+        match torques {
+            Some(t) => self.observe_torque_motion(&t),
+            None => self.last_tau_d = None,
         }
         let l = &self.limits;
         let (last_dq, last_ddq) = self.last.unwrap_or(([0.0; 7], [0.0; 7]));

@@ -54,3 +54,55 @@ fn margins_of_a_stream() {
     c.observe(&s);
     assert_eq!(c.margins().cycles, 1);
 }
+
+#[test]
+fn torque_margins_of_a_torque_motion() {
+    let mut c = StreamCheck::new(JointLimits::panda());
+    let mut s = RobotState {
+        seq: 0,
+        stamp: twin_protocol::Stamp::now(),
+        time_s: 0.0,
+        q: twin_model::Q_START,
+        dq: [0.0; 7],
+        dq_c: [0.0; 7],
+        ddq_c: [0.0; 7],
+        flange_position: [0.0; 3],
+        flange_orientation: [0.0, 0.0, 0.0, 1.0],
+        mode: RobotMode::Move,
+        error: twin_protocol::FrankaError::None,
+        stepping: Stepping::Lockstep,
+        missed_cycles: 0,
+        last_command_seq: 0,
+    };
+    let mut t = twin_protocol::JointTorques {
+        seq: 0,
+        stamp: s.stamp,
+        tau_j: [0.0; 7],
+        tau_j_d: [0.0; 7],
+        dtau_j: [0.0; 7],
+        tau_ext: [0.0; 7],
+        controlled: true,
+    };
+    // a velocity motion has no torque rows
+    c.observe(&s);
+    assert_eq!(c.margins().torque, None);
+    // the first command counts its rate from zero: 0.5 N m in a cycle is 500 N m/s
+    s.seq = 1;
+    t.seq = 1;
+    t.tau_j = [43.5, 0.0, 0.0, 0.0, 0.0, -6.0, 0.0];
+    t.tau_j_d[5] = 0.5;
+    c.observe_torques(&t);
+    c.observe(&s);
+    let m = c.margins().torque.clone().expect("torque rows");
+    assert_eq!(m.cycles, 1);
+    assert!((m.torque[0] - 0.5).abs() < 1e-12 && (m.torque[5] - 0.5).abs() < 1e-12);
+    assert!((m.rate[5] - 0.5).abs() < 1e-9, "{:?}", m.rate);
+    // torques of another state do not count for this one
+    s.seq = 3;
+    t.seq = 2;
+    t.tau_j[0] = 87.0;
+    c.observe_torques(&t);
+    c.observe(&s);
+    assert_eq!(c.margins().torque.as_ref().unwrap().cycles, 1);
+    assert!((c.margins().torque.as_ref().unwrap().torque[0] - 0.5).abs() < 1e-12);
+}
