@@ -6,8 +6,9 @@
 //! Where its bytes come from: cargo builds the cdylib whenever it builds this crate (a
 //! dependency edge), into the target directory's `deps/` (`target/debug/deps/
 //! libtwin_fci_models.so`), and beside the binaries when the package itself is built. The
-//! server reads, at the request (the file is a few hundred kB to a MB; read each time, so a
-//! rebuilt library is served without a restart), the first of:
+//! server reads it once, on a thread of its own as it binds (the file is a few hundred kB to
+//! a MB: no file is read on the cycle thread; a rebuilt library is served from the next
+//! start), from the first of:
 //!
 //! 1. the file `TWIN_FCI_MODEL_LIBRARY` names, if that variable is set (and nothing else);
 //! 2. `deps/libtwin_fci_models.so` beside the running executable (a `cargo build` or
@@ -24,6 +25,7 @@
 
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, OnceLock};
 
 use franka_fci::service::{Architecture, System};
 
@@ -103,9 +105,32 @@ pub fn read_first(candidates: &[PathBuf]) -> Result<Found, String> {
     ))
 }
 
+/// The library as read once: filled by [`preload`]'s thread.
+pub type Preloaded = Arc<OnceLock<Result<Found, String>>>;
+
+/// Starts reading the library beside the running executable (or `TWIN_FCI_MODEL_LIBRARY`'s
+/// file) on a thread of its own; read on the caller's thread if none can start.
+pub fn preload() -> Preloaded {
+    let cell: Preloaded = Arc::new(OnceLock::new());
+    let read = || {
+        let exe = std::env::current_exe().ok();
+        read_first(&candidates(std::env::var_os(ENV), exe.as_deref()))
+    };
+    let filler = cell.clone();
+    let spawned = std::thread::Builder::new()
+        .name("fci-model-library".into())
+        .spawn(move || {
+            let _ = filler.set(read());
+        });
+    if spawned.is_err() {
+        let _ = cell.set(read());
+    }
+    cell
+}
+
 /// The library for a client that asks for `architecture` and `system` (the request's codes),
-/// or why the twin has none for it.
-pub fn for_client(architecture: u8, system: u8) -> Result<Found, String> {
+/// or why the twin has none for it; waits for the preload only if it is still reading.
+pub fn for_client(architecture: u8, system: u8, library: &Preloaded) -> Result<&Found, String> {
     let (arch, sys) = (
         Architecture::from_code(architecture),
         System::from_code(system),
@@ -129,8 +154,7 @@ pub fn for_client(architecture: u8, system: u8) -> Result<Found, String> {
              for its own target, {ours}"
         ));
     }
-    let exe = std::env::current_exe().ok();
-    read_first(&candidates(std::env::var_os(ENV), exe.as_deref()))
+    library.wait().as_ref().map_err(Clone::clone)
 }
 
 #[cfg(test)]
@@ -185,14 +209,17 @@ mod tests {
             println!("SKIPPED: {ENV} is set");
             return;
         }
-        let found = for_client(a.code(), s.code()).unwrap();
+        let library = preload();
+        let found = for_client(a.code(), s.code(), &library).unwrap();
         assert!(found.bytes.len() > 1000, "{}", found.path.display());
         if cfg!(target_os = "linux") {
             assert_eq!(&found.bytes[..4], b"\x7fELF");
         }
         let other = Architecture::ALL.into_iter().find(|x| *x != a).unwrap();
-        let err = for_client(other.code(), s.code()).unwrap_err();
+        let err = for_client(other.code(), s.code(), &library).unwrap_err();
         assert!(err.contains(other.name()), "{err}");
-        assert!(for_client(a.code(), 7).unwrap_err().contains("system 7"));
+        assert!(for_client(a.code(), 7, &library)
+            .unwrap_err()
+            .contains("system 7"));
     }
 }

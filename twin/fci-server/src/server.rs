@@ -86,6 +86,8 @@ pub struct FciServer {
     /// The current client's session and its connection's generation.
     session: Option<(u64, FciSession, TcpStream, SocketAddr)>,
     notes: Vec<String>,
+    /// The model library version 5 clients load, read as the server binds.
+    library: crate::model_library::Preloaded,
     buf: [u8; RobotState::size(Version::V5)],
     totals: FciStats,
     quiet: bool,
@@ -138,6 +140,7 @@ impl FciServer {
             faults: LinkFaults::default(),
             sent: [(0, Instant::now()); SENT_RING],
             round_trips: std::cell::RefCell::new(twin_world::Histogram::new()),
+            library: crate::model_library::preload(),
         })
     }
 
@@ -207,7 +210,8 @@ impl FciServer {
                 self.retire();
                 self.totals.connections += 1;
                 self.log(format!("client {peer} connected ({version})"));
-                self.session = Some((g, FciSession::new(version), writer, peer));
+                let session = FciSession::new(version, self.library.clone());
+                self.session = Some((g, session, writer, peer));
             }
             (_, Some((_, _, _, Some(Err(e))))) => {
                 self.log(format!("client connection unusable: {e}"))

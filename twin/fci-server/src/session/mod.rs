@@ -97,6 +97,8 @@ pub type Note = String;
 #[derive(Debug, Clone)]
 pub struct FciSession {
     version: Version,
+    /// The model library version 5 clients load, read once by the server.
+    library: crate::model_library::Preloaded,
     settings: Settings,
     motion: Option<Motion>,
     /// `last_motion_errors`: the errors that ended the last motion.
@@ -126,9 +128,10 @@ pub fn error_in(e: FrankaError, generator: MotionGeneratorMode) -> FrankaError {
 }
 
 impl FciSession {
-    pub fn new(version: Version) -> Self {
+    pub fn new(version: Version, library: crate::model_library::Preloaded) -> Self {
         FciSession {
             version,
+            library,
             settings: Settings::default(),
             motion: None,
             reflex_reason: ErrorSet::default(),
@@ -287,8 +290,8 @@ impl FciSession {
     }
 
     /// `LoadModelLibrary` (version 5's `Robot::loadModel()`): the twin's own model library
-    /// (crate `twin-fci-models`), read from where cargo built it (the one file this session
-    /// reads; see [`crate::model_library`]), or `Error` and a note saying where it looked.
+    /// (crate `twin-fci-models`) as the server read it where cargo built it (see
+    /// [`crate::model_library`]), or `Error` and a note saying where it looked.
     fn model_library(
         &self,
         id: u32,
@@ -297,7 +300,7 @@ impl FciSession {
         notes: &mut Vec<Note>,
     ) -> Handled {
         let command = Command::LoadModelLibrary;
-        match crate::model_library::for_client(architecture, system) {
+        match crate::model_library::for_client(architecture, system, &self.library) {
             Ok(found) => {
                 notes.push(format!(
                     "serving the twin's model library {} ({} bytes)",
