@@ -90,14 +90,20 @@ fn only_the_controller_may_command_and_only_the_twin_may_report() {
         .wait()
         .unwrap();
     let command = "twin/robot/command";
+    let torque = "twin/robot/command/torque";
     let state = "twin/robot/state";
+    let torques = "twin/robot/torques";
     for (who, key, allowed) in [
         ("controller", command, true),
         ("human-tracker", command, false),
         ("operator", command, false),
+        ("controller", torque, true),
+        ("operator", torque, false),
         ("twin", state, true),
         ("controller", state, false),
         ("viz", state, false),
+        ("twin", torques, true),
+        ("operator", torques, false),
     ] {
         let s = zenoh::open(config(&pki.join(format!("{who}.json5"))))
             .wait()
