@@ -196,3 +196,58 @@ fn computed_torque_and_a_free_coast_through_libfrankas_model() {
     assert!((max - min) / max < 1e-2, "the coast keeps its energy: {e}");
     assert!(read_report(&report).robot_errors.is_empty());
 }
+
+/// libfranka's joint impedance loop (its example's gains, through libfranka 0.9.2 and
+/// panda-python's callback loop) on the dynamic arm while the world pushes the flange with
+/// 15 N from 0.3 s to 0.6 s: the arm gives way under the push, the robot's estimate of the
+/// external torque sees it, and once the push ends the arm springs back to its pose.
+#[test]
+fn a_joint_impedance_loop_gives_way_to_a_push_and_springs_back() {
+    let Some(python) = libfranka_python() else {
+        return;
+    };
+    let mut sc = twin_world::load_or_default(None).unwrap();
+    sc.ee_command = twin_world::EeCommand::Admittance {
+        mode: twin_world::AdmittanceMode::Full,
+        wrench: [15.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        mass_kg: None,
+        inertia_kg_m2: None,
+        damping_n_s_m: None,
+        damping_nm_s: None,
+        from_s: 0.3,
+        to_s: 0.6,
+    };
+    let file = tmp("pushed.toml");
+    std::fs::write(&file, sc.to_toml()).unwrap();
+    let host = free_fci_host();
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp("fci-spring.json");
+    let sim = SimArgs {
+        scenario: Some(file),
+        fci: super::fci::fci_at(&host),
+        lockstep: true,
+        ..real_time_sim(&ep, &report)
+    };
+    let mut sim = spawn(sim.argv());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/fci_torque.py");
+    let out = Command::new(&python)
+        .arg(script)
+        .args([host.as_str(), "panda_py", "spring"])
+        .output()
+        .unwrap();
+    let stdout = succeeded(&out);
+    interrupt(&mut sim);
+    let r: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or_default())
+        .unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    println!("{r}");
+    let f = |k: &str| r[k].as_f64().unwrap();
+    // 15 N at some 0.5 m from the shoulder against 600 N m/rad: of order 0.01 rad
+    assert!(f("peak_deflection") > 2e-3, "the push moved the arm: {r}");
+    assert!((0.3..0.8).contains(&f("peak_t")), "during the push: {r}");
+    assert!(f("tau_ext_peak") > 1.0, "the robot felt it: {r}");
+    assert!(
+        f("final_deflection") < 0.05 * f("peak_deflection"),
+        "it springs back: {r}"
+    );
+    assert!(read_report(&report).robot_errors.is_empty());
+}

@@ -8,7 +8,8 @@ at the twin's state (version 10 builds it from the URDF the twin serves), a zero
 a joint impedance loop holding its pose, a torque step beyond the 1000 N m/s rate, a torque
 beyond joint 7's range, each reflex recovered. Prints one JSON object on its last line.
 
-`physics` (pylibfranka, on a twin without friction, motor inertia or torque lag) instead
+`spring` runs libfranka's joint impedance loop for 1.5 s while the scenario pushes the flange,
+and reports how far the arm gave way and where it ended. `physics` (pylibfranka, on a twin without friction, motor inertia or torque lag) instead
 commands M(q) a + c(q, dq) from libfranka's own model and reports the acceleration the arm
 shows against a, then coasts after a push and reports the kinetic energy 1/2 dq' M dq.
 """
@@ -171,8 +172,27 @@ def physics(robot):
     print(json.dumps(out))
 
 
+def spring(robot):
+    """Joint impedance around the start while the world pushes: the deflection over time."""
+    q0 = list(robot.read().q)
+    log = []
+
+    def impedance(t, s):
+        log.append((t, max(abs(s.q[i] - q0[i]) for i in range(7)),
+                    max(abs(x) for x in s.tau_ext_hat_filtered)))
+        return [K[i] * (q0[i] - s.q[i]) - D[i] * s.dq[i] for i in range(7)]
+    robot.torque_loop(impedance, 1.5)
+    peak = max(log, key=lambda e: e[1])
+    print(json.dumps({"cycles": len(log), "peak_deflection": peak[1], "peak_t": peak[0],
+                      "final_deflection": log[-1][1], "tau_ext_peak": max(e[2] for e in log),
+                      "tau_ext_final": log[-1][2]}))
+
+
 def main():
     robot = (PyLibfranka if LIB == "pylibfranka" else PandaPy)(HOST)
+    if MODE == "spring":
+        spring(robot)
+        return
     if MODE == "physics":
         physics(robot)
         return
