@@ -27,6 +27,7 @@ mod projection;
 pub mod scenario;
 pub mod solver;
 pub mod ssm;
+pub mod torque;
 pub mod wire;
 
 /// The zenoh node (feature `node`, on by default): a thin shell over [`scenario::ScenarioController`].

@@ -180,6 +180,12 @@ impl Kinematics {
         self.frames[joint].rotation.matrix().column(2).into_owned()
     }
 
+    /// Origin of joint `joint` (1-based) in the base frame: that of frame `joint`.
+    #[inline]
+    pub fn joint_origin(&self, joint: usize) -> Vector3<f64> {
+        self.frames[joint].translation.vector
+    }
+
     /// Positional Jacobian of a point fixed to `link`, given in that link's frame (thesis
     /// (2.6)-(2.7)): column j is `z_j x (p - o_j)` for the joints that move the link, zero after.
     /// The distance gradients of the null-space costs are built on it.
