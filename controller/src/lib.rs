@@ -23,6 +23,7 @@ pub mod admittance;
 mod config;
 pub mod controller;
 pub mod cost;
+pub mod guiding;
 mod projection;
 pub mod scenario;
 pub mod solver;

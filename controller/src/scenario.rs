@@ -98,6 +98,8 @@ pub struct ScenarioController {
     unheld: bool,
     /// The factor that stop puts on the task and the null-space motion (1: not stopping).
     protective: f64,
+    /// The torque-interface scheme, when the scenario guides with impedance or helping.
+    torque: Option<crate::guiding::TorqueGuiding>,
 }
 
 /// The end effector's reference pose (base frame), integrating the feedforward twist as the
@@ -243,7 +245,41 @@ impl ScenarioController {
             sensing: Sensing::of(scenario),
             unheld: false,
             protective: 1.0,
+            torque: crate::guiding::TorqueGuiding::of(scenario),
         })
+    }
+
+    /// The torque-interface scheme, if the scenario guides through joint torques.
+    pub fn torque(&self) -> Option<&crate::guiding::TorqueGuiding> {
+        self.torque.as_ref()
+    }
+
+    /// The operator's wrench as the sensor gives it (base frame, about the TCP): the reading
+    /// less what the controller knows sits on the sensor; a reading that is not finite is none.
+    pub fn operator_wrench(&self, kin: &Kinematics, world: &WorldFrame) -> Vector6 {
+        let w = world
+            .wrench
+            .filter(|w| w.iter().all(|v| v.is_finite()))
+            .unwrap_or_else(Vector6::zeros);
+        let flange = *kin.frame(Link::Flange);
+        let (w, sensor) = match &self.sensing {
+            Some(s) => s.wrench(&w, &flange),
+            None => (w, flange),
+        };
+        wrench_to_base(&w, &sensor, &kin.tcp)
+    }
+
+    /// A torque scheme's cycle: the joint torques (without gravity) for the measured motion
+    /// and the sensor's reading; `None` when the scenario guides by admittance.
+    pub fn torque_step(
+        &mut self,
+        kin: &Kinematics,
+        q: &Vector7,
+        dq: &Vector7,
+        world: &WorldFrame,
+    ) -> Option<Vector7> {
+        let f = self.operator_wrench(kin, world);
+        Some(self.torque.as_mut()?.command(kin, q, dq, &f))
     }
 
     /// Marks that a tracked person could not be held by the cost (or that all are held
@@ -436,16 +472,7 @@ impl ScenarioController {
         let twist = match &self.scenario.ee_command {
             EeCommand::Admittance { .. } => {
                 // a reading that is not finite moves nothing (and never reaches the integrator)
-                let w = world
-                    .wrench
-                    .filter(|w| w.iter().all(|v| v.is_finite()))
-                    .unwrap_or_else(Vector6::zeros);
-                let flange = *kin.frame(Link::Flange);
-                let (w, sensor) = match &self.sensing {
-                    Some(s) => s.wrench(&w, &flange),
-                    None => (w, flange),
-                };
-                let wb = wrench_to_base(&w, &sensor, &kin.tcp);
+                let wb = self.operator_wrench(kin, world);
                 admittance_step(
                     &mut self.admittance,
                     &wb,

@@ -1,15 +1,19 @@
 //! `twin compare-guiding`: the thesis's comparison of the hand-guiding controllers (section
-//! 2.8, Figures 2.65-2.67) on the twin: each guiding scenario run on the ideal arm with the
-//! simulated operator in the loop, once per admittance controller, and the figures side by
-//! side: mean force, mean speed, mean distance from the path's plane, mean roll, pitch and yaw
-//! error, and the time a lap took. Impedance and the helping controller need the torque
-//! interface, which the twin does not have yet: the table says so.
+//! 2.8, Figures 2.65-2.67) on the twin: each guiding scenario run with the simulated operator
+//! in the loop, once per controller, and the figures side by side: mean force, mean speed,
+//! mean distance from the path's plane, mean roll, pitch and yaw error, and the time a lap
+//! took. The admittance controllers command joint velocities to the arm; translational
+//! impedance and the helping controller command joint torques to the dynamic plant (rigid
+//! links, Gaz et al.'s friction, the motors behind the torque loop), from the controller's own
+//! rigid-body model, which lacks the friction and the transmission, as on the real robot. The
+//! operator is the same for every controller (the scenario's hands: stiffness, damping, target
+//! speed, force limit), fixed before any run.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
-use twin_world::{AdmittanceMode, EeCommand, Report, Scenario};
+use twin_world::{AdmittanceMode, EeCommand, GuidingScheme, Report, Scenario};
 
 use crate::ideal::InLoopPerson;
 use crate::selection::{resolve, Selection};
@@ -62,36 +66,55 @@ impl GuidingPath {
 /// The identified handle the embedded scenarios compensate with.
 const DRILL_HANDLE: &str = include_str!("../../data/payloads/drill-handle.toml");
 
-/// The controllers of section 2.8 the twin runs: the translational-only admittance (1 kg,
-/// 0.5 N s/m) and the full one (1 kg, 0.1 kg m^2, 0.5 N s/m, 0.5 N m s).
+/// The controllers of section 2.8 (Figures 2.65-2.67): translational admittance (1 kg,
+/// 0.5 N s/m), full admittance (1 kg, 0.1 kg m^2, 0.5 N s/m, 0.5 N m s), translational
+/// impedance (5 kg, 0.5 N s/m) and the helping controller (gain 3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GuidingController {
     TranslationalAdmittance,
     FullAdmittance,
-    /// Not run: need the torque interface.
     TranslationalImpedance,
     Helping,
 }
 
 impl GuidingController {
+    /// In the order of the table.
+    pub const ALL: [GuidingController; 4] = [
+        GuidingController::TranslationalAdmittance,
+        GuidingController::FullAdmittance,
+        GuidingController::TranslationalImpedance,
+        GuidingController::Helping,
+    ];
+
     /// The scenario's end-effector command for this controller.
-    fn command(&self) -> Option<EeCommand> {
-        let mode = match self {
-            GuidingController::TranslationalAdmittance => AdmittanceMode::Translational,
-            GuidingController::FullAdmittance => AdmittanceMode::Full,
-            _ => return None,
+    fn command(&self) -> EeCommand {
+        let (mode, scheme, mass) = match self {
+            GuidingController::TranslationalAdmittance => (
+                AdmittanceMode::Translational,
+                GuidingScheme::Admittance,
+                1.0,
+            ),
+            GuidingController::FullAdmittance => {
+                (AdmittanceMode::Full, GuidingScheme::Admittance, 1.0)
+            }
+            GuidingController::TranslationalImpedance => {
+                (AdmittanceMode::Translational, GuidingScheme::Impedance, 5.0)
+            }
+            GuidingController::Helping => (AdmittanceMode::Full, GuidingScheme::Helping, 1.0),
         };
-        Some(EeCommand::Admittance {
+        EeCommand::Admittance {
             mode,
+            scheme,
+            helping_gain: None,
             wrench: [0.0; 6],
             from_s: 0.0,
             to_s: f64::INFINITY,
-            mass_kg: Some(1.0),
+            mass_kg: Some(mass),
             inertia_kg_m2: Some(0.1),
             damping_n_s_m: Some(0.5),
             damping_nm_s: Some(0.5),
-        })
+        }
     }
 
     pub fn label(&self) -> &'static str {
@@ -132,10 +155,6 @@ pub struct GuidingComparison {
     pub rows: Vec<GuidingRow>,
 }
 
-/// What the torque-interface rows say.
-pub const TORQUE_NOTE: &str =
-    "needs the joint torque interface and the arm's dynamics, which the twin does not have yet";
-
 /// A scenario to compare: a file, or one of the thesis's paths, embedded.
 enum Source {
     File(PathBuf),
@@ -151,7 +170,7 @@ impl Source {
     }
 }
 
-/// Runs every scenario with both admittance controllers; `progress(done, total)`.
+/// Runs every scenario with every controller; `progress(done, total)`.
 pub fn compare(
     scenarios: &[PathBuf],
     mut progress: impl FnMut(usize, usize),
@@ -161,10 +180,7 @@ pub fn compare(
     } else {
         scenarios.iter().map(|p| Source::File(p.clone())).collect()
     };
-    let controllers = [
-        GuidingController::TranslationalAdmittance,
-        GuidingController::FullAdmittance,
-    ];
+    let controllers = GuidingController::ALL;
     let total = list.len() * controllers.len();
     let mut rows = Vec::new();
     let mut reports = Vec::new();
@@ -185,7 +201,7 @@ pub fn compare(
         };
         for (j, c) in controllers.iter().enumerate() {
             let mut s = scenario.clone();
-            s.ee_command = c.command().expect("an admittance");
+            s.ee_command = c.command();
             s.validate(&s.name.clone())?;
             let mut in_loop = Vec::new();
             for (p, rec) in &people {
@@ -214,26 +230,6 @@ pub fn compare(
                 note: None,
             });
             reports.push(report);
-        }
-        for c in [
-            GuidingController::TranslationalImpedance,
-            GuidingController::Helping,
-        ] {
-            rows.push(GuidingRow {
-                scenario: scenario.name.clone(),
-                controller: c,
-                mean_force_n: None,
-                mean_speed_m_s: None,
-                mean_plane_distance_m: None,
-                mean_roll_error_deg: None,
-                mean_pitch_error_deg: None,
-                mean_yaw_error_deg: None,
-                lap_time_s: None,
-                mean_tracking_error_m: None,
-                max_tracking_error_m: None,
-                limit_violations: None,
-                note: Some(TORQUE_NOTE.into()),
-            });
         }
     }
     Ok((GuidingComparison { rows }, reports))
@@ -297,7 +293,7 @@ pub fn write(c: &GuidingComparison, out: &Path) -> Result<Vec<PathBuf>> {
     std::fs::write(
         &md,
         format!(
-            "# twin compare-guiding\n\nEach scenario on the ideal arm with the simulated operator in the loop; impedance and the helping controller need the torque interface (not in the twin yet).\n\n{}",
+            "# twin compare-guiding\n\nEach scenario with the simulated operator in the loop: the admittance controllers on the joint velocity interface, translational impedance and the helping controller on the torque interface of the dynamic arm.\n\n{}",
             markdown(c)
         ),
     )

@@ -14,6 +14,7 @@ use controller::{wire, ScenarioController, TrackedPeople};
 use human_tracker::operator::OperatorLoop;
 use human_tracker::{Placement, Replay, SuitRecording};
 use twin_protocol::{due_at, BodyCapsules};
+use twin_sim::torque::CollisionThresholds;
 use twin_sim::Twin;
 use twin_world::{Report, Scenario, ScenarioError};
 
@@ -72,6 +73,16 @@ impl InLoopPerson {
     }
 }
 
+/// The collision thresholds of a guided torque motion: 100 N m and 100 N (N m) on every joint
+/// and axis, as libfranka's examples set them for motions a person pushes (the defaults, at
+/// 20 N, would stop a push of the handle).
+pub const GUIDING_THRESHOLDS: CollisionThresholds = CollisionThresholds {
+    lower_torque: [100.0; 7],
+    upper_torque: [100.0; 7],
+    lower_force: [100.0; 6],
+    upper_force: [100.0; 6],
+};
+
 /// Runs `scenario` for its duration (or `cycles`); `progress(cycle, total)` every 100 cycles.
 pub fn run(
     scenario: &Scenario,
@@ -99,6 +110,12 @@ pub fn run_with_people(
     let mut ids: Vec<String> = people.iter().map(|p| p.body.person.clone()).collect();
     ids.extend(operator.as_ref().map(|o| o.id().to_string()));
     let mut tracked = TrackedPeople::new(&ids).with_operator_of(scenario);
+    // a torque scheme drives a torque motion on the dynamic plant: the robot models the tool
+    // the controller knows, its collision thresholds raised as for hand guiding
+    if let Some(g) = ctl.torque() {
+        twin.start_torque(*g.load(), GUIDING_THRESHOLDS)
+            .map_err(|e| ScenarioError::rejected(&scenario.name, "ee_command.scheme", e))?;
+    }
     for k in 0..total {
         // the measured positions, as the node's state carries them (the dynamic arm's)
         let q = twin.measured().q;
@@ -121,6 +138,18 @@ pub fn run_with_people(
             answer.wrench
         });
         let status = tracked.fill(&mut ctl, MAX_AGE_S, |b| (t - b.time_s).max(0.0));
+        if ctl.torque().is_some() {
+            let started = Instant::now();
+            let dq = twin.measured().dq;
+            let tau = ctl.torque_step(twin.kinematics(), &q, &dq, twin.world());
+            let us = started.elapsed().as_secs_f64() * 1e6;
+            twin.set_operator(hands.as_ref());
+            twin.step(tau.as_ref(), None, us);
+            if k % 100 == 0 {
+                progress(k, total);
+            }
+            continue;
+        }
         let started = Instant::now();
         let cycle = ctl.step_with(twin.kinematics(), &q, twin.world());
         let us = started.elapsed().as_secs_f64() * 1e6;

@@ -181,11 +181,34 @@ fn the_thesis_paths_the_translational_admittance_keeps_the_orientation_the_full_
             );
         }
     }
-    // the torque-interface controllers are listed, not run
-    assert!(c
-        .rows
-        .iter()
-        .any(|r| r.controller == GuidingController::Helping && r.note.is_some()));
+    // the torque-interface controllers ran on the dynamic plant, within every bound (a
+    // torque or rate beyond the robot's would be a reflex, counted as a violation), and the
+    // thesis's ranking of the effort holds on every path: admittance least, the helping
+    // controller next, translational impedance most (section 2.8)
+    let imp = run(GuidingController::TranslationalImpedance);
+    let help = run(GuidingController::Helping);
+    assert_eq!((imp.len(), help.len()), (3, 3));
+    for ((t, i), h) in trans.iter().zip(&imp).zip(&help) {
+        for r in [i, h] {
+            assert_eq!(r.note, None);
+            assert_eq!(
+                r.limit_violations,
+                Some(0),
+                "{} {:?}",
+                r.scenario,
+                r.controller
+            );
+        }
+        let force = |r: &compare_guiding::GuidingRow| r.mean_force_n.unwrap();
+        println!(
+            "{}: mean force admittance {:.3}, helping {:.3}, impedance {:.3} N",
+            t.scenario,
+            force(t),
+            force(h),
+            force(i)
+        );
+        assert!(force(t) < force(h) && force(h) < force(i), "{}", t.scenario);
+    }
 }
 
 #[test]

@@ -5,6 +5,13 @@ use thiserror::Error;
 
 use crate::{ModelError, Vector7, CYCLE_S};
 
+/// The torque each joint's motor can give (N m; libfranka's "Limits for Panda", `tau_j_max`).
+pub const TAU_MAX: [f64; 7] = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
+
+/// The largest torque rate a command may have (N m/s; libfranka's `dtau_j_max`, and its
+/// `kMaxTorqueRate`).
+pub const DTAU_MAX: f64 = 1000.0;
+
 /// Per-joint bounds. Position bounds are asymmetric, rate bounds symmetric (thesis section 3.2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct JointLimits {

@@ -15,12 +15,7 @@
 use twin_model::{Vector6, Vector7, N_JOINTS};
 use twin_types::FrankaError;
 
-/// The torque each joint's motor can give (N m; libfranka's "Limits for Panda", `tau_j_max`).
-pub const TAU_MAX: [f64; N_JOINTS] = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
-
-/// The largest torque rate a command may have (N m/s; libfranka's `dtau_j_max`, and its
-/// `kMaxTorqueRate`).
-pub const DTAU_MAX: f64 = 1000.0;
+pub use twin_model::{DTAU_MAX, TAU_MAX};
 
 /// Consecutive lost commands tolerated (libfranka's communication constraint).
 pub const MAX_MISSED: u32 = 20;

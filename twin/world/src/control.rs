@@ -60,6 +60,29 @@ pub enum SolverChoice {
     Clarabel,
 }
 
+/// How a guided end effector answers the operator's wrench (thesis chapter 2): admittance
+/// turns it into a twist for the velocity interface (section 2.6); impedance (2.47) and the
+/// helping controller (section 2.5) into joint torques for the torque interface.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GuidingScheme {
+    #[default]
+    Admittance,
+    Impedance,
+    Helping,
+}
+
+impl GuidingScheme {
+    pub fn is_admittance(&self) -> bool {
+        *self == GuidingScheme::Admittance
+    }
+
+    /// Whether it commands joint torques.
+    pub fn uses_torque(&self) -> bool {
+        !self.is_admittance()
+    }
+}
+
 /// Which twist components follow the wrench in admittance control (2.40).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

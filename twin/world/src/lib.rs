@@ -31,7 +31,7 @@ pub mod timeline;
 pub mod tool;
 mod validate;
 
-pub use control::{Activation, AdmittanceMode, Method, SolverChoice};
+pub use control::{Activation, AdmittanceMode, GuidingScheme, Method, SolverChoice};
 pub use counts::{CountKey, Counts};
 pub use histogram::Histogram;
 pub use operator::{GuidingPath, Operator, OperatorOutput, OperatorSpec};

@@ -391,8 +391,19 @@ impl Scenario {
                 inertia_kg_m2,
                 damping_n_s_m,
                 damping_nm_s,
+                helping_gain,
                 ..
             } => {
+                if let Some(g) =
+                    helping_gain.filter(|g| !(g.is_finite() && *g >= 0.0 && *g <= 20.0))
+                {
+                    return Err(ScenarioError::OutOfRange {
+                        source_name: source_name.into(),
+                        field: "ee_command.helping_gain".into(),
+                        allowed: "[0, 20]",
+                        got: g,
+                    });
+                }
                 for (field, v) in [
                     ("mass_kg", mass_kg),
                     ("inertia_kg_m2", inertia_kg_m2),

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 use twin_model::{TaskFrame, TaskSelection};
 
-use crate::control::AdmittanceMode;
+use crate::control::{AdmittanceMode, GuidingScheme};
 
 /// The named task presets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -101,11 +101,18 @@ pub enum EeCommand {
         #[serde(default = "infinity")]
         to_s: f64,
     },
-    /// Admittance control on the sensor's reading: the scenario's constant wrench (sensor
-    /// frame) from `from_s` to `to_s`, and with a `[sensor]` what the operator and the tool put
-    /// on it.
+    /// Guiding on the sensor's reading (admittance, or with `scheme` impedance or helping):
+    /// the scenario's constant wrench (sensor frame) from `from_s` to `to_s`, and with a
+    /// `[sensor]` what the operator and the tool put on it.
     Admittance {
         mode: AdmittanceMode,
+        /// Admittance (default), or one of the torque-interface schemes with the same desired
+        /// dynamics (impedance) or the helping gain.
+        #[serde(default, skip_serializing_if = "GuidingScheme::is_admittance")]
+        scheme: GuidingScheme,
+        /// The helping controller's gain (default 3, section 2.5).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        helping_gain: Option<f64>,
         #[serde(default)]
         wrench: [f64; 6],
         /// The desired dynamics (2.40), in place of the mode's defaults: translational mass
