@@ -16,8 +16,8 @@ use twin_bus::zenoh::Session;
 use twin_bus::{lock, on_key, on_message, BusError, Latest, Pub, Role, ZenohArgs};
 use twin_model::{MotionState, Vector6, Vector7};
 use twin_protocol::{
-    topics, BodyCapsules, CycleStatus, DecodeError, Diagnostics, JointVelocityCommand, Obstacles,
-    Prefix, RobotMode, RobotState, Stamp, Stepping, Wrench,
+    topics, BodyCapsules, CycleStatus, DecodeError, Diagnostics, JointTorqueCommand,
+    JointVelocityCommand, Obstacles, Prefix, RobotMode, RobotState, Stamp, Stepping, Wrench,
 };
 use twin_world::{Method, Scenario, ScenarioError, WorldFrame};
 
@@ -146,6 +146,7 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         needs_plane: core.needs_plane(),
         core,
         commands: Pub::new(session, p, &topics::ROBOT_COMMAND)?,
+        torques: Pub::new(session, p, &topics::ROBOT_TORQUE_COMMAND)?,
         diagnostics: Pub::new(session, p, &topics::CONTROLLER_DIAGNOSTICS)?,
         obstacles: Latest::new(session, p, &topics::WORLD_OBSTACLES)?,
         wrench: Latest::new(session, p, &topics::ROBOT_WRENCH)?,
@@ -222,6 +223,8 @@ struct Shell {
     id: u64,
     core: ScenarioController,
     commands: Pub<JointVelocityCommand>,
+    /// The torque schemes' commands (impedance, helping).
+    torques: Pub<JointTorqueCommand>,
     diagnostics: Pub<Diagnostics>,
     obstacles: Latest<Obstacles>,
     wrench: Latest<Wrench>,
@@ -307,6 +310,9 @@ impl Shell {
             self.stats.waiting_for_world += 1;
             return self.idle_diagnostics(state);
         }
+        if self.core.torque().is_some() {
+            return self.answer_with_torques(state, &world);
+        }
         self.follow(state);
         let q = Vector7::from(state.q);
         let started = Instant::now();
@@ -335,6 +341,35 @@ impl Shell {
             d.status = s;
         }
         self.people.diagnose(&people, &mut d);
+        d.controller_id = self.id;
+        self.diagnostics.put(&d)
+    }
+
+    /// Answers a state with the torque scheme's joint torques (the robot adds gravity); the
+    /// diagnostics say what cycle it was, with no velocity-level figures.
+    fn answer_with_torques(
+        &mut self,
+        state: &RobotState,
+        world: &WorldFrame,
+    ) -> Result<(), BusError> {
+        let (q, dq) = (Vector7::from(state.q), Vector7::from(state.dq));
+        let started = Instant::now();
+        let kin = self.core.controller().panda().forward_kinematics(&q);
+        let tau = self
+            .core
+            .torque_step(&kin, &q, &dq, world)
+            .unwrap_or_else(Vector7::zeros);
+        let us = started.elapsed().as_secs_f64() * 1e6;
+        self.torques.put(&JointTorqueCommand {
+            seq: state.seq,
+            controller_id: self.id,
+            stamp: Stamp::now(),
+            tau: tau.into(),
+            finished: false,
+        })?;
+        self.stats.commands += 1;
+        let mut d = wire::to_wire(state.seq, &self.method, &self.core.idle_cycle(), us);
+        d.status = CycleStatus::Optimal;
         d.controller_id = self.id;
         self.diagnostics.put(&d)
     }

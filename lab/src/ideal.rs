@@ -73,16 +73,6 @@ impl InLoopPerson {
     }
 }
 
-/// The collision thresholds of a guided torque motion: 100 N m and 100 N (N m) on every joint
-/// and axis, as libfranka's examples set them for motions a person pushes (the defaults, at
-/// 20 N, would stop a push of the handle).
-pub const GUIDING_THRESHOLDS: CollisionThresholds = CollisionThresholds {
-    lower_torque: [100.0; 7],
-    upper_torque: [100.0; 7],
-    lower_force: [100.0; 6],
-    upper_force: [100.0; 6],
-};
-
 /// Runs `scenario` for its duration (or `cycles`); `progress(cycle, total)` every 100 cycles.
 pub fn run(
     scenario: &Scenario,
@@ -113,7 +103,7 @@ pub fn run_with_people(
     // a torque scheme drives a torque motion on the dynamic plant: the robot models the tool
     // the controller knows, its collision thresholds raised as for hand guiding
     if let Some(g) = ctl.torque() {
-        twin.start_torque(*g.load(), GUIDING_THRESHOLDS)
+        twin.start_torque(*g.load(), CollisionThresholds::GUIDING)
             .map_err(|e| ScenarioError::rejected(&scenario.name, "ee_command.scheme", e))?;
     }
     for k in 0..total {

@@ -52,3 +52,41 @@ fn the_dynamic_arm_moves_alike_in_every_layout() {
     let last = |r: &RunReport| r.report.time_series.last().unwrap().q;
     assert_ne!(last(&kinematic), last(&shared));
 }
+
+/// A torque scheme over zenoh (the helping controller's joint torques on
+/// `robot/command/torque`, the operator's hands pushing the plant): the same motion bit for bit
+/// in one session, isolated sessions and as processes, every command a torque, none refused.
+#[test]
+fn a_torque_controller_guides_alike_in_every_layout() {
+    let path = shipped("guide-triangle-xy-helping");
+    let args = RunArgs {
+        cycles: Some(2000),
+        ..lockstep_run(&path)
+    };
+    let shared = twin_report("helping-shared.json", args.clone());
+    assert!(shared.robot_errors.is_empty(), "{:?}", shared.robot_errors);
+    assert_eq!(shared.refused_commands, 0);
+    assert_eq!(shared.missed_cycles, 0);
+    let g = shared.report.guiding.expect("guiding figures");
+    // the operator's hands moved the handle along the path
+    assert!(g.mean_speed_m_s > 0.03, "{g:?}");
+    for (name, other) in [
+        (
+            "helping-isolated.json",
+            RunArgs {
+                isolated: true,
+                ..args.clone()
+            },
+        ),
+        (
+            "helping-split.json",
+            RunArgs {
+                split: true,
+                ..args.clone()
+            },
+        ),
+    ] {
+        let other = twin_report(name, other);
+        assert_same_motion(&shared, &other);
+    }
+}

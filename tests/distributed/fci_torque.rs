@@ -209,6 +209,8 @@ fn a_joint_impedance_loop_gives_way_to_a_push_and_springs_back() {
     let mut sc = twin_world::load_or_default(None).unwrap();
     sc.ee_command = twin_world::EeCommand::Admittance {
         mode: twin_world::AdmittanceMode::Full,
+        scheme: twin_world::GuidingScheme::Admittance,
+        helping_gain: None,
         wrench: [15.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         mass_kg: None,
         inertia_kg_m2: None,

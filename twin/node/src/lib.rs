@@ -409,7 +409,8 @@ impl<'a> Node<'a> {
 }
 
 /// What the twin acts on for a zenoh command: a torque command on an idle robot starts a torque
-/// motion (the robot modelling the scenario's tool, libfranka's default collision behaviour);
+/// motion (the robot modelling the scenario's tool; libfranka's default collision behaviour, or
+/// its guiding thresholds when the scenario has an operator);
 /// a command of the other interface than the running motion's is refused (counted); a torque
 /// command while the robot stands in reflex is ignored, as a velocity command is.
 fn zenoh_command(t: &mut Twin, c: &Command) -> Result<Option<Vector7>, Refused> {
@@ -420,8 +421,13 @@ fn zenoh_command(t: &mut Twin, c: &Command) -> Result<Option<Vector7>, Refused> 
         (false, RobotMode::Move) if torque_motion => Err(Refused),
         (true, RobotMode::Idle) => {
             let load = t.tool_load();
-            t.start_torque(load, CollisionThresholds::default())
-                .map_err(|_| Refused)?;
+            // a guided scenario's arm takes a person's push without a reflex
+            let thresholds = if t.scenario().operator.is_some() {
+                CollisionThresholds::GUIDING
+            } else {
+                CollisionThresholds::default()
+            };
+            t.start_torque(load, thresholds).map_err(|_| Refused)?;
             Ok(Some(Vector7::from(c.values)))
         }
         (true, RobotMode::Move) | (false, _) => Ok(Some(Vector7::from(c.values))),

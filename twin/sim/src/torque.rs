@@ -30,6 +30,18 @@ pub struct CollisionThresholds {
     pub upper_force: [f64; 6],
 }
 
+impl CollisionThresholds {
+    /// For motions a person pushes (hand guiding): 100 N m and 100 N (N m) on every joint and
+    /// axis, as libfranka's examples set them for guided motions (the defaults, at 20 N, would
+    /// stop a firm push of the handle).
+    pub const GUIDING: CollisionThresholds = CollisionThresholds {
+        lower_torque: [100.0; N_JOINTS],
+        upper_torque: [100.0; N_JOINTS],
+        lower_force: [100.0; 6],
+        upper_force: [100.0; 6],
+    };
+}
+
 impl Default for CollisionThresholds {
     /// The values libfranka's examples set (`setDefaultBehavior`); the robot's own defaults
     /// before any `SetCollisionBehavior` are not documented, so the twin takes the same.

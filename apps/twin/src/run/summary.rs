@@ -14,7 +14,8 @@ pub fn summary(r: &RunReport) -> String {
             "min distance to the plane {:.4} m (the cost's point), {c:.4} m (the arm's capsules), ",
             rep.min_distance_m
         ),
-        (None, None) if rep.min_distance_m.is_finite() => {
+        // (the largest float: no cost was evaluated, as in a torque scheme's cycles)
+        (None, None) if rep.min_distance_m.is_finite() && rep.min_distance_m < f64::MAX => {
             format!("min clearance {:.4} (the cost's), ", rep.min_distance_m)
         }
         (None, None) => String::new(),
@@ -33,7 +34,7 @@ pub fn summary(r: &RunReport) -> String {
         r.wall_time_s,
         rep.duration_s / r.wall_time_s.max(1e-9),
         100.0 * rep.null_space_active_fraction,
-        match &rep.tracking {
+        match rep.tracking.as_ref().filter(|t| t.cycles > 0) {
             Some(t) => format!(
                 "; the dynamic arm lagged its commands by {:.3} mrad on average, {:.3} mrad at most (joint {})",
                 1e3 * t.mean_error_rad,
