@@ -23,6 +23,12 @@ use crate::torque::{
 pub const POSTURE_STIFFNESS: f64 = 1.0;
 pub const POSTURE_DAMPING: f64 = 0.5;
 
+/// The torque null space's distance term at full activation (N m): (2.55)'s `tau_0` is the
+/// human-distance cost's descent direction scaled to this, times the scenario's activation
+/// (on below `activation.on`, off above `activation.off`). The thesis's own test of the torque
+/// null space used a gain of 5 on a 1 N m direction (section 2.7): the same size.
+pub const NULL_TORQUE_NM: f64 = 5.0;
+
 /// The joint-limit guard: within this distance of a position bound (rad) a joint gets a spring
 /// back out of the band and damping against moving further in, in joint space (a bound is not a
 /// task the null space may trade away). Its stiffness is this share of the joint's torque range
@@ -30,6 +36,13 @@ pub const POSTURE_DAMPING: f64 = 0.5;
 pub const GUARD_BAND_RAD: f64 = 0.25;
 const GUARD_STIFFNESS_PER_RANGE: f64 = 0.8;
 const GUARD_DAMPING_PER_RANGE: f64 = 0.1;
+
+/// The velocity guard: above this share of a joint's velocity bound, damping of this share of
+/// its torque range per rad/s brakes the joint (a torque command cannot bound the motion it
+/// makes; this keeps a runaway, such as the helping controller amplifying the operator's
+/// resistance to a null-space push, inside the bound).
+pub const VELOCITY_GUARD_SHARE: f64 = 0.7;
+const VELOCITY_GUARD_DAMPING_PER_RANGE: f64 = 0.5;
 
 /// The share of the torque range and rate a command may use: the robot adds its own gravity
 /// compensation (from its model, which may differ a little from the controller's) and checks
@@ -116,19 +129,23 @@ impl TorqueGuiding {
     /// One cycle's torque command (without gravity) at the measured (q, dq) and kinematics of
     /// q, for the operator's wrench `f_ext` (base frame, about the TCP): within the range with
     /// the model's gravity added, and within the rate from the last command.
+    ///
+    /// `away` is the null space's own direction (N m; the distance term, zero without people),
+    /// projected with the posture term.
     pub fn command(
         &mut self,
         kin: &Kinematics,
         q: &Vector7,
         dq: &Vector7,
         f_ext: &Vector6,
+        away: &Vector7,
     ) -> Vector7 {
         let raw = ModelTerms::at(&self.model, kin, q, dq).and_then(|m| {
             let task = match self.scheme {
                 GuidingScheme::Helping => Some(helping_torque(self.gain, &m.jacobian, f_ext)),
                 _ => impedance_torque(&self.impedance, &m, &twist_of(&m.jacobian, dq), f_ext),
             }?;
-            let posture = POSTURE_STIFFNESS * (self.rest - q) - POSTURE_DAMPING * dq;
+            let posture = POSTURE_STIFFNESS * (self.rest - q) - POSTURE_DAMPING * dq + away;
             Some(task + null_space_torque(self.mode, 1.0, &m, &posture)? + self.guard(q, dq))
         });
         // a singular model or a non-finite input commands what the last cycle did
@@ -146,7 +163,8 @@ impl TorqueGuiding {
         tau
     }
 
-    /// The joint-limit guard's torque at (q, dq): zero outside the bands.
+    /// The guards' torque at (q, dq): the joint-limit bands' springs and damping and the
+    /// velocity guard's braking; zero away from every bound.
     pub fn guard(&self, q: &Vector7, dq: &Vector7) -> Vector7 {
         let l = &self.limits;
         Vector7::from_fn(|i, _| {
@@ -154,13 +172,20 @@ impl TorqueGuiding {
             let d = GUARD_DAMPING_PER_RANGE * TAU_MAX[i];
             let low = l.q_min[i] + GUARD_BAND_RAD - q[i];
             let high = q[i] - (l.q_max[i] - GUARD_BAND_RAD);
-            if low > 0.0 {
+            let position = if low > 0.0 {
                 k * low - d * dq[i].min(0.0)
             } else if high > 0.0 {
                 -k * high - d * dq[i].max(0.0)
             } else {
                 0.0
-            }
+            };
+            let over = dq[i].abs() - VELOCITY_GUARD_SHARE * l.dq_max[i];
+            let velocity = if over > 0.0 {
+                -VELOCITY_GUARD_DAMPING_PER_RANGE * TAU_MAX[i] * over * dq[i].signum()
+            } else {
+                0.0
+            };
+            position + velocity
         })
     }
 

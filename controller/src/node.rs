@@ -355,21 +355,24 @@ impl Shell {
         let (q, dq) = (Vector7::from(state.q), Vector7::from(state.dq));
         let started = Instant::now();
         let kin = self.core.controller().panda().forward_kinematics(&q);
-        let tau = self
-            .core
-            .torque_step(&kin, &q, &dq, world)
-            .unwrap_or_else(Vector7::zeros);
+        let people = self
+            .people
+            .fill(&mut self.core, self.people_max_age, age_at(state));
+        let Some(cycle) = self.core.torque_step(&kin, &q, &dq, world) else {
+            return Ok(());
+        };
         let us = started.elapsed().as_secs_f64() * 1e6;
         self.torques.put(&JointTorqueCommand {
             seq: state.seq,
             controller_id: self.id,
             stamp: Stamp::now(),
-            tau: tau.into(),
+            tau: cycle.tau.into(),
             finished: false,
         })?;
         self.stats.commands += 1;
-        let mut d = wire::to_wire(state.seq, &self.method, &self.core.idle_cycle(), us);
-        d.status = CycleStatus::Optimal;
+        let idle = self.core.idle_cycle();
+        let mut d = wire::torque_to_wire(state.seq, &self.method, &idle, &cycle, &dq, us);
+        self.people.diagnose(&people, &mut d);
         d.controller_id = self.id;
         self.diagnostics.put(&d)
     }

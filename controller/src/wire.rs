@@ -53,3 +53,23 @@ pub fn to_wire(
         controller_id: 0,
     }
 }
+
+/// A torque scheme's cycle on the wire: the idle cycle's figures (no task twist) with the
+/// measured joint velocities `dq` as its motion (a torque command asks for none), the null
+/// space's activation, cost and clearance, status `Optimal`.
+pub fn torque_to_wire(
+    seq: u64,
+    method: &Method,
+    idle: &ControlCycle,
+    cycle: &crate::scenario::TorqueCycle,
+    dq: &twin_model::Vector7,
+    solve_time_us: f64,
+) -> WireDiagnostics {
+    let mut d = to_wire(seq, method, idle, solve_time_us);
+    d.dq = (*dq).into();
+    d.status = twin_protocol::CycleStatus::Optimal;
+    d.activation = cycle.activation;
+    d.cost = cycle.cost;
+    d.clearance = cycle.clearance;
+    d
+}

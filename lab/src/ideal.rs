@@ -131,10 +131,15 @@ pub fn run_with_people(
         if ctl.torque().is_some() {
             let started = Instant::now();
             let dq = twin.measured().dq;
-            let tau = ctl.torque_step(twin.kinematics(), &q, &dq, twin.world());
+            let cycle = ctl.torque_step(twin.kinematics(), &q, &dq, twin.world());
             let us = started.elapsed().as_secs_f64() * 1e6;
+            let diagnostics = cycle.map(|c| {
+                let mut d = wire::torque_to_wire(k as u64, &method, &ctl.idle_cycle(), &c, &dq, us);
+                tracked.diagnose(&status, &mut d);
+                d
+            });
             twin.set_operator(hands.as_ref());
-            twin.step(tau.as_ref(), None, us);
+            twin.step(cycle.map(|c| c.tau).as_ref(), diagnostics.as_ref(), us);
             if k % 100 == 0 {
                 progress(k, total);
             }

@@ -64,3 +64,167 @@ fn impedance_turns_joint_seven_far_slower_than_it_promises_and_helping_faster_th
         "helping {helped} against zero torque {zero}"
     );
 }
+
+/// The null space's wrench at the handle (section 2.7, Figures 2.59-2.64): the operator guides
+/// the handle along the y-z circle while the bystander of `guide-circle-yz-bystander` moves
+/// beside the arm, and each controller runs with the human-distance cost on and off. The
+/// difference in the force the operator needs, and in how far the handle falls behind their
+/// hands, is what the null space puts on the handle. Under admittance (the velocity null space,
+/// tracked by the robot's own controller) it is a fraction of a newton: the task slows while
+/// the null motion takes the joints' room. Under translational impedance it is some newtons: its
+/// null space, projected with the controller's model, leaks through what the model lacks, and
+/// it holds the tool's rotations too, which swing the grip. The helping controller's one null
+/// direction (the elbow) moves the handle little: there the thesis's "cannot take null-space
+/// commands" does not show (the README says why).
+#[test]
+fn the_null_space_costs_the_operator_little_under_admittance_and_much_under_impedance() {
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../data");
+    let mut s = Scenario::from_file(data.join("scenarios/guide-circle-yz-bystander.toml")).unwrap();
+    for p in &mut s.people {
+        let f = p.file.as_ref().unwrap().replace("../", "");
+        p.file = Some(data.join(f).display().to_string());
+    }
+    s.duration_s = 12.0;
+    let dir = std::env::temp_dir().join(format!("twin-null-wrench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let with = dir.join("held-with-cost.toml");
+    std::fs::write(&with, s.to_toml()).unwrap();
+    let mut off = s.clone();
+    off.name = "held-without-cost".into();
+    off.cost = twin_world::CostSpec::None;
+    let without = dir.join("held-without-cost.toml");
+    std::fs::write(&without, off.to_toml()).unwrap();
+    let (c, reports) = twin_lab::compare_guiding::compare(&[with, without], |_, _| {}).unwrap();
+    let n = twin_lab::compare_guiding::GuidingController::ALL.len();
+    assert_eq!(c.rows.len(), 2 * n);
+    let mut added = Vec::new();
+    for k in 0..n {
+        let (on, off) = (&c.rows[k], &c.rows[n + k]);
+        assert_eq!(on.controller, off.controller);
+        assert_eq!(
+            on.limit_violations,
+            Some(0),
+            "{:?}: {:?}",
+            on.controller,
+            reports[k].violations_by_error
+        );
+        // the null space did act (the bystander and the operator's body came within reach)
+        assert!(
+            reports[k].null_space_active_fraction > 0.05,
+            "{:?}",
+            on.controller
+        );
+        let d = on.mean_force_n.unwrap() - off.mean_force_n.unwrap();
+        let e = on.mean_tracking_error_m.unwrap() - off.mean_tracking_error_m.unwrap();
+        println!(
+            "{:?}: {:.3} N with the null space, {:.3} N without: {d:+.3} N, {:+.2} mm behind",
+            on.controller,
+            on.mean_force_n.unwrap(),
+            off.mean_force_n.unwrap(),
+            e * 1e3
+        );
+        added.push(d.abs());
+    }
+    // admittance (velocity interface): a fraction of a newton
+    assert!(added[0] < 0.3 && added[1] < 0.3, "{added:?}");
+    // translational impedance (torque interface): several times as much
+    assert!(
+        added[2] > 1.0 && added[2] > 5.0 * added[0].max(added[1]),
+        "{added:?}"
+    );
+    assert!(added[3] < added[2], "{added:?}");
+}
+
+/// The thesis's null-space test with the hands off the handle (section 2.7, Figures 2.56-2.58
+/// against 2.63-2.64): (2.55) on `tau_0 = [1, 0, ..., 0]` N m (ramped in over 50 ms) for
+/// 0.3 s, on the
+/// twin's plant and, for comparison, on a plant that is the controller's model (no friction,
+/// no motors, an ideal torque loop), against the velocity null space (2.56) on the arm that
+/// tracks its commands. The torque null space moves the end effector on the twin's plant many
+/// times more than on the model's own (where only the neglected dJ/dt dq term moves it); the
+/// velocity null space keeps it to the integration's order.
+#[test]
+fn the_null_space_moves_the_hands_off_end_effector_through_the_torque_interface_only() {
+    use controller::torque::{null_space_torque, ModelTerms};
+    use twin_model::{Dynamics, JointLimits, Panda, Vector7, CYCLE_S, FRANKA_GRAVITY, Q_START};
+    use twin_sim::dynamic::TorqueMotion;
+    use twin_sim::torque::CollisionThresholds;
+    use twin_world::robot::DynamicsSpec;
+
+    // the thesis's gain 5 drives this arm's light null motion past a joint's speed bound
+    // within half a second without the real drives' losses; a gain of 1 for 0.3 s stays within
+    const GAIN: f64 = 1.0;
+    const CYCLES: usize = 300;
+    let panda = Panda::default();
+    let q0 = Vector7::from(Q_START);
+    let tcp0 = panda.forward_kinematics(&q0).tcp;
+    let mut tau_0 = Vector7::zeros();
+    tau_0[0] = 1.0;
+    let drift = |spec: &DynamicsSpec| {
+        let model = Dynamics::panda();
+        let mut m = TorqueMotion::new(
+            q0,
+            Dynamics::panda(),
+            model.clone(),
+            spec,
+            CollisionThresholds::GUIDING,
+            JointLimits::panda(),
+            FRANKA_GRAVITY,
+        );
+        for k in 0..CYCLES {
+            let (q, dq) = (*m.plant().q(), *m.plant().dq());
+            let kin = panda.forward_kinematics(&q);
+            let terms = ModelTerms::at(&model, &kin, &q, &dq).unwrap();
+            // ramped in over 50 ms, within the torque rate
+            let gain = GAIN * (k as f64 / 50.0).min(1.0);
+            let tau = null_space_torque(AdmittanceMode::Full, gain, &terms, &tau_0).unwrap();
+            m.cycle(Some(&tau), &Vector7::zeros(), &kin.jacobian(), CYCLE_S)
+                .unwrap();
+        }
+        let q = *m.plant().q();
+        let tcp = panda.forward_kinematics(&q).tcp;
+        (
+            (tcp.translation.vector - tcp0.translation.vector).norm(),
+            (q[0] - q0[0]).abs(),
+        )
+    };
+    let (twin_drift, twin_turn) = drift(&DynamicsSpec::default());
+    let rigid = DynamicsSpec {
+        friction: twin_model::FrictionModel::None,
+        motor_inertia_kg_m2: [0.0; 7],
+        motor_friction_nm: [0.0; 7],
+        torque_bandwidth_hz: 1e5,
+        ..DynamicsSpec::default()
+    };
+    let (model_drift, model_turn) = drift(&rigid);
+    // the velocity null space: (2.56) with k = 0.2 rad/s on the same direction, integrated
+    let mut q = q0;
+    for _ in 0..CYCLES {
+        let kin = panda.forward_kinematics(&q);
+        let j = kin.jacobian();
+        let pinv = j.svd(true, true).pseudo_inverse(1e-12).unwrap();
+        let n = twin_model::Matrix7::identity() - pinv * j;
+        q += n * tau_0 * 0.2 * CYCLE_S;
+    }
+    let velocity_drift =
+        (panda.forward_kinematics(&q).tcp.translation.vector - tcp0.translation.vector).norm();
+    println!(
+        "after 0.3 s: the end effector moved {:.2} mm on the twin's plant (joint 1 turned {:.3} rad), \
+         {:.3} mm on the model's ({:.3} rad), {:.4} mm under the velocity null space ({:.3} rad)",
+        twin_drift * 1e3,
+        twin_turn,
+        model_drift * 1e3,
+        model_turn,
+        velocity_drift * 1e3,
+        (q[0] - q0[0]).abs()
+    );
+    assert!(
+        twin_turn > 0.05 && model_turn > 0.05,
+        "the arm turned in its null space"
+    );
+    assert!(
+        twin_drift > 3.0 * model_drift,
+        "{twin_drift} against {model_drift}"
+    );
+    assert!(velocity_drift < 1e-3 && velocity_drift < 0.1 * twin_drift);
+}

@@ -172,12 +172,18 @@ impl OperatorSpec {
     /// up after `start_s` and down at the end, the speed steady between.
     pub fn progress(&self, t: f64) -> (f64, f64) {
         let total = self.path.length(self.extent_m) * self.laps;
-        let (v, r) = (self.speed_m_s, self.ramp_s.max(1e-9));
+        let r = self.ramp_s.max(1e-9);
+        // a path shorter than the two ramps cover at full speed (v r) is run at the peak speed
+        // that covers it exactly (none at all: the hands hold still)
+        let v = self.speed_m_s.min(total / r);
         let tau = t - self.start_s;
         if tau <= 0.0 {
             return (0.0, 0.0);
         }
         // the distance the speed profile covers: ramp up (v r / 2), steady, ramp down
+        if v <= 0.0 {
+            return (0.0, 0.0);
+        }
         let steady = (total - v * r).max(0.0) / v;
         let ramp = |x: f64| {
             let p = std::f64::consts::PI * x / r;
@@ -361,5 +367,28 @@ mod tests {
             (o.wrench[1] - 3.0 - 25.0 * op.target(t).1.y).abs() < 1e-6,
             "{o:?}"
         );
+    }
+
+    #[test]
+    fn a_short_path_is_run_slower_and_none_at_all_is_held() {
+        let mut o = spec(GuidingPath::CircleXy);
+        // 0 laps: the target stands, at every time
+        o.laps = 0.0;
+        for t in [0.0, 0.7, 1.0, 1.5, 3.0] {
+            assert_eq!(o.progress(t), (0.0, 0.0), "t = {t}");
+        }
+        // a path the two ramps would overrun at full speed: covered exactly, never backwards
+        o.laps = 0.01;
+        let total = o.path.length(o.extent_m) * o.laps;
+        let mut last = 0.0;
+        for k in 0..400 {
+            let (s, v) = o.progress(k as f64 * 0.01);
+            assert!(
+                s >= last - 1e-12 && v >= 0.0 && v < o.speed_m_s,
+                "{k}: {s} {v}"
+            );
+            last = s;
+        }
+        assert!((last - total).abs() < 1e-12, "{last} of {total}");
     }
 }
