@@ -78,9 +78,9 @@ enum Command {
         args: controller::node::ControllerArgs,
     },
     /// The thesis's comparison of the hand-guiding controllers (Figures 2.65-2.67): each
-    /// guiding scenario on the ideal arm with the operator in the loop, with the
-    /// translational-only and the full admittance; writes compare-guiding.json, .md and bar
-    /// charts.
+    /// guiding scenario with the operator in the loop, with the translational and the full
+    /// admittance (velocity interface), translational impedance and the helping controller
+    /// (torque interface, dynamic arm); writes compare-guiding.json, .md and bar charts.
     #[command(name = CompareGuidingArgs::NAME)]
     CompareGuiding {
         #[command(flatten)]
