@@ -86,6 +86,47 @@ fn pure_loop_with_people(
     counted
 }
 
+/// The same for a torque scheme: the controller's torques (its model's terms, the null space
+/// with the person in the cost, the guards) on the dynamic plant's torque motion.
+fn torque_loop_with_people(
+    scenario: &Scenario,
+    bodies: &[twin_protocol::BodyCapsules],
+    warmup: usize,
+    cycles: usize,
+) -> u64 {
+    let mut ctl = ScenarioController::new(scenario).unwrap();
+    let mut twin = Twin::new(scenario, true, Some(warmup + cycles)).unwrap();
+    let load = *ctl.torque().expect("a torque scheme").load();
+    twin.start_torque(load, twin_sim::torque::CollisionThresholds::GUIDING)
+        .unwrap();
+    let mut people = controller::TrackedPeople::new(&[]);
+    let method = scenario.method;
+    let mut counted = 0;
+    for k in 0..warmup + cycles {
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let t = twin.time_s();
+        if k % 33 == 0 {
+            if let Some(b) = bodies.get(k / 33) {
+                people.update(b);
+            }
+        }
+        let status = people.fill(&mut ctl, 0.1, |b| t - b.time_s);
+        let m = twin.measured();
+        let cycle = ctl
+            .torque_step(twin.kinematics(), &m.q, &m.dq, twin.world())
+            .unwrap();
+        let mut d = wire::torque_to_wire(k as u64, &method, &ctl.idle_cycle(), &cycle, &m.dq, 1.0);
+        people.diagnose(&status, &mut d);
+        twin.step(Some(&cycle.tau), Some(&d), 1.0);
+        let _torques = twin.torques();
+        if k >= warmup {
+            counted += ALLOCATIONS.load(Ordering::Relaxed) - before;
+        }
+    }
+    assert!(twin.started() && twin.torque_controlled());
+    counted
+}
+
 #[test]
 fn the_pure_cores_allocate_nothing_per_cycle_and_the_shells_little() {
     // the plane case (1-D null space, exact solver), the welding case (2-D, exact polygon)
@@ -139,6 +180,14 @@ fn the_pure_cores_allocate_nothing_per_cycle_and_the_shells_little() {
     assert_eq!(
         n, 0,
         "human-path-nsbm-dynamic: {n} allocations in 1000 cycles"
+    );
+    // a torque scheme with the person in its null space's cost
+    let mut helping = shipped("guide-triangle-xy-helping");
+    helping.people.clear();
+    let n = torque_loop_with_people(&helping, &bodies, 200, 1000);
+    assert_eq!(
+        n, 0,
+        "guide-triangle-xy-helping: {n} allocations in 1000 cycles"
     );
 
     // clarabel (null spaces above 2-D, or chosen) allocates inside its own `solve`, about
