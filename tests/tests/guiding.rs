@@ -232,6 +232,15 @@ fn a_bystander_is_avoided_while_the_operators_guiding_arm_stops_nothing() {
             "{:?}: {stops} cycles in a protective stop",
             row.controller
         );
+        // the torque schemes have no speed and separation monitoring (it scales the
+        // velocity interface's twist): the null space alone keeps them from the bystander
+        if matches!(
+            row.controller,
+            GuidingController::TranslationalImpedance | GuidingController::Helping
+        ) {
+            assert!(h.min_distance_m > 0.05, "{:?}: {h:?}", row.controller);
+            continue;
+        }
         // the bystander is acted on: SSM slows the arm for them, which it never does for
         // the operator alone
         let slowed = r.time_series.iter().filter(|s| s.ssm_scale < 0.99).count();
