@@ -88,7 +88,10 @@ fn an_endless_twin_recovers_and_takes_a_new_controller() {
     };
     let mut first = spawn(ctl.argv());
     until_mode(&mut states, RobotMode::Move, false);
-    std::thread::sleep(Duration::from_millis(300));
+    // 300 cycles of it (counted in states, not in time: a loaded machine runs slower)
+    for _ in 0..300 {
+        next_state(&mut states, Duration::from_secs(30));
+    }
     first.0.kill().unwrap();
     let stopped = until_mode(&mut states, RobotMode::Reflex, true);
     assert_eq!(
@@ -110,7 +113,9 @@ fn an_endless_twin_recovers_and_takes_a_new_controller() {
     let _second = spawn(ctl.argv());
     let moving = until_mode(&mut states, RobotMode::Move, false);
     assert_eq!(moving.error, FrankaError::None);
-    std::thread::sleep(Duration::from_millis(300));
+    for _ in 0..300 {
+        next_state(&mut states, Duration::from_secs(30));
+    }
 
     // Ctrl-C: the run ends and writes its report
     // SAFETY: kill(2) on our own child's pid, which has not been reaped yet.

@@ -128,9 +128,21 @@ fn compare_guiding_writes_its_table_and_charts() {
     ] {
         assert!(rows[0].get(key).is_some(), "{key}");
     }
-    assert!(rows
-        .iter()
-        .any(|r| r["controller"] == "helping" && r["mean_force_n"].is_null()));
+    // every controller ran, the torque-interface ones too
+    for c in [
+        "translational_admittance",
+        "full_admittance",
+        "translational_impedance",
+        "helping",
+    ] {
+        let run: Vec<_> = rows.iter().filter(|r| r["controller"] == c).collect();
+        assert_eq!(run.len(), 3, "{c}");
+        assert!(
+            run.iter().all(|r| r["mean_force_n"].as_f64().is_some()),
+            "{c}"
+        );
+        assert!(run.iter().all(|r| r["limit_violations"] == 0), "{c}");
+    }
     for stem in ["guide-triangle-xy", "guide-circle-xy", "guide-circle-yz"] {
         for ext in ["png", "svg"] {
             let f = dir.join(format!("{stem}.{ext}"));

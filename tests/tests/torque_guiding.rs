@@ -98,7 +98,7 @@ fn the_null_space_costs_the_operator_little_under_admittance_and_much_under_impe
     let n = twin_lab::compare_guiding::GuidingController::ALL.len();
     assert_eq!(c.rows.len(), 2 * n);
     let mut added = Vec::new();
-    for k in 0..n {
+    for (k, report) in reports.iter().enumerate().take(n) {
         let (on, off) = (&c.rows[k], &c.rows[n + k]);
         assert_eq!(on.controller, off.controller);
         assert_eq!(
@@ -106,11 +106,11 @@ fn the_null_space_costs_the_operator_little_under_admittance_and_much_under_impe
             Some(0),
             "{:?}: {:?}",
             on.controller,
-            reports[k].violations_by_error
+            report.violations_by_error
         );
         // the null space did act (the bystander and the operator's body came within reach)
         assert!(
-            reports[k].null_space_active_fraction > 0.05,
+            report.null_space_active_fraction > 0.05,
             "{:?}",
             on.controller
         );
