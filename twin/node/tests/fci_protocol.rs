@@ -45,9 +45,14 @@ fn with_twin(f: impl FnOnce(std::net::SocketAddr)) -> RunReport {
             );
             std::thread::sleep(Duration::from_millis(10));
         }
-        f(a);
+        // a failed assertion must still stop the twin, or the scope would wait on it forever
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(a)));
         stop.store(true, Ordering::Relaxed);
-        twin.join().unwrap().unwrap()
+        let report = twin.join().unwrap().unwrap();
+        if let Err(p) = outcome {
+            std::panic::resume_unwind(p);
+        }
+        report
     })
 }
 
