@@ -228,3 +228,61 @@ fn the_null_space_moves_the_hands_off_end_effector_through_the_torque_interface_
     );
     assert!(velocity_drift < 1e-3 && velocity_drift < 0.1 * twin_drift);
 }
+
+/// The thesis's diagonal (section 2.4.2, Figures 2.15-2.31 and A.9-A.16) on the dynamic arm,
+/// one lap of `guide-diagonal-xy`: full impedance with the high inertia and damping (5 kg,
+/// 0.5 kg m^2) cannot hold the tool's yaw, which the full admittance holds; translational
+/// impedance at 5 kg takes more force than the full impedance and keeps the yaw better, and at
+/// 1 kg it takes far less force than at 5 kg, still more than the translational admittance.
+#[test]
+fn the_diagonal_under_impedance_as_the_thesis_found_it() {
+    use twin_world::{AdmittanceMode as Mode, GuidingFigures, GuidingScheme as Scheme};
+    let base = Scenario::from_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../data/scenarios/guide-diagonal-xy.toml"
+    ))
+    .unwrap();
+    let run = |mode: Mode, scheme: Scheme, mass: f64, inertia: f64| -> GuidingFigures {
+        let mut s = base.clone();
+        s.duration_s = 11.0;
+        s.operator.as_mut().unwrap().laps = 1.0;
+        s.ee_command = EeCommand::Admittance {
+            mode,
+            scheme,
+            helping_gain: None,
+            wrench: [0.0; 6],
+            mass_kg: Some(mass),
+            inertia_kg_m2: Some(inertia),
+            damping_n_s_m: Some(0.5),
+            damping_nm_s: Some(0.5),
+            from_s: 0.0,
+            to_s: f64::INFINITY,
+        };
+        s.validate(&s.name.clone()).unwrap();
+        let r = twin_lab::ideal::run(&s, None, |_, _| {}).unwrap();
+        assert_eq!(r.limit_violations, 0, "{:?}", r.violations_by_error);
+        r.guiding.unwrap()
+    };
+    let full_imp = run(Mode::Full, Scheme::Impedance, 5.0, 0.5);
+    let full_adm = run(Mode::Full, Scheme::Admittance, 1.0, 0.1);
+    let trans_imp5 = run(Mode::Translational, Scheme::Impedance, 5.0, 0.5);
+    let trans_imp1 = run(Mode::Translational, Scheme::Impedance, 1.0, 0.1);
+    let trans_adm = run(Mode::Translational, Scheme::Admittance, 1.0, 0.1);
+    for (label, g) in [
+        ("full impedance 5 kg", &full_imp),
+        ("full admittance 1 kg", &full_adm),
+        ("translational impedance 5 kg", &trans_imp5),
+        ("translational impedance 1 kg", &trans_imp1),
+        ("translational admittance 1 kg", &trans_adm),
+    ] {
+        println!(
+            "{label:30}: force {:.3} N, speed {:.4} m/s, yaw error {:.2} deg",
+            g.mean_force_n, g.mean_speed_m_s, g.mean_yaw_error_deg
+        );
+    }
+    assert!(full_imp.mean_yaw_error_deg > 10.0 * full_adm.mean_yaw_error_deg);
+    assert!(trans_imp5.mean_force_n > full_imp.mean_force_n);
+    assert!(trans_imp5.mean_yaw_error_deg < full_imp.mean_yaw_error_deg);
+    assert!(trans_imp5.mean_force_n > 2.0 * trans_imp1.mean_force_n);
+    assert!(trans_imp1.mean_force_n > trans_adm.mean_force_n);
+}

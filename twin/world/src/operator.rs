@@ -20,21 +20,29 @@ pub enum GuidingPath {
     CircleXy,
     /// A circle in the y-z plane, its centre below the start.
     CircleYz,
+    /// The diagonal of the thesis's impedance tests (section 2.4.2, Figures 2.15-2.31): in the
+    /// x-y plane along (-x, +y), from the start to one end, back through the start to the other
+    /// end and home; `extent_m` is the diagonal's length.
+    DiagonalXy,
 }
 
 impl GuidingPath {
     /// The plane the path lies in: its normal (base frame).
     pub fn normal(&self) -> Vector3<f64> {
         match self {
-            GuidingPath::TriangleXy | GuidingPath::CircleXy => Vector3::z(),
+            GuidingPath::TriangleXy | GuidingPath::CircleXy | GuidingPath::DiagonalXy => {
+                Vector3::z()
+            }
             GuidingPath::CircleYz => Vector3::x(),
         }
     }
 
-    /// The path's length for an extent `e` (the triangle's side, the circle's diameter).
+    /// The path's length for an extent `e` (the triangle's side, the circle's diameter, the
+    /// diagonal's length, run there and back).
     pub fn length(&self, e: f64) -> f64 {
         match self {
             GuidingPath::TriangleXy => 3.0 * e,
+            GuidingPath::DiagonalXy => 2.0 * e,
             GuidingPath::CircleXy | GuidingPath::CircleYz => std::f64::consts::PI * e,
         }
     }
@@ -64,6 +72,17 @@ impl GuidingPath {
                 let r = e / 2.0;
                 let th = s / r;
                 Vector3::new(0.0, r * th.sin(), r * (th.cos() - 1.0))
+            }
+            GuidingPath::DiagonalXy => {
+                let d = Vector3::new(-1.0, 1.0, 0.0) / 2f64.sqrt();
+                let along = if s < e / 2.0 {
+                    s
+                } else if s < 1.5 * e {
+                    e - s
+                } else {
+                    s - 2.0 * e
+                };
+                d * along
             }
         }
     }
@@ -336,6 +355,7 @@ mod tests {
             GuidingPath::TriangleXy,
             GuidingPath::CircleXy,
             GuidingPath::CircleYz,
+            GuidingPath::DiagonalXy,
         ] {
             let s = spec(path);
             let l = path.length(s.extent_m);
@@ -347,6 +367,19 @@ mod tests {
             assert!((done - 3.0 * l).abs() < 1e-9 && v == 0.0);
             let (_, v) = s.progress(s.start_s + s.guiding_s() / 2.0);
             assert!((v - 0.1).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_diagonal_runs_to_both_ends_through_the_start() {
+        let (p, e) = (GuidingPath::DiagonalXy, 0.4);
+        let end = Vector3::new(-1.0, 1.0, 0.0) * (0.2 / 2f64.sqrt());
+        assert!((p.point(e, 0.2) - end).norm() < 1e-12);
+        assert!(p.point(e, 0.4).norm() < 1e-12);
+        assert!((p.point(e, 0.6) + end).norm() < 1e-12);
+        // continuous where it turns
+        for s in [0.2, 0.6] {
+            assert!((p.point(e, s - 1e-9) - p.point(e, s + 1e-9)).norm() < 1e-8);
         }
     }
 
