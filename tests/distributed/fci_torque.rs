@@ -132,6 +132,40 @@ fn libfranka_0_9_torque_programs_run_on_the_twin() {
     torque_programs_run("panda_py");
 }
 
+/// Runs `fci_torque.py HOST LIB MODE` against a lockstep twin serving FCI on `sc` (written to
+/// `name.toml`); the script's JSON line and the twin's report.
+fn on_scenario(
+    python: &str,
+    sc: &twin_world::Scenario,
+    name: &str,
+    lib: &str,
+    mode: &str,
+) -> (serde_json::Value, RunReport) {
+    let file = tmp(&format!("{name}.toml"));
+    std::fs::write(&file, sc.to_toml()).unwrap();
+    let host = free_fci_host();
+    let ep = free_loopback_endpoint().unwrap();
+    let report = tmp(&format!("fci-{name}.json"));
+    let sim = SimArgs {
+        scenario: Some(file),
+        fci: super::fci::fci_at(&host),
+        lockstep: true,
+        ..real_time_sim(&ep, &report)
+    };
+    let mut sim = spawn(sim.argv());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/fci_torque.py");
+    let out = Command::new(python)
+        .arg(script)
+        .args([host.as_str(), lib, mode])
+        .output()
+        .unwrap();
+    let stdout = succeeded(&out);
+    interrupt(&mut sim);
+    let r: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or_default())
+        .unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    (r, read_report(&report))
+}
+
 /// The physics through libfranka's own model (pylibfranka 0.21), on a twin whose plant is the
 /// rigid-body model alone (friction off, no motor inertia, a torque loop without lag): a
 /// program commanding M(q) a + c(q, dq) sees the acceleration a, and after a push the arm
@@ -148,31 +182,8 @@ fn computed_torque_and_a_free_coast_through_libfrankas_model() {
     sc.robot.dynamics.motor_inertia_kg_m2 = [0.0; 7];
     sc.robot.dynamics.motor_friction_nm = [0.0; 7];
     sc.robot.dynamics.torque_bandwidth_hz = 1e5;
-    let file = tmp("rigid.toml");
-    std::fs::write(&file, sc.to_toml()).unwrap();
-    let host = free_fci_host();
-    let ep = free_loopback_endpoint().unwrap();
-    let report = tmp("fci-physics.json");
-    let sim = SimArgs {
-        scenario: Some(file),
-        fci: super::fci::fci_at(&host),
-        lockstep: true,
-        ..real_time_sim(&ep, &report)
-    };
-    let mut sim = spawn(sim.argv());
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/fci_torque.py");
-    let out = Command::new(&python)
-        .arg(script)
-        .args([host.as_str(), "pylibfranka", "physics"])
-        .output()
-        .unwrap();
-    let stdout = succeeded(&out);
-    interrupt(&mut sim);
-    let r: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or_default())
-        .unwrap_or_else(|e| panic!("{e}: {stdout}"));
-    let twin = std::fs::read_to_string(&report).unwrap_or_default();
-    let fci: serde_json::Value = serde_json::from_str(&twin).unwrap();
-    println!("{r}\n{}", fci["fci"]);
+    let (r, twin) = on_scenario(&python, &sc, "rigid", "pylibfranka", "physics");
+    println!("{r}\n{:?}", twin.fci);
     let c = &r["computed"];
     assert!(c["cycles"].as_u64().unwrap() >= 499);
     let (error, peak) = (
@@ -194,7 +205,7 @@ fn computed_torque_and_a_free_coast_through_libfrankas_model() {
     // (G the gravity torque's gradient), here some 0.3 % over 0.3 s; friction left on, or a
     // term missing between the model and the plant, would show as far more
     assert!((max - min) / max < 1e-2, "the coast keeps its energy: {e}");
-    assert!(read_report(&report).robot_errors.is_empty());
+    assert!(twin.robot_errors.is_empty());
 }
 
 /// libfranka's joint impedance loop (its example's gains, through libfranka 0.9.2 and
@@ -219,28 +230,7 @@ fn a_joint_impedance_loop_gives_way_to_a_push_and_springs_back() {
         from_s: 0.3,
         to_s: 0.6,
     };
-    let file = tmp("pushed.toml");
-    std::fs::write(&file, sc.to_toml()).unwrap();
-    let host = free_fci_host();
-    let ep = free_loopback_endpoint().unwrap();
-    let report = tmp("fci-spring.json");
-    let sim = SimArgs {
-        scenario: Some(file),
-        fci: super::fci::fci_at(&host),
-        lockstep: true,
-        ..real_time_sim(&ep, &report)
-    };
-    let mut sim = spawn(sim.argv());
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/fci_torque.py");
-    let out = Command::new(&python)
-        .arg(script)
-        .args([host.as_str(), "panda_py", "spring"])
-        .output()
-        .unwrap();
-    let stdout = succeeded(&out);
-    interrupt(&mut sim);
-    let r: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or_default())
-        .unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    let (r, twin) = on_scenario(&python, &sc, "pushed", "panda_py", "spring");
     println!("{r}");
     let f = |k: &str| r[k].as_f64().unwrap();
     // 15 N at some 0.5 m from the shoulder against 600 N m/rad: of order 0.01 rad
@@ -251,5 +241,5 @@ fn a_joint_impedance_loop_gives_way_to_a_push_and_springs_back() {
         f("final_deflection") < 0.05 * f("peak_deflection"),
         "it springs back: {r}"
     );
-    assert!(read_report(&report).robot_errors.is_empty());
+    assert!(twin.robot_errors.is_empty());
 }
