@@ -39,8 +39,8 @@ const GUARD_DAMPING_PER_RANGE: f64 = 0.1;
 
 /// The velocity guard: above this share of a joint's velocity bound, damping of this share of
 /// its torque range per rad/s brakes the joint (a torque command cannot bound the motion it
-/// makes; this keeps a runaway, such as the helping controller amplifying the operator's
-/// resistance to a null-space push, inside the bound).
+/// makes: a push that the helping controller amplifies could otherwise run a light wrist joint
+/// past its bound).
 pub const VELOCITY_GUARD_SHARE: f64 = 0.7;
 const VELOCITY_GUARD_DAMPING_PER_RANGE: f64 = 0.5;
 
