@@ -22,7 +22,7 @@ use twin_world::{Histogram, Percentiles, Report, Scenario, ScenarioError};
 
 use franka_fci::RobotCommand;
 use twin_fci_server::{FciServer, FciStats, LinkFaults};
-use twin_sim::policy::{self, CycleView, Driver, Plan, Policy, Wait};
+use twin_sim::policy::{self, CycleView, Driver, Plan, Policy, Wait, ZenohCommand};
 use twin_sim::robot::{error_of, FinishError};
 use twin_sim::torque::CollisionThresholds;
 use twin_sim::{RobotErrorEvent, TickEvent, Twin};
@@ -414,12 +414,12 @@ impl<'a> Node<'a> {
 /// a command of the other interface than the running motion's is refused (counted); a torque
 /// command while the robot stands in reflex is ignored, as a velocity command is.
 fn zenoh_command(t: &mut Twin, c: &Command) -> Result<Option<Vector7>, Refused> {
-    let mode = t.robot().mode();
-    let torque_motion = mode == RobotMode::Move && t.torque_controlled();
-    match (c.torque, mode) {
-        (true, RobotMode::Move) if !torque_motion => Err(Refused),
-        (false, RobotMode::Move) if torque_motion => Err(Refused),
-        (true, RobotMode::Idle) => {
+    let values = Vector7::from(c.values);
+    match policy::zenoh_command(c.torque, t.robot().mode(), t.torque_controlled()) {
+        ZenohCommand::Act => Ok(Some(values)),
+        ZenohCommand::Ignore => Ok(None),
+        ZenohCommand::Refuse => Err(Refused),
+        ZenohCommand::StartTorque => {
             let load = t.tool_load();
             // a guided scenario's arm takes a person's push without a reflex
             let thresholds = if t.scenario().operator.is_some() {
@@ -428,10 +428,8 @@ fn zenoh_command(t: &mut Twin, c: &Command) -> Result<Option<Vector7>, Refused> 
                 CollisionThresholds::default()
             };
             t.start_torque(load, thresholds).map_err(|_| Refused)?;
-            Ok(Some(Vector7::from(c.values)))
+            Ok(Some(values))
         }
-        (true, RobotMode::Move) | (false, _) => Ok(Some(Vector7::from(c.values))),
-        (true, _) => Ok(None),
     }
 }
 

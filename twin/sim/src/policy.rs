@@ -155,6 +155,29 @@ pub fn zenoh_drives(owner: bool, mode: RobotMode, fci_motion: bool) -> bool {
     owner && mode == RobotMode::Move && !fci_motion
 }
 
+/// What the robot does with a zenoh command of one interface (torque or velocity), given its
+/// mode and whether a torque motion runs: within a motion only that motion's interface is
+/// acted on; a torque command on an idle robot starts a torque motion; one while the robot
+/// stands in reflex is ignored, as a velocity command is (the robot's own tick ignores those).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ZenohCommand {
+    Act,
+    StartTorque,
+    Refuse,
+    Ignore,
+}
+
+pub fn zenoh_command(torque: bool, mode: RobotMode, torque_motion: bool) -> ZenohCommand {
+    let torque_motion = mode == RobotMode::Move && torque_motion;
+    match (torque, mode) {
+        (true, RobotMode::Move) if !torque_motion => ZenohCommand::Refuse,
+        (false, RobotMode::Move) if torque_motion => ZenohCommand::Refuse,
+        (true, RobotMode::Idle) => ZenohCommand::StartTorque,
+        (true, RobotMode::Move) | (false, _) => ZenohCommand::Act,
+        (true, _) => ZenohCommand::Ignore,
+    }
+}
+
 /// Whether this cycle got no command for its state (counted only once the run started).
 pub fn missed(started: bool, driver: Driver, fci_command: bool, zenoh_command: bool) -> bool {
     started
@@ -385,5 +408,21 @@ mod tests {
         let endless = Policy { cycles: 0, ..p };
         assert!(!endless.finished(false, true, 1_000_000));
         assert!(endless.finished(true, true, 1));
+    }
+
+    #[test]
+    fn a_motion_follows_one_interface() {
+        use ZenohCommand::*;
+        // idle: a torque command starts a torque motion, a velocity command a velocity one
+        assert_eq!(zenoh_command(true, RobotMode::Idle, false), StartTorque);
+        assert_eq!(zenoh_command(false, RobotMode::Idle, false), Act);
+        // moving: only the motion's own interface
+        assert_eq!(zenoh_command(true, RobotMode::Move, true), Act);
+        assert_eq!(zenoh_command(false, RobotMode::Move, true), Refuse);
+        assert_eq!(zenoh_command(true, RobotMode::Move, false), Refuse);
+        assert_eq!(zenoh_command(false, RobotMode::Move, false), Act);
+        // in reflex: nothing starts
+        assert_eq!(zenoh_command(true, RobotMode::Reflex, false), Ignore);
+        assert_eq!(zenoh_command(false, RobotMode::Reflex, false), Act);
     }
 }
