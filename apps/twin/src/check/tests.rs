@@ -13,14 +13,13 @@ fn the_rate_limiter_passes_a_smooth_stream_and_bounds_a_step() {
     assert!((v - 7.5e-3).abs() < 1e-12, "{v}");
 }
 
-#[test]
-fn margins_of_a_stream() {
-    let mut c = StreamCheck::new(JointLimits::panda());
-    let mut s = RobotState {
+/// A moving robot's state at the start pose, at rest.
+fn moving_at_start(stepping: Stepping) -> RobotState {
+    RobotState {
         seq: 0,
         stamp: twin_protocol::Stamp::now(),
         time_s: 0.0,
-        q: [0.0; 7],
+        q: twin_model::Q_START,
         dq: [0.0; 7],
         dq_c: [0.0; 7],
         ddq_c: [0.0; 7],
@@ -28,11 +27,16 @@ fn margins_of_a_stream() {
         flange_orientation: [0.0, 0.0, 0.0, 1.0],
         mode: RobotMode::Move,
         error: twin_protocol::FrankaError::None,
-        stepping: Stepping::RealTime,
+        stepping,
         missed_cycles: 0,
         last_command_seq: 0,
-    };
-    s.q = twin_model::Q_START;
+    }
+}
+
+#[test]
+fn margins_of_a_stream() {
+    let mut c = StreamCheck::new(JointLimits::panda());
+    let mut s = moving_at_start(Stepping::RealTime);
     s.dq[0] = 1.0875; // half of 2.175
     s.ddq_c[0] = 1.0;
     c.observe(&s);
@@ -58,22 +62,7 @@ fn margins_of_a_stream() {
 #[test]
 fn torque_margins_of_a_torque_motion() {
     let mut c = StreamCheck::new(JointLimits::panda());
-    let mut s = RobotState {
-        seq: 0,
-        stamp: twin_protocol::Stamp::now(),
-        time_s: 0.0,
-        q: twin_model::Q_START,
-        dq: [0.0; 7],
-        dq_c: [0.0; 7],
-        ddq_c: [0.0; 7],
-        flange_position: [0.0; 3],
-        flange_orientation: [0.0, 0.0, 0.0, 1.0],
-        mode: RobotMode::Move,
-        error: twin_protocol::FrankaError::None,
-        stepping: Stepping::Lockstep,
-        missed_cycles: 0,
-        last_command_seq: 0,
-    };
+    let mut s = moving_at_start(Stepping::Lockstep);
     let mut t = twin_protocol::JointTorques {
         seq: 0,
         stamp: s.stamp,
