@@ -101,9 +101,10 @@ pub fn run_with_people(
     ids.extend(operator.as_ref().map(|o| o.id().to_string()));
     let mut tracked = TrackedPeople::new(&ids).with_operator_of(scenario);
     // a torque scheme drives a torque motion on the dynamic plant: the robot models the tool
-    // the controller knows, its collision thresholds raised as for hand guiding
+    // the controller knows, its collision thresholds those the zenoh twin chooses
     if let Some(g) = ctl.torque() {
-        twin.start_torque(*g.load(), CollisionThresholds::GUIDING)
+        let thresholds = CollisionThresholds::for_guided(scenario.operator.is_some());
+        twin.start_torque(*g.load(), thresholds)
             .map_err(|e| ScenarioError::rejected(&scenario.name, "ee_command.scheme", e))?;
     }
     for k in 0..total {

@@ -422,11 +422,7 @@ fn zenoh_command(t: &mut Twin, c: &Command) -> Result<Option<Vector7>, Refused> 
         ZenohCommand::StartTorque => {
             let load = t.tool_load();
             // a guided scenario's arm takes a person's push without a reflex
-            let thresholds = if t.scenario().operator.is_some() {
-                CollisionThresholds::GUIDING
-            } else {
-                CollisionThresholds::default()
-            };
+            let thresholds = CollisionThresholds::for_guided(t.scenario().operator.is_some());
             t.start_torque(load, thresholds).map_err(|_| Refused)?;
             Ok(Some(values))
         }

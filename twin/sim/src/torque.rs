@@ -40,6 +40,16 @@ impl CollisionThresholds {
         lower_force: [100.0; 6],
         upper_force: [100.0; 6],
     };
+
+    /// The thresholds a torque motion of a scenario starts with: [`Self::GUIDING`] when a
+    /// person guides the arm (the scenario has an operator), libfranka's defaults otherwise.
+    pub fn for_guided(guided: bool) -> Self {
+        if guided {
+            Self::GUIDING
+        } else {
+            Self::default()
+        }
+    }
 }
 
 impl Default for CollisionThresholds {
