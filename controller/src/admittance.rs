@@ -43,6 +43,19 @@ impl AdmittanceParams {
     }
 }
 
+/// The scenario's desired dynamics (2.40) over a mode's defaults: each given figure replaces
+/// the default of its three axes (translational mass and damping, rotational inertia and
+/// damping); admittance and impedance read the same fields.
+pub fn desired_dynamics(inertia: &mut Vector6, damping: &mut Vector6, given: [Option<f64>; 4]) {
+    let [mass_kg, inertia_kg_m2, damping_n_s_m, damping_nm_s] = given;
+    for i in 0..3 {
+        inertia[i] = mass_kg.unwrap_or(inertia[i]);
+        inertia[i + 3] = inertia_kg_m2.unwrap_or(inertia[i + 3]);
+        damping[i] = damping_n_s_m.unwrap_or(damping[i]);
+        damping[i + 3] = damping_nm_s.unwrap_or(damping[i + 3]);
+    }
+}
+
 /// Integrator state: the admittance twist (base frame) and the held orientation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AdmittanceState {

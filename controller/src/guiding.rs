@@ -88,12 +88,11 @@ impl TorqueGuiding {
             AdmittanceMode::Full => ImpedanceParams::full(),
             AdmittanceMode::Translational => ImpedanceParams::translational(),
         };
-        for i in 0..3 {
-            impedance.inertia[i] = mass_kg.unwrap_or(impedance.inertia[i]);
-            impedance.inertia[i + 3] = inertia_kg_m2.unwrap_or(impedance.inertia[i + 3]);
-            impedance.damping[i] = damping_n_s_m.unwrap_or(impedance.damping[i]);
-            impedance.damping[i + 3] = damping_nm_s.unwrap_or(impedance.damping[i + 3]);
-        }
+        crate::admittance::desired_dynamics(
+            &mut impedance.inertia,
+            &mut impedance.damping,
+            [*mass_kg, *inertia_kg_m2, *damping_n_s_m, *damping_nm_s],
+        );
         let arm = Dynamics::panda();
         let model = match &scenario.tool {
             Some(t) => {

@@ -214,12 +214,11 @@ impl ScenarioController {
                     AdmittanceMode::Translational => AdmittanceParams::translational(),
                     AdmittanceMode::Full => AdmittanceParams::full(),
                 };
-                for i in 0..3 {
-                    p.inertia[i] = mass_kg.unwrap_or(p.inertia[i]);
-                    p.inertia[i + 3] = inertia_kg_m2.unwrap_or(p.inertia[i + 3]);
-                    p.damping[i] = damping_n_s_m.unwrap_or(p.damping[i]);
-                    p.damping[i + 3] = damping_nm_s.unwrap_or(p.damping[i + 3]);
-                }
+                crate::admittance::desired_dynamics(
+                    &mut p.inertia,
+                    &mut p.damping,
+                    [*mass_kg, *inertia_kg_m2, *damping_n_s_m, *damping_nm_s],
+                );
                 p
             }
             _ => AdmittanceParams::full(),
