@@ -105,14 +105,13 @@ pub fn admittance_step(
         AdmittanceMode::Translational => 3,
     };
     for i in 0..axes {
-        let (m, d, f) = (params.inertia[i], params.damping[i], wrench_base[i]);
-        let v = state.twist[i];
-        state.twist[i] = if d > 0.0 {
-            let decay = (-d * period / m).exp();
-            decay * v + (1.0 - decay) * f / d
-        } else {
-            v + period * f / m
-        };
+        state.twist[i] = first_order(
+            state.twist[i],
+            params.inertia[i],
+            params.damping[i],
+            wrench_base[i],
+            period,
+        );
     }
     if params.mode == AdmittanceMode::Translational {
         // the thesis sets w = 0; the hold also removes the drift that integration leaves
@@ -123,6 +122,59 @@ pub fn admittance_step(
         state.twist[5] = w.z;
     }
     state.twist
+}
+
+/// One axis of (2.40), `m dv/dt + d v = f`, over `dt` with `f` held: exact.
+fn first_order(v: f64, m: f64, d: f64, f: f64, dt: f64) -> f64 {
+    if d > 0.0 {
+        let decay = (-d * dt / m).exp();
+        decay * v + (1.0 - decay) * f / d
+    } else {
+        v + dt * f / m
+    }
+}
+
+/// The motion the desired dynamics (2.40) promise for the wrench the controller acts on: the
+/// thesis's "expected" velocities (Figures 2.7-2.10, 2.15-2.31), integrated from the measured
+/// wrench, to set against the measured motion. The translational mode promises no rotation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExpectedMotion {
+    pub mode: AdmittanceMode,
+    /// Diagonals of Lambda_d and D_d (kg, kg m^2; N s/m, N m s).
+    pub inertia: Vector6,
+    pub damping: Vector6,
+    /// The promised twist (base frame, at the TCP).
+    pub twist: Vector6,
+}
+
+impl ExpectedMotion {
+    /// At rest.
+    pub fn new(mode: AdmittanceMode, inertia: Vector6, damping: Vector6) -> Self {
+        ExpectedMotion {
+            mode,
+            inertia,
+            damping,
+            twist: Vector6::zeros(),
+        }
+    }
+
+    /// The twist after `dt` under `wrench` (base frame, about the TCP).
+    pub fn step(&mut self, wrench: &Vector6, dt: f64) -> Vector6 {
+        let axes = match self.mode {
+            AdmittanceMode::Full => 6,
+            AdmittanceMode::Translational => 3,
+        };
+        for i in 0..axes {
+            self.twist[i] = first_order(
+                self.twist[i],
+                self.inertia[i],
+                self.damping[i],
+                wrench[i],
+                dt,
+            );
+        }
+        self.twist
+    }
 }
 
 #[cfg(test)]
@@ -145,6 +197,23 @@ mod tests {
             admittance_step(&mut s, &w, &Rotation3::identity(), &p, 1e-3);
         }
         assert!((s.twist[0] - 2.0 * (1.0 - (-1.0f64).exp())).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_expected_motion_is_the_admittance_s_own_before_any_limit() {
+        let p = AdmittanceParams::full();
+        let mut s = AdmittanceState::new(Rotation3::identity());
+        let mut e = ExpectedMotion::new(p.mode, p.inertia, p.damping);
+        let w = Vector6::new(1.0, -2.0, 0.5, 0.1, 0.0, -0.2);
+        for _ in 0..500 {
+            let a = admittance_step(&mut s, &w, &Rotation3::identity(), &p, 1e-3);
+            assert_eq!(e.step(&w, 1e-3), a);
+        }
+        // translational: no rotation promised, whatever the torque
+        let mut e = ExpectedMotion::new(AdmittanceMode::Translational, p.inertia, p.damping);
+        let t = e.step(&w, 1e-3);
+        assert_eq!([t[3], t[4], t[5]], [0.0; 3]);
+        assert!(t[0] > 0.0);
     }
 
     #[test]

@@ -116,6 +116,11 @@ impl TorqueGuiding {
         })
     }
 
+    /// The scheme's desired dynamics (impedance), or `None` (helping renders none).
+    pub fn impedance(&self) -> Option<&ImpedanceParams> {
+        (self.scheme == GuidingScheme::Impedance).then_some(&self.impedance)
+    }
+
     pub fn scheme(&self) -> GuidingScheme {
         self.scheme
     }

@@ -251,6 +251,26 @@ impl ScenarioController {
         })
     }
 
+    /// The motion the scenario's guiding promises for the operator's wrench, at rest: the
+    /// admittance's or the impedance's desired dynamics (2.40); `None` for the helping
+    /// controller and for a scenario that does not guide.
+    pub fn expected_motion(&self) -> Option<crate::admittance::ExpectedMotion> {
+        use crate::admittance::ExpectedMotion;
+        if !matches!(self.scenario.ee_command, EeCommand::Admittance { .. }) {
+            return None;
+        }
+        match &self.torque {
+            Some(t) => t
+                .impedance()
+                .map(|p| ExpectedMotion::new(p.mode, p.inertia, p.damping)),
+            None => Some(ExpectedMotion::new(
+                self.params.mode,
+                self.params.inertia,
+                self.params.damping,
+            )),
+        }
+    }
+
     /// The torque-interface scheme, if the scenario guides through joint torques.
     pub fn torque(&self) -> Option<&crate::guiding::TorqueGuiding> {
         self.torque.as_ref()

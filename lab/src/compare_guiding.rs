@@ -8,6 +8,12 @@
 //! rigid-body model, which lacks the friction and the transmission, as on the real robot. The
 //! operator is the same for every controller (the scenario's hands: stiffness, damping, target
 //! speed, force limit), fixed before any run.
+//!
+//! With [`Rows::WithNullSpace`] (the command's default) each controller also runs with the
+//! shipped person beside the path, and every row says what its null space costs: the same run
+//! again with the human-distance cost off, and the differences in the operator's force (the
+//! wrench the null space puts on the handle) and in how far the handle falls behind the
+//! operator's path.
 
 use std::path::{Path, PathBuf};
 
@@ -16,7 +22,9 @@ use serde::{Deserialize, Serialize};
 use twin_world::{AdmittanceMode, EeCommand, GuidingScheme, Report, Scenario};
 
 use crate::ideal::InLoopPerson;
-use crate::selection::{resolve, Selection};
+use crate::selection::{load_person, resolve, PersonFile, Placement, Selection};
+use human_tracker::SuitRecording;
+use twin_world::CostSpec;
 
 /// The thesis's three guiding paths (Figures 2.65-2.67), embedded: the scenarios the
 /// comparison runs without arguments.
@@ -127,11 +135,32 @@ impl GuidingController {
     }
 }
 
+/// Which rows the comparison runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rows {
+    /// One per scenario and controller: Figures 2.65-2.67.
+    Thesis,
+    /// Those, a row per controller with the shipped person beside the path (for a scenario
+    /// without people of its own), and on every row the null space's part in its figures.
+    WithNullSpace,
+}
+
+/// Where the comparison's bystander stands beside a path without people of its own: the
+/// shipped person facing the arm, as in `guide-circle-yz-bystander` (the suit's floor 2.54 cm
+/// under the table's floor).
+pub const BYSTANDER: Placement = Placement {
+    at: [0.3, -0.95, -0.7753886462595116],
+    yaw_deg: 90.0,
+};
+
 /// One row of the comparison (`None` figures: not run).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct GuidingRow {
     pub scenario: String,
     pub controller: GuidingController,
+    /// Whether the comparison's bystander ([`BYSTANDER`]) stood beside the path.
+    #[serde(default)]
+    pub bystander: bool,
     pub mean_force_n: Option<f64>,
     pub mean_speed_m_s: Option<f64>,
     pub mean_plane_distance_m: Option<f64>,
@@ -144,6 +173,18 @@ pub struct GuidingRow {
     pub max_tracking_error_m: Option<f64>,
     /// Cycles the robot would have refused.
     pub limit_violations: Option<usize>,
+    /// Fraction of cycles the null space was active.
+    #[serde(default)]
+    pub null_space_active_fraction: Option<f64>,
+    /// What the null space adds (the run with the human-distance cost less the run without
+    /// it, both without speed and separation monitoring, whose slowing the null space changes
+    /// by moving the arm away from people): to the operator's mean force (N), the wrench it
+    /// puts on the handle, and to the handle's mean distance behind the operator's path (m).
+    /// `None` unless asked for.
+    #[serde(default)]
+    pub null_space_force_n: Option<f64>,
+    #[serde(default)]
+    pub null_space_path_error_m: Option<f64>,
     /// Why a row was not run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
@@ -170,9 +211,11 @@ impl Source {
     }
 }
 
-/// Runs every scenario with every controller; `progress(done, total)`.
+/// Runs every scenario with every controller, the rows `rows` asks for; `progress(done,
+/// total)`.
 pub fn compare(
     scenarios: &[PathBuf],
+    rows: Rows,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<(GuidingComparison, Vec<Report>)> {
     let list: Vec<Source> = if scenarios.is_empty() {
@@ -180,11 +223,8 @@ pub fn compare(
     } else {
         scenarios.iter().map(|p| Source::File(p.clone())).collect()
     };
-    let controllers = GuidingController::ALL;
-    let total = list.len() * controllers.len();
-    let mut rows = Vec::new();
-    let mut reports = Vec::new();
-    for (k, source) in list.iter().enumerate() {
+    let mut runs = Vec::new();
+    for source in &list {
         let (scenario, opts) = source.load()?;
         if scenario.operator.is_none() {
             anyhow::bail!(
@@ -195,48 +235,123 @@ pub fn compare(
         // the scenario's people, as `twin compare` replays them (a bystander)
         let people = if matches!(source, Source::File(_)) {
             let (_, people, recordings) = resolve(&opts)?;
-            people.into_iter().zip(recordings).collect::<Vec<_>>()
+            people
+                .into_iter()
+                .zip(recordings)
+                .map(|(p, rec)| (p.id, rec, p.placement, p.leave_s))
+                .collect::<Vec<_>>()
         } else {
             Vec::new()
         };
-        for (j, c) in controllers.iter().enumerate() {
+        let alone = people.is_empty();
+        runs.push((scenario.clone(), false, people));
+        if rows == Rows::WithNullSpace && alone {
+            let rec = load_person(&PersonFile::Embedded)?;
+            runs.push((
+                scenario,
+                true,
+                vec![("bystander".into(), rec, BYSTANDER, None)],
+            ));
+        }
+    }
+    let controllers = GuidingController::ALL;
+    let per_run = if rows == Rows::WithNullSpace { 3 } else { 1 };
+    let total = runs.len() * controllers.len() * per_run;
+    let mut done = 0;
+    let mut out = Vec::new();
+    let mut reports = Vec::new();
+    for (scenario, bystander, people) in &runs {
+        for c in controllers {
             let mut s = scenario.clone();
             s.ee_command = c.command();
             s.validate(&s.name.clone())?;
-            let mut in_loop = Vec::new();
-            for (p, rec) in &people {
-                in_loop.push(
-                    InLoopPerson::new(&p.id, rec.clone(), &p.placement)
-                        .with_context(|| format!("person `{}` has no frames", p.id))?
-                        .leaving_at(p.leave_s),
-                );
+            let report = run(&s, people)?;
+            done += 1;
+            progress(done, total);
+            let mut row = GuidingRow::of(&s.name, c, *bystander, &report);
+            if rows == Rows::WithNullSpace {
+                // both without speed and separation monitoring, whose slowing the null space
+                // changes (it moves the arm from the people): the null space's own part
+                s.ssm = None;
+                let on = run(&s, people)?;
+                s.cost = CostSpec::None;
+                let off = run(&s, people)?;
+                done += 2;
+                progress(done, total);
+                let (on, off) = (on.guiding, off.guiding);
+                let d = |f: fn(&twin_world::GuidingFigures) -> f64| {
+                    Some(f(on.as_ref()?) - f(off.as_ref()?))
+                };
+                row.null_space_force_n = d(|g| g.mean_force_n);
+                row.null_space_path_error_m = d(|g| g.mean_tracking_error_m);
             }
-            let report = crate::ideal::run_with_people(&s, None, &mut in_loop, |_, _| {})?;
-            progress(k * controllers.len() + j + 1, total);
-            let g = report.guiding;
-            rows.push(GuidingRow {
-                scenario: scenario.name.clone(),
-                controller: *c,
-                mean_force_n: g.map(|g| g.mean_force_n),
-                mean_speed_m_s: g.map(|g| g.mean_speed_m_s),
-                mean_plane_distance_m: g.map(|g| g.mean_plane_distance_m),
-                mean_roll_error_deg: g.map(|g| g.mean_roll_error_deg),
-                mean_pitch_error_deg: g.map(|g| g.mean_pitch_error_deg),
-                mean_yaw_error_deg: g.map(|g| g.mean_yaw_error_deg),
-                lap_time_s: g.map(|g| g.lap_time_s),
-                mean_tracking_error_m: g.map(|g| g.mean_tracking_error_m),
-                max_tracking_error_m: g.map(|g| g.max_tracking_error_m),
-                limit_violations: Some(report.limit_violations),
-                note: None,
-            });
+            out.push(row);
             reports.push(report);
         }
     }
-    Ok((GuidingComparison { rows }, reports))
+    Ok((GuidingComparison { rows: out }, reports))
+}
+
+/// A person of a comparison's run: id, recording, placement, departure.
+type Person = (String, SuitRecording, Placement, Option<f64>);
+
+/// One run with its people replayed in the loop.
+fn run(s: &Scenario, people: &[Person]) -> Result<Report> {
+    let mut in_loop = Vec::new();
+    for (id, rec, placement, leave_s) in people {
+        in_loop.push(
+            InLoopPerson::new(id, rec.clone(), placement)
+                .with_context(|| format!("person `{id}` has no frames"))?
+                .leaving_at(*leave_s),
+        );
+    }
+    Ok(crate::ideal::run_with_people(
+        s,
+        None,
+        &mut in_loop,
+        |_, _| {},
+    )?)
+}
+
+impl GuidingRow {
+    /// The row of one run (the null space's part not yet known).
+    fn of(scenario: &str, c: GuidingController, bystander: bool, report: &Report) -> Self {
+        let g = report.guiding;
+        GuidingRow {
+            scenario: scenario.to_string(),
+            controller: c,
+            bystander,
+            mean_force_n: g.map(|g| g.mean_force_n),
+            mean_speed_m_s: g.map(|g| g.mean_speed_m_s),
+            mean_plane_distance_m: g.map(|g| g.mean_plane_distance_m),
+            mean_roll_error_deg: g.map(|g| g.mean_roll_error_deg),
+            mean_pitch_error_deg: g.map(|g| g.mean_pitch_error_deg),
+            mean_yaw_error_deg: g.map(|g| g.mean_yaw_error_deg),
+            lap_time_s: g.map(|g| g.lap_time_s),
+            mean_tracking_error_m: g.map(|g| g.mean_tracking_error_m),
+            max_tracking_error_m: g.map(|g| g.max_tracking_error_m),
+            limit_violations: Some(report.limit_violations),
+            null_space_active_fraction: Some(report.null_space_active_fraction),
+            null_space_force_n: None,
+            null_space_path_error_m: None,
+            note: None,
+        }
+    }
+
+    /// The controller's label, with the bystander when one stood beside the path.
+    pub fn label(&self) -> String {
+        if self.bystander {
+            format!("{} + bystander", self.controller.label())
+        } else {
+            self.controller.label().to_string()
+        }
+    }
 }
 
 /// The comparison as a Markdown table.
 pub fn markdown(c: &GuidingComparison) -> String {
+    let signed =
+        |v: Option<f64>, digits: usize| v.map_or("n/a".into(), |v| format!("{v:+.digits$}"));
     let f = |v: Option<f64>, digits: usize| v.map_or("n/a".into(), |v| format!("{v:.digits$}"));
     let mut t = crate::Table::new([
         "scenario",
@@ -248,19 +363,18 @@ pub fn markdown(c: &GuidingComparison) -> String {
         "lap time (s)",
         "tracking error mean / max (mm)",
         "limit violations",
+        "null space active",
+        "null-space force (N)",
+        "path error added (mm)",
     ]);
     for r in &c.rows {
         if let Some(note) = &r.note {
-            t.short_row([
-                r.scenario.clone(),
-                r.controller.label().to_string(),
-                note.clone(),
-            ]);
+            t.short_row([r.scenario.clone(), r.label(), note.clone()]);
             continue;
         }
         t.row([
             r.scenario.clone(),
-            r.controller.label().to_string(),
+            r.label(),
             f(r.mean_force_n, 3),
             f(r.mean_speed_m_s, 4),
             f(r.mean_plane_distance_m.map(|v| v * 1e3), 3),
@@ -277,6 +391,10 @@ pub fn markdown(c: &GuidingComparison) -> String {
                 f(r.max_tracking_error_m.map(|v| v * 1e3), 2)
             ),
             r.limit_violations.map_or("n/a".into(), |v| v.to_string()),
+            r.null_space_active_fraction
+                .map_or("n/a".into(), |v| format!("{:.0} %", 100.0 * v)),
+            signed(r.null_space_force_n, 3),
+            signed(r.null_space_path_error_m.map(|v| v * 1e3), 2),
         ]);
     }
     t.to_string()
@@ -293,7 +411,7 @@ pub fn write(c: &GuidingComparison, out: &Path) -> Result<Vec<PathBuf>> {
     std::fs::write(
         &md,
         format!(
-            "# twin compare-guiding\n\nEach scenario with the simulated operator in the loop: the admittance controllers on the joint velocity interface, translational impedance and the helping controller on the torque interface of the dynamic arm.\n\n{}",
+            "# twin compare-guiding\n\nEach scenario with the simulated operator in the loop: the admittance controllers on the joint velocity interface, translational impedance and the helping controller on the torque interface of the dynamic arm. The null space's part in a row: the run with the human-distance cost less the run without it, both without speed and separation monitoring (whose slowing the null space changes by moving the arm away from people).\n\n{}",
             markdown(c)
         ),
     )
@@ -305,7 +423,7 @@ pub fn write(c: &GuidingComparison, out: &Path) -> Result<Vec<PathBuf>> {
         let run: Vec<&GuidingRow> = c
             .rows
             .iter()
-            .filter(|r| r.scenario == name && r.note.is_none())
+            .filter(|r| r.scenario == name && r.note.is_none() && !r.bystander)
             .collect();
         let labels: Vec<String> = run
             .iter()

@@ -89,7 +89,19 @@ pub fn run_with_people(
     scenario: &Scenario,
     cycles: Option<usize>,
     people: &mut [InLoopPerson],
+    progress: impl FnMut(usize, usize),
+) -> Result<Report, ScenarioError> {
+    run_observed(scenario, cycles, people, progress, |_, _| {})
+}
+
+/// [`run_with_people`], with `observe` shown the twin and the controller each cycle just
+/// before the controller acts (the twin's measured state, the sensor's reading it will read).
+pub fn run_observed(
+    scenario: &Scenario,
+    cycles: Option<usize>,
+    people: &mut [InLoopPerson],
     mut progress: impl FnMut(usize, usize),
+    mut observe: impl FnMut(&Twin, &ScenarioController),
 ) -> Result<Report, ScenarioError> {
     let mut ctl = ScenarioController::new(scenario)?;
     let total = cycles.unwrap_or((scenario.duration_s / twin_model::CYCLE_S).round() as usize);
@@ -129,6 +141,7 @@ pub fn run_with_people(
             answer.wrench
         });
         let status = tracked.fill(&mut ctl, MAX_AGE_S, |b| (t - b.time_s).max(0.0));
+        observe(&twin, &ctl);
         if ctl.torque().is_some() {
             let started = Instant::now();
             let dq = twin.measured().dq;

@@ -7,10 +7,13 @@
 //! - [`compare`]: the redundancy resolution methods side by side (`twin compare`).
 //! - [`compare_guiding`]: the thesis's guiding comparison (`twin compare-guiding`, Figures
 //!   2.65-2.67).
+//! - [`expected`]: a guiding run's measured motion against its desired dynamics' promise
+//!   (`twin expected-motion`, Figures 2.7-2.10 and 2.15-2.31).
 //! - [`identify`]: the payload beyond the wrist sensor (`twin identify-payload`).
 
 pub mod compare;
 pub mod compare_guiding;
+pub mod expected;
 pub mod ideal;
 pub mod identify;
 pub mod selection;

@@ -38,8 +38,8 @@ pub(crate) use human_tracker::cli::ReplayArgs;
 pub(crate) use human_tracker::operator::OperatorArgs;
 pub(crate) use twin::check::CheckArgs;
 pub(crate) use twin::cli::{
-    CompareArgs, CompareGuidingArgs, EchoArgs, PlotArgs, RecordArgs, RunArgs, ScenarioRunArgs,
-    SimArgs,
+    CompareArgs, CompareGuidingArgs, EchoArgs, ExpectedMotionArgs, FrameArg, PlotArgs, RecordArgs,
+    RunArgs, ScenarioRunArgs, SimArgs,
 };
 pub(crate) use twin_bus::zenoh::{Session, Wait};
 pub(crate) use twin_bus::{
@@ -150,6 +150,12 @@ impl Twin for ScenarioRunArgs {
 }
 
 impl Twin for CompareGuidingArgs {
+    fn argv(&self) -> Vec<OsString> {
+        line(&[Self::NAME], self.to_args())
+    }
+}
+
+impl Twin for ExpectedMotionArgs {
     fn argv(&self) -> Vec<OsString> {
         line(&[Self::NAME], self.to_args())
     }

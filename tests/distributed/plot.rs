@@ -103,6 +103,7 @@ fn compare_guiding_writes_its_table_and_charts() {
         scenarios: vec![],
         out: dir.clone(),
         quiet: true,
+        no_null_space: true,
     };
     let o = twin(guiding.argv());
     let stdout = succeeded(&o);
@@ -154,4 +155,50 @@ fn compare_guiding_writes_its_table_and_charts() {
         }
     }
     assert!(dir.join("compare-guiding.md").exists());
+}
+
+/// `twin expected-motion` on the shipped full-impedance twist, in the tool's frame: the table,
+/// its JSON (the promise and the measurement cycle by cycle) and the chart.
+#[test]
+fn expected_motion_writes_the_promise_beside_the_measurement() {
+    let dir = tmp("expected-motion");
+    let args = ExpectedMotionArgs {
+        scenario: scenario("twist-z-impedance.toml").into(),
+        out: dir.clone(),
+        frame: FrameArg::Tool,
+        quiet: true,
+    };
+    let stdout = succeeded(&twin(args.argv()));
+    assert!(stdout.contains("| rz (rad/s) |"), "{stdout}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("expected-motion.json")).unwrap())
+            .unwrap();
+    assert_eq!(v["frame"], "tool");
+    let n = v["t"].as_array().unwrap().len();
+    assert_eq!(n, 2500, "2.5 s at 1 kHz");
+    for key in ["wrench", "expected", "measured"] {
+        assert_eq!(v[key].as_array().unwrap().len(), n, "{key}");
+    }
+    // the twist is about the tool's z: the promise turns about it only (to the little the
+    // tool itself turns)
+    let rz = v["axes"][5]["peak_expected"].as_f64().unwrap();
+    assert!(rz > 0.15, "{rz}");
+    for axis in [3, 4] {
+        let other = v["axes"][axis]["peak_expected"].as_f64().unwrap();
+        assert!(other < 1e-3 * rz, "axis {axis}: {other}");
+    }
+    let png = dir.join("expected-motion.png");
+    assert_eq!(png_size(&png), (1560, 1500));
+    assert!(std::fs::read_to_string(dir.join("expected-motion.svg"))
+        .unwrap()
+        .contains("velocity rz (rad/s)"));
+    // a scenario that is not there is named
+    let missing = ExpectedMotionArgs {
+        scenario: dir.join("nowhere.toml"),
+        ..args
+    };
+    let o = twin(missing.argv());
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("nowhere.toml"), "{stderr}");
 }

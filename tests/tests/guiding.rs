@@ -132,7 +132,7 @@ fn compensated_the_untouched_arm_holds_still_and_uncompensated_it_sinks() {
 
 #[test]
 fn the_thesis_paths_the_translational_admittance_keeps_the_orientation_the_full_one_turns() {
-    let (c, _) = compare_guiding::compare(&[], |_, _| {}).unwrap();
+    let (c, _) = compare_guiding::compare(&[], compare_guiding::Rows::Thesis, |_, _| {}).unwrap();
     let run = |ctl: GuidingController| {
         c.rows
             .iter()
@@ -214,7 +214,8 @@ fn the_thesis_paths_the_translational_admittance_keeps_the_orientation_the_full_
 #[test]
 fn a_bystander_is_avoided_while_the_operators_guiding_arm_stops_nothing() {
     let path = data("scenarios/guide-circle-yz-bystander.toml");
-    let (c, reports) = compare_guiding::compare(&[path.into()], |_, _| {}).unwrap();
+    let (c, reports) =
+        compare_guiding::compare(&[path.into()], compare_guiding::Rows::Thesis, |_, _| {}).unwrap();
     let alone = twin_lab::ideal::run(
         &Scenario::from_file(data("scenarios/guide-circle-yz.toml")).unwrap(),
         None,

@@ -1,63 +1,63 @@
-//! The thesis's joint 7 tests on the dynamic twin (sections 2.4.1 and 2.5): a twist about the
-//! flange's z axis (joint 7's) of 0.1 N m for 0.3 s, on the gravity-compensated arm alone (a
-//! zero-torque program), under full impedance control (0.5 kg m^2, 0.5 N m s: Figures
-//! 2.7-2.10) and under the helping controller (gain 3: Figure 2.36, against 2.11). Measured on
-//! the twin, the directions the thesis reports: impedance turns the joint far slower than its
-//! own model promises (its command cancels nearly all of the twist, and what is left is less
-//! than the friction the model lacks), and helping turns it faster than zero torque does under
-//! the same twist, which is the same as needing less twist for the same motion.
+//! The thesis's joint 7 tests on the dynamic twin (sections 2.4.1 and 2.5), the shipped
+//! `twist-z-*` scenarios: a twist about the flange's z axis (joint 7's) of 0.1 N m for 1.5 s,
+//! on the gravity-compensated arm alone (a zero-torque program, Figure 2.11), under full
+//! impedance control (0.5 kg m^2, 0.5 N m s: Figures 2.7-2.10) and under the helping
+//! controller (gain 3: Figure 2.36). Measured on the twin, the directions the thesis reports:
+//! impedance turns the joint far slower than its own desired dynamics promise (its command
+//! cancels nearly all of the twist, and what is left is less than the friction the model
+//! lacks), and helping turns it faster than zero torque does under the same twist, which is the
+//! same as needing less twist for the same motion.
 
-use twin_world::{AdmittanceMode, EeCommand, GuidingScheme, Report, Scenario};
+use twin_lab::expected::{self, Frame};
+use twin_world::{EeCommand, Report, Scenario};
 
 const TWIST_NM: f64 = 0.1;
-const PUSH_S: f64 = 0.3;
+const PUSH_S: f64 = 1.5;
 
-fn twisted(scheme: GuidingScheme, gain: Option<f64>) -> Scenario {
-    let mut s = twin_world::load_or_default(None).unwrap();
-    s.tool = None;
-    s.operator = None;
-    s.duration_s = PUSH_S;
-    s.ee_command = EeCommand::Admittance {
-        mode: AdmittanceMode::Full,
-        scheme,
-        helping_gain: gain,
-        wrench: [0.0, 0.0, 0.0, 0.0, 0.0, TWIST_NM],
-        mass_kg: Some(5.0),
-        inertia_kg_m2: Some(0.5),
-        damping_n_s_m: Some(0.5),
-        damping_nm_s: Some(0.5),
-        from_s: 0.0,
-        to_s: PUSH_S,
-    };
-    s.validate(&s.name.clone()).unwrap();
-    s
+fn shipped(name: &str) -> Scenario {
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/scenarios");
+    Scenario::from_file(data.join(format!("{name}.toml"))).unwrap()
 }
 
 /// Joint 7's velocity at the end of the push (rad/s), and the run's report.
 fn joint_seven(s: &Scenario) -> (f64, Report) {
     let r = twin_lab::ideal::run(s, None, |_, _| {}).unwrap();
     assert_eq!(r.limit_violations, 0, "{:?}", r.violations_by_error);
-    (r.time_series.last().unwrap().dq[6], r)
+    let end = r.time_series.iter().rfind(|x| x.t < PUSH_S).unwrap().dq[6];
+    (end, r)
 }
 
 #[test]
 fn impedance_turns_joint_seven_far_slower_than_it_promises_and_helping_faster_than_zero_torque() {
-    let (zero, _) = joint_seven(&twisted(GuidingScheme::Helping, Some(0.0)));
-    let (helped, _) = joint_seven(&twisted(GuidingScheme::Helping, None));
-    let (impedance, _) = joint_seven(&twisted(GuidingScheme::Impedance, None));
-    // the impedance model's own answer, (2.40) about z: w = (tau / D)(1 - e^(-D t / I))
-    let expected = TWIST_NM / 0.5 * (1.0 - (-0.5 * PUSH_S / 0.5f64).exp());
+    let (zero, _) = joint_seven(&shipped("twist-z-gravity"));
+    let (helped, _) = joint_seven(&shipped("twist-z-helping"));
+    let imp = shipped("twist-z-impedance");
+    assert!(matches!(
+        imp.ee_command,
+        EeCommand::Admittance { wrench, to_s, .. } if wrench[5] == TWIST_NM && to_s == PUSH_S
+    ));
+    let (run, report) = expected::run(&imp, Frame::Tool, |_, _| {}).unwrap();
+    assert_eq!(report.limit_violations, 0);
+    let (impedance, _) = joint_seven(&imp);
+    // the impedance's desired dynamics, (2.40) about z: w = (tau / D)(1 - e^(-D t / I))
+    let promise = TWIST_NM / 0.5 * (1.0 - (-0.5 * PUSH_S / 0.5f64).exp());
+    let rz = run.axes.unwrap()[5];
     println!(
         "joint 7 after {PUSH_S} s of {TWIST_NM} N m: zero torque {zero:.4}, helping {helped:.4}, \
-         impedance {impedance:.5} rad/s (its model: {expected:.4})"
+         impedance {impedance:.5} rad/s; about the tool's z the impedance promised {:.4} \
+         ({promise:.4} by (2.40)) and turned {:.5} at most",
+        rz.peak_expected, rz.peak_measured
     );
+    // the promise is (2.40)'s, to its discretisation
     assert!(
-        zero > 0.0 && helped > 0.0,
-        "the twist turns the joint its way"
+        (rz.peak_expected - promise).abs() < 1e-3 * promise,
+        "{rz:?}"
     );
+    // the arm turned the twist's way, at a few percent of it
+    assert!(zero > 0.0 && helped > 0.0 && impedance > 0.0);
     assert!(
-        impedance.abs() < 0.2 * expected,
-        "impedance: {impedance} of {expected}"
+        rz.peak_measured < 0.05 * rz.peak_expected && rz.rms_measured < 0.05 * rz.rms_expected,
+        "{rz:?}"
     );
     assert!(
         helped > 3.0 * zero,
@@ -65,19 +65,60 @@ fn impedance_turns_joint_seven_far_slower_than_it_promises_and_helping_faster_th
     );
 }
 
-/// The null space's wrench at the handle (section 2.7, Figures 2.59-2.64): the operator guides
-/// the handle along the y-z circle while the bystander of `guide-circle-yz-bystander` moves
-/// beside the arm, and each controller runs with the human-distance cost on and off. The
-/// difference in the force the operator needs, and in how far the handle falls behind their
-/// hands, is what the null space puts on the handle. Under admittance (the velocity null space,
-/// tracked by the robot's own controller) it is a fraction of a newton: the task slows while
-/// the null motion takes the joints' room. Under translational impedance it is some newtons: its
-/// null space, projected with the controller's model, leaks through what the model lacks, and
-/// it holds the tool's rotations too, which swing the grip. The helping controller's one null
-/// direction (the elbow) moves the handle little: there the thesis's "cannot take null-space
-/// commands" does not show (the README says why).
+/// The admittance commands its promise: on the triangle (one lap) the arm's measured velocity
+/// is the expected one to a percent, where translational impedance at the same path falls
+/// short of its own.
 #[test]
-fn the_null_space_costs_the_operator_little_under_admittance_and_much_under_impedance() {
+fn the_admittance_renders_its_promise_and_the_impedance_does_not() {
+    let mut s = shipped("guide-triangle-xy");
+    s.duration_s = 11.0;
+    s.operator.as_mut().unwrap().laps = 1.0;
+    let (adm, _) = expected::run(&s, Frame::Base, |_, _| {}).unwrap();
+    if let EeCommand::Admittance {
+        scheme, mass_kg, ..
+    } = &mut s.ee_command
+    {
+        *scheme = twin_world::GuidingScheme::Impedance;
+        *mass_kg = Some(5.0);
+    }
+    s.validate(&s.name.clone()).unwrap();
+    let (imp, report) = expected::run(&s, Frame::Base, |_, _| {}).unwrap();
+    assert_eq!(report.limit_violations, 0);
+    let (adm, imp) = (adm.axes.unwrap(), imp.axes.unwrap());
+    for axis in [0, 1] {
+        let ratio = |a: &expected::AxisFigures| a.rms_measured / a.rms_expected;
+        println!(
+            "axis {axis}: admittance measured/expected {:.4} (rms difference {:.4} m/s), \
+             impedance {:.4} ({:.4} m/s)",
+            ratio(&adm[axis]),
+            adm[axis].rms_error,
+            ratio(&imp[axis]),
+            imp[axis].rms_error
+        );
+        assert!((ratio(&adm[axis]) - 1.0).abs() < 0.01, "{:?}", adm[axis]);
+        assert!(adm[axis].rms_error < 0.01 * adm[axis].rms_expected);
+        assert!(
+            imp[axis].rms_error > 10.0 * adm[axis].rms_error,
+            "{:?}",
+            imp[axis]
+        );
+    }
+}
+
+/// The null space's wrench at the handle (section 2.7, Figures 2.59-2.64), as `twin
+/// compare-guiding` measures it: the operator guides the handle along the y-z circle while the
+/// bystander of `guide-circle-yz-bystander` moves beside the arm, and each controller runs with
+/// the human-distance cost on and off (both without speed and separation monitoring). The
+/// difference in the force the operator needs, and in how far the handle falls behind their
+/// path, is what the null space puts on the handle. Under admittance (the velocity null space,
+/// tracked by the robot's own controller) it is within the sensor's noise. Under translational
+/// impedance it is newtons: its null space, projected with the controller's model, leaks
+/// through what the model lacks, and it holds the tool's rotations too, which swing the grip.
+/// The helping controller's one null direction (the elbow) moves the handle little: there the
+/// thesis's "cannot take null-space commands" does not show (the README says why).
+#[test]
+fn the_null_space_costs_the_operator_nothing_under_admittance_and_newtons_under_impedance() {
+    use twin_lab::compare_guiding::{compare, GuidingController, Rows};
     let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../data");
     let mut s = Scenario::from_file(data.join("scenarios/guide-circle-yz-bystander.toml")).unwrap();
     for p in &mut s.people {
@@ -87,51 +128,43 @@ fn the_null_space_costs_the_operator_little_under_admittance_and_much_under_impe
     s.duration_s = 12.0;
     let dir = std::env::temp_dir().join(format!("twin-null-wrench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let with = dir.join("held-with-cost.toml");
-    std::fs::write(&with, s.to_toml()).unwrap();
-    let mut off = s.clone();
-    off.name = "held-without-cost".into();
-    off.cost = twin_world::CostSpec::None;
-    let without = dir.join("held-without-cost.toml");
-    std::fs::write(&without, off.to_toml()).unwrap();
-    let (c, reports) = twin_lab::compare_guiding::compare(&[with, without], |_, _| {}).unwrap();
-    let n = twin_lab::compare_guiding::GuidingController::ALL.len();
-    assert_eq!(c.rows.len(), 2 * n);
+    let file = dir.join("held.toml");
+    std::fs::write(&file, s.to_toml()).unwrap();
+    let (c, reports) = compare(&[file], Rows::WithNullSpace, |_, _| {}).unwrap();
+    // the scenario has its own bystander: no row with the comparison's
+    assert_eq!(c.rows.len(), GuidingController::ALL.len());
     let mut added = Vec::new();
-    for (k, report) in reports.iter().enumerate().take(n) {
-        let (on, off) = (&c.rows[k], &c.rows[n + k]);
-        assert_eq!(on.controller, off.controller);
+    for (row, report) in c.rows.iter().zip(&reports) {
+        assert!(!row.bystander);
         assert_eq!(
-            on.limit_violations,
+            row.limit_violations,
             Some(0),
             "{:?}: {:?}",
-            on.controller,
+            row.controller,
             report.violations_by_error
         );
         // the null space did act (the bystander and the operator's body came within reach)
         assert!(
-            report.null_space_active_fraction > 0.05,
+            row.null_space_active_fraction.unwrap() > 0.05,
             "{:?}",
-            on.controller
+            row.controller
         );
-        let d = on.mean_force_n.unwrap() - off.mean_force_n.unwrap();
-        let e = on.mean_tracking_error_m.unwrap() - off.mean_tracking_error_m.unwrap();
+        let (d, e) = (
+            row.null_space_force_n.unwrap(),
+            row.null_space_path_error_m.unwrap(),
+        );
         println!(
-            "{:?}: {:.3} N with the null space, {:.3} N without: {d:+.3} N, {:+.2} mm behind",
-            on.controller,
-            on.mean_force_n.unwrap(),
-            off.mean_force_n.unwrap(),
+            "{:?}: {:.3} N with the null space; it adds {d:+.3} N and {:+.2} mm",
+            row.controller,
+            row.mean_force_n.unwrap(),
             e * 1e3
         );
         added.push(d.abs());
     }
-    // admittance (velocity interface): a fraction of a newton
-    assert!(added[0] < 0.3 && added[1] < 0.3, "{added:?}");
-    // translational impedance (torque interface): several times as much
-    assert!(
-        added[2] > 1.0 && added[2] > 5.0 * added[0].max(added[1]),
-        "{added:?}"
-    );
+    // admittance (velocity interface): within the sensor's noise (0.05 N)
+    assert!(added[0] < 0.05 && added[1] < 0.05, "{added:?}");
+    // translational impedance (torque interface): newtons
+    assert!(added[2] > 1.0, "{added:?}");
     assert!(added[3] < added[2], "{added:?}");
 }
 
@@ -150,6 +183,7 @@ fn the_null_space_moves_the_hands_off_end_effector_through_the_torque_interface_
     use twin_sim::dynamic::TorqueMotion;
     use twin_sim::torque::CollisionThresholds;
     use twin_world::robot::DynamicsSpec;
+    use twin_world::AdmittanceMode;
 
     // the thesis's gain 5 drives this arm's light null motion past a joint's speed bound
     // within half a second without the real drives' losses; a gain of 1 for 0.3 s stays within

@@ -13,7 +13,7 @@ mod tools;
 
 use std::path::PathBuf;
 
-pub use lab::{CompareArgs, CompareGuidingArgs, ScenarioRunArgs};
+pub use lab::{CompareArgs, CompareGuidingArgs, ExpectedMotionArgs, FrameArg, ScenarioRunArgs};
 pub use run::{AdmittanceArg, RunArgs};
 pub use sim::SimArgs;
 pub use tools::{EchoArgs, PlotArgs, RecordArgs, ReplayArgs};

@@ -18,8 +18,8 @@ use lab_cmd::{compare, identify_payload};
 use node_cmd::{echo, recover, sim};
 use twin::check::CheckArgs;
 use twin::cli::{
-    CompareArgs, CompareGuidingArgs, EchoArgs, PlotArgs, RecordArgs, ReplayArgs, RunArgs,
-    ScenarioRunArgs, SimArgs,
+    CompareArgs, CompareGuidingArgs, EchoArgs, ExpectedMotionArgs, PlotArgs, RecordArgs,
+    ReplayArgs, RunArgs, ScenarioRunArgs, SimArgs,
 };
 use twin_bus::{Mode, Role, ZenohArgs};
 use twin_model::{JointLimits, Vector7, Q_START};
@@ -85,6 +85,15 @@ enum Command {
     CompareGuiding {
         #[command(flatten)]
         args: CompareGuidingArgs,
+    },
+    /// A guiding scenario's measured motion against the motion its desired dynamics (2.40)
+    /// promise for the wrench the controller acted on (the thesis's expected against measured,
+    /// Figures 2.7-2.10 and 2.15-2.31), in lockstep; writes expected-motion.json, .md and a
+    /// chart.
+    #[command(name = ExpectedMotionArgs::NAME)]
+    ExpectedMotion {
+        #[command(flatten)]
+        args: ExpectedMotionArgs,
     },
     /// Pre-flight test of a controller: the twin with its FCI server on a free loopback
     /// address, the program run against it (`{host}` and FRANKA_HOST), and what a real Panda
@@ -255,11 +264,32 @@ fn run(cli: Cli) -> Result<()> {
         Command::HumanTracker { command } => human_tracker::cli::run(command, &STOP)?,
         Command::CompareGuiding { args } => {
             let bar = twin::progress_bar(args.quiet, "twin compare-guiding");
+            let rows = if args.no_null_space {
+                twin_lab::compare_guiding::Rows::Thesis
+            } else {
+                twin_lab::compare_guiding::Rows::WithNullSpace
+            };
             let (c, _) =
-                twin_lab::compare_guiding::compare(&args.scenarios, twin::progress_to(&bar))?;
+                twin_lab::compare_guiding::compare(&args.scenarios, rows, twin::progress_to(&bar))?;
             bar.finish_and_clear();
             let files = twin_lab::compare_guiding::write(&c, &args.out)?;
             println!("{}", twin_lab::compare_guiding::markdown(&c));
+            println!("wrote {} files into {}", files.len(), args.out.display());
+        }
+        Command::ExpectedMotion { args } => {
+            let scenario = twin_world::Scenario::from_file(&args.scenario)?;
+            let bar = twin::progress_bar(args.quiet, "twin expected-motion");
+            let (r, report) =
+                twin_lab::expected::run(&scenario, args.frame.into(), twin::progress_to(&bar))?;
+            bar.finish_and_clear();
+            let files = twin_lab::expected::write(&r, &args.out)?;
+            println!("{}", twin_lab::expected::markdown(&r));
+            if report.limit_violations > 0 {
+                println!(
+                    "{} cycles the robot would have refused",
+                    report.limit_violations
+                );
+            }
             println!("wrote {} files into {}", files.len(), args.out.display());
         }
         Command::IdentifyPayload {
@@ -365,6 +395,11 @@ mod tests {
             [CompareGuidingArgs::NAME],
             Command::CompareGuiding,
             ["--out", "d"]
+        );
+        through_the_cli!(
+            [ExpectedMotionArgs::NAME],
+            Command::ExpectedMotion,
+            ["s.toml", "--out", "d"]
         );
         through_the_cli!([CheckArgs::NAME], Command::Check, ["--out", "d", "--", "p"]);
         let Command::Scenario {

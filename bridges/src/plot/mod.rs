@@ -19,7 +19,9 @@ use twin_protocol::AnyMessage;
 use twin_world::report::Report;
 
 mod bars;
+mod lines;
 pub use bars::{compare_rows, plot_bars, plot_compare, CompareBars};
+pub use lines::{plot_lines, LinePanel};
 
 /// DejaVu Sans (its licence beside it in `data/fonts/`), embedded so the figures have text on
 /// a machine without fonts.

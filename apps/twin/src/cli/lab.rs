@@ -104,6 +104,10 @@ pub struct CompareGuidingArgs {
     pub out: PathBuf,
     #[arg(long)]
     pub quiet: bool,
+    /// Only the thesis's rows: no bystander rows and no null-space columns (a quarter of the
+    /// runs).
+    #[arg(long)]
+    pub no_null_space: bool,
 }
 
 impl CompareGuidingArgs {
@@ -117,6 +121,61 @@ impl CompareGuidingArgs {
         if self.quiet {
             a.push("--quiet".into());
         }
+        if self.no_null_space {
+            a.push("--no-null-space".into());
+        }
         a
+    }
+}
+
+/// `twin expected-motion`: a guiding scenario's measured motion against its desired dynamics'.
+#[derive(Debug, Clone, PartialEq, clap::Args)]
+pub struct ExpectedMotionArgs {
+    /// A guiding scenario (admittance or impedance; the helping controller promises no motion
+    /// of its own, so only the measured is drawn).
+    pub scenario: PathBuf,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The frame of the wrench and the twists: the robot's base, or the tool's (the TCP's).
+    #[arg(long, value_enum, default_value_t)]
+    pub frame: FrameArg,
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl ExpectedMotionArgs {
+    /// Its subcommand: `twin expected-motion`.
+    pub const NAME: &'static str = "expected-motion";
+
+    /// The command line that parses back into these options (`twin expected-motion ARGS`).
+    pub fn to_args(&self) -> Vec<OsString> {
+        let mut a: Vec<OsString> = vec![(&self.scenario).into()];
+        a.extend(["--out".into(), (&self.out).into()]);
+        if self.frame == FrameArg::Tool {
+            a.extend(["--frame".into(), "tool".into()]);
+        }
+        if self.quiet {
+            a.push("--quiet".into());
+        }
+        a
+    }
+}
+
+/// `--frame`: [`twin_lab::expected::Frame`] on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum FrameArg {
+    /// The robot's base frame (a path's axes).
+    #[default]
+    Base,
+    /// The TCP's frame, turning with the tool.
+    Tool,
+}
+
+impl From<FrameArg> for twin_lab::expected::Frame {
+    fn from(f: FrameArg) -> Self {
+        match f {
+            FrameArg::Base => twin_lab::expected::Frame::Base,
+            FrameArg::Tool => twin_lab::expected::Frame::Tool,
+        }
     }
 }

@@ -312,6 +312,7 @@ fn compare_guiding_lines_parse_back_into_the_same_options() {
         scenarios: vec!["/tmp/a path.toml".into(), "/tmp/b.toml".into()],
         out: "/tmp/compare guiding".into(),
         quiet: true,
+        no_null_space: true,
     };
     round_trip(
         CompareGuidingArgs::NAME,
