@@ -53,6 +53,9 @@ pub struct ExpectedRun {
     /// robot's measured state), at the TCP in `frame` (m/s, rad/s).
     pub expected: Option<Vec<[f64; 6]>>,
     pub measured: Vec<[f64; 6]>,
+    /// The TCP's roll, pitch and yaw from its start orientation (deg): the orientation along
+    /// the path that the thesis plots beside the velocities.
+    pub orientation_deg: Vec<[f64; 3]>,
 }
 
 /// The frame the wrench and the twists are drawn in.
@@ -96,12 +99,17 @@ pub fn run(
         wrench: Vec::new(),
         expected: promise.map(|_| Vec::new()),
         measured: Vec::new(),
+        orientation_deg: Vec::new(),
     };
+    let mut start = None;
     let observe = |twin: &Twin, ctl: &ScenarioController| {
         let kin = twin.kinematics();
         let w = ctl.operator_wrench(kin, twin.world());
         let measured = kin.jacobian() * twin.measured().dq;
         let r = &kin.tcp.rotation;
+        let start = *start.get_or_insert(*r);
+        out.orientation_deg
+            .push(twin_world::operator::rpy_error_deg(&start, r));
         out.t.push(twin.time_s());
         out.wrench.push(in_frame(&w, r, frame));
         out.measured.push(in_frame(&measured, r, frame));
@@ -172,7 +180,8 @@ pub fn markdown(r: &ExpectedRun) -> String {
 }
 
 /// Writes `expected-motion.json`, `expected-motion.md` and the chart (PNG and SVG: the wrench
-/// acted on, then the expected against the measured velocity, per axis) into `out`.
+/// acted on, the expected against the measured velocity per axis, and the orientation from
+/// the start) into `out`.
 pub fn write(r: &ExpectedRun, out: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let json = out.join("expected-motion.json");
@@ -199,8 +208,15 @@ pub fn write(r: &ExpectedRun, out: &Path) -> Result<Vec<PathBuf>> {
         }
         panels.push((format!("velocity {name} ({unit})"), lines));
     }
-    // rows: force, torque, linear and angular velocity
-    let order = [0, 1, 2, 6, 7, 8, 3, 4, 5, 9, 10, 11];
+    for (i, name) in ["roll", "pitch", "yaw"].iter().enumerate() {
+        let v = r.orientation_deg.iter().map(|x| x[i]).collect();
+        panels.push((
+            format!("{name} from the start (deg)"),
+            vec![("measured".to_string(), v)],
+        ));
+    }
+    // rows: force, torque, linear and angular velocity, orientation
+    let order = [0, 1, 2, 6, 7, 8, 3, 4, 5, 9, 10, 11, 12, 13, 14];
     let panels: Vec<_> = order.iter().map(|&k| panels[k].clone()).collect();
     let mut files = vec![json, md];
     files.extend(bridges::plot::plot_lines(
@@ -214,7 +230,7 @@ pub fn write(r: &ExpectedRun, out: &Path) -> Result<Vec<PathBuf>> {
         ),
         &r.t,
         &panels,
-        (4, 3),
+        (5, 3),
         out,
         "expected-motion",
     )?);

@@ -90,3 +90,34 @@ fn a_torque_controller_guides_alike_in_every_layout() {
         assert_same_motion(&shared, &other);
     }
 }
+
+/// Full impedance (the diagonal's high inertia and damping, its joint torques from the
+/// controller's own model) over zenoh: the same motion bit for bit in one session and as
+/// processes, and the same as the ideal runner's, which `twin compare-guiding` and `twin
+/// expected-motion` use.
+#[test]
+fn an_impedance_controller_guides_alike_in_every_layout_and_in_the_ideal_runner() {
+    let path = shipped("guide-diagonal-xy");
+    let args = RunArgs {
+        cycles: Some(1500),
+        ..lockstep_run(&path)
+    };
+    let shared = twin_report("impedance-shared.json", args.clone());
+    assert!(shared.robot_errors.is_empty(), "{:?}", shared.robot_errors);
+    assert_eq!(shared.refused_commands, 0);
+    let split = twin_report(
+        "impedance-split.json",
+        RunArgs {
+            split: true,
+            ..args.clone()
+        },
+    );
+    assert_same_motion(&shared, &split);
+    let scenario = twin_world::Scenario::from_file(&path).unwrap();
+    let ideal = twin_lab::ideal::run(&scenario, Some(1500), |_, _| {}).unwrap();
+    assert_eq!(ideal.limit_violations, 0);
+    assert_eq!(ideal.time_series.len(), shared.report.time_series.len());
+    for (a, b) in ideal.time_series.iter().zip(&shared.report.time_series) {
+        assert_eq!(a.q, b.q, "q at t = {}", a.t);
+    }
+}

@@ -188,7 +188,7 @@ fn expected_motion_writes_the_promise_beside_the_measurement() {
         assert!(other < 1e-3 * rz, "axis {axis}: {other}");
     }
     let png = dir.join("expected-motion.png");
-    assert_eq!(png_size(&png), (1560, 1500));
+    assert_eq!(png_size(&png), (1560, 1860));
     assert!(std::fs::read_to_string(dir.join("expected-motion.svg"))
         .unwrap()
         .contains("velocity rz (rad/s)"));

@@ -320,3 +320,57 @@ fn the_diagonal_under_impedance_as_the_thesis_found_it() {
     assert!(trans_imp5.mean_force_n > 2.0 * trans_imp1.mean_force_n);
     assert!(trans_imp1.mean_force_n > trans_adm.mean_force_n);
 }
+
+/// The null space's wrench at the handle while the operator holds it still (section 2.7,
+/// Figures 2.59-2.64): the hands keep the handle where it starts (no laps, 8 s) while the
+/// bystander of `guide-circle-yz-bystander` steps and crouches beside the arm and the
+/// human-distance cost moves it in its null space. The velocity null space moves the joints
+/// and puts no wrench on the handle beyond the sensor's noise; the torque null space of
+/// translational impedance does.
+#[test]
+fn holding_still_the_operator_feels_the_torque_null_space_and_not_the_velocity_one() {
+    use twin_lab::compare_guiding::{compare, GuidingController, Rows};
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../data");
+    let mut s = Scenario::from_file(data.join("scenarios/guide-circle-yz-bystander.toml")).unwrap();
+    for p in &mut s.people {
+        let f = p.file.as_ref().unwrap().replace("../", "");
+        p.file = Some(data.join(f).display().to_string());
+    }
+    let o = s.operator.as_mut().unwrap();
+    o.laps = 0.0;
+    o.ramp_s = 8.0;
+    s.duration_s = o.start_s + o.ramp_s;
+    let dir = std::env::temp_dir().join(format!("twin-null-hold-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("held-still.toml");
+    std::fs::write(&file, s.to_toml()).unwrap();
+    let (c, reports) = compare(&[file], Rows::WithNullSpace, |_, _| {}).unwrap();
+    let row = |ctl: GuidingController| c.rows.iter().position(|r| r.controller == ctl).unwrap();
+    let mut wrench = Vec::new();
+    for ctl in GuidingController::ALL {
+        let (r, report) = (&c.rows[row(ctl)], &reports[row(ctl)]);
+        assert_eq!(r.limit_violations, Some(0), "{ctl:?}");
+        let f = r.null_space_force_n.unwrap();
+        println!(
+            "{ctl:?}: held still, {:.3} N with the null space, {f:+.3} N of it; the handle \
+             {:.2} mm from the hands; joints up to {:.3} rad/s",
+            r.mean_force_n.unwrap(),
+            r.mean_tracking_error_m.unwrap() * 1e3,
+            report
+                .max_abs_joint_velocity
+                .iter()
+                .fold(0.0f64, |a, b| a.max(*b))
+        );
+        wrench.push(f.abs());
+    }
+    // the velocity null space moved the arm, and nothing reached the handle beyond the
+    // sensor's noise (0.05 N)
+    let adm = &reports[row(GuidingController::TranslationalAdmittance)];
+    assert!(adm.max_abs_joint_velocity.iter().any(|v| *v > 0.01));
+    assert!(wrench[0] < 0.05 && wrench[1] < 0.05, "{wrench:?}");
+    // the torque null space of translational impedance pushes the handle into the hands
+    assert!(
+        wrench[2] > 0.05 && wrench[2] > 5.0 * wrench[0].max(wrench[1]),
+        "{wrench:?}"
+    );
+}
