@@ -10,7 +10,12 @@
 //! - [`replay`]: a recording published back.
 //! - [`scene`]: the twin as Foxglove draws it (pure), for recordings and the live view.
 //! - [`viz`]: the live view, the Foxglove SDK's WebSocket server.
+//! - [`franka`]: the bridge to a real arm's core (pure): its state on the contract, and the
+//!   gate every command passes before it reaches the arm; [`franka_node`] its node.
 
+pub mod franka;
+#[cfg(feature = "node")]
+pub mod franka_node;
 #[cfg(feature = "node")]
 pub mod node;
 #[cfg(feature = "plot")]

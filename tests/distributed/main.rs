@@ -16,6 +16,7 @@ mod fci_model;
 mod fci_torque;
 mod foxglove;
 mod foxglove_ws;
+mod franka;
 mod human;
 mod lifecycle;
 mod lockstep;
@@ -156,6 +157,12 @@ impl Twin for CompareGuidingArgs {
 }
 
 impl Twin for ExpectedMotionArgs {
+    fn argv(&self) -> Vec<OsString> {
+        line(&[Self::NAME], self.to_args())
+    }
+}
+
+impl Twin for twin::cli::FrankaArgs {
     fn argv(&self) -> Vec<OsString> {
         line(&[Self::NAME], self.to_args())
     }

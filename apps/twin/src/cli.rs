@@ -4,6 +4,7 @@
 //! parser reads (a test parses every `to_args` back). Each struct's `NAME` is its subcommand,
 //! the name the binary's command line gives it.
 
+mod franka;
 mod lab;
 mod run;
 mod sim;
@@ -13,6 +14,7 @@ mod tools;
 
 use std::path::PathBuf;
 
+pub use franka::{FciVersionArg, FrankaArgs, RealtimeArg, WrenchArg};
 pub use lab::{CompareArgs, CompareGuidingArgs, ExpectedMotionArgs, FrameArg, ScenarioRunArgs};
 pub use run::{AdmittanceArg, RunArgs};
 pub use sim::SimArgs;

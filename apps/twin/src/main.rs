@@ -18,8 +18,8 @@ use lab_cmd::{compare, identify_payload};
 use node_cmd::{echo, recover, sim};
 use twin::check::CheckArgs;
 use twin::cli::{
-    CompareArgs, CompareGuidingArgs, EchoArgs, ExpectedMotionArgs, PlotArgs, RecordArgs,
-    ReplayArgs, RunArgs, ScenarioRunArgs, SimArgs,
+    CompareArgs, CompareGuidingArgs, EchoArgs, ExpectedMotionArgs, FrankaArgs, PlotArgs,
+    RecordArgs, ReplayArgs, RunArgs, ScenarioRunArgs, SimArgs,
 };
 use twin_bus::{Mode, Role, ZenohArgs};
 use twin_model::{JointLimits, Vector7, Q_START};
@@ -71,6 +71,14 @@ enum Command {
     Sim {
         #[command(flatten)]
         args: SimArgs,
+    },
+    /// The bridge to a real Panda or FR3: an FCI client of the arm that puts it on the twin's
+    /// contract (robot/state, robot/command, robot/recover, the scenario), so every node that
+    /// drives the twin drives the arm; start it instead of `twin sim`.
+    #[command(name = FrankaArgs::NAME)]
+    Franka {
+        #[command(flatten)]
+        args: FrankaArgs,
     },
     /// The controller node (the same as the `controller` binary).
     Controller {
@@ -241,6 +249,17 @@ static STOP: AtomicBool = AtomicBool::new(false);
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Run { args } if args.robot.is_some() => {
+            anyhow::ensure!(
+                args.report.is_none(),
+                "--report writes the twin's report: a run on the arm has none (record it with \
+                 --record FILE.mcap)"
+            );
+            let opts = args.options()?;
+            let arm = opts.robot.expect("--robot was given");
+            let stats = twin::run::run_on_arm(&opts, &arm, &STOP)?;
+            eprintln!("{stats}");
+        }
         Command::Run { args } => {
             let b = twin::progress_bar(args.quiet, "twin run");
             let r = twin::run::run(&args.options()?, twin::progress_to(&b), &STOP)?;
@@ -249,6 +268,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Compare { args } => compare(&args)?,
         Command::Sim { args } => sim(&args)?,
+        Command::Franka { args } => node_cmd::franka(&args)?,
         Command::Check { args } => {
             let (c, files) = twin::check::check(&args)?;
             println!("{}", twin::check::markdown(&c));
@@ -387,6 +407,11 @@ mod tests {
         through_the_cli!([RunArgs::NAME], Command::Run, none);
         through_the_cli!([CompareArgs::NAME], Command::Compare, none);
         through_the_cli!([SimArgs::NAME], Command::Sim, none);
+        through_the_cli!(
+            [FrankaArgs::NAME],
+            Command::Franka,
+            ["--robot", "127.0.0.1"]
+        );
         through_the_cli!([EchoArgs::NAME], Command::Echo, ["twin/**"]);
         through_the_cli!([RecordArgs::NAME], Command::Record, ["--out", "r.mcap"]);
         through_the_cli!([ReplayArgs::NAME], Command::Replay, ["r.mcap"]);

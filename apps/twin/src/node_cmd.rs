@@ -4,7 +4,7 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use twin::cli::{EchoArgs, SimArgs};
+use twin::cli::{EchoArgs, FrankaArgs, SimArgs};
 use twin::run::Setting;
 use twin_bus::{Role, ZenohArgs};
 use twin_node::SimNodeConfig;
@@ -85,6 +85,38 @@ pub fn sim(args: &SimArgs) -> Result<()> {
     )?;
     b.finish_and_clear();
     finish_run(&r, args.report.as_ref())
+}
+
+/// `twin franka`: the bridge to a real arm until its cycles are run or Ctrl-C.
+pub fn franka(args: &FrankaArgs) -> Result<()> {
+    use bridges::franka_node::{FrankaConfig, WrenchSource};
+    use twin::cli::WrenchArg;
+    let sc = twin_world::load_or_default(args.scenario.as_deref())?;
+    let mut cfg = FrankaConfig::new(args.robot, sc);
+    cfg.prefix = args.zenoh.prefix()?;
+    cfg.version = args.version.version();
+    cfg.stepping = if args.lockstep {
+        Stepping::Lockstep
+    } else {
+        Stepping::RealTime
+    };
+    cfg.cycles = args.cycles.unwrap_or(0);
+    cfg.wrench = match args.wrench {
+        WrenchArg::Node => WrenchSource::Node,
+        WrenchArg::Arm => WrenchSource::Arm,
+    };
+    cfg.realtime = args.realtime.realtime();
+    cfg.deadline = Duration::from_micros(args.deadline_us.clamp(50, 5_000));
+    let session = args.zenoh.open(Role::Listener)?;
+    eprintln!(
+        "twin franka: the arm at {} on `{}` (scenario {})",
+        args.robot,
+        cfg.prefix.key(&twin_protocol::topics::ROBOT_STATE),
+        cfg.scenario.name
+    );
+    let stats = bridges::franka_node::run(&session, &cfg, &STOP)?;
+    eprintln!("{stats}");
+    Ok(())
 }
 
 /// `twin recover`: the recovery query; an error when refused or unanswered.

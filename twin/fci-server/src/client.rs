@@ -30,6 +30,8 @@ pub struct FciClient {
     robot: Option<SocketAddr>,
     next_id: u32,
     buf: [u8; 4096],
+    /// Where a newer state lands while the socket is drained.
+    spare: [u8; 4096],
 }
 
 impl FciClient {
@@ -63,6 +65,7 @@ impl FciClient {
             robot: None,
             next_id: 0,
             buf: [0; 4096],
+            spare: [0; 4096],
         };
         let port = c.udp.local_addr()?.port();
         let id = c.send(&Request::Connect {
@@ -122,6 +125,57 @@ impl FciClient {
         let (n, from) = self.udp.recv_from(&mut self.buf)?;
         self.robot = Some(from);
         Ok(RobotState::decode(self.version, &self.buf[..n])?)
+    }
+
+    /// The newest state datagram: waits for one, then takes any that queued behind it (a
+    /// client answers the robot's newest state, as libfranka does).
+    pub fn read_newest_state(&mut self) -> Result<RobotState, ClientError> {
+        let (mut n, from) = self.udp.recv_from(&mut self.buf)?;
+        self.robot = Some(from);
+        self.udp.set_nonblocking(true)?;
+        loop {
+            match self.udp.recv_from(&mut self.spare) {
+                Ok((m, _)) => {
+                    self.buf[..m].copy_from_slice(&self.spare[..m]);
+                    n = m;
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
+                Err(e) => {
+                    self.udp.set_nonblocking(false)?;
+                    return Err(e.into());
+                }
+            }
+        }
+        self.udp.set_nonblocking(false)?;
+        Ok(RobotState::decode(self.version, &self.buf[..n])?)
+    }
+
+    /// A response that has arrived on the command connection (a `Move`'s end, a request's
+    /// answer), without waiting for one: `None` when none is there yet.
+    pub fn poll_response(&mut self) -> Result<Option<(CommandHeader, Vec<u8>)>, ClientError> {
+        let mut h = [0u8; HEADER_SIZE];
+        self.tcp.set_nonblocking(true)?;
+        let peeked = self.tcp.peek(&mut h);
+        self.tcp.set_nonblocking(false)?;
+        match peeked {
+            Ok(n) if n == HEADER_SIZE => {
+                let m = self.receive()?;
+                Ok(Some((CommandHeader::decode(&m)?, m)))
+            }
+            Ok(0) => Err(std::io::Error::new(
+                std::io::ErrorKind::ConnectionAborted,
+                "the robot closed the command connection",
+            )
+            .into()),
+            Ok(_) => Ok(None),
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Ok(None),
+            Err(e) => Err(e.into()),
+        }
+    }
+
+    /// The robot server version spoken.
+    pub fn version(&self) -> Version {
+        self.version
     }
 
     /// Sends a command to where the states come from.

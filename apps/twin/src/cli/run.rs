@@ -83,6 +83,17 @@ pub struct RunArgs {
     /// people, operator, recording and bridges around it; runs until Ctrl-C unless --cycles.
     #[arg(long, value_name = "HOST", value_parser = parse_fci_address)]
     pub fci: Option<std::net::SocketAddr>,
+    /// A real Panda or FR3 in the twin's place: the bridge (`twin franka`) connects to its FCI
+    /// at HOST (port 1337, or HOST:PORT), with the scenario's world, people, operator and the
+    /// project's controller around it; runs until Ctrl-C unless --cycles.
+    #[arg(long, value_name = "HOST", value_parser = parse_fci_address, conflicts_with = "fci")]
+    pub robot: Option<std::net::SocketAddr>,
+    /// With --robot: the robot server version to speak.
+    #[arg(long, value_enum, default_value_t)]
+    pub robot_version: super::FciVersionArg,
+    /// With --robot: real-time scheduling, as libfranka's RealtimeConfig.
+    #[arg(long, value_enum, default_value_t)]
+    pub realtime: super::RealtimeArg,
 }
 
 /// `--admittance`.
@@ -131,6 +142,11 @@ impl RunArgs {
             foxglove: self.foxglove.clone(),
             ros2: self.ros2,
             fci: self.fci,
+            robot: self.robot.map(|address| crate::run::RobotBridge {
+                address,
+                version: self.robot_version.version(),
+                realtime: self.realtime.realtime(),
+            }),
         })
     }
 
@@ -190,6 +206,14 @@ impl RunArgs {
         if let Some(f) = self.fci {
             a.extend(["--fci".into(), f.to_string().into()]);
         }
+        if let Some(r) = self.robot {
+            a.extend(["--robot".into(), r.to_string().into()]);
+        }
+        a.extend([
+            "--robot-version".into(),
+            super::franka::name(&self.robot_version),
+        ]);
+        a.extend(["--realtime".into(), super::franka::name(&self.realtime)]);
         a
     }
 }

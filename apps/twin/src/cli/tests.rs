@@ -133,8 +133,17 @@ fn run_and_compare_command_lines_parse_back_into_the_same_options() {
         payload: Some("/tmp/drill payload.toml".into()),
         admittance: Some(AdmittanceArg::Translational),
         fci: Some("127.0.0.7:1337".parse().unwrap()),
+        robot: None,
+        robot_version: crate::cli::FciVersionArg::V5,
+        realtime: crate::cli::RealtimeArg::Ignore,
     };
     assert_eq!(back(&split), split);
+    let on_arm = RunArgs {
+        fci: None,
+        robot: Some("172.16.0.2:1337".parse().unwrap()),
+        ..split.clone()
+    };
+    assert_eq!(back(&on_arm), on_arm);
     let isolated = RunArgs {
         isolated: true,
         split: false,

@@ -50,6 +50,17 @@ pub struct RunOptions {
     /// A libfranka program drives the arm through the twin's FCI server at this address, in
     /// place of the project's controller.
     pub fci: Option<std::net::SocketAddr>,
+    /// A real arm in the twin's place, through the bridge (`twin franka`), with this scenario's
+    /// world, people and operator around it.
+    pub robot: Option<RobotBridge>,
+}
+
+/// `twin run --robot`: the arm the bridge connects to, and how.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotBridge {
+    pub address: std::net::SocketAddr,
+    pub version: Option<franka_fci::Version>,
+    pub realtime: bridges::franka_node::Realtime,
 }
 
 impl Default for RunOptions {
@@ -69,6 +80,7 @@ impl Default for RunOptions {
             foxglove: None,
             ros2: None,
             fci: None,
+            robot: None,
         }
     }
 }
@@ -304,6 +316,25 @@ fn in_process(
     progress: impl FnMut(usize, usize),
     stop_run: &AtomicBool,
 ) -> Result<RunReport> {
+    let robot = |stop: &AtomicBool| -> Result<RunReport> {
+        Ok(twin_node::run(twin, sim_cfg, opts.setting, progress, stop)?)
+    };
+    let (mut report, stats) = around_robot(ctl, scenario, opts, trackers, stop_run, robot)?;
+    report.invalid_samples += stats.invalid_samples;
+    Ok(report)
+}
+
+/// The nodes around the robot in one process (the operator, the trackers, the controller
+/// unless a libfranka program drives), each on a thread, while `robot` runs on this one; the
+/// robot's result and the controller's figures.
+fn around_robot<R>(
+    ctl: &twin_bus::zenoh::Session,
+    scenario: Scenario,
+    opts: &RunOptions,
+    trackers: Trackers<'_>,
+    stop_run: &AtomicBool,
+    robot: impl FnOnce(&AtomicBool) -> Result<R>,
+) -> Result<(R, NodeStats)> {
     let stop = Arc::new(AtomicBool::new(false));
     let mut threads = Vec::new();
     let mut sessions = trackers.sessions;
@@ -344,7 +375,7 @@ fn in_process(
                 .spawn(move || controller::node::run(&session, &node_cfg, &s2))?,
         ),
     };
-    let result = twin_node::run(twin, sim_cfg, opts.setting, progress, stop_run);
+    let result = robot(stop_run);
     stop.store(true, Ordering::Relaxed);
     let stats = match controller.map(|c| c.join()) {
         Some(Ok(r)) => r?,
@@ -367,7 +398,39 @@ fn in_process(
             Err(_) => bail!("the human tracker of `{}` panicked", p.id),
         }
     }
-    let mut report = result?;
-    report.invalid_samples += stats.invalid_samples;
-    Ok(report)
+    Ok((result?, stats))
+}
+
+/// `twin run --robot`: the scenario's people, operator, controller and bridges around a real
+/// arm (the bridge in the twin's place), in one process on one shared session.
+pub fn run_on_arm(
+    opts: &RunOptions,
+    arm: &RobotBridge,
+    stop: &AtomicBool,
+) -> Result<bridges::franka_node::FrankaStats> {
+    if opts.setting != Setting::Shared || opts.fci.is_some() {
+        bail!(
+            "--robot runs every node in one process on one session: without --isolated, \
+             --split or --fci (for nodes of its own, start `twin franka` and join it)"
+        );
+    }
+    let (scenario, people, recordings) = resolve(&opts.selection)?;
+    let session = open(config_with(&opts.listen, &[])?).context("opening the shared session")?;
+    let sessions = vec![session.clone(); people.len() + 1];
+    let recording = start_recording(&session, opts, &scenario)?;
+    let viz = start_viz(&session, opts)?;
+    let ros2 = start_ros2(&session, opts)?;
+    let mut cfg = bridges::franka_node::FrankaConfig::new(arm.address, scenario.clone());
+    cfg.version = arm.version;
+    cfg.realtime = arm.realtime;
+    cfg.prefix = opts.prefix.clone();
+    cfg.stepping = opts.stepping;
+    cfg.cycles = opts.cycles.unwrap_or(0);
+    let trackers = Trackers::new(&people, recordings, sessions);
+    let robot =
+        |stop: &AtomicBool| -> Result<_> { Ok(bridges::franka_node::run(&session, &cfg, stop)?) };
+    let r = around_robot(&session, scenario, opts, trackers, stop, robot);
+    finish_recording(recording)?;
+    say_drops(viz.as_ref(), ros2.as_ref());
+    Ok(r?.0)
 }

@@ -1,0 +1,451 @@
+//! The bridge to a real arm, its pure core (no I/O): a Franka robot state as libfranka's FCI
+//! sends it, put on the contract as the twin's `robot/state`, and the gate every command of
+//! the project's controller passes before it reaches the arm.
+//!
+//! The gate keeps its own record of the command stream (what it sent, integrated as the
+//! robot's stream check integrates it) and sends only what that check passes: the
+//! controller's command when it came in time and is within every bound; when it did not come,
+//! the last motion extrapolated at constant acceleration (the robot's own model of a lost
+//! packet) within the safe bounds, counted; after [`STALE_STOP_CYCLES`] of those in a row, or
+//! on a command that is not finite or breaks a bound, the jerk-limited stop
+//! ([`twin_model::stop_command`]) to rest. Nothing non-finite or out of bounds ever leaves it.
+
+use franka_fci as fci;
+use twin_model::{
+    safe_bounds, stop_command, JointLimits, LimitViolation, Link, MotionCheck, MotionState, Panda,
+    SafeBoundsConfig, Vector7,
+};
+use twin_protocol::{FrankaError, RobotMode, RobotState, Stamp, Stepping};
+
+/// Cycles in a row without a fresh command after which the bridge brings the arm to rest: half
+/// of the robot's own 20 (libfranka's communication reflex), so the stop is the bridge's,
+/// jerk-limited, and not the arm's.
+pub const STALE_STOP_CYCLES: u32 = 10;
+
+/// The gate's relative slack on every bound: the controller answers the state the arm sent,
+/// which version 10 rounds to single precision, so a command riding a bound may pass it by some
+/// 1e-7 of the bound in the arm's own (double precision) check; within this slack the gate
+/// clamps such a command into the bounds instead of stopping the arm.
+pub const TOLERANCE: f64 = 1e-5;
+
+/// The contract's mode of an FCI robot mode: the contract knows idle, moving and stopped; the
+/// arm's user stop, its own guiding mode and its recovery are all "not commandable" (reflex),
+/// the reason in the error or the bridge's log.
+pub fn mode_of(m: fci::RobotMode) -> RobotMode {
+    match m {
+        fci::RobotMode::Idle => RobotMode::Idle,
+        fci::RobotMode::Move => RobotMode::Move,
+        _ => RobotMode::Reflex,
+    }
+}
+
+/// The error the contract carries for a state: the first of the arm's current errors, else,
+/// in reflex, the first reason of its last motion's end.
+pub fn error_of(s: &fci::RobotState) -> FrankaError {
+    s.errors
+        .errors()
+        .next()
+        .or_else(|| {
+            (s.robot_mode == fci::RobotMode::Reflex)
+                .then(|| s.reflex_reason.errors().next())
+                .flatten()
+        })
+        .unwrap_or(FrankaError::None)
+}
+
+/// What the bridge knows of a cycle besides the arm's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleInfo {
+    pub seq: u64,
+    /// Time since the controller took the arm (s); 0 before.
+    pub time_s: f64,
+    pub stepping: Stepping,
+    /// Consecutive cycles the controller's command did not come in time.
+    pub missed_cycles: u32,
+    pub last_command_seq: u64,
+}
+
+/// The contract's `RobotState` of an FCI state: the measured joints, the commanded velocity
+/// and acceleration (libfranka's `dq_d`, `ddq_d`), the flange from the measured joints by the
+/// project's kinematics (as the twin computes it, so every node reads the same pose from the
+/// arm as from the twin), the mode and the error.
+pub fn state_message(s: &fci::RobotState, panda: &Panda, info: &CycleInfo) -> RobotState {
+    let q = Vector7::from(s.q);
+    let kin = panda.forward_kinematics(&q);
+    let flange = kin.frame(Link::Flange);
+    let quat = nalgebra::UnitQuaternion::from_rotation_matrix(&flange.rotation);
+    RobotState {
+        seq: info.seq,
+        stamp: Stamp::now(),
+        time_s: info.time_s,
+        q: s.q,
+        dq: s.dq,
+        dq_c: s.dq_d,
+        ddq_c: s.ddq_d,
+        flange_position: flange.translation.vector.into(),
+        flange_orientation: [quat.i, quat.j, quat.k, quat.w],
+        mode: mode_of(s.robot_mode),
+        error: error_of(s),
+        stepping: info.stepping,
+        missed_cycles: info.missed_cycles,
+        last_command_seq: info.last_command_seq,
+    }
+}
+
+/// Why the gate stops the arm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StopReason {
+    /// No command for [`STALE_STOP_CYCLES`] cycles: the controller or the link is gone.
+    Stale,
+    /// The controller's command has a joint that is not finite.
+    NotFinite { joint: usize },
+    /// The controller's command breaks a bound from the stream the arm has followed.
+    Refused(LimitViolation),
+    /// The bridge was asked to end the motion (Ctrl-C, the run's end).
+    Asked,
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StopReason::Stale => write!(
+                f,
+                "no command from the controller for {STALE_STOP_CYCLES} cycles"
+            ),
+            StopReason::NotFinite { joint } => write!(
+                f,
+                "the controller's command for joint {} is not finite",
+                joint + 1
+            ),
+            StopReason::Refused(v) => write!(f, "the controller's command breaks a bound: {v}"),
+            StopReason::Asked => f.write_str("asked to stop"),
+        }
+    }
+}
+
+/// What the gate sent this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Verdict {
+    /// The controller's command, within every bound.
+    Sent,
+    /// No command came in time: the last motion extrapolated (counted).
+    Extrapolated,
+    /// Braking to rest on the jerk-limited stop.
+    Stopping(StopReason),
+    /// At rest after a stop: the motion can end.
+    Stopped(StopReason),
+}
+
+/// What the gate counted over a motion.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct GateCounts {
+    pub sent: u64,
+    /// Of those, brought into the bounds from a hair beyond them (within [`TOLERANCE`]).
+    pub clamped: u64,
+    pub extrapolated: u64,
+    pub stopping: u64,
+    pub refused: u64,
+}
+
+impl GateCounts {
+    pub fn add(&mut self, o: &GateCounts) {
+        self.sent += o.sent;
+        self.clamped += o.clamped;
+        self.extrapolated += o.extrapolated;
+        self.stopping += o.stopping;
+        self.refused += o.refused;
+    }
+}
+
+/// The gate between the controller and the arm, for one motion.
+#[derive(Debug, Clone)]
+pub struct Gate {
+    /// The robot's own check, to the robot's own slack.
+    check: MotionCheck,
+    /// The same with [`TOLERANCE`]: what passes it and not the robot's is clamped, not refused.
+    tolerant: MotionCheck,
+    safe: SafeBoundsConfig,
+    /// The command stream as sent, integrated as the robot's check integrates it.
+    commanded: MotionState,
+    stale: u32,
+    stop: Option<StopReason>,
+    counts: GateCounts,
+}
+
+impl Gate {
+    /// For a motion from the arm at rest at `q`.
+    pub fn at_rest(q: Vector7, limits: JointLimits) -> Self {
+        Gate {
+            check: MotionCheck::new(limits),
+            tolerant: MotionCheck {
+                relative_tolerance: TOLERANCE,
+                ..MotionCheck::new(limits)
+            },
+            safe: SafeBoundsConfig::default(),
+            commanded: MotionState::at_rest(q),
+            stale: 0,
+            stop: None,
+            counts: GateCounts::default(),
+        }
+    }
+
+    /// The pre-flight: whether `dq` may start a motion from the arm at rest (finite and within
+    /// every bound of the robot's stream check), without changing the gate.
+    pub fn admits(&self, dq: &Vector7) -> Result<(), StopReason> {
+        if let Some(joint) = dq.iter().position(|v| !v.is_finite()) {
+            return Err(StopReason::NotFinite { joint });
+        }
+        self.tolerant
+            .check(&self.commanded, dq)
+            .map(|_| ())
+            .map_err(StopReason::Refused)
+    }
+
+    /// `dq`, which [`Gate::admits`]: as it is when the robot's own check passes it, else
+    /// clamped into the safe bounds of the stream (a hair beyond a bound, from states rounded
+    /// on the wire); `None` if even that fails.
+    fn within(&self, dq: &Vector7) -> Option<(Vector7, bool)> {
+        if self.check.check(&self.commanded, dq).is_ok() {
+            return Some((*dq, false));
+        }
+        let b = safe_bounds(&self.commanded, &self.check.limits, &self.safe);
+        let c = Vector7::from_fn(|i, _| dq[i].clamp(b.lo[i], b.hi[i]));
+        self.check
+            .check(&self.commanded, &c)
+            .is_ok()
+            .then_some((c, true))
+    }
+
+    /// The command stream as sent so far.
+    pub fn commanded(&self) -> &MotionState {
+        &self.commanded
+    }
+
+    pub fn counts(&self) -> GateCounts {
+        self.counts
+    }
+
+    /// Brings the arm to rest from the next cycle on, whatever comes.
+    pub fn stop(&mut self, reason: StopReason) {
+        self.stop.get_or_insert(reason);
+    }
+
+    /// This cycle's command for the controller's `answer` (`None`: it did not come in time),
+    /// and what was done with it.
+    pub fn next(&mut self, answer: Option<&Vector7>) -> (Vector7, Verdict) {
+        if self.stop.is_none() {
+            match answer {
+                Some(dq) => match self.admits(dq).map(|()| self.within(dq)) {
+                    Ok(Some((dq, clamped))) => {
+                        self.stale = 0;
+                        self.counts.sent += 1;
+                        self.counts.clamped += u64::from(clamped);
+                        return (self.advance(&dq), Verdict::Sent);
+                    }
+                    Ok(None) => {
+                        self.counts.refused += 1;
+                        self.stop = Some(match self.check.check(&self.commanded, dq) {
+                            Err(v) => StopReason::Refused(v),
+                            Ok(_) => StopReason::Asked,
+                        });
+                    }
+                    Err(reason) => {
+                        self.counts.refused += 1;
+                        self.stop = Some(reason);
+                    }
+                },
+                None => {
+                    self.stale += 1;
+                    if self.stale > STALE_STOP_CYCLES {
+                        self.stop = Some(StopReason::Stale);
+                    } else if let Some(dq) = self.extrapolation() {
+                        self.counts.extrapolated += 1;
+                        return (self.advance(&dq), Verdict::Extrapolated);
+                    } else {
+                        self.stop = Some(StopReason::Stale);
+                    }
+                }
+            }
+        }
+        let reason = self.stop.unwrap_or(StopReason::Asked);
+        if self.commanded.dq.iter().all(|v| *v == 0.0)
+            && self.commanded.ddq.iter().all(|v| *v == 0.0)
+        {
+            return (Vector7::zeros(), Verdict::Stopped(reason));
+        }
+        self.counts.stopping += 1;
+        let dq = stop_command(&self.commanded, &self.check.limits, &self.safe);
+        // the stop is within the bounds by construction; a stream the check would refuse
+        // holds the last velocity (never a jump)
+        let dq = if self.check.check(&self.commanded, &dq).is_ok() {
+            dq
+        } else {
+            self.commanded.dq
+        };
+        (self.advance(&dq), Verdict::Stopping(reason))
+    }
+
+    /// The last motion at constant acceleration, within the safe bounds, if the check passes it.
+    fn extrapolation(&self) -> Option<Vector7> {
+        let b = safe_bounds(&self.commanded, &self.check.limits, &self.safe);
+        let s = &self.commanded;
+        let dq = Vector7::from_fn(|i, _| {
+            (s.dq[i] + s.ddq[i] * self.check.period).clamp(b.lo[i], b.hi[i])
+        });
+        self.check.check(&self.commanded, &dq).is_ok().then_some(dq)
+    }
+
+    fn advance(&mut self, dq: &Vector7) -> Vector7 {
+        self.commanded = self.commanded.advanced(dq, self.check.period);
+        *dq
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use twin_model::Q_START;
+
+    fn gate() -> Gate {
+        Gate::at_rest(Vector7::from(Q_START), JointLimits::panda())
+    }
+
+    #[test]
+    fn a_command_within_the_bounds_passes_and_one_beyond_them_stops_the_arm() {
+        let mut g = gate();
+        let small = Vector7::repeat(1e-4);
+        assert_eq!(g.next(Some(&small)), (small, Verdict::Sent));
+        let jump = Vector7::repeat(1.0);
+        let (dq, v) = g.next(Some(&jump));
+        assert!(
+            matches!(v, Verdict::Stopping(StopReason::Refused(_))),
+            "{v:?}"
+        );
+        assert!(dq.amax() <= small.amax());
+        // it keeps stopping, whatever comes, until at rest
+        let mut k = 0;
+        loop {
+            let (dq, v) = g.next(Some(&small));
+            k += 1;
+            if let Verdict::Stopped(_) = v {
+                assert_eq!(dq, Vector7::zeros());
+                break;
+            }
+            assert!(k < 100, "{v:?}");
+        }
+        assert_eq!(g.counts().refused, 1);
+    }
+
+    #[test]
+    fn a_missing_command_is_extrapolated_then_the_arm_is_stopped_before_the_robot_would() {
+        let mut g = gate();
+        let check = MotionCheck::new(JointLimits::panda());
+        // speed up joint 1 along a gentle ramp
+        for k in 1..=200 {
+            let mut dq = Vector7::zeros();
+            dq[0] = 0.5 * (k as f64 / 200.0).powi(2);
+            assert_eq!(g.next(Some(&dq)).1, Verdict::Sent);
+        }
+        let mut prev = *g.commanded();
+        let mut verdicts = Vec::new();
+        for _ in 0..2000 {
+            let (dq, v) = g.next(None);
+            // every command the robot's own check passes
+            prev = check.check(&prev, &dq).unwrap();
+            verdicts.push(v);
+            if matches!(v, Verdict::Stopped(_)) {
+                break;
+            }
+        }
+        let extrapolated = verdicts
+            .iter()
+            .take_while(|v| **v == Verdict::Extrapolated)
+            .count();
+        assert_eq!(extrapolated as u32, STALE_STOP_CYCLES);
+        assert_eq!(verdicts[extrapolated], Verdict::Stopping(StopReason::Stale));
+        assert!(matches!(
+            verdicts.last(),
+            Some(Verdict::Stopped(StopReason::Stale))
+        ));
+        assert_eq!(prev.dq, Vector7::zeros());
+    }
+
+    #[test]
+    fn a_command_a_hair_beyond_a_bound_is_clamped_into_it() {
+        let mut g = gate();
+        let l = JointLimits::panda();
+        // from rest one step reaches at most j T^2: a hair more breaks the jerk bound
+        let mut dq = Vector7::zeros();
+        dq[1] = l.dddq_max[1] * 1e-6 * (1.0 + 5e-7);
+        let (sent, v) = g.next(Some(&dq));
+        assert_eq!(v, Verdict::Sent);
+        assert!(sent[1] < dq[1] && sent[1] > 0.99 * dq[1], "{sent}");
+        assert_eq!(g.counts().clamped, 1);
+        MotionCheck::new(l)
+            .check(&MotionState::at_rest(Vector7::from(Q_START)), &sent)
+            .unwrap();
+    }
+
+    /// Whatever the controller sends (or fails to), every command the gate lets out passes the
+    /// robot's own stream check.
+    #[test]
+    fn nothing_the_gate_sends_breaks_a_bound() {
+        use proptest::prelude::*;
+        let answers = proptest::collection::vec(
+            prop_oneof![
+                3 => proptest::array::uniform7(-2e-3..2e-3f64).prop_map(Some),
+                1 => proptest::array::uniform7(-3.0..3.0f64).prop_map(Some),
+                1 => Just(None),
+                1 => Just(Some([f64::NAN; 7])),
+            ],
+            1..300,
+        );
+        proptest!(|(answers in answers)| {
+            let mut g = gate();
+            let check = MotionCheck::new(JointLimits::panda());
+            let mut prev = MotionState::at_rest(Vector7::from(Q_START));
+            let mut dq_prev = Vector7::zeros();
+            for a in answers {
+                // the controller's small steps are increments on its last command
+                let answer = a.map(|d| dq_prev + Vector7::from(d));
+                let (dq, _) = g.next(answer.as_ref());
+                prop_assert!(dq.iter().all(|v| v.is_finite()));
+                prev = check.check(&prev, &dq).map_err(|e| TestCaseError::fail(e.to_string()))?;
+                dq_prev = dq;
+            }
+        });
+    }
+
+    #[test]
+    fn a_command_that_is_not_finite_never_reaches_the_arm() {
+        let mut g = gate();
+        let mut bad = Vector7::zeros();
+        bad[3] = f64::NAN;
+        assert_eq!(g.admits(&bad), Err(StopReason::NotFinite { joint: 3 }));
+        let (dq, v) = g.next(Some(&bad));
+        assert!(dq.iter().all(|v| v.is_finite()));
+        assert_eq!(v, Verdict::Stopped(StopReason::NotFinite { joint: 3 }));
+    }
+
+    #[test]
+    fn the_arm_s_errors_and_modes_reach_the_contract_by_libfranka_s_names() {
+        let mut s = fci::RobotState {
+            robot_mode: fci::RobotMode::Reflex,
+            ..Default::default()
+        };
+        s.reflex_reason =
+            fci::ErrorSet::default().with(FrankaError::JointMotionGeneratorVelocityLimitsViolation);
+        assert_eq!(
+            error_of(&s),
+            FrankaError::JointMotionGeneratorVelocityLimitsViolation
+        );
+        assert_eq!(mode_of(s.robot_mode), RobotMode::Reflex);
+        s.errors = fci::ErrorSet::default().with(FrankaError::CommunicationConstraintsViolation);
+        assert_eq!(error_of(&s), FrankaError::CommunicationConstraintsViolation);
+        s.robot_mode = fci::RobotMode::Idle;
+        s.errors = fci::ErrorSet::default();
+        assert_eq!(error_of(&s), FrankaError::None);
+        assert_eq!(mode_of(fci::RobotMode::UserStopped), RobotMode::Reflex);
+        assert_eq!(mode_of(fci::RobotMode::Move), RobotMode::Move);
+    }
+}

@@ -1,0 +1,170 @@
+//! The bridge to a real arm (`twin franka`, `twin run --robot`) against the twin's own FCI
+//! server in lockstep, as it would drive a Panda or an FR3: the project's controller, the
+//! default scenario's person and the bridge in one process; the simulated arm in another,
+//! behind libfranka's protocol only.
+
+use super::fci::{fci_at, free_fci_host};
+use super::*;
+use twin::cli::{FciVersionArg, FrankaArgs, RealtimeArg, WrenchArg};
+
+/// The simulated arm: `twin sim --fci HOST --lockstep --cycles N --report FILE` on a prefix of
+/// its own (so that nothing of the bridge's run hears it over zenoh).
+fn arm(host: &str, scenario: &str, cycles: usize, report: &Path) -> Proc {
+    let ep = free_loopback_endpoint().unwrap();
+    let sim = SimArgs {
+        fci: fci_at(host),
+        scenario: Some(scenario.into()),
+        zenoh: ZenohArgs {
+            prefix: "simulated-arm".into(),
+            ..listen_on(&ep)
+        },
+        ..lockstep_sim(&ep, cycles, report)
+    };
+    spawn(sim.argv())
+}
+
+/// `twin run [SCENARIO] --robot HOST --lockstep --cycles N --realtime ignore`.
+fn run_on_arm(host: &str, version: FciVersionArg, cycles: usize) -> std::process::Output {
+    let run = RunArgs {
+        lockstep: true,
+        cycles: Some(cycles),
+        quiet: true,
+        robot: fci_at(host),
+        robot_version: version,
+        realtime: RealtimeArg::Ignore,
+        ..defaults()
+    };
+    Command::new(TWIN).args(run.argv()).output().unwrap()
+}
+
+/// The arm's time series from the simulated arm's report, and the twin's own over zenoh.
+fn through_the_bridge(version: FciVersionArg, cycles: usize) -> (RunReport, RunReport, String) {
+    let host = free_fci_host();
+    let report = tmp(&format!("franka-arm-{version:?}.json"));
+    let default = shipped("human-path-nsbm");
+    let mut sim = arm(&host, &default, cycles + 500, &report);
+    let out = run_on_arm(&host, version, cycles);
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "{stderr}");
+    assert!(wait(&mut sim, Duration::from_secs(60)).success());
+    let bridged = read_report(&report);
+    // the same scenario (the default run's, its person included) on the twin over zenoh
+    let zenoh = twin_report(
+        &format!("franka-zenoh-{version:?}.json"),
+        RunArgs {
+            cycles: Some(cycles),
+            ..lockstep_run(&default)
+        },
+    );
+    (bridged, zenoh, stderr)
+}
+
+/// Version 5 sends the state in double precision: the project's controller, fed the arm's
+/// states through the bridge, moves it exactly as it moves the twin over zenoh.
+#[test]
+fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v5() {
+    let cycles = 1500;
+    let (bridged, zenoh, stderr) = through_the_bridge(FciVersionArg::V5, cycles);
+    assert!(stderr.contains("robot server version 5"), "{stderr}");
+    assert!(stderr.contains("0 refused"), "{stderr}");
+    assert!(
+        bridged.robot_errors.is_empty(),
+        "{:?}",
+        bridged.robot_errors
+    );
+    assert_eq!(bridged.report.limit_violations, 0);
+    let (a, b) = (&bridged.report.time_series, &zenoh.report.time_series);
+    assert!(a.len() >= cycles && b.len() == cycles);
+    for (x, y) in a.iter().zip(b) {
+        assert_eq!(x.t, y.t);
+        assert_eq!(x.q, y.q, "q at t = {}", x.t);
+        assert_eq!(x.dq, y.dq, "dq at t = {}", x.t);
+    }
+    // the person was there: the human-distance cost saw them through the bridge too
+    assert!(zenoh.report.human.is_some());
+    // and the run ended with the arm at rest, the bridge's motion finished
+    let last = a.last().unwrap();
+    assert!(last.dq.iter().all(|v| *v == 0.0), "{:?}", last.dq);
+}
+
+/// Version 10 sends the state in single precision: the controller answers states rounded to
+/// some 1e-7, so the arm follows the twin's motion to that order, never to a refusal or a
+/// reflex.
+#[test]
+fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v10() {
+    let cycles = 1500;
+    let (bridged, zenoh, stderr) = through_the_bridge(FciVersionArg::V10, cycles);
+    assert!(stderr.contains("robot server version 10"), "{stderr}");
+    assert!(stderr.contains("0 refused"), "{stderr}");
+    assert!(
+        bridged.robot_errors.is_empty(),
+        "{:?}",
+        bridged.robot_errors
+    );
+    assert_eq!(bridged.report.limit_violations, 0);
+    let worst = bridged
+        .report
+        .time_series
+        .iter()
+        .zip(&zenoh.report.time_series)
+        .flat_map(|(x, y)| x.q.iter().zip(y.q).map(|(a, b)| (a - b).abs()))
+        .fold(0.0, f64::max);
+    println!("version 10: q within {worst:.2e} rad of the twin's over zenoh");
+    assert!(worst < 1e-4, "{worst}");
+}
+
+/// The controller killed mid-motion: the bridge extrapolates for its 10 cycles, then brings
+/// the arm to rest on the jerk-limited stop, before the arm's own communication reflex, and
+/// says so; the arm raised nothing and no command broke a bound.
+#[test]
+fn a_controller_killed_mid_motion_ends_in_the_bridge_s_stop() {
+    let host = free_fci_host();
+    let report = tmp("franka-killed.json");
+    let plane = shipped("plane-nsbm");
+    let mut sim = arm(&host, &plane, 3000, &report);
+    let ep = free_loopback_endpoint().unwrap();
+    let bridge = FrankaArgs {
+        zenoh: listen_on(&ep),
+        robot: fci_at(&host).unwrap(),
+        version: FciVersionArg::Auto,
+        scenario: Some(plane.into()),
+        lockstep: true,
+        cycles: Some(2000),
+        wrench: WrenchArg::Node,
+        realtime: RealtimeArg::Ignore,
+        deadline_us: 500,
+    };
+    let bridge_out = tmp("franka-killed.stderr");
+    let mut b = Proc(
+        Command::new(TWIN)
+            .args(bridge.argv())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&bridge_out).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    // the controller, killed once the arm moves
+    let mut ctl = spawn(controller(connect_to(&ep)).argv());
+    let (_s, mut states) = observer(&ep);
+    loop {
+        let s = next_state(&mut states, Duration::from_secs(60));
+        if s.time_s > 0.5 {
+            break;
+        }
+    }
+    ctl.0.kill().unwrap();
+    let _ = ctl.0.wait();
+    assert!(wait(&mut b, Duration::from_secs(60)).success());
+    assert!(wait(&mut sim, Duration::from_secs(60)).success());
+    let stderr = std::fs::read_to_string(&bridge_out).unwrap();
+    assert!(
+        stderr.contains("stopped: no command from the controller for 10 cycles"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("10 extrapolated"), "{stderr}");
+    let r = read_report(&report);
+    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
+    assert_eq!(r.report.limit_violations, 0);
+    let last = r.report.time_series.last().unwrap();
+    assert!(last.dq.iter().all(|v| *v == 0.0), "{:?}", last.dq);
+}
