@@ -1,6 +1,8 @@
 //! `twin bench fci`: the FCI loop's round trip (the twin's state sent to the client's command
-//! received, on the twin's real-time 1 kHz clock) with a Rust client and with pylibfranka,
-//! against the zenoh loop (the same twin with the project's controller) in the same run.
+//! received, on the twin's real-time 1 kHz clock) with a Rust client, with the bridge to a
+//! real arm (`twin franka`) and the project's controller behind it (one process, and two),
+//! and with pylibfranka, against the zenoh loop (the same twin with the project's controller)
+//! in the same run.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -105,6 +107,51 @@ fn rust_client(address: std::net::SocketAddr, seconds: f64) -> Result<()> {
     Ok(())
 }
 
+/// The bridge (`twin franka`) and the project's controller driving the twin's FCI arm for
+/// `seconds` of motion: in this process on one shared session, or as two processes over
+/// loopback TCP.
+fn bridge_client(address: std::net::SocketAddr, seconds: f64, split: bool) -> Result<()> {
+    use bridges::franka_node::{FrankaConfig, Realtime};
+    let prefix = Prefix::new("bench-arm")?;
+    let cycles = (seconds * 1000.0) as usize;
+    let scenario = twin_world::load_or_default(None)?;
+    if split {
+        let exe = std::env::current_exe()?;
+        let ep = twin_bus::free_loopback_endpoint()?;
+        let mut bridge = Command::new(&exe)
+            .args(["franka", "--robot", &address.to_string(), "--realtime", "ignore"])
+            .args(["--cycles", &cycles.to_string(), "--prefix", prefix.as_str()])
+            .args(["--listen", &ep])
+            .stderr(std::process::Stdio::null())
+            .spawn()?;
+        let mut ctl = Command::new(&exe)
+            .args(["controller", "--prefix", prefix.as_str(), "--connect", &ep])
+            .stderr(std::process::Stdio::null())
+            .spawn()?;
+        let status = bridge.wait()?;
+        let _ = ctl.kill();
+        let _ = ctl.wait();
+        anyhow::ensure!(status.success(), "twin franka: {status}");
+        return Ok(());
+    }
+    let session = twin_bus::open(twin_bus::config_with(&[], &[])?)?;
+    let mut cfg = FrankaConfig::new(address, scenario.clone());
+    cfg.realtime = Realtime::Ignore;
+    cfg.cycles = cycles;
+    cfg.prefix = prefix.clone();
+    let (stop, stop_ctl) = (AtomicBool::new(false), AtomicBool::new(false));
+    let node_cfg = controller::node::NodeConfig::new(scenario, prefix.clone());
+    std::thread::scope(|scope| -> Result<()> {
+        let ctl = scope.spawn(|| controller::node::run(&session, &node_cfg, &stop_ctl));
+        let r = bridges::franka_node::run(&session, &cfg, &stop);
+        stop_ctl.store(true, Ordering::Relaxed);
+        ctl.join()
+            .map_err(|_| anyhow::anyhow!("the controller panicked"))??;
+        r?;
+        Ok(())
+    })
+}
+
 /// pylibfranka holding the arm still for `seconds`.
 fn python_client(python: &PathBuf, address: std::net::SocketAddr, seconds: f64) -> Result<()> {
     let script = format!(
@@ -160,6 +207,13 @@ pub fn measure(seconds: f64, python: Option<PathBuf>) -> Result<Vec<Row>> {
     rows.push(fci_row("FCI, Rust client (loopback UDP)", |a| {
         rust_client(a, seconds)
     })?);
+    // the bridge to a real arm in the client's place, with the project's controller behind it
+    rows.push(fci_row("FCI, twin franka + controller, one process", |a| {
+        bridge_client(a, seconds, false)
+    })?);
+    rows.push(fci_row("FCI, twin franka + controller, processes", |a| {
+        bridge_client(a, seconds, true)
+    })?);
     if let Some(py) = python {
         rows.push(fci_row("FCI, pylibfranka 0.21 (loopback UDP)", |a| {
             python_client(&py, a, seconds)
@@ -174,27 +228,39 @@ fn default_plane() -> Result<PathBuf> {
     Ok(path)
 }
 
-/// The table, each row's p50 and p99 also as a ratio of the zenoh loop's.
+/// The table, each row's p50 and p99 also as a ratio of the zenoh loop's (the first row) and
+/// of the bare FCI loop's (the Rust client's: what the bridge adds to it).
 pub fn table(rows: &[Row]) -> String {
     let mut s = format!(
         "round trip on the twin's real-time 1 kHz clock: state sent -> command received (us);\n\
-         zenoh rows: the loop less the controller's own computation; ratios to the first row\n\
-         {:<46} {:>8} {:>8} {:>8} {:>7} {:>7} {:>10}\n",
-        "client", "p50", "p99", "max", "p50 x", "p99 x", "lost/cycles"
+         zenoh rows: the loop less the controller's own computation; ratios to the first row \
+         and to the Rust FCI client's\n\
+         {:<46} {:>8} {:>8} {:>8} {:>7} {:>7} {:>9} {:>9} {:>10}\n",
+        "client", "p50", "p99", "max", "p50 x", "p99 x", "p50 xFCI", "p99 xFCI", "lost/cycles"
     );
     let base = rows.first().map(|r| r.round_trip);
-    for r in rows {
-        let (x50, x99) = base.map_or((1.0, 1.0), |b| {
+    let fci = rows
+        .iter()
+        .find(|r| r.client.starts_with("FCI, Rust"))
+        .map(|r| r.round_trip);
+    let ratio = |r: &Row, b: Option<Percentiles>| {
+        b.map_or((1.0, 1.0), |b| {
             (r.round_trip.p50 / b.p50, r.round_trip.p99 / b.p99)
-        });
+        })
+    };
+    for r in rows {
+        let (x50, x99) = ratio(r, base);
+        let (f50, f99) = ratio(r, fci);
         s += &format!(
-            "{:<46} {:>8.1} {:>8.1} {:>8.1} {:>6.2}x {:>6.2}x {:>5}/{}\n",
+            "{:<46} {:>8.1} {:>8.1} {:>8.1} {:>6.2}x {:>6.2}x {:>8.2}x {:>8.2}x {:>5}/{}\n",
             r.client,
             r.round_trip.p50,
             r.round_trip.p99,
             r.round_trip.max,
             x50,
             x99,
+            f50,
+            f99,
             r.lost,
             r.cycles
         );
