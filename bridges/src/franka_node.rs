@@ -81,7 +81,7 @@ pub struct FrankaConfig {
     pub lockstep_timeout: Duration,
     pub wrench: WrenchSource,
     pub realtime: Realtime,
-    /// The wait for the arm on connecting, and for each of its states.
+    /// The wait for the arm on connecting, and (in real time) for each of its states.
     pub timeout: Duration,
 }
 
@@ -106,6 +106,10 @@ impl FrankaConfig {
 /// Lockstep: how long an idle arm's state waits for a controller to take it (the twin's own
 /// wait for a controller before the cycle goes on).
 const LOCKSTEP_BEFORE_START: Duration = Duration::from_millis(20);
+
+/// Lockstep: the wait for the arm's next state (a lockstep twin's cycle may wait seconds for a
+/// command that a stalled link lost).
+const LOCKSTEP_STATE_WAIT: Duration = Duration::from_secs(30);
 
 /// Lockstep: the wait of an idle arm's state once a controller has had it.
 const LOCKSTEP_GLANCE: Duration = Duration::from_millis(1);
@@ -371,6 +375,10 @@ pub fn run(
         ..FrankaStats::default()
     };
     let mut client = connect(cfg)?;
+    if cfg.stepping == Stepping::Lockstep {
+        // a lockstep arm keeps no clock: its states come when its cycles do
+        client.set_state_timeout(LOCKSTEP_STATE_WAIT)?;
+    }
     stats.version = client.version().number();
     let shell = Shell::open(session, cfg)?;
     let mut shell = shell;

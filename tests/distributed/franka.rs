@@ -176,7 +176,9 @@ fn golden(version: franka_fci::Version) -> Vec<franka_fci::Request> {
         franka_fci::Version::V5 => "v5-requests.json",
         franka_fci::Version::V10 => "v10-requests.json",
     };
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../twin/fci/tests/golden").join(file);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../twin/fci/tests/golden")
+        .join(file);
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     json.as_array()
@@ -243,7 +245,10 @@ fn the_bridge_asks_the_arm_as_libfranka_does() {
         let to = fci_at(&host).unwrap();
         let until = Instant::now() + Duration::from_secs(30);
         while std::net::TcpStream::connect(to).is_err() {
-            assert!(Instant::now() < until, "the twin's FCI server did not come up");
+            assert!(
+                Instant::now() < until,
+                "the twin's FCI server did not come up"
+            );
             std::thread::sleep(Duration::from_millis(50));
         }
         let relay = capturing_relay(fci_at(&relay_host).unwrap(), to);
@@ -268,7 +273,11 @@ fn the_bridge_asks_the_arm_as_libfranka_does() {
             .args(recover_line(&connect_to(&ep)))
             .output()
             .unwrap();
-        assert!(rec.status.success(), "{}", String::from_utf8_lossy(&rec.stderr));
+        assert!(
+            rec.status.success(),
+            "{}",
+            String::from_utf8_lossy(&rec.stderr)
+        );
         let mut ctl = spawn(controller(connect_to(&ep)).argv());
         assert!(wait(&mut b, Duration::from_secs(60)).success());
         ctl.0.kill().unwrap();
@@ -322,4 +331,118 @@ fn the_bridge_asks_the_arm_as_libfranka_does() {
             assert_eq!(&same.encode(v, *id).unwrap(), m, "{version:?}: {r:?}");
         }
     }
+}
+
+/// The arm's link stalled 50 ms mid-motion (`twin check`'s fault, by message id, in lockstep):
+/// no packet either way, so the bridge can do nothing, and the arm's own communication reflex
+/// stops it within every bound; `twin check` names it, the bridge's run goes on to its end.
+#[test]
+fn a_stalled_robot_link_ends_in_the_arm_s_own_stop() {
+    let dir = tmp("franka-stall");
+    let plane = shipped("plane-nsbm");
+    let run = RunArgs {
+        file: Some(plane.clone().into()),
+        lockstep: true,
+        cycles: Some(2500),
+        quiet: true,
+        robot: fci_at("127.0.0.1"),
+        realtime: RealtimeArg::Ignore,
+        ..defaults()
+    };
+    // the program's arm is `{host}`: the check's twin
+    let mut program: Vec<String> = vec![TWIN.into()];
+    for a in run.argv() {
+        let a = a.into_string().unwrap();
+        program.push(if a == "127.0.0.1:1337" {
+            "{host}".into()
+        } else {
+            a
+        });
+    }
+    let check = CheckArgs {
+        scenario: Some(plane.into()),
+        out: dir.clone(),
+        lockstep: true,
+        delay_ms: 50.0,
+        delay_every_s: 1.0,
+        program,
+        ..parsed(&["--out", "x", "--", "p"])
+    };
+    let out = Command::new(TWIN).args(check.argv()).output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "a reflex: exit 1; {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("check.json")).unwrap()).unwrap();
+    let reflexes = c["reflexes"].as_array().unwrap();
+    assert_eq!(reflexes.len(), 1, "{reflexes:?}");
+    assert_eq!(reflexes[0]["error"], "communication_constraints_violation");
+    for bound in ["velocity", "acceleration", "jerk"] {
+        let m = super::fci::floats(&c["margins"][bound]);
+        assert!(m.iter().all(|x| *x < 1.0), "{bound}: {m:?}");
+    }
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("the arm's reflex: communication_constraints_violation"),
+        "{stderr}"
+    );
+}
+
+/// The zenoh link cut mid-motion (the bridge and the controller meet through a router, which is
+/// killed): the bridge hears nothing, extrapolates its 10 cycles and brings the arm to rest on
+/// its own stop, before the arm's communication reflex; the arm raised nothing.
+#[test]
+fn a_cut_zenoh_link_ends_in_the_bridge_s_stop() {
+    let host = free_fci_host();
+    let report = tmp("franka-cut.json");
+    let plane = shipped("plane-nsbm");
+    let mut sim = arm(&host, &plane, 3000, &report);
+    let ep = free_loopback_endpoint().unwrap();
+    let mut router = spawn(router_line(&listen_on(&ep)));
+    let bridge = FrankaArgs {
+        zenoh: client_of(&ep),
+        robot: fci_at(&host).unwrap(),
+        version: FciVersionArg::Auto,
+        scenario: Some(plane.into()),
+        lockstep: true,
+        cycles: Some(2000),
+        wrench: WrenchArg::Node,
+        realtime: RealtimeArg::Ignore,
+        deadline_us: 500,
+    };
+    let bridge_out = tmp("franka-cut.stderr");
+    let mut b = Proc(
+        Command::new(TWIN)
+            .args(bridge.argv())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&bridge_out).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    let _ctl = spawn(controller(client_of(&ep)).argv());
+    {
+        let (_s, mut states) = observer(&ep);
+        loop {
+            if next_state(&mut states, Duration::from_secs(60)).time_s > 0.5 {
+                break;
+            }
+        }
+    }
+    router.0.kill().unwrap();
+    router.0.wait().unwrap();
+    assert!(wait(&mut b, Duration::from_secs(60)).success());
+    assert!(wait(&mut sim, Duration::from_secs(60)).success());
+    let stderr = std::fs::read_to_string(&bridge_out).unwrap();
+    assert!(
+        stderr.contains("stopped: no command from the controller for 10 cycles"),
+        "{stderr}"
+    );
+    let r = read_report(&report);
+    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
+    assert_eq!(r.report.limit_violations, 0);
+    let last = r.report.time_series.last().unwrap();
+    assert!(last.dq.iter().all(|v| *v == 0.0), "{:?}", last.dq);
 }

@@ -119,7 +119,13 @@ fn bridge_client(address: std::net::SocketAddr, seconds: f64, split: bool) -> Re
         let exe = std::env::current_exe()?;
         let ep = twin_bus::free_loopback_endpoint()?;
         let mut bridge = Command::new(&exe)
-            .args(["franka", "--robot", &address.to_string(), "--realtime", "ignore"])
+            .args([
+                "franka",
+                "--robot",
+                &address.to_string(),
+                "--realtime",
+                "ignore",
+            ])
             .args(["--cycles", &cycles.to_string(), "--prefix", prefix.as_str()])
             .args(["--listen", &ep])
             .stderr(std::process::Stdio::null())
@@ -208,9 +214,10 @@ pub fn measure(seconds: f64, python: Option<PathBuf>) -> Result<Vec<Row>> {
         rust_client(a, seconds)
     })?);
     // the bridge to a real arm in the client's place, with the project's controller behind it
-    rows.push(fci_row("FCI, twin franka + controller, one process", |a| {
-        bridge_client(a, seconds, false)
-    })?);
+    rows.push(fci_row(
+        "FCI, twin franka + controller, one process",
+        |a| bridge_client(a, seconds, false),
+    )?);
     rows.push(fci_row("FCI, twin franka + controller, processes", |a| {
         bridge_client(a, seconds, true)
     })?);

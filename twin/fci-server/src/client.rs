@@ -173,6 +173,11 @@ impl FciClient {
         }
     }
 
+    /// How long [`FciClient::read_state`] waits for a state.
+    pub fn set_state_timeout(&mut self, timeout: Duration) -> Result<(), ClientError> {
+        Ok(self.udp.set_read_timeout(Some(timeout))?)
+    }
+
     /// The robot server version spoken.
     pub fn version(&self) -> Version {
         self.version
