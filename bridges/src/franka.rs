@@ -66,10 +66,18 @@ pub struct CycleInfo {
 }
 
 /// The contract's `RobotState` of an FCI state: the measured joints, the commanded velocity
-/// and acceleration (libfranka's `dq_d`, `ddq_d`), the flange from the measured joints by the
-/// project's kinematics (as the twin computes it, so every node reads the same pose from the
-/// arm as from the twin), the mode and the error.
-pub fn state_message(s: &fci::RobotState, panda: &Panda, info: &CycleInfo) -> RobotState {
+/// and acceleration (`commanded`: the stream the gate has sent, which is what the arm's check
+/// compares the next command with; `None`, no motion: at rest), the flange from the measured
+/// joints by the project's kinematics (as the twin computes it, so every node reads the same
+/// pose from the arm as from the twin), the mode and the error. The stream is the gate's own
+/// record, not the arm's `dq_d` and `ddq_d`: version 10 rounds those to single precision, and
+/// other servers (franky-sim) fill them otherwise.
+pub fn state_message(
+    s: &fci::RobotState,
+    commanded: Option<&MotionState>,
+    panda: &Panda,
+    info: &CycleInfo,
+) -> RobotState {
     let q = Vector7::from(s.q);
     let kin = panda.forward_kinematics(&q);
     let flange = kin.frame(Link::Flange);
@@ -80,8 +88,8 @@ pub fn state_message(s: &fci::RobotState, panda: &Panda, info: &CycleInfo) -> Ro
         time_s: info.time_s,
         q: s.q,
         dq: s.dq,
-        dq_c: s.dq_d,
-        ddq_c: s.ddq_d,
+        dq_c: commanded.map_or([0.0; 7], |c| c.dq.into()),
+        ddq_c: commanded.map_or([0.0; 7], |c| c.ddq.into()),
         flange_position: flange.translation.vector.into(),
         flange_orientation: [quat.i, quat.j, quat.k, quat.w],
         mode: mode_of(s.robot_mode),

@@ -472,7 +472,8 @@ pub fn run(
             missed_cycles: missed,
             last_command_seq,
         };
-        publish(&mut shell, cfg, &s, &panda, &info)?;
+        let commanded = motion.as_ref().map(|m| *m.gate.commanded());
+        publish(&mut shell, cfg, &s, commanded.as_ref(), &panda, &info)?;
         let wait = match (cfg.stepping, &motion) {
             (Stepping::RealTime, _) => cfg.deadline.saturating_sub(arrived.elapsed()),
             // a controller that missed the last state is likely gone: the gate's stop comes
@@ -584,6 +585,7 @@ fn publish(
     shell: &mut Shell,
     cfg: &FrankaConfig,
     s: &franka_fci::RobotState,
+    commanded: Option<&twin_model::MotionState>,
     panda: &Panda,
     info: &CycleInfo,
 ) -> Result<(), BusError> {
@@ -603,5 +605,5 @@ fn publish(
             torque: [w[3], w[4], w[5]],
         })?;
     }
-    shell.state.put(&state_message(s, panda, info))
+    shell.state.put(&state_message(s, commanded, panda, info))
 }

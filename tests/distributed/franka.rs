@@ -446,3 +446,104 @@ fn a_cut_zenoh_link_ends_in_the_bridge_s_stop() {
     let last = r.report.time_series.last().unwrap();
     assert!(last.dq.iter().all(|v| *v == 0.0), "{:?}", last.dq);
 }
+
+/// franky-sim (`franky-sim==1.0.4` from PyPI: a MuJoCo FR3 behind libfranka's protocol,
+/// robot server version 10, written by others): the bridge reads its states, answers a
+/// recovery, and drives a joint-velocity motion with the project's controller in real time to
+/// its end. franky-sim raises no reflex at all (it checks no bound and no lost packet), so the
+/// arm's reflex cannot be shown against it. Skipped, saying so, where CI could not install it.
+#[test]
+fn the_bridge_drives_franky_sim() {
+    let Some(python) = python_or_skip("franky-sim") else {
+        return;
+    };
+    let exe = Path::new(&python).with_file_name("franky-sim");
+    if !exe.exists() {
+        println!("SKIPPED: franky-sim is not installed beside {python} (.ci/run installs it)");
+        return;
+    }
+    let _turn = real_time_turn();
+    let host = free_fci_host();
+    let server_out = tmp("franky-sim.out");
+    let _server = Proc(
+        Command::new(&exe)
+            .args(["--simulator", "mujoco", "--hostname", &host])
+            .stdout(std::fs::File::create(&server_out).unwrap())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let until = Instant::now() + Duration::from_secs(120);
+    while !std::fs::read_to_string(&server_out)
+        .unwrap_or_default()
+        .contains("Connect to the server")
+    {
+        assert!(Instant::now() < until, "franky-sim did not start");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // the end effector on the default run's circle from wherever franky-sim's arm stands
+    let circle = tmp("franky-sim-circle.toml");
+    let toml = std::fs::read_to_string(shipped("plane-nsbm"))
+        .unwrap()
+        .replace(
+            r#"ee_command = { kind = "hold" }"#,
+            r#"ee_command = { kind = "circle", radius = 0.1, speed = 0.1, normal = [1.0, 0.0, 0.0] }"#,
+        );
+    assert!(toml.contains("circle"));
+    std::fs::write(&circle, toml).unwrap();
+    let ep = free_loopback_endpoint().unwrap();
+    let bridge = FrankaArgs {
+        zenoh: listen_on(&ep),
+        robot: fci_at(&host).unwrap(),
+        version: FciVersionArg::Auto,
+        scenario: Some(circle),
+        lockstep: false,
+        cycles: Some(2000),
+        wrench: WrenchArg::Node,
+        realtime: RealtimeArg::Ignore,
+        deadline_us: 900,
+    };
+    let bridge_out = tmp("franky-sim-bridge.stderr");
+    let mut b = Proc(
+        Command::new(TWIN)
+            .args(bridge.argv())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&bridge_out).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    let (_s, mut states) = observer(&ep);
+    let first = next_state(&mut states, Duration::from_secs(60));
+    assert_eq!(first.mode, RobotMode::Idle);
+    let rec = Command::new(TWIN)
+        .args(recover_line(&connect_to(&ep)))
+        .output()
+        .unwrap();
+    assert!(
+        rec.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rec.stderr)
+    );
+    let _ctl = spawn(controller(connect_to(&ep)).argv());
+    // the arm moves under the controller's commands
+    let moved = loop {
+        let s = next_state(&mut states, Duration::from_secs(60));
+        if s.mode == RobotMode::Move && s.time_s > 0.5 {
+            break s;
+        }
+    };
+    let turned = moved
+        .q
+        .iter()
+        .zip(first.q)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(turned > 1e-3, "{turned}");
+    assert!(wait(&mut b, Duration::from_secs(60)).success());
+    let stderr = std::fs::read_to_string(&bridge_out).unwrap();
+    println!("{stderr}");
+    assert!(stderr.contains("robot server version 10"), "{stderr}");
+    assert!(stderr.contains(" 1 motions"), "{stderr}");
+    assert!(stderr.contains("0 refused"), "{stderr}");
+    assert!(!stderr.contains("the arm's reflex"), "{stderr}");
+}
