@@ -23,9 +23,15 @@ fn arm(host: &str, scenario: &str, cycles: usize, report: &Path) -> Proc {
     spawn(sim.argv())
 }
 
-/// `twin run [SCENARIO] --robot HOST --lockstep --cycles N --realtime ignore`.
-fn run_on_arm(host: &str, version: FciVersionArg, cycles: usize) -> std::process::Output {
+/// `twin run SCENARIO --robot HOST --lockstep --cycles N --realtime ignore`.
+fn run_on_arm(
+    host: &str,
+    scenario: &str,
+    version: FciVersionArg,
+    cycles: usize,
+) -> std::process::Output {
     let run = RunArgs {
+        file: Some(scenario.into()),
         lockstep: true,
         cycles: Some(cycles),
         quiet: true,
@@ -37,20 +43,30 @@ fn run_on_arm(host: &str, version: FciVersionArg, cycles: usize) -> std::process
     Command::new(TWIN).args(run.argv()).output().unwrap()
 }
 
-/// The arm's time series from the simulated arm's report, and the twin's own over zenoh.
+/// The arm's time series from the simulated arm's report, and the twin's own over zenoh, for
+/// the default scenario (its person included).
 fn through_the_bridge(version: FciVersionArg, cycles: usize) -> (RunReport, RunReport, String) {
+    bridged_and_zenoh("human-path-nsbm", version, cycles)
+}
+
+/// [`through_the_bridge`] for any shipped scenario.
+fn bridged_and_zenoh(
+    name: &str,
+    version: FciVersionArg,
+    cycles: usize,
+) -> (RunReport, RunReport, String) {
     let host = free_fci_host();
-    let report = tmp(&format!("franka-arm-{version:?}.json"));
-    let default = shipped("human-path-nsbm");
+    let report = tmp(&format!("franka-arm-{name}-{version:?}.json"));
+    let default = shipped(name);
     let mut sim = arm(&host, &default, cycles + 500, &report);
-    let out = run_on_arm(&host, version, cycles);
+    let out = run_on_arm(&host, &default, version, cycles);
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(out.status.success(), "{stderr}");
     assert!(wait(&mut sim, Duration::from_secs(60)).success());
     let bridged = read_report(&report);
     // the same scenario (the default run's, its person included) on the twin over zenoh
     let zenoh = twin_report(
-        &format!("franka-zenoh-{version:?}.json"),
+        &format!("franka-zenoh-{name}-{version:?}.json"),
         RunArgs {
             cycles: Some(cycles),
             ..lockstep_run(&default)
@@ -85,6 +101,26 @@ fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v5() {
     // and the run ended with the arm at rest, the bridge's motion finished
     let last = a.last().unwrap();
     assert!(last.dq.iter().all(|v| *v == 0.0), "{:?}", last.dq);
+}
+
+/// A torque controller through the bridge (the project's, on `twist-z-gravity`: the twist on
+/// joint 7 under gravity compensation, the dynamic arm's plant behind the FCI server): its
+/// torques on `robot/command/torque` become the arm's torque motion, and the arm moves exactly
+/// as the twin moves over zenoh (version 5).
+#[test]
+fn a_torque_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin() {
+    let cycles = 1500;
+    let (bridged, zenoh, stderr) = bridged_and_zenoh("twist-z-gravity", FciVersionArg::V5, cycles);
+    assert!(stderr.contains("1 motions, 1500 commands sent"), "{stderr}");
+    assert!(stderr.contains("0 refused"), "{stderr}");
+    assert!(bridged.robot_errors.is_empty(), "{:?}", bridged.robot_errors);
+    let (a, b) = (&bridged.report.time_series, &zenoh.report.time_series);
+    assert_eq!(b.len(), cycles);
+    for (x, y) in a.iter().zip(b) {
+        assert_eq!(x.q, y.q, "q at t = {}", x.t);
+    }
+    // the twist turned joint 7, as gravity compensation alone lets it
+    assert!(b[cycles - 1].dq[6] > 0.05, "{:?}", b[cycles - 1].dq);
 }
 
 /// Version 10 sends the state in single precision: the controller answers states rounded to

@@ -13,7 +13,7 @@
 use franka_fci as fci;
 use twin_model::{
     safe_bounds, stop_command, JointLimits, LimitViolation, Link, MotionCheck, MotionState, Panda,
-    SafeBoundsConfig, Vector7,
+    SafeBoundsConfig, Vector7, CYCLE_S, DTAU_MAX, TAU_MAX,
 };
 use twin_protocol::{FrankaError, RobotMode, RobotState, Stamp, Stepping};
 
@@ -109,6 +109,8 @@ pub enum StopReason {
     NotFinite { joint: usize },
     /// The controller's command breaks a bound from the stream the arm has followed.
     Refused(LimitViolation),
+    /// The controller's torque is beyond the joint's range.
+    TorqueRange { joint: usize, value: f64 },
     /// The bridge was asked to end the motion (Ctrl-C, the run's end).
     Asked,
 }
@@ -126,6 +128,12 @@ impl std::fmt::Display for StopReason {
                 joint + 1
             ),
             StopReason::Refused(v) => write!(f, "the controller's command breaks a bound: {v}"),
+            StopReason::TorqueRange { joint, value } => write!(
+                f,
+                "the controller's torque for joint {} is {value} N m, beyond its {} N m",
+                joint + 1,
+                TAU_MAX[*joint]
+            ),
             StopReason::Asked => f.write_str("asked to stop"),
         }
     }
@@ -309,151 +317,122 @@ impl Gate {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use twin_model::Q_START;
+/// The gate of a torque motion: the controller's torque (without gravity, which the arm adds)
+/// when it came in time, is finite and within each joint's range, its change limited to the
+/// arm's 1000 N m/s as libfranka's rate limiter limits it (counted as clamped); when none came,
+/// the last torque held (as the arm holds it), counted; after [`STALE_STOP_CYCLES`] of those,
+/// or on a torque that is not finite or beyond the range, every joint's torque brought to zero
+/// at that rate, and the motion ends (the arm's own controller then holds it).
+#[derive(Debug, Clone)]
+pub struct TorqueGate {
+    last: Vector7,
+    stale: u32,
+    stop: Option<StopReason>,
+    counts: GateCounts,
+}
 
-    fn gate() -> Gate {
-        Gate::at_rest(Vector7::from(Q_START), JointLimits::panda())
-    }
+/// The torque change per cycle the gate lets through: the arm's bound less a millionth.
+const DTAU_STEP: f64 = DTAU_MAX * CYCLE_S * (1.0 - 1e-6);
 
-    #[test]
-    fn a_command_within_the_bounds_passes_and_one_beyond_them_stops_the_arm() {
-        let mut g = gate();
-        let small = Vector7::repeat(1e-4);
-        assert_eq!(g.next(Some(&small)), (small, Verdict::Sent));
-        let jump = Vector7::repeat(1.0);
-        let (dq, v) = g.next(Some(&jump));
-        assert!(
-            matches!(v, Verdict::Stopping(StopReason::Refused(_))),
-            "{v:?}"
-        );
-        assert!(dq.amax() <= small.amax());
-        // it keeps stopping, whatever comes, until at rest
-        let mut k = 0;
-        loop {
-            let (dq, v) = g.next(Some(&small));
-            k += 1;
-            if let Verdict::Stopped(_) = v {
-                assert_eq!(dq, Vector7::zeros());
-                break;
-            }
-            assert!(k < 100, "{v:?}");
-        }
-        assert_eq!(g.counts().refused, 1);
-    }
-
-    #[test]
-    fn a_missing_command_is_extrapolated_then_the_arm_is_stopped_before_the_robot_would() {
-        let mut g = gate();
-        let check = MotionCheck::new(JointLimits::panda());
-        // speed up joint 1 along a gentle ramp
-        for k in 1..=200 {
-            let mut dq = Vector7::zeros();
-            dq[0] = 0.5 * (k as f64 / 200.0).powi(2);
-            assert_eq!(g.next(Some(&dq)).1, Verdict::Sent);
-        }
-        let mut prev = *g.commanded();
-        let mut verdicts = Vec::new();
-        for _ in 0..2000 {
-            let (dq, v) = g.next(None);
-            // every command the robot's own check passes
-            prev = check.check(&prev, &dq).unwrap();
-            verdicts.push(v);
-            if matches!(v, Verdict::Stopped(_)) {
-                break;
-            }
-        }
-        let extrapolated = verdicts
-            .iter()
-            .take_while(|v| **v == Verdict::Extrapolated)
-            .count();
-        assert_eq!(extrapolated as u32, STALE_STOP_CYCLES);
-        assert_eq!(verdicts[extrapolated], Verdict::Stopping(StopReason::Stale));
-        assert!(matches!(
-            verdicts.last(),
-            Some(Verdict::Stopped(StopReason::Stale))
-        ));
-        assert_eq!(prev.dq, Vector7::zeros());
-    }
-
-    #[test]
-    fn a_command_a_hair_beyond_a_bound_is_clamped_into_it() {
-        let mut g = gate();
-        let l = JointLimits::panda();
-        // from rest one step reaches at most j T^2: a hair more breaks the jerk bound
-        let mut dq = Vector7::zeros();
-        dq[1] = l.dddq_max[1] * 1e-6 * (1.0 + 5e-7);
-        let (sent, v) = g.next(Some(&dq));
-        assert_eq!(v, Verdict::Sent);
-        assert!(sent[1] < dq[1] && sent[1] > 0.99 * dq[1], "{sent}");
-        assert_eq!(g.counts().clamped, 1);
-        MotionCheck::new(l)
-            .check(&MotionState::at_rest(Vector7::from(Q_START)), &sent)
-            .unwrap();
-    }
-
-    /// Whatever the controller sends (or fails to), every command the gate lets out passes the
-    /// robot's own stream check.
-    #[test]
-    fn nothing_the_gate_sends_breaks_a_bound() {
-        use proptest::prelude::*;
-        let answers = proptest::collection::vec(
-            prop_oneof![
-                3 => proptest::array::uniform7(-2e-3..2e-3f64).prop_map(Some),
-                1 => proptest::array::uniform7(-3.0..3.0f64).prop_map(Some),
-                1 => Just(None),
-                1 => Just(Some([f64::NAN; 7])),
-            ],
-            1..300,
-        );
-        proptest!(|(answers in answers)| {
-            let mut g = gate();
-            let check = MotionCheck::new(JointLimits::panda());
-            let mut prev = MotionState::at_rest(Vector7::from(Q_START));
-            let mut dq_prev = Vector7::zeros();
-            for a in answers {
-                // the controller's small steps are increments on its last command
-                let answer = a.map(|d| dq_prev + Vector7::from(d));
-                let (dq, _) = g.next(answer.as_ref());
-                prop_assert!(dq.iter().all(|v| v.is_finite()));
-                prev = check.check(&prev, &dq).map_err(|e| TestCaseError::fail(e.to_string()))?;
-                dq_prev = dq;
-            }
-        });
-    }
-
-    #[test]
-    fn a_command_that_is_not_finite_never_reaches_the_arm() {
-        let mut g = gate();
-        let mut bad = Vector7::zeros();
-        bad[3] = f64::NAN;
-        assert_eq!(g.admits(&bad), Err(StopReason::NotFinite { joint: 3 }));
-        let (dq, v) = g.next(Some(&bad));
-        assert!(dq.iter().all(|v| v.is_finite()));
-        assert_eq!(v, Verdict::Stopped(StopReason::NotFinite { joint: 3 }));
-    }
-
-    #[test]
-    fn the_arm_s_errors_and_modes_reach_the_contract_by_libfranka_s_names() {
-        let mut s = fci::RobotState {
-            robot_mode: fci::RobotMode::Reflex,
-            ..Default::default()
-        };
-        s.reflex_reason =
-            fci::ErrorSet::default().with(FrankaError::JointMotionGeneratorVelocityLimitsViolation);
-        assert_eq!(
-            error_of(&s),
-            FrankaError::JointMotionGeneratorVelocityLimitsViolation
-        );
-        assert_eq!(mode_of(s.robot_mode), RobotMode::Reflex);
-        s.errors = fci::ErrorSet::default().with(FrankaError::CommunicationConstraintsViolation);
-        assert_eq!(error_of(&s), FrankaError::CommunicationConstraintsViolation);
-        s.robot_mode = fci::RobotMode::Idle;
-        s.errors = fci::ErrorSet::default();
-        assert_eq!(error_of(&s), FrankaError::None);
-        assert_eq!(mode_of(fci::RobotMode::UserStopped), RobotMode::Reflex);
-        assert_eq!(mode_of(fci::RobotMode::Move), RobotMode::Move);
+impl Default for TorqueGate {
+    fn default() -> Self {
+        Self::new()
     }
 }
+
+impl TorqueGate {
+    /// For a motion from no torque.
+    pub fn new() -> Self {
+        TorqueGate {
+            last: Vector7::zeros(),
+            stale: 0,
+            stop: None,
+            counts: GateCounts::default(),
+        }
+    }
+
+    /// The pre-flight: a torque that may start a motion (finite, within the range).
+    pub fn admits(tau: &Vector7) -> Result<(), StopReason> {
+        if let Some(joint) = tau.iter().position(|v| !v.is_finite()) {
+            return Err(StopReason::NotFinite { joint });
+        }
+        match (0..7).find(|&i| tau[i].abs() > TAU_MAX[i]) {
+            Some(joint) => Err(StopReason::TorqueRange {
+                joint,
+                value: tau[joint],
+            }),
+            None => Ok(()),
+        }
+    }
+
+    pub fn counts(&self) -> GateCounts {
+        self.counts
+    }
+
+    /// The last torque sent.
+    pub fn last(&self) -> &Vector7 {
+        &self.last
+    }
+
+    /// Brings the torque to zero from the next cycle on, whatever comes.
+    pub fn stop(&mut self, reason: StopReason) {
+        self.stop.get_or_insert(reason);
+    }
+
+    /// This cycle's torque for the controller's `answer` (`None`: it did not come in time).
+    pub fn next(&mut self, answer: Option<&Vector7>) -> (Vector7, Verdict) {
+        if self.stop.is_none() {
+            match answer {
+                Some(tau) => match Self::admits(tau) {
+                    Ok(()) => {
+                        self.stale = 0;
+                        self.counts.sent += 1;
+                        let (tau, clamped) = self.rate_limited(tau);
+                        self.counts.clamped += u64::from(clamped);
+                        self.last = tau;
+                        return (tau, Verdict::Sent);
+                    }
+                    Err(reason) => {
+                        self.counts.refused += 1;
+                        self.stop = Some(reason);
+                    }
+                },
+                None => {
+                    self.stale += 1;
+                    if self.stale > STALE_STOP_CYCLES {
+                        self.stop = Some(StopReason::Stale);
+                    } else {
+                        self.counts.extrapolated += 1;
+                        return (self.last, Verdict::Extrapolated);
+                    }
+                }
+            }
+        }
+        let reason = self.stop.unwrap_or(StopReason::Asked);
+        if self.last.iter().all(|v| *v == 0.0) {
+            return (Vector7::zeros(), Verdict::Stopped(reason));
+        }
+        self.counts.stopping += 1;
+        let (tau, _) = self.rate_limited(&Vector7::zeros());
+        self.last = tau;
+        (tau, Verdict::Stopping(reason))
+    }
+
+    /// `tau` with each joint's change from the last limited to [`DTAU_STEP`].
+    fn rate_limited(&self, tau: &Vector7) -> (Vector7, bool) {
+        let mut clamped = false;
+        let out = Vector7::from_fn(|i, _| {
+            let d = tau[i] - self.last[i];
+            if d.abs() > DTAU_STEP {
+                clamped = true;
+                self.last[i] + DTAU_STEP.copysign(d)
+            } else {
+                tau[i]
+            }
+        });
+        (out, clamped)
+    }
+}
+
+#[cfg(test)]
+mod tests;
