@@ -180,6 +180,7 @@ impl std::fmt::Display for FrankaStats {
 }
 
 /// The gate of a motion's interface.
+#[allow(clippy::large_enum_variant)] // one per motion, never moved in the cycle
 enum Gates {
     Velocity(Gate),
     Torque(TorqueGate),
