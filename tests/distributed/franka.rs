@@ -9,7 +9,7 @@ use twin::cli::{FciVersionArg, FrankaArgs, RealtimeArg, WrenchArg};
 
 /// The simulated arm: `twin sim --fci HOST --lockstep --cycles N --report FILE` on a prefix of
 /// its own (so that nothing of the bridge's run hears it over zenoh).
-fn arm(host: &str, scenario: &str, cycles: usize, report: &Path) -> Proc {
+pub(super) fn arm(host: &str, scenario: &str, cycles: usize, report: &Path) -> Proc {
     let ep = free_loopback_endpoint().unwrap();
     let sim = SimArgs {
         fci: fci_at(host),
@@ -113,7 +113,11 @@ fn a_torque_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin() {
     let (bridged, zenoh, stderr) = bridged_and_zenoh("twist-z-gravity", FciVersionArg::V5, cycles);
     assert!(stderr.contains("1 motions, 1500 commands sent"), "{stderr}");
     assert!(stderr.contains("0 refused"), "{stderr}");
-    assert!(bridged.robot_errors.is_empty(), "{:?}", bridged.robot_errors);
+    assert!(
+        bridged.robot_errors.is_empty(),
+        "{:?}",
+        bridged.robot_errors
+    );
     let (a, b) = (&bridged.report.time_series, &zenoh.report.time_series);
     assert_eq!(b.len(), cycles);
     for (x, y) in a.iter().zip(b) {
@@ -203,170 +207,6 @@ fn a_controller_killed_mid_motion_ends_in_the_bridge_s_stop() {
     assert_eq!(r.report.limit_violations, 0);
     let last = r.report.time_series.last().unwrap();
     assert!(last.dq.iter().all(|v| *v == 0.0), "{:?}", last.dq);
-}
-
-/// The golden requests of the official clients (`twin/fci/tests/golden`: pylibfranka 0.21.3 for
-/// version 10, panda-python 1.1.1's libfranka 0.9.2 for version 5, captured at a server).
-fn golden(version: franka_fci::Version) -> Vec<franka_fci::Request> {
-    let file = match version {
-        franka_fci::Version::V5 => "v5-requests.json",
-        franka_fci::Version::V10 => "v10-requests.json",
-    };
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../twin/fci/tests/golden")
-        .join(file);
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    json.as_array()
-        .unwrap()
-        .iter()
-        .map(|r| {
-            let hex = r["hex"].as_str().unwrap();
-            let b: Vec<u8> = (0..hex.len())
-                .step_by(2)
-                .map(|i| u8::from_str_radix(&hex[i..i + 2], 16).unwrap())
-                .collect();
-            let h = franka_fci::CommandHeader::decode(&b).unwrap();
-            franka_fci::Request::decode(version, &h, &b[franka_fci::HEADER_SIZE..]).unwrap()
-        })
-        .collect()
-}
-
-/// A TCP relay from `listen` to the arm at `to`, keeping every byte the client sent (the
-/// states and commands go over UDP directly between the client and the arm).
-fn capturing_relay(
-    listen: std::net::SocketAddr,
-    to: std::net::SocketAddr,
-) -> std::thread::JoinHandle<Vec<u8>> {
-    let server = std::net::TcpListener::bind(listen).unwrap();
-    std::thread::spawn(move || {
-        let (mut client, _) = server.accept().unwrap();
-        let mut arm = std::net::TcpStream::connect(to).unwrap();
-        let (mut c2, mut a2) = (client.try_clone().unwrap(), arm.try_clone().unwrap());
-        // the arm's answers back to the client, as they come
-        let back = std::thread::spawn(move || {
-            let _ = std::io::copy(&mut a2, &mut c2);
-        });
-        let mut sent = Vec::new();
-        let mut buf = [0u8; 4096];
-        loop {
-            match std::io::Read::read(&mut client, &mut buf) {
-                Ok(0) | Err(_) => break,
-                Ok(n) => {
-                    sent.extend_from_slice(&buf[..n]);
-                    if std::io::Write::write_all(&mut arm, &buf[..n]).is_err() {
-                        break;
-                    }
-                }
-            }
-        }
-        let _ = arm.shutdown(std::net::Shutdown::Both);
-        let _ = back.join();
-        sent
-    })
-}
-
-/// Byte for byte, the bridge's `Connect`, `AutomaticErrorRecovery` and `Move` are what the
-/// official clients send for the same calls (but for the command's id and the client's own
-/// UDP port): captured on their way to the twin's FCI server, in both versions.
-#[test]
-fn the_bridge_asks_the_arm_as_libfranka_does() {
-    for version in [FciVersionArg::V5, FciVersionArg::V10] {
-        let v = version.version().unwrap();
-        let (host, relay_host) = (free_fci_host(), free_fci_host());
-        let report = tmp(&format!("franka-bytes-{version:?}.json"));
-        let plane = shipped("plane-nsbm");
-        let mut sim = arm(&host, &plane, 600, &report);
-        // the twin's server is up once it answers a connection
-        let to = fci_at(&host).unwrap();
-        let until = Instant::now() + Duration::from_secs(30);
-        while std::net::TcpStream::connect(to).is_err() {
-            assert!(
-                Instant::now() < until,
-                "the twin's FCI server did not come up"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        let relay = capturing_relay(fci_at(&relay_host).unwrap(), to);
-        let ep = free_loopback_endpoint().unwrap();
-        let bridge = FrankaArgs {
-            zenoh: listen_on(&ep),
-            robot: fci_at(&relay_host).unwrap(),
-            version,
-            scenario: Some(plane.into()),
-            lockstep: true,
-            cycles: Some(300),
-            wrench: WrenchArg::Node,
-            realtime: RealtimeArg::Ignore,
-            deadline_us: 500,
-        };
-        let mut b = spawn(bridge.argv());
-        // once the bridge publishes the arm's states: a recovery while the arm is idle, then
-        // the controller's motion
-        let (_s, mut states) = observer(&ep);
-        next_state(&mut states, Duration::from_secs(60));
-        let rec = Command::new(TWIN)
-            .args(recover_line(&connect_to(&ep)))
-            .output()
-            .unwrap();
-        assert!(
-            rec.status.success(),
-            "{}",
-            String::from_utf8_lossy(&rec.stderr)
-        );
-        let mut ctl = spawn(controller(connect_to(&ep)).argv());
-        assert!(wait(&mut b, Duration::from_secs(60)).success());
-        ctl.0.kill().unwrap();
-        let _ = ctl.0.wait();
-        assert!(wait(&mut sim, Duration::from_secs(60)).success());
-        let bytes = relay.join().unwrap();
-        // the requests as sent, one by one
-        let mut sent = Vec::new();
-        let mut at = 0;
-        while at < bytes.len() {
-            let h = franka_fci::CommandHeader::decode(&bytes[at..]).unwrap();
-            let m = &bytes[at..at + h.size as usize];
-            let r = franka_fci::Request::decode(v, &h, &m[franka_fci::HEADER_SIZE..]).unwrap();
-            sent.push((h.command_id, r, m.to_vec()));
-            at += h.size as usize;
-        }
-        let names: Vec<_> = sent.iter().map(|(_, r, _)| r.command()).collect();
-        assert_eq!(
-            names,
-            [
-                franka_fci::Command::Connect,
-                franka_fci::Command::AutomaticErrorRecovery,
-                franka_fci::Command::Move
-            ],
-            "{version:?}"
-        );
-        let official = golden(v);
-        for (id, r, m) in &sent {
-            let same = match r {
-                // the official client's Connect, with this client's UDP port
-                franka_fci::Request::Connect { udp_port, .. } => official
-                    .iter()
-                    .find_map(|o| match o {
-                        franka_fci::Request::Connect { version, .. } => {
-                            Some(franka_fci::Request::Connect {
-                                version: *version,
-                                udp_port: *udp_port,
-                            })
-                        }
-                        _ => None,
-                    })
-                    .unwrap(),
-                // version 5's capture moved by torques: its Move is not this one
-                franka_fci::Request::Move(_) if v == franka_fci::Version::V5 => continue,
-                other => official
-                    .iter()
-                    .find(|o| o.command() == other.command())
-                    .unwrap_or_else(|| panic!("no {:?} in the capture", other.command()))
-                    .clone(),
-            };
-            assert_eq!(&same.encode(v, *id).unwrap(), m, "{version:?}: {r:?}");
-        }
-    }
 }
 
 /// The arm's link stalled 50 ms mid-motion (`twin check`'s fault, by message id, in lockstep):

@@ -17,6 +17,7 @@ mod fci_torque;
 mod foxglove;
 mod foxglove_ws;
 mod franka;
+mod franka_bytes;
 mod human;
 mod lifecycle;
 mod lockstep;

@@ -1,0 +1,333 @@
+//! The bridge to a real arm asks the arm as libfranka does: its requests and its command
+//! datagrams, captured on their way to the twin's FCI server, against the official clients'.
+
+use super::fci::{fci_at, free_fci_host, libfranka_python};
+use super::franka::arm;
+use super::*;
+use std::sync::{Arc, Mutex};
+use twin::cli::{FciVersionArg, FrankaArgs, RealtimeArg, WrenchArg};
+
+/// The golden requests of the official clients (`twin/fci/tests/golden`: pylibfranka 0.21.3 for
+/// version 10, panda-python 1.1.1's libfranka 0.9.2 for version 5, captured at a server).
+fn golden(version: franka_fci::Version) -> Vec<franka_fci::Request> {
+    let file = match version {
+        franka_fci::Version::V5 => "v5-requests.json",
+        franka_fci::Version::V10 => "v10-requests.json",
+    };
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../twin/fci/tests/golden")
+        .join(file);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    json.as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            let hex = r["hex"].as_str().unwrap();
+            let b: Vec<u8> = (0..hex.len())
+                .step_by(2)
+                .map(|i| u8::from_str_radix(&hex[i..i + 2], 16).unwrap())
+                .collect();
+            let h = franka_fci::CommandHeader::decode(&b).unwrap();
+            franka_fci::Request::decode(version, &h, &b[franka_fci::HEADER_SIZE..]).unwrap()
+        })
+        .collect()
+}
+
+/// A TCP relay from `listen` to the arm at `to`, keeping every byte the client sent (the
+/// states and commands go over UDP directly between the client and the arm).
+fn capturing_relay(
+    listen: std::net::SocketAddr,
+    to: std::net::SocketAddr,
+) -> std::thread::JoinHandle<Vec<u8>> {
+    let server = std::net::TcpListener::bind(listen).unwrap();
+    std::thread::spawn(move || {
+        let (mut client, _) = server.accept().unwrap();
+        let mut arm = std::net::TcpStream::connect(to).unwrap();
+        let (mut c2, mut a2) = (client.try_clone().unwrap(), arm.try_clone().unwrap());
+        // the arm's answers back to the client, as they come
+        let back = std::thread::spawn(move || {
+            let _ = std::io::copy(&mut a2, &mut c2);
+        });
+        let mut sent = Vec::new();
+        let mut buf = [0u8; 4096];
+        loop {
+            match std::io::Read::read(&mut client, &mut buf) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => {
+                    sent.extend_from_slice(&buf[..n]);
+                    if std::io::Write::write_all(&mut arm, &buf[..n]).is_err() {
+                        break;
+                    }
+                }
+            }
+        }
+        let _ = arm.shutdown(std::net::Shutdown::Both);
+        let _ = back.join();
+        sent
+    })
+}
+
+/// Byte for byte, the bridge's `Connect`, `AutomaticErrorRecovery` and `Move` are what the
+/// official clients send for the same calls (but for the command's id and the client's own
+/// UDP port): captured on their way to the twin's FCI server, in both versions.
+#[test]
+fn the_bridge_asks_the_arm_as_libfranka_does() {
+    for version in [FciVersionArg::V5, FciVersionArg::V10] {
+        let v = version.version().unwrap();
+        let (host, relay_host) = (free_fci_host(), free_fci_host());
+        let report = tmp(&format!("franka-bytes-{version:?}.json"));
+        let plane = shipped("plane-nsbm");
+        let mut sim = arm(&host, &plane, 600, &report);
+        // the twin's server is up once it answers a connection
+        let to = fci_at(&host).unwrap();
+        let until = Instant::now() + Duration::from_secs(30);
+        while std::net::TcpStream::connect(to).is_err() {
+            assert!(
+                Instant::now() < until,
+                "the twin's FCI server did not come up"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let relay = capturing_relay(fci_at(&relay_host).unwrap(), to);
+        let ep = free_loopback_endpoint().unwrap();
+        let bridge = FrankaArgs {
+            zenoh: listen_on(&ep),
+            robot: fci_at(&relay_host).unwrap(),
+            version,
+            scenario: Some(plane.into()),
+            lockstep: true,
+            cycles: Some(300),
+            wrench: WrenchArg::Node,
+            realtime: RealtimeArg::Ignore,
+            deadline_us: 500,
+        };
+        let mut b = spawn(bridge.argv());
+        // once the bridge publishes the arm's states: a recovery while the arm is idle, then
+        // the controller's motion
+        let (_s, mut states) = observer(&ep);
+        next_state(&mut states, Duration::from_secs(60));
+        let rec = Command::new(TWIN)
+            .args(recover_line(&connect_to(&ep)))
+            .output()
+            .unwrap();
+        assert!(
+            rec.status.success(),
+            "{}",
+            String::from_utf8_lossy(&rec.stderr)
+        );
+        let mut ctl = spawn(controller(connect_to(&ep)).argv());
+        assert!(wait(&mut b, Duration::from_secs(60)).success());
+        ctl.0.kill().unwrap();
+        let _ = ctl.0.wait();
+        assert!(wait(&mut sim, Duration::from_secs(60)).success());
+        let bytes = relay.join().unwrap();
+        // the requests as sent, one by one
+        let mut sent = Vec::new();
+        let mut at = 0;
+        while at < bytes.len() {
+            let h = franka_fci::CommandHeader::decode(&bytes[at..]).unwrap();
+            let m = &bytes[at..at + h.size as usize];
+            let r = franka_fci::Request::decode(v, &h, &m[franka_fci::HEADER_SIZE..]).unwrap();
+            sent.push((h.command_id, r, m.to_vec()));
+            at += h.size as usize;
+        }
+        let names: Vec<_> = sent.iter().map(|(_, r, _)| r.command()).collect();
+        assert_eq!(
+            names,
+            [
+                franka_fci::Command::Connect,
+                franka_fci::Command::AutomaticErrorRecovery,
+                franka_fci::Command::Move
+            ],
+            "{version:?}"
+        );
+        let official = golden(v);
+        for (id, r, m) in &sent {
+            let same = match r {
+                // the official client's Connect, with this client's UDP port
+                franka_fci::Request::Connect { udp_port, .. } => official
+                    .iter()
+                    .find_map(|o| match o {
+                        franka_fci::Request::Connect { version, .. } => {
+                            Some(franka_fci::Request::Connect {
+                                version: *version,
+                                udp_port: *udp_port,
+                            })
+                        }
+                        _ => None,
+                    })
+                    .unwrap(),
+                // version 5's capture moved by torques: its Move is not this one
+                franka_fci::Request::Move(_) if v == franka_fci::Version::V5 => continue,
+                other => official
+                    .iter()
+                    .find(|o| o.command() == other.command())
+                    .unwrap_or_else(|| panic!("no {:?} in the capture", other.command()))
+                    .clone(),
+            };
+            assert_eq!(&same.encode(v, *id).unwrap(), m, "{version:?}: {r:?}");
+        }
+    }
+}
+
+/// A relay of the arm's whole FCI link (the command connection, with the client's UDP port in
+/// its `Connect` replaced by the relay's, and the 1 kHz datagrams both ways), keeping every
+/// command datagram the client sent.
+fn command_relay(
+    listen: std::net::SocketAddr,
+    to: std::net::SocketAddr,
+) -> (std::thread::JoinHandle<()>, Arc<Mutex<Vec<Vec<u8>>>>) {
+    use std::io::{Read, Write};
+    use std::net::UdpSocket;
+    let commands = Arc::new(Mutex::new(Vec::new()));
+    let kept = commands.clone();
+    let server = std::net::TcpListener::bind(listen).unwrap();
+    let handle = std::thread::spawn(move || {
+        let (mut client, peer) = server.accept().unwrap();
+        let mut arm = std::net::TcpStream::connect(to).unwrap();
+        let udp = UdpSocket::bind((std::net::Ipv4Addr::LOCALHOST, 0)).unwrap();
+        udp.set_read_timeout(Some(Duration::from_millis(200)))
+            .unwrap();
+        let relay_port = udp.local_addr().unwrap().port();
+        // the client's Connect: header, then its version and UDP port
+        let mut connect = [0u8; franka_fci::HEADER_SIZE + 4];
+        client.read_exact(&mut connect).unwrap();
+        let client_port = u16::from_le_bytes([connect[14], connect[15]]);
+        connect[14..16].copy_from_slice(&relay_port.to_le_bytes());
+        arm.write_all(&connect).unwrap();
+        let (mut c2, mut a2) = (client.try_clone().unwrap(), arm.try_clone().unwrap());
+        std::thread::spawn(move || {
+            let _ = std::io::copy(&mut a2, &mut c2);
+        });
+        std::thread::spawn(move || {
+            let _ = std::io::copy(&mut client, &mut arm);
+        });
+        let client_udp = std::net::SocketAddr::new(peer.ip(), client_port);
+        let mut arm_udp = None;
+        let mut buf = [0u8; 4096];
+        let mut quiet = 0;
+        // until the link has been silent for 2 s
+        while quiet < 10 {
+            let Ok((n, from)) = udp.recv_from(&mut buf) else {
+                quiet += 1;
+                continue;
+            };
+            quiet = 0;
+            if from == client_udp {
+                kept.lock().unwrap().push(buf[..n].to_vec());
+                if let Some(a) = arm_udp {
+                    let _ = udp.send_to(&buf[..n], a);
+                }
+            } else {
+                arm_udp = Some(from);
+                let _ = udp.send_to(&buf[..n], client_udp);
+            }
+        }
+    });
+    (handle, commands)
+}
+
+/// The command datagrams of `client` (given the relay's host) through a relay to a fresh
+/// lockstep arm on `plane-nsbm`.
+fn commands_of(name: &str, client: impl FnOnce(&str)) -> Vec<Vec<u8>> {
+    let (host, relay_host) = (free_fci_host(), free_fci_host());
+    let report = tmp(&format!("franka-commands-{name}.json"));
+    let mut sim = arm(&host, &shipped("plane-nsbm"), 400, &report);
+    let to = fci_at(&host).unwrap();
+    let until = Instant::now() + Duration::from_secs(30);
+    while std::net::TcpStream::connect(to).is_err() {
+        assert!(
+            Instant::now() < until,
+            "the twin's FCI server did not come up"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let (relay, commands) = command_relay(fci_at(&relay_host).unwrap(), to);
+    client(&relay_host);
+    assert!(wait(&mut sim, Duration::from_secs(60)).success());
+    relay.join().unwrap();
+    let c = commands.lock().unwrap().clone();
+    assert!(c.len() > 100, "{name}: {} commands", c.len());
+    c
+}
+
+/// Byte for byte, the bridge's joint-velocity command datagrams are pylibfranka 0.21.3's (its
+/// `JointVelocities` through `writeOnce`) but for the message id, the velocities and the
+/// motion's end: every other field of the command as libfranka fills it.
+#[test]
+fn the_bridge_commands_the_arm_as_libfranka_does() {
+    let Some(python) = libfranka_python() else {
+        return;
+    };
+    let v = franka_fci::Version::V10;
+    let official = commands_of("pylibfranka", |host| {
+        let script = format!(
+            "import pylibfranka as f\n\
+             r = f.Robot('{host}', f.RealtimeConfig.kIgnore)\n\
+             c = r.start_joint_velocity_control(f.ControllerMode.JointImpedance)\n\
+             n = 0\n\
+             while True:\n\
+             \x20   s, d = c.readOnce()\n\
+             \x20   n += 1\n\
+             \x20   v = f.JointVelocities([0.0] * 7)\n\
+             \x20   v.motion_finished = n >= 300\n\
+             \x20   c.writeOnce(v)\n\
+             \x20   if v.motion_finished:\n\
+             \x20       break\n"
+        );
+        let out = Command::new(&python)
+            .args(["-c", &script])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    });
+    let bridged = commands_of("bridge", |host| {
+        let ep = free_loopback_endpoint().unwrap();
+        let bridge = FrankaArgs {
+            zenoh: listen_on(&ep),
+            robot: fci_at(host).unwrap(),
+            version: FciVersionArg::V10,
+            scenario: Some(shipped("plane-nsbm").into()),
+            lockstep: true,
+            cycles: Some(300),
+            wrench: WrenchArg::Node,
+            realtime: RealtimeArg::Ignore,
+            deadline_us: 500,
+        };
+        let mut b = spawn(bridge.argv());
+        let mut ctl = spawn(controller(connect_to(&ep)).argv());
+        assert!(wait(&mut b, Duration::from_secs(60)).success());
+        ctl.0.kill().unwrap();
+        let _ = ctl.0.wait();
+    });
+    let template = franka_fci::RobotCommand::decode(v, &official[1]).unwrap();
+    let mut out = [0u8; 512];
+    for bytes in &bridged {
+        let b = franka_fci::RobotCommand::decode(v, bytes).unwrap();
+        let expected = franka_fci::RobotCommand {
+            message_id: b.message_id,
+            dq_c: b.dq_c,
+            motion_generation_finished: b.motion_generation_finished,
+            ..template
+        };
+        let n = expected.encode(v, &mut out);
+        assert_eq!(
+            &out[..n],
+            &bytes[..],
+            "{b:?} against libfranka's {template:?}"
+        );
+    }
+    // the bridge's last command ends the motion, as libfranka's does
+    let last = franka_fci::RobotCommand::decode(v, bridged.last().unwrap()).unwrap();
+    assert!(last.motion_generation_finished);
+    assert!(
+        franka_fci::RobotCommand::decode(v, official.last().unwrap())
+            .unwrap()
+            .motion_generation_finished
+    );
+}
