@@ -171,13 +171,16 @@ fn the_bridge_asks_the_arm_as_libfranka_does() {
     }
 }
 
+/// The datagrams a relay kept.
+type Datagrams = Arc<Mutex<Vec<Vec<u8>>>>;
+
 /// A relay of the arm's whole FCI link (the command connection, with the client's UDP port in
 /// its `Connect` replaced by the relay's, and the 1 kHz datagrams both ways), keeping every
 /// command datagram the client sent.
 fn command_relay(
     listen: std::net::SocketAddr,
     to: std::net::SocketAddr,
-) -> (std::thread::JoinHandle<()>, Arc<Mutex<Vec<Vec<u8>>>>) {
+) -> (std::thread::JoinHandle<()>, Datagrams) {
     use std::io::{Read, Write};
     use std::net::UdpSocket;
     let commands = Arc::new(Mutex::new(Vec::new()));
