@@ -70,14 +70,20 @@ fn capturing_relay(
 
 /// Byte for byte, the bridge's `Connect`, `AutomaticErrorRecovery` and `Move` are what the
 /// official clients send for the same calls (but for the command's id and the client's own
-/// UDP port): captured on their way to the twin's FCI server, in both versions.
+/// UDP port): captured on their way to the twin's FCI server, in both versions (a joint
+/// velocity motion in version 10, a torque motion in version 5, as the captures have them).
 #[test]
 fn the_bridge_asks_the_arm_as_libfranka_does() {
     for version in [FciVersionArg::V5, FciVersionArg::V10] {
         let v = version.version().unwrap();
         let (host, relay_host) = (free_fci_host(), free_fci_host());
         let report = tmp(&format!("franka-bytes-{version:?}.json"));
-        let plane = shipped("plane-nsbm");
+        // version 5's official capture moved by torques: the bridge does too there (the
+        // project's torque controller on the twist scenario), by joint velocities in version 10
+        let plane = match version {
+            FciVersionArg::V5 => shipped("twist-z-gravity"),
+            _ => shipped("plane-nsbm"),
+        };
         let mut sim = arm(&host, &plane, 600, &report);
         // the twin's server is up once it answers a connection
         let to = fci_at(&host).unwrap();
@@ -158,8 +164,6 @@ fn the_bridge_asks_the_arm_as_libfranka_does() {
                         _ => None,
                     })
                     .unwrap(),
-                // version 5's capture moved by torques: its Move is not this one
-                franka_fci::Request::Move(_) if v == franka_fci::Version::V5 => continue,
                 other => official
                     .iter()
                     .find(|o| o.command() == other.command())
@@ -256,31 +260,64 @@ fn commands_of(name: &str, client: impl FnOnce(&str)) -> Vec<Vec<u8>> {
 }
 
 /// Byte for byte, the bridge's joint-velocity command datagrams are pylibfranka 0.21.3's (its
-/// `JointVelocities` through `writeOnce`) but for the message id, the velocities and the
-/// motion's end: every other field of the command as libfranka fills it.
+/// `JointVelocities` through `writeOnce`, version 10) and libfranka 0.9.2's (panda-python's
+/// callback loop, version 5) but for the message id, the velocities and the motion's end:
+/// every other field of the command as libfranka fills it.
 #[test]
 fn the_bridge_commands_the_arm_as_libfranka_does() {
     let Some(python) = libfranka_python() else {
         return;
     };
-    let v = franka_fci::Version::V10;
-    let official = commands_of("pylibfranka", |host| {
-        let script = format!(
-            "import pylibfranka as f\n\
-             r = f.Robot('{host}', f.RealtimeConfig.kIgnore)\n\
-             c = r.start_joint_velocity_control(f.ControllerMode.JointImpedance)\n\
-             n = 0\n\
-             while True:\n\
-             \x20   s, d = c.readOnce()\n\
-             \x20   n += 1\n\
-             \x20   v = f.JointVelocities([0.0] * 7)\n\
-             \x20   v.motion_finished = n >= 300\n\
-             \x20   c.writeOnce(v)\n\
-             \x20   if v.motion_finished:\n\
-             \x20       break\n"
-        );
-        let out = Command::new(&python)
-            .args(["-c", &script])
+    for (version, script) in [
+        (
+            FciVersionArg::V10,
+            pylibfranka_velocity_loop as fn(&str) -> String,
+        ),
+        (FciVersionArg::V5, panda_py_velocity_loop),
+    ] {
+        same_commands(&python, version, script);
+    }
+}
+
+/// libfranka 0.9.2 (panda-python) holding the arm still for 0.3 s in its callback loop.
+fn panda_py_velocity_loop(host: &str) -> String {
+    format!(
+        "from panda_py import libfranka as l\n\
+         r = l.Robot('{host}', realtime_config=l.RealtimeConfig.kIgnore)\n\
+         t = [0.0]\n\
+         def cb(s, d):\n\
+         \x20   t[0] += d.to_sec()\n\
+         \x20   v = l.JointVelocities([0.0] * 7)\n\
+         \x20   v.motion_finished = t[0] >= 0.3\n\
+         \x20   return v\n\
+         r.control_joint_velocity(cb, limit_rate=False, cutoff_frequency=1000.0)\n"
+    )
+}
+
+/// pylibfranka 0.21.3 holding the arm still for 300 cycles in its active-control loop.
+fn pylibfranka_velocity_loop(host: &str) -> String {
+    format!(
+        "import pylibfranka as f\n\
+         r = f.Robot('{host}', f.RealtimeConfig.kIgnore)\n\
+         c = r.start_joint_velocity_control(f.ControllerMode.JointImpedance)\n\
+         n = 0\n\
+         while True:\n\
+         \x20   s, d = c.readOnce()\n\
+         \x20   n += 1\n\
+         \x20   v = f.JointVelocities([0.0] * 7)\n\
+         \x20   v.motion_finished = n >= 300\n\
+         \x20   c.writeOnce(v)\n\
+         \x20   if v.motion_finished:\n\
+         \x20       break\n"
+    )
+}
+
+/// The bridge's commands in `version` against the official client's of `script`.
+fn same_commands(python: &str, version: FciVersionArg, script: fn(&str) -> String) {
+    let v = version.version().unwrap();
+    let official = commands_of(&format!("official-{version:?}"), |host| {
+        let out = Command::new(python)
+            .args(["-c", &script(host)])
             .output()
             .unwrap();
         assert!(
@@ -289,12 +326,12 @@ fn the_bridge_commands_the_arm_as_libfranka_does() {
             String::from_utf8_lossy(&out.stderr)
         );
     });
-    let bridged = commands_of("bridge", |host| {
+    let bridged = commands_of(&format!("bridge-{version:?}"), |host| {
         let ep = free_loopback_endpoint().unwrap();
         let bridge = FrankaArgs {
             zenoh: listen_on(&ep),
             robot: fci_at(host).unwrap(),
-            version: FciVersionArg::V10,
+            version,
             scenario: Some(shipped("plane-nsbm").into()),
             lockstep: true,
             cycles: Some(300),
