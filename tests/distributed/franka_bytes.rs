@@ -371,3 +371,73 @@ fn same_commands(python: &str, version: FciVersionArg, script: fn(&str) -> Strin
             .motion_generation_finished
     );
 }
+
+/// Before any motion the bridge tells the arm of the scenario's tool (`SetLoad`) and, with a
+/// person guiding, of the guiding collision thresholds (`SetCollisionBehavior`), in the bytes
+/// libfranka sends for `set_load` and the four-array `set_collision_behavior`.
+#[test]
+fn the_bridge_tells_the_arm_of_the_tool_as_libfranka_does() {
+    let (host, relay_host) = (free_fci_host(), free_fci_host());
+    let guide = shipped("guide-circle-yz");
+    let mut sim = arm(&host, &guide, 100, &tmp("franka-setup.json"));
+    let to = fci_at(&host).unwrap();
+    let until = Instant::now() + Duration::from_secs(30);
+    while std::net::TcpStream::connect(to).is_err() {
+        assert!(
+            Instant::now() < until,
+            "the twin's FCI server did not come up"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let relay = capturing_relay(fci_at(&relay_host).unwrap(), to);
+    let ep = free_loopback_endpoint().unwrap();
+    let bridge = FrankaArgs {
+        zenoh: listen_on(&ep),
+        robot: fci_at(&relay_host).unwrap(),
+        version: FciVersionArg::V10,
+        scenario: Some(guide.into()),
+        lockstep: true,
+        cycles: None,
+        wrench: WrenchArg::Node,
+        realtime: RealtimeArg::Ignore,
+        deadline_us: 500,
+    };
+    let mut b = spawn(bridge.argv());
+    let (_s, mut states) = observer(&ep);
+    next_state(&mut states, Duration::from_secs(60));
+    interrupt(&mut b);
+    interrupt(&mut sim);
+    let bytes = relay.join().unwrap();
+    let v = franka_fci::Version::V10;
+    let mut sent = Vec::new();
+    let mut at = 0;
+    while at < bytes.len() {
+        let h = franka_fci::CommandHeader::decode(&bytes[at..]).unwrap();
+        let m = bytes[at..at + h.size as usize].to_vec();
+        let r = franka_fci::Request::decode(v, &h, &m[franka_fci::HEADER_SIZE..]).unwrap();
+        sent.push((h.command_id, r, m));
+        at += h.size as usize;
+    }
+    let names: Vec<_> = sent.iter().map(|(_, r, _)| r.command()).collect();
+    use franka_fci::Command as C;
+    assert_eq!(names, [C::Connect, C::SetLoad, C::SetCollisionBehavior]);
+    let franka_fci::Request::SetLoad { m_load, .. } = &sent[1].1 else {
+        unreachable!()
+    };
+    assert!((m_load - 1.839).abs() < 1e-12, "{m_load}");
+    // the layouts of pylibfranka's own set_load and set_collision_behavior, with these values
+    let official = golden(v);
+    for (id, r, m) in &sent[1..] {
+        let o = official
+            .iter()
+            .find(|o| o.command() == r.command())
+            .unwrap();
+        assert_eq!(o.encode(v, *id).unwrap().len(), m.len());
+        assert_eq!(&r.encode(v, *id).unwrap(), m);
+        assert_eq!(
+            &m[..4],
+            &o.encode(v, *id).unwrap()[..4],
+            "the same command code"
+        );
+    }
+}

@@ -16,6 +16,7 @@ use twin_model::{
     SafeBoundsConfig, Vector7, CYCLE_S, DTAU_MAX, TAU_MAX,
 };
 use twin_protocol::{FrankaError, RobotMode, RobotState, Stamp, Stepping};
+use twin_sim::torque::CollisionThresholds;
 
 /// Cycles in a row without a fresh command after which the bridge brings the arm to rest: half
 /// of the robot's own 20 (libfranka's communication reflex), so the stop is the bridge's,
@@ -51,6 +52,40 @@ pub fn error_of(s: &fci::RobotState) -> FrankaError {
                 .flatten()
         })
         .unwrap_or(FrankaError::None)
+}
+
+/// What the bridge tells the arm of the scenario before any motion, as a libfranka program
+/// would: the tool on the flange (`SetLoad`: its mass, centre of mass and inertia, so that the
+/// arm's own gravity compensation and collision model carry it, as the twin's do), and, when a
+/// person guides the arm, the guiding collision thresholds (`SetCollisionBehavior`, the twin's
+/// [`CollisionThresholds::for_guided`]: libfranka's defaults would stop a firm push).
+pub fn arm_setup(scenario: &twin_world::Scenario) -> Vec<fci::Request> {
+    let mut r = Vec::new();
+    if let Some(t) = &scenario.tool {
+        let load = twin_model::Load::from_payload(&t.tool().whole);
+        let mut i_load = [0.0; 9];
+        // column-major, as libfranka's arrays
+        i_load.copy_from_slice(load.i_total.as_slice());
+        r.push(fci::Request::SetLoad {
+            m_load: load.m_total,
+            f_x_cload: load.f_x_ctotal.into(),
+            i_load,
+        });
+    }
+    if scenario.operator.is_some() {
+        let c = CollisionThresholds::for_guided(true);
+        r.push(fci::Request::SetCollisionBehavior {
+            lower_torque_thresholds_acceleration: c.lower_torque,
+            upper_torque_thresholds_acceleration: c.upper_torque,
+            lower_torque_thresholds_nominal: c.lower_torque,
+            upper_torque_thresholds_nominal: c.upper_torque,
+            lower_force_thresholds_acceleration: c.lower_force,
+            upper_force_thresholds_acceleration: c.upper_force,
+            lower_force_thresholds_nominal: c.lower_force,
+            upper_force_thresholds_nominal: c.upper_force,
+        });
+    }
+    r
 }
 
 /// What the bridge knows of a cycle besides the arm's state.

@@ -192,3 +192,25 @@ fn the_arm_s_errors_and_modes_reach_the_contract_by_libfranka_s_names() {
     assert_eq!(mode_of(fci::RobotMode::UserStopped), RobotMode::Reflex);
     assert_eq!(mode_of(fci::RobotMode::Move), RobotMode::Move);
 }
+
+#[test]
+fn the_arm_is_told_of_the_scenario_s_tool_and_of_a_guiding_person() {
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/scenarios");
+    let guide = twin_world::Scenario::from_file(data.join("guide-circle-yz.toml")).unwrap();
+    let r = arm_setup(&guide);
+    assert_eq!(r.len(), 2);
+    let fci::Request::SetLoad { m_load, i_load, .. } = &r[0] else {
+        panic!("{:?}", r[0]);
+    };
+    // the thesis's drill, handle included: 1.839 kg (section 2.3.2)
+    assert!((m_load - 1.839).abs() < 1e-12, "{m_load}");
+    assert!(i_load.iter().all(|v| v.is_finite()));
+    assert!(matches!(
+        r[1],
+        fci::Request::SetCollisionBehavior { upper_torque_thresholds_nominal, .. }
+            if upper_torque_thresholds_nominal == [100.0; 7]
+    ));
+    // a scenario without a tool or a person tells the arm nothing
+    let plane = twin_world::Scenario::from_file(data.join("plane-nsbm.toml")).unwrap();
+    assert!(arm_setup(&plane).is_empty());
+}

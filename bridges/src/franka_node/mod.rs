@@ -128,6 +128,8 @@ pub enum FrankaNodeError {
     Bus(#[from] BusError),
     #[error("the arm refused the motion: {0:?}")]
     MoveRefused(Status),
+    #[error("the arm refused {0:?}: {1:?}")]
+    SetupRefused(franka_fci::Command, Status),
     #[error("real time was enforced and not granted: {0} (run with the capability, or --realtime ignore)")]
     Realtime(String),
 }
@@ -339,8 +341,36 @@ pub fn run(
         // a lockstep arm keeps no clock: its states come when its cycles do
         client.set_state_timeout(LOCKSTEP_STATE_WAIT)?;
     }
+    // the scenario's tool and guiding thresholds, before any motion
+    for r in crate::franka::arm_setup(&cfg.scenario) {
+        let (status, _) = client.request(&r)?;
+        if status != Status::Success {
+            return Err(FrankaNodeError::SetupRefused(r.command(), status));
+        }
+        eprintln!("twin franka: told the arm {}", describe(&r));
+    }
     let mut b = bridge::Bridge::new(cfg, client, Shell::open(session, cfg)?);
     b.stats.realtime = realtime;
     while b.cycle(stop)? {}
     Ok(b.finish())
+}
+
+/// A setup request in a line.
+fn describe(r: &franka_fci::Request) -> String {
+    match r {
+        franka_fci::Request::SetLoad {
+            m_load, f_x_cload, ..
+        } => format!(
+            "of the scenario's tool: {m_load:.3} kg at ({:.4}, {:.4}, {:.4}) m in the flange frame",
+            f_x_cload[0], f_x_cload[1], f_x_cload[2]
+        ),
+        franka_fci::Request::SetCollisionBehavior {
+            upper_torque_thresholds_nominal,
+            ..
+        } => format!(
+            "the guiding collision thresholds ({} N m, a person guides the arm)",
+            upper_torque_thresholds_nominal[0]
+        ),
+        other => format!("{:?}", other.command()),
+    }
 }
