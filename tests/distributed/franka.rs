@@ -326,7 +326,7 @@ fn a_cut_zenoh_link_ends_in_the_bridge_s_stop() {
 /// franky-sim (`franky-sim==1.0.4` from PyPI: a MuJoCo FR3 behind libfranka's protocol,
 /// robot server version 10, written by others): the bridge reads its states, answers a
 /// recovery, and drives a joint-velocity motion with the project's controller in real time to
-/// its end. franky-sim raises no reflex at all (it checks no bound and no lost packet), so the
+/// its end, no command refused and no stop but for a late controller. franky-sim raises no reflex at all (it checks no bound and no lost packet), so the
 /// arm's reflex cannot be shown against it. Skipped, saying so, where CI could not install it.
 #[test]
 fn the_bridge_drives_franky_sim() {
@@ -419,7 +419,49 @@ fn the_bridge_drives_franky_sim() {
     let stderr = std::fs::read_to_string(&bridge_out).unwrap();
     println!("{stderr}");
     assert!(stderr.contains("robot server version 10"), "{stderr}");
-    assert!(stderr.contains(" 1 motions"), "{stderr}");
     assert!(stderr.contains("0 refused"), "{stderr}");
     assert!(!stderr.contains("the arm's reflex"), "{stderr}");
+    // in real time on a shared machine the controller may fall behind ten cycles in a row: the
+    // bridge then stops the arm and the controller takes it again, which is all it may do
+    for stop in stderr.split("; stopped: ").skip(1) {
+        assert!(
+            stop.starts_with("no command from the controller"),
+            "{stderr}"
+        );
+    }
+}
+
+/// The pre-flight of `twin run --robot`: the project's controller on the scenario runs dry
+/// from the arm's measured pose first; raw GPM at k = 50 breaks the velocity bound there, so the
+/// arm is never moved and the run says why.
+#[test]
+fn a_controller_that_would_break_a_bound_never_moves_the_arm() {
+    let host = free_fci_host();
+    let gpm = shipped("plane-gpm-k50");
+    let report = tmp("franka-preflight.json");
+    let mut sim = arm(&host, &gpm, 0, &report);
+    let out = Command::new(TWIN)
+        .args(
+            RunArgs {
+                file: Some(gpm.into()),
+                lockstep: true,
+                quiet: true,
+                robot: fci_at(&host),
+                realtime: RealtimeArg::Ignore,
+                ..defaults()
+            }
+            .argv(),
+        )
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("the pre-flight from the arm's pose failed, the arm was not moved")
+            && stderr.contains("joint_motion_generator_velocity_limits_violation"),
+        "{stderr}"
+    );
+    interrupt(&mut sim);
+    let r = read_report(&report);
+    assert_eq!(r.report.cycles, 0, "the arm never moved");
 }

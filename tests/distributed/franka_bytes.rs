@@ -441,3 +441,108 @@ fn the_bridge_tells_the_arm_of_the_tool_as_libfranka_does() {
         );
     }
 }
+
+/// The requests a client sent through a [`capturing_relay`], one by one.
+fn requests_in(v: franka_fci::Version, bytes: &[u8]) -> Vec<(u32, franka_fci::Request, Vec<u8>)> {
+    let mut sent = Vec::new();
+    let mut at = 0;
+    while at < bytes.len() {
+        let h = franka_fci::CommandHeader::decode(&bytes[at..]).unwrap();
+        let m = bytes[at..at + h.size as usize].to_vec();
+        let r = franka_fci::Request::decode(v, &h, &m[franka_fci::HEADER_SIZE..]).unwrap();
+        sent.push((h.command_id, r, m));
+        at += h.size as usize;
+    }
+    sent
+}
+
+/// Ctrl-\ (or a second Ctrl-C) halts: the bridge ends the running motion with `StopMove` at once (the arm
+/// brakes by its own means, its `Move` ends preempted), in the bytes pylibfranka 0.21.3's
+/// `Robot::stop` sends, and no reflex.
+#[test]
+fn a_halt_ends_the_motion_with_libfranka_s_stop_move() {
+    let Some(python) = libfranka_python() else {
+        return;
+    };
+    let v = franka_fci::Version::V10;
+    let plane = shipped("plane-nsbm");
+    let capture = |client: &dyn Fn(&str, &str)| -> Vec<u8> {
+        let (host, relay_host) = (free_fci_host(), free_fci_host());
+        let mut sim = arm(&host, &plane, 0, &tmp("franka-halt.json"));
+        let to = fci_at(&host).unwrap();
+        let until = Instant::now() + Duration::from_secs(30);
+        while std::net::TcpStream::connect(to).is_err() {
+            assert!(
+                Instant::now() < until,
+                "the twin's FCI server did not come up"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let relay = capturing_relay(fci_at(&relay_host).unwrap(), to);
+        client(&relay_host, &host);
+        let bytes = relay.join().unwrap();
+        interrupt(&mut sim);
+        bytes
+    };
+    let official = capture(&|host, _| {
+        let script = format!(
+            "import pylibfranka as f\nr = f.Robot('{host}', f.RealtimeConfig.kIgnore)\nr.stop()\n"
+        );
+        let out = Command::new(&python)
+            .args(["-c", &script])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    });
+    let bridged = capture(&|host, _| {
+        let ep = free_loopback_endpoint().unwrap();
+        let bridge = FrankaArgs {
+            zenoh: listen_on(&ep),
+            robot: fci_at(host).unwrap(),
+            version: FciVersionArg::V10,
+            scenario: Some(plane.clone().into()),
+            lockstep: true,
+            cycles: None,
+            wrench: WrenchArg::Node,
+            realtime: RealtimeArg::Ignore,
+            deadline_us: 500,
+        };
+        let out = tmp("franka-halt.stderr");
+        let mut b = Proc(
+            Command::new(TWIN)
+                .args(bridge.argv())
+                .stdout(Stdio::null())
+                .stderr(std::fs::File::create(&out).unwrap())
+                .spawn()
+                .unwrap(),
+        );
+        let mut ctl = spawn(controller(connect_to(&ep)).argv());
+        let (_s, mut states) = observer(&ep);
+        while next_state(&mut states, Duration::from_secs(60)).time_s < 0.2 {}
+        // Ctrl-\: halt at once (a second Ctrl-C does the same)
+        // SAFETY: kill(2) on our own child, not yet reaped
+        assert_eq!(unsafe { libc::kill(b.0.id() as i32, libc::SIGQUIT) }, 0);
+        assert!(wait(&mut b, Duration::from_secs(30)).success());
+        ctl.0.kill().unwrap();
+        let _ = ctl.0.wait();
+        let stderr = std::fs::read_to_string(&out).unwrap();
+        assert!(
+            stderr.contains("halted: StopMove, the arm answered Success"),
+            "{stderr}"
+        );
+        assert!(!stderr.contains("the arm's reflex"), "{stderr}");
+    });
+    let stop_of = |bytes: &[u8]| {
+        requests_in(v, bytes)
+            .into_iter()
+            .find(|(_, r, _)| r.command() == franka_fci::Command::StopMove)
+            .expect("a StopMove")
+    };
+    let (id, _, ours) = stop_of(&bridged);
+    let (_, theirs, _) = stop_of(&official);
+    assert_eq!(theirs.encode(v, id).unwrap(), ours);
+}

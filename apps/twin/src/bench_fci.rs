@@ -149,7 +149,12 @@ fn bridge_client(address: std::net::SocketAddr, seconds: f64, split: bool) -> Re
     let node_cfg = controller::node::NodeConfig::new(scenario, prefix.clone());
     std::thread::scope(|scope| -> Result<()> {
         let ctl = scope.spawn(|| controller::node::run(&session, &node_cfg, &stop_ctl));
-        let r = bridges::franka_node::run(&session, &cfg, &stop);
+        let halt = AtomicBool::new(false);
+        let stops = bridges::franka_node::Stops {
+            stop: &stop,
+            halt: &halt,
+        };
+        let r = bridges::franka_node::run(&session, &cfg, stops);
         stop_ctl.store(true, Ordering::Relaxed);
         ctl.join()
             .map_err(|_| anyhow::anyhow!("the controller panicked"))??;

@@ -222,7 +222,21 @@ enum ScenarioCommand {
 fn main() {
     let cli = Cli::parse();
     // before any session opens: Ctrl-C / SIGTERM end every loop cleanly (reports written)
-    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
+    // the first Ctrl-C stops (each node winds down), a second halts (the bridge to a real arm
+    // ends its motion with StopMove at once)
+    let _ = ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            HALT.store(true, Ordering::SeqCst);
+        }
+    });
+    // Ctrl-\ (SIGQUIT) halts at once
+    // SAFETY: the handler only stores to two atomics, which is async-signal-safe
+    unsafe {
+        libc::signal(
+            libc::SIGQUIT,
+            on_quit as extern "C" fn(libc::c_int) as libc::sighandler_t,
+        );
+    }
     if let Err(e) = run(cli) {
         eprintln!("error: {e:#}");
         std::process::exit(2);
@@ -247,6 +261,15 @@ fn finish_run(r: &twin_node::RunReport, report: Option<&PathBuf>) -> Result<()> 
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
+/// A second Ctrl-C, or Ctrl-\\ (SIGQUIT).
+static HALT: AtomicBool = AtomicBool::new(false);
+
+/// SIGQUIT: halt (and stop).
+extern "C" fn on_quit(_: libc::c_int) {
+    HALT.store(true, Ordering::SeqCst);
+    STOP.store(true, Ordering::SeqCst);
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run { args } if args.robot.is_some() => {
@@ -257,7 +280,7 @@ fn run(cli: Cli) -> Result<()> {
             );
             let opts = args.options()?;
             let arm = opts.robot.expect("--robot was given");
-            let stats = twin::run::run_on_arm(&opts, &arm, &STOP)?;
+            let stats = twin::run::run_on_arm(&opts, &arm, &STOP, &HALT)?;
             eprintln!("{stats}");
         }
         Command::Run { args } => {
@@ -268,7 +291,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Compare { args } => compare(&args)?,
         Command::Sim { args } => sim(&args)?,
-        Command::Franka { args } => node_cmd::franka(&args)?,
+        Command::Franka { args } => node_cmd::franka(&args, &HALT)?,
         Command::Check { args } => {
             let (c, files) = twin::check::check(&args)?;
             println!("{}", twin::check::markdown(&c));

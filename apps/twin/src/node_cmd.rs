@@ -88,7 +88,7 @@ pub fn sim(args: &SimArgs) -> Result<()> {
 }
 
 /// `twin franka`: the bridge to a real arm until its cycles are run or Ctrl-C.
-pub fn franka(args: &FrankaArgs) -> Result<()> {
+pub fn franka(args: &FrankaArgs, halt: &std::sync::atomic::AtomicBool) -> Result<()> {
     use bridges::franka_node::{FrankaConfig, WrenchSource};
     use twin::cli::WrenchArg;
     let sc = twin_world::load_or_default(args.scenario.as_deref())?;
@@ -114,7 +114,8 @@ pub fn franka(args: &FrankaArgs) -> Result<()> {
         cfg.prefix.key(&twin_protocol::topics::ROBOT_STATE),
         cfg.scenario.name
     );
-    let stats = bridges::franka_node::run(&session, &cfg, &STOP)?;
+    let stops = bridges::franka_node::Stops { stop: &STOP, halt };
+    let stats = bridges::franka_node::run(&session, &cfg, stops)?;
     eprintln!("{stats}");
     Ok(())
 }

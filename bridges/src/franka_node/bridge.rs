@@ -1,7 +1,7 @@
 //! The bridge's cycle: one state of the arm in, its world and state out on zenoh, the
 //! controller's answer through the gate to the arm.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 use franka_fci::{
@@ -16,7 +16,7 @@ use twin_world::Histogram;
 
 use super::shell::{Answer, Shell};
 use super::{
-    FrankaConfig, FrankaNodeError, FrankaStats, Gates, Motion, LOCKSTEP_AFTER_MISS,
+    FrankaConfig, FrankaNodeError, FrankaStats, Gates, Motion, Stops, LOCKSTEP_AFTER_MISS,
     LOCKSTEP_BEFORE_START, LOCKSTEP_GLANCE,
 };
 use crate::franka::{CycleInfo, Gate, StopReason, TorqueGate, Verdict};
@@ -70,11 +70,17 @@ impl<'a> Bridge<'a> {
     }
 
     /// One state of the arm; `false` once the run is over.
-    pub(super) fn cycle(&mut self, stop: &AtomicBool) -> Result<bool, FrankaNodeError> {
+    pub(super) fn cycle(&mut self, stops: Stops<'_>) -> Result<bool, FrankaNodeError> {
         let s = self.client.read_newest_state()?;
         let arrived = Instant::now();
         self.stats.states += 1;
         self.arm_answers(&s)?;
+        // one reading of both, the stop first: a halt (stored before its stop) is never seen
+        // as a stop alone
+        let stop_asked = stops.stop.load(Ordering::SeqCst);
+        if stops.halt.load(Ordering::SeqCst) {
+            self.halt()?;
+        }
         if self.ended && self.motion.is_none() {
             return Ok(false);
         }
@@ -99,8 +105,7 @@ impl<'a> Bridge<'a> {
             }
         }
         let answer = self.publish_and_wait(&s, arrived)?;
-        let stopping = stop.load(Ordering::Relaxed)
-            || (self.cfg.cycles > 0 && self.done_cycles >= self.cfg.cycles);
+        let stopping = stop_asked || (self.cfg.cycles > 0 && self.done_cycles >= self.cfg.cycles);
         match self.motion {
             None if stopping => return Ok(false),
             None => self.start(&s, answer)?,
@@ -128,6 +133,24 @@ impl<'a> Bridge<'a> {
             }
             self.shell.release();
         }
+        Ok(())
+    }
+
+    /// Ends a running motion at once with `StopMove` (its `Move` then ends preempted), as
+    /// libfranka's `Robot::stop` does; the run ends.
+    fn halt(&mut self) -> Result<(), FrankaNodeError> {
+        self.ended = true;
+        let Some(m) = &mut self.motion else {
+            return Ok(());
+        };
+        if m.finishing {
+            return Ok(());
+        }
+        m.finishing = true;
+        let (status, _) = self.client.request(&Request::StopMove)?;
+        self.stats
+            .stops
+            .push(format!("halted: StopMove, the arm answered {status:?}"));
         Ok(())
     }
 

@@ -54,6 +54,22 @@ pub enum WrenchSource {
     Arm,
 }
 
+/// A dry run of the controller from the arm's measured pose, before the arm may move: `Ok`
+/// with a line saying what it ran, or `Err` saying which bound it broke (`twin run --robot`
+/// runs the project's controller on the scenario in the ideal runner, the robot's own stream
+/// check on every command).
+#[derive(Clone)]
+pub struct Preflight(pub std::sync::Arc<PreflightFn>);
+
+/// What a [`Preflight`] runs: the arm's joints in, the verdict out.
+pub type PreflightFn = dyn Fn(&Vector7) -> Result<String, String> + Send + Sync;
+
+impl std::fmt::Debug for Preflight {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Preflight")
+    }
+}
+
 /// The bridge's options.
 #[derive(Debug, Clone)]
 pub struct FrankaConfig {
@@ -78,6 +94,8 @@ pub struct FrankaConfig {
     pub realtime: Realtime,
     /// The wait for the arm on connecting, and (in real time) for each of its states.
     pub timeout: Duration,
+    /// A dry run from the arm's pose that must pass before the bridge serves the arm.
+    pub preflight: Option<Preflight>,
 }
 
 impl FrankaConfig {
@@ -94,6 +112,7 @@ impl FrankaConfig {
             wrench: WrenchSource::Node,
             realtime: Realtime::Enforce,
             timeout: Duration::from_secs(2),
+            preflight: None,
         }
     }
 }
@@ -130,6 +149,8 @@ pub enum FrankaNodeError {
     MoveRefused(Status),
     #[error("the arm refused {0:?}: {1:?}")]
     SetupRefused(franka_fci::Command, Status),
+    #[error("the pre-flight from the arm's pose failed, the arm was not moved: {0}")]
+    Preflight(String),
     #[error("real time was enforced and not granted: {0} (run with the capability, or --realtime ignore)")]
     Realtime(String),
 }
@@ -329,11 +350,21 @@ fn take_realtime(r: Realtime) -> Result<String, FrankaNodeError> {
     }
 }
 
-/// Runs the bridge until `stop` (or its cycles are done).
+/// How the bridge is asked to end.
+#[derive(Clone, Copy)]
+pub struct Stops<'a> {
+    /// Bring the arm to rest on the jerk-limited stop and end (the first Ctrl-C).
+    pub stop: &'a AtomicBool,
+    /// End the motion now with libfranka's `StopMove`, the arm braking by its own means (a
+    /// second Ctrl-C).
+    pub halt: &'a AtomicBool,
+}
+
+/// Runs the bridge until stopped (or its cycles are done).
 pub fn run(
     session: &Session,
     cfg: &FrankaConfig,
-    stop: &AtomicBool,
+    stops: Stops<'_>,
 ) -> Result<FrankaStats, FrankaNodeError> {
     let realtime = take_realtime(cfg.realtime)?;
     let mut client = connect(cfg)?;
@@ -349,9 +380,14 @@ pub fn run(
         }
         eprintln!("twin franka: told the arm {}", describe(&r));
     }
+    if let Some(p) = &cfg.preflight {
+        let q = Vector7::from(client.read_newest_state()?.q);
+        let said = (p.0)(&q).map_err(FrankaNodeError::Preflight)?;
+        eprintln!("twin franka: pre-flight: {said}");
+    }
     let mut b = bridge::Bridge::new(cfg, client, Shell::open(session, cfg)?);
     b.stats.realtime = realtime;
-    while b.cycle(stop)? {}
+    while b.cycle(stops)? {}
     Ok(b.finish())
 }
 

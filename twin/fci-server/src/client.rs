@@ -130,7 +130,13 @@ impl FciClient {
     /// The newest state datagram: waits for one, then takes any that queued behind it (a
     /// client answers the robot's newest state, as libfranka does).
     pub fn read_newest_state(&mut self) -> Result<RobotState, ClientError> {
-        let (mut n, from) = self.udp.recv_from(&mut self.buf)?;
+        // a signal (Ctrl-C, Ctrl-\) interrupts the wait: wait again
+        let (mut n, from) = loop {
+            match self.udp.recv_from(&mut self.buf) {
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                r => break r?,
+            }
+        };
         self.robot = Some(from);
         self.udp.set_nonblocking(true)?;
         loop {
@@ -140,6 +146,7 @@ impl FciClient {
                     n = m;
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
                 Err(e) => {
                     self.udp.set_nonblocking(false)?;
                     return Err(e.into());
@@ -168,7 +175,14 @@ impl FciClient {
             )
             .into()),
             Ok(_) => Ok(None),
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Ok(None),
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::Interrupted
+                ) =>
+            {
+                Ok(None)
+            }
             Err(e) => Err(e.into()),
         }
     }

@@ -407,6 +407,7 @@ pub fn run_on_arm(
     opts: &RunOptions,
     arm: &RobotBridge,
     stop: &AtomicBool,
+    halt: &AtomicBool,
 ) -> Result<bridges::franka_node::FrankaStats> {
     if opts.setting != Setting::Shared || opts.fci.is_some() {
         bail!(
@@ -426,11 +427,61 @@ pub fn run_on_arm(
     cfg.prefix = opts.prefix.clone();
     cfg.stepping = opts.stepping;
     cfg.cycles = opts.cycles.unwrap_or(0);
+    cfg.preflight = Some(dry_run(&scenario, &people, &recordings, opts.cycles));
     let trackers = Trackers::new(&people, recordings, sessions);
-    let robot =
-        |stop: &AtomicBool| -> Result<_> { Ok(bridges::franka_node::run(&session, &cfg, stop)?) };
+    let robot = |stop: &AtomicBool| -> Result<_> {
+        let stops = bridges::franka_node::Stops { stop, halt };
+        Ok(bridges::franka_node::run(&session, &cfg, stops)?)
+    };
     let r = around_robot(&session, scenario, opts, trackers, stop, robot);
     finish_recording(recording)?;
     say_drops(viz.as_ref(), ros2.as_ref());
     Ok(r?.0)
+}
+
+/// The pre-flight of `twin run --robot`: the project's controller on the scenario, its people
+/// in the loop, from the arm's measured pose, in the ideal runner (the robot's own stream
+/// check on every command) for the run's cycles (the scenario's duration by default).
+fn dry_run(
+    scenario: &Scenario,
+    people: &[PersonRun],
+    recordings: &[SuitRecording],
+    cycles: Option<usize>,
+) -> bridges::franka_node::Preflight {
+    let (sc, people, recordings) = (scenario.clone(), people.to_vec(), recordings.to_vec());
+    bridges::franka_node::Preflight(Arc::new(move |q| {
+        let mut s = sc.clone();
+        s.start = (*q).into();
+        s.validate(&s.name.clone()).map_err(|e| e.to_string())?;
+        let mut in_loop = Vec::new();
+        for (p, rec) in people.iter().zip(&recordings) {
+            in_loop.push(
+                twin_lab::ideal::InLoopPerson::new(&p.id, rec.clone(), &p.placement)
+                    .ok_or_else(|| format!("person `{}` has no frames", p.id))?
+                    .leaving_at(p.leave_s),
+            );
+        }
+        let r = twin_lab::ideal::run_with_people(&s, cycles, &mut in_loop, |_, _| {})
+            .map_err(|e| e.to_string())?;
+        match r.limit_violations {
+            0 => Ok(format!(
+                "the controller's {} cycles of {} from the arm's pose, dry, broke no bound",
+                r.cycles, s.name
+            )),
+            n => {
+                let by: Vec<String> = r
+                    .violations_by_error
+                    .iter()
+                    .map(|(e, k)| format!("{} {k}", e.name()))
+                    .collect();
+                Err(format!(
+                    "{n} of the controller's {} cycles of {} from the arm's pose break a bound \
+                     ({})",
+                    r.cycles,
+                    s.name,
+                    by.join(", ")
+                ))
+            }
+        }
+    }))
 }
