@@ -128,8 +128,8 @@ fn a_torque_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin() {
 }
 
 /// Version 10 sends the state in single precision: the controller answers states rounded to
-/// some 1e-7, so the arm follows the twin's motion to that order, never to a refusal or a
-/// reflex.
+/// some 1e-7, so the arm follows the twin's motion over zenoh to that order, never to a
+/// refusal or a reflex; at the same commands it moves as the twin to the bit.
 #[test]
 fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v10() {
     let cycles = 1500;
@@ -151,6 +151,20 @@ fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v10() {
         .fold(0.0, f64::max);
     println!("version 10: q within {worst:.2e} rad of the twin's over zenoh");
     assert!(worst < 1e-4, "{worst}");
+    // at the same commands, the same motion to the bit: the twin, given the commands the
+    // bridge sent (the arm's report has them), moves as the arm behind FCI moved
+    let scenario = twin_world::Scenario::from_file(shipped("human-path-nsbm")).unwrap();
+    let a = &bridged.report.time_series;
+    let mut twin = twin_sim::Twin::new(&scenario, true, Some(a.len())).unwrap();
+    for k in 0..cycles - 1 {
+        assert_eq!(
+            twin.measured().q,
+            Vector7::from(a[k].q),
+            "q at t = {}",
+            a[k].t
+        );
+        twin.step(Some(&Vector7::from(a[k].dq)), None, 0.0);
+    }
 }
 
 /// The controller killed mid-motion: the bridge extrapolates for its 10 cycles, then brings
