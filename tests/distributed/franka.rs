@@ -156,14 +156,9 @@ fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v10() {
     let scenario = twin_world::Scenario::from_file(shipped("human-path-nsbm")).unwrap();
     let a = &bridged.report.time_series;
     let mut twin = twin_sim::Twin::new(&scenario, true, Some(a.len())).unwrap();
-    for k in 0..cycles - 1 {
-        assert_eq!(
-            twin.measured().q,
-            Vector7::from(a[k].q),
-            "q at t = {}",
-            a[k].t
-        );
-        twin.step(Some(&Vector7::from(a[k].dq)), None, 0.0);
+    for x in &a[..cycles - 1] {
+        assert_eq!(twin.measured().q, Vector7::from(x.q), "q at t = {}", x.t);
+        twin.step(Some(&Vector7::from(x.dq)), None, 0.0);
     }
 }
 
