@@ -104,15 +104,14 @@ pub fn admittance_step(
         AdmittanceMode::Full => 6,
         AdmittanceMode::Translational => 3,
     };
-    for i in 0..axes {
-        state.twist[i] = first_order(
-            state.twist[i],
-            params.inertia[i],
-            params.damping[i],
-            wrench_base[i],
-            period,
-        );
-    }
+    integrate(
+        &mut state.twist,
+        &params.inertia,
+        &params.damping,
+        wrench_base,
+        axes,
+        period,
+    );
     if params.mode == AdmittanceMode::Translational {
         // the thesis sets w = 0; the hold also removes the drift that integration leaves
         let err = twin_model::rotation_error(&state.orientation_ref, tcp_rotation);
@@ -122,6 +121,20 @@ pub fn admittance_step(
         state.twist[5] = w.z;
     }
     state.twist
+}
+
+/// The first `axes` axes of (2.40) over `dt`, the wrench held.
+fn integrate(
+    twist: &mut Vector6,
+    inertia: &Vector6,
+    damping: &Vector6,
+    wrench: &Vector6,
+    axes: usize,
+    dt: f64,
+) {
+    for i in 0..axes {
+        twist[i] = first_order(twist[i], inertia[i], damping[i], wrench[i], dt);
+    }
 }
 
 /// One axis of (2.40), `m dv/dt + d v = f`, over `dt` with `f` held: exact.
@@ -164,15 +177,14 @@ impl ExpectedMotion {
             AdmittanceMode::Full => 6,
             AdmittanceMode::Translational => 3,
         };
-        for i in 0..axes {
-            self.twist[i] = first_order(
-                self.twist[i],
-                self.inertia[i],
-                self.damping[i],
-                wrench[i],
-                dt,
-            );
-        }
+        integrate(
+            &mut self.twist,
+            &self.inertia,
+            &self.damping,
+            wrench,
+            axes,
+            dt,
+        );
         self.twist
     }
 }

@@ -23,6 +23,37 @@ pub(super) fn arm(host: &str, scenario: &str, cycles: usize, report: &Path) -> P
     spawn(sim.argv())
 }
 
+/// Waits until the simulated arm at `host` takes connections.
+pub(super) fn arm_up(host: &str) -> std::net::SocketAddr {
+    let to = fci_at(host).unwrap();
+    let until = Instant::now() + Duration::from_secs(30);
+    while std::net::TcpStream::connect(to).is_err() {
+        assert!(
+            Instant::now() < until,
+            "the twin's FCI server did not come up"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    to
+}
+
+/// `twin ARGS` in the background, its standard error into `tmp(name)` (read when it ends).
+pub(super) fn spawn_logged(
+    args: impl IntoIterator<Item = impl AsRef<OsStr>>,
+    name: &str,
+) -> (Proc, PathBuf) {
+    let log = tmp(name);
+    let p = Proc(
+        Command::new(TWIN)
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    (p, log)
+}
+
 /// `twin run SCENARIO --robot HOST --lockstep --cycles N --realtime ignore`.
 fn run_on_arm(
     host: &str,
@@ -183,15 +214,7 @@ fn a_controller_killed_mid_motion_ends_in_the_bridge_s_stop() {
         realtime: RealtimeArg::Ignore,
         deadline_us: 500,
     };
-    let bridge_out = tmp("franka-killed.stderr");
-    let mut b = Proc(
-        Command::new(TWIN)
-            .args(bridge.argv())
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&bridge_out).unwrap())
-            .spawn()
-            .unwrap(),
-    );
+    let (mut b, bridge_out) = spawn_logged(bridge.argv(), "franka-killed.stderr");
     // the controller, killed once the arm moves
     let mut ctl = spawn(controller(connect_to(&ep)).argv());
     let (_s, mut states) = observer(&ep);
@@ -219,8 +242,8 @@ fn a_controller_killed_mid_motion_ends_in_the_bridge_s_stop() {
 }
 
 /// The arm's link stalled 50 ms mid-motion (`twin check`'s fault, by message id, in lockstep):
-/// no packet either way, so the bridge can do nothing, and the arm's own communication reflex
-/// stops it within every bound; `twin check` names it, the bridge's run goes on to its end.
+/// no packet either way, so the bridge can do nothing, and the arm's own reflex stops it;
+/// `twin check` names it, so does the bridge, and its run goes on to its end.
 #[test]
 fn a_stalled_robot_link_ends_in_the_arm_s_own_stop() {
     let dir = tmp("franka-stall");
@@ -264,14 +287,23 @@ fn a_stalled_robot_link_ends_in_the_arm_s_own_stop() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("check.json")).unwrap()).unwrap();
     let reflexes = c["reflexes"].as_array().unwrap();
     assert_eq!(reflexes.len(), 1, "{reflexes:?}");
-    assert_eq!(reflexes[0]["error"], "communication_constraints_violation");
+    // the arm extrapolates the lost commands at constant acceleration: 21 of them are its
+    // communication reflex, unless the extrapolation meets a bound first (the stall may come
+    // while the arm speeds up: where it comes depends on when the motion started)
+    let error = reflexes[0]["error"].as_str().unwrap();
+    assert!(
+        error == "communication_constraints_violation"
+            || error.starts_with("joint_motion_generator_"),
+        "{error}"
+    );
+    // every command the bridge sent kept the bounds
     for bound in ["velocity", "acceleration", "jerk"] {
         let m = super::fci::floats(&c["margins"][bound]);
         assert!(m.iter().all(|x| *x < 1.0), "{bound}: {m:?}");
     }
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        stderr.contains("the arm's reflex: communication_constraints_violation"),
+        stderr.contains(&format!("the arm's reflex: {error}")),
         "{stderr}"
     );
 }
@@ -298,15 +330,7 @@ fn a_cut_zenoh_link_ends_in_the_bridge_s_stop() {
         realtime: RealtimeArg::Ignore,
         deadline_us: 500,
     };
-    let bridge_out = tmp("franka-cut.stderr");
-    let mut b = Proc(
-        Command::new(TWIN)
-            .args(bridge.argv())
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&bridge_out).unwrap())
-            .spawn()
-            .unwrap(),
-    );
+    let (mut b, bridge_out) = spawn_logged(bridge.argv(), "franka-cut.stderr");
     let _ctl = spawn(controller(client_of(&ep)).argv());
     {
         let (_s, mut states) = observer(&ep);
@@ -388,15 +412,7 @@ fn the_bridge_drives_franky_sim() {
         realtime: RealtimeArg::Ignore,
         deadline_us: 900,
     };
-    let bridge_out = tmp("franky-sim-bridge.stderr");
-    let mut b = Proc(
-        Command::new(TWIN)
-            .args(bridge.argv())
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&bridge_out).unwrap())
-            .spawn()
-            .unwrap(),
-    );
+    let (mut b, bridge_out) = spawn_logged(bridge.argv(), "franky-sim-bridge.stderr");
     let (_s, mut states) = observer(&ep);
     let first = next_state(&mut states, Duration::from_secs(60));
     assert_eq!(first.mode, RobotMode::Idle);

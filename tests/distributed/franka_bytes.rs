@@ -2,7 +2,7 @@
 //! datagrams, captured on their way to the twin's FCI server, against the official clients'.
 
 use super::fci::{fci_at, free_fci_host, libfranka_python};
-use super::franka::arm;
+use super::franka::{arm, arm_up, spawn_logged};
 use super::*;
 use std::sync::{Arc, Mutex};
 use twin::cli::{FciVersionArg, FrankaArgs, RealtimeArg, WrenchArg};
@@ -85,16 +85,7 @@ fn the_bridge_asks_the_arm_as_libfranka_does() {
             _ => shipped("plane-nsbm"),
         };
         let mut sim = arm(&host, &plane, 600, &report);
-        // the twin's server is up once it answers a connection
-        let to = fci_at(&host).unwrap();
-        let until = Instant::now() + Duration::from_secs(30);
-        while std::net::TcpStream::connect(to).is_err() {
-            assert!(
-                Instant::now() < until,
-                "the twin's FCI server did not come up"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
+        let to = arm_up(&host);
         let relay = capturing_relay(fci_at(&relay_host).unwrap(), to);
         let ep = free_loopback_endpoint().unwrap();
         let bridge = FrankaArgs {
@@ -129,15 +120,7 @@ fn the_bridge_asks_the_arm_as_libfranka_does() {
         assert!(wait(&mut sim, Duration::from_secs(60)).success());
         let bytes = relay.join().unwrap();
         // the requests as sent, one by one
-        let mut sent = Vec::new();
-        let mut at = 0;
-        while at < bytes.len() {
-            let h = franka_fci::CommandHeader::decode(&bytes[at..]).unwrap();
-            let m = &bytes[at..at + h.size as usize];
-            let r = franka_fci::Request::decode(v, &h, &m[franka_fci::HEADER_SIZE..]).unwrap();
-            sent.push((h.command_id, r, m.to_vec()));
-            at += h.size as usize;
-        }
+        let sent = requests_in(v, &bytes);
         let names: Vec<_> = sent.iter().map(|(_, r, _)| r.command()).collect();
         assert_eq!(
             names,
@@ -241,15 +224,7 @@ fn commands_of(name: &str, client: impl FnOnce(&str)) -> Vec<Vec<u8>> {
     let (host, relay_host) = (free_fci_host(), free_fci_host());
     let report = tmp(&format!("franka-commands-{name}.json"));
     let mut sim = arm(&host, &shipped("plane-nsbm"), 400, &report);
-    let to = fci_at(&host).unwrap();
-    let until = Instant::now() + Duration::from_secs(30);
-    while std::net::TcpStream::connect(to).is_err() {
-        assert!(
-            Instant::now() < until,
-            "the twin's FCI server did not come up"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let to = arm_up(&host);
     let (relay, commands) = command_relay(fci_at(&relay_host).unwrap(), to);
     client(&relay_host);
     assert!(wait(&mut sim, Duration::from_secs(60)).success());
@@ -380,15 +355,7 @@ fn the_bridge_tells_the_arm_of_the_tool_as_libfranka_does() {
     let (host, relay_host) = (free_fci_host(), free_fci_host());
     let guide = shipped("guide-circle-yz");
     let mut sim = arm(&host, &guide, 100, &tmp("franka-setup.json"));
-    let to = fci_at(&host).unwrap();
-    let until = Instant::now() + Duration::from_secs(30);
-    while std::net::TcpStream::connect(to).is_err() {
-        assert!(
-            Instant::now() < until,
-            "the twin's FCI server did not come up"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let to = arm_up(&host);
     let relay = capturing_relay(fci_at(&relay_host).unwrap(), to);
     let ep = free_loopback_endpoint().unwrap();
     let bridge = FrankaArgs {
@@ -409,15 +376,7 @@ fn the_bridge_tells_the_arm_of_the_tool_as_libfranka_does() {
     interrupt(&mut sim);
     let bytes = relay.join().unwrap();
     let v = franka_fci::Version::V10;
-    let mut sent = Vec::new();
-    let mut at = 0;
-    while at < bytes.len() {
-        let h = franka_fci::CommandHeader::decode(&bytes[at..]).unwrap();
-        let m = bytes[at..at + h.size as usize].to_vec();
-        let r = franka_fci::Request::decode(v, &h, &m[franka_fci::HEADER_SIZE..]).unwrap();
-        sent.push((h.command_id, r, m));
-        at += h.size as usize;
-    }
+    let sent = requests_in(v, &bytes);
     let names: Vec<_> = sent.iter().map(|(_, r, _)| r.command()).collect();
     use franka_fci::Command as C;
     assert_eq!(names, [C::Connect, C::SetLoad, C::SetCollisionBehavior]);
@@ -469,15 +428,7 @@ fn a_halt_ends_the_motion_with_libfranka_s_stop_move() {
     let capture = |client: &dyn Fn(&str, &str)| -> Vec<u8> {
         let (host, relay_host) = (free_fci_host(), free_fci_host());
         let mut sim = arm(&host, &plane, 0, &tmp("franka-halt.json"));
-        let to = fci_at(&host).unwrap();
-        let until = Instant::now() + Duration::from_secs(30);
-        while std::net::TcpStream::connect(to).is_err() {
-            assert!(
-                Instant::now() < until,
-                "the twin's FCI server did not come up"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
+        let to = arm_up(&host);
         let relay = capturing_relay(fci_at(&relay_host).unwrap(), to);
         client(&relay_host, &host);
         let bytes = relay.join().unwrap();
@@ -511,15 +462,7 @@ fn a_halt_ends_the_motion_with_libfranka_s_stop_move() {
             realtime: RealtimeArg::Ignore,
             deadline_us: 500,
         };
-        let out = tmp("franka-halt.stderr");
-        let mut b = Proc(
-            Command::new(TWIN)
-                .args(bridge.argv())
-                .stdout(Stdio::null())
-                .stderr(std::fs::File::create(&out).unwrap())
-                .spawn()
-                .unwrap(),
-        );
+        let (mut b, out) = spawn_logged(bridge.argv(), "franka-halt.stderr");
         let mut ctl = spawn(controller(connect_to(&ep)).argv());
         let (_s, mut states) = observer(&ep);
         while next_state(&mut states, Duration::from_secs(60)).time_s < 0.2 {}
