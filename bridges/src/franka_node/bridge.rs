@@ -16,8 +16,8 @@ use twin_world::Histogram;
 
 use super::shell::{Answer, Shell};
 use super::{
-    FrankaConfig, FrankaNodeError, FrankaStats, Gates, Motion, Stops, LOCKSTEP_AFTER_MISS,
-    LOCKSTEP_BEFORE_START, LOCKSTEP_GLANCE,
+    FrankaConfig, FrankaNodeError, FrankaStats, Gates, Motion, Stops, APPLIED_WAIT,
+    LOCKSTEP_AFTER_MISS, LOCKSTEP_BEFORE_START, LOCKSTEP_GLANCE,
 };
 use crate::franka::{CycleInfo, Gate, StopReason, TorqueGate, Verdict};
 
@@ -102,6 +102,16 @@ impl<'a> Bridge<'a> {
                 m.finishing = finished;
                 self.latency.record(arrived.elapsed().as_secs_f64() * 1e6);
                 return Ok(true);
+            }
+            if m.unapplied < APPLIED_WAIT {
+                if !m.applied(&s) {
+                    // sent before the first command arrived
+                    m.unapplied += 1;
+                    return Ok(true);
+                }
+                // the state after the cycle that applied it: time zero was the cycle before
+                m.unapplied = APPLIED_WAIT;
+                m.origin = Some(s.message_id.saturating_sub(1));
             }
         }
         let answer = self.publish_and_wait(&s, arrived)?;
@@ -281,6 +291,7 @@ impl<'a> Bridge<'a> {
             first: Some(c),
             origin: None,
             finishing: false,
+            unapplied: 0,
         });
         Ok(())
     }

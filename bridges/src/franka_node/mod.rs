@@ -275,9 +275,28 @@ struct Motion {
     origin: Option<u64>,
     /// The motion's end was sent; waiting for the arm to answer the `Move`.
     finishing: bool,
+    /// States seen since the first command went, until one shows it applied.
+    unapplied: u32,
 }
 
+/// States the bridge waits for the arm to show its first command applied before it answers
+/// states again (a server that does not echo the command in `dq_d` or `tau_J_d` is answered
+/// after these).
+const APPLIED_WAIT: u32 = 3;
+
 impl Motion {
+    /// Whether `s` shows the stream the gate has sent (`dq_d`, or `tau_J_d` of a torque motion),
+    /// to what single precision keeps: a state the arm sent before the first command arrived
+    /// is not answered (its time and pose would be the motion's start twice).
+    fn applied(&self, s: &franka_fci::RobotState) -> bool {
+        let close =
+            |a: &[f64; 7], b: &Vector7| a.iter().zip(b.iter()).all(|(x, y)| (x - y).abs() < 1e-6);
+        match &self.gates {
+            Gates::Velocity(g) => close(&s.dq_d, &g.commanded().dq),
+            Gates::Torque(g) => close(&s.tau_J_d, g.last()),
+        }
+    }
+
     /// Whether the arm's state shows the motion running.
     fn visible(&self, s: &franka_fci::RobotState) -> bool {
         match self.gates {
