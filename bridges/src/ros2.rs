@@ -371,11 +371,14 @@ fn subscribe_twin(
 }
 
 /// The bridge's loop: each sample handed over decoded, re-encoded as its ROS 2 message and
-/// published with rmw_zenoh's attachment, until `stop` or the subscribers are gone.
+/// published with rmw_zenoh's attachment, until `stop` or the subscribers are gone; a sample
+/// zenoh refused to publish is counted in `dropped` (its sequence number is a gap, as a full
+/// queue's drop is).
 fn republish(
     rx: &Receiver<Handed>,
     publishers: &[TopicPublisher],
     lost: &[AtomicU64; 2],
+    dropped: &AtomicU64,
     stop: &AtomicBool,
 ) {
     let mut buf = Vec::with_capacity(512);
@@ -404,10 +407,13 @@ fn republish(
         seq[k] += 1 + lost[k].swap(0, Ordering::Relaxed) as i64;
         let ts = stamp.as_nanos() as i64;
         let (p, gid) = &publishers[k];
-        let _ = p
-            .put(buf.clone())
+        if p.put(buf.clone())
             .attachment(attachment(seq[k], ts, gid))
-            .wait();
+            .wait()
+            .is_err()
+        {
+            dropped.fetch_add(1, Ordering::Relaxed);
+        }
     }
 }
 
@@ -426,12 +432,12 @@ impl Ros2Bridge {
         let lost: Arc<[AtomicU64; 2]> = Arc::new([AtomicU64::new(0), AtomicU64::new(0)]);
         let subs = subscribe_twin(session, cfg, &tx, &dropped, &lost)?;
         let stop = Arc::new(AtomicBool::new(false));
-        let stop_t = stop.clone();
+        let (stop_t, dropped_t) = (stop.clone(), dropped.clone());
         let thread = std::thread::Builder::new()
             .name("twin-ros2".into())
             .spawn(move || {
                 let _keep = (subs, tokens);
-                republish(&rx, &publishers, &lost, &stop_t);
+                republish(&rx, &publishers, &lost, &dropped_t, &stop_t);
             })
             .map_err(|source| RecordError::Spawn {
                 thread: "twin-ros2",

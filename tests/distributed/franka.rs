@@ -110,6 +110,8 @@ fn bridged_and_zenoh(
 /// states through the bridge, moves it exactly as it moves the twin over zenoh.
 #[test]
 fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v5() {
+    // many processes busy in lockstep: not beside a real-time test
+    let _turn = real_time_turn();
     let cycles = 1500;
     let (bridged, zenoh, stderr) = through_the_bridge(FciVersionArg::V5, cycles);
     assert!(stderr.contains("robot server version 5"), "{stderr}");
@@ -140,6 +142,8 @@ fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v5() {
 /// as the twin moves over zenoh (version 5).
 #[test]
 fn a_torque_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin() {
+    // many processes busy in lockstep: not beside a real-time test
+    let _turn = real_time_turn();
     let cycles = 1500;
     let (bridged, zenoh, stderr) = bridged_and_zenoh("twist-z-gravity", FciVersionArg::V5, cycles);
     assert!(stderr.contains("1 motions, 1500 commands sent"), "{stderr}");
@@ -163,6 +167,8 @@ fn a_torque_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin() {
 /// refusal or a reflex; at the same commands it moves as the twin to the bit.
 #[test]
 fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v10() {
+    // many processes busy in lockstep: not beside a real-time test
+    let _turn = real_time_turn();
     let cycles = 1500;
     let (bridged, zenoh, stderr) = through_the_bridge(FciVersionArg::V10, cycles);
     assert!(stderr.contains("robot server version 10"), "{stderr}");
@@ -198,6 +204,8 @@ fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v10() {
 /// says so; the arm raised nothing and no command broke a bound.
 #[test]
 fn a_controller_killed_mid_motion_ends_in_the_bridge_s_stop() {
+    // many processes busy in lockstep: not beside a real-time test
+    let _turn = real_time_turn();
     let host = free_fci_host();
     let report = tmp("franka-killed.json");
     let plane = shipped("plane-nsbm");
@@ -246,6 +254,8 @@ fn a_controller_killed_mid_motion_ends_in_the_bridge_s_stop() {
 /// `twin check` names it, so does the bridge, and its run goes on to its end.
 #[test]
 fn a_stalled_robot_link_ends_in_the_arm_s_own_stop() {
+    // many processes busy in lockstep: not beside a real-time test
+    let _turn = real_time_turn();
     let dir = tmp("franka-stall");
     let plane = shipped("plane-nsbm");
     let run = RunArgs {
@@ -313,6 +323,8 @@ fn a_stalled_robot_link_ends_in_the_arm_s_own_stop() {
 /// its own stop, before the arm's communication reflex; the arm raised nothing.
 #[test]
 fn a_cut_zenoh_link_ends_in_the_bridge_s_stop() {
+    // many processes busy in lockstep: not beside a real-time test
+    let _turn = real_time_turn();
     let host = free_fci_host();
     let report = tmp("franka-cut.json");
     let plane = shipped("plane-nsbm");
@@ -461,6 +473,8 @@ fn the_bridge_drives_franky_sim() {
 /// arm is never moved and the run says why.
 #[test]
 fn a_controller_that_would_break_a_bound_never_moves_the_arm() {
+    // many processes busy in lockstep: not beside a real-time test
+    let _turn = real_time_turn();
     let host = free_fci_host();
     let gpm = shipped("plane-gpm-k50");
     let report = tmp("franka-preflight.json");

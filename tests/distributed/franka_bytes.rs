@@ -74,6 +74,8 @@ fn capturing_relay(
 /// velocity motion in version 10, a torque motion in version 5, as the captures have them).
 #[test]
 fn the_bridge_asks_the_arm_as_libfranka_does() {
+    // many processes busy in lockstep: not beside a real-time test
+    let _turn = real_time_turn();
     for version in [FciVersionArg::V5, FciVersionArg::V10] {
         let v = version.version().unwrap();
         let (host, relay_host) = (free_fci_host(), free_fci_host());
@@ -240,6 +242,8 @@ fn commands_of(name: &str, client: impl FnOnce(&str)) -> Vec<Vec<u8>> {
 /// every other field of the command as libfranka fills it.
 #[test]
 fn the_bridge_commands_the_arm_as_libfranka_does() {
+    // many processes busy in lockstep: not beside a real-time test
+    let _turn = real_time_turn();
     let Some(python) = libfranka_python() else {
         return;
     };
@@ -352,6 +356,8 @@ fn same_commands(python: &str, version: FciVersionArg, script: fn(&str) -> Strin
 /// libfranka sends for `set_load` and the four-array `set_collision_behavior`.
 #[test]
 fn the_bridge_tells_the_arm_of_the_tool_as_libfranka_does() {
+    // many processes busy in lockstep: not beside a real-time test
+    let _turn = real_time_turn();
     let (host, relay_host) = (free_fci_host(), free_fci_host());
     let guide = shipped("guide-circle-yz");
     let mut sim = arm(&host, &guide, 100, &tmp("franka-setup.json"));
@@ -420,6 +426,8 @@ fn requests_in(v: franka_fci::Version, bytes: &[u8]) -> Vec<(u32, franka_fci::Re
 /// `Robot::stop` sends, and no reflex.
 #[test]
 fn a_halt_ends_the_motion_with_libfranka_s_stop_move() {
+    // many processes busy in lockstep: not beside a real-time test
+    let _turn = real_time_turn();
     let Some(python) = libfranka_python() else {
         return;
     };
