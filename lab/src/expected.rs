@@ -236,10 +236,3 @@ pub fn write(r: &ExpectedRun, out: &Path) -> Result<Vec<PathBuf>> {
     )?);
     Ok(files)
 }
-
-/// The promise and the measurement of one axis at the end of the run (for tests and a quick
-/// look): `(expected, measured)`.
-pub fn last(r: &ExpectedRun, axis: usize) -> Option<(f64, f64)> {
-    let e = r.expected.as_ref()?.last()?[axis];
-    Some((e, r.measured.last()?[axis]))
-}

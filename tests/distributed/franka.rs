@@ -54,6 +54,65 @@ pub(super) fn spawn_logged(
     (p, log)
 }
 
+/// `twin franka --robot HOST --scenario SCENARIO --lockstep --realtime ignore` with these zenoh
+/// options (auto version, the sensor's wrench from a node, the 500 us deadline), for a test to
+/// add to.
+pub(super) fn bridge_args(zenoh: ZenohArgs, host: &str, scenario: &str) -> FrankaArgs {
+    FrankaArgs {
+        zenoh,
+        robot: fci_at(host).unwrap(),
+        version: FciVersionArg::Auto,
+        scenario: Some(scenario.into()),
+        lockstep: true,
+        cycles: None,
+        wrench: WrenchArg::Node,
+        realtime: RealtimeArg::Ignore,
+        deadline_us: 500,
+    }
+}
+
+/// The controller's commands stop reaching the bridge once the arm moves (`cut` kills the
+/// process given it: the router when `router`, else the controller): the bridge extrapolates for its 10 cycles, then brings the arm to
+/// rest on the jerk-limited stop, before the arm's own communication reflex, and says so; the
+/// arm raised nothing and no command broke a bound. `router`: the bridge and the controller
+/// meet through a router on the endpoint instead of the bridge listening there.
+fn commands_stop_mid_motion(name: &str, router: bool, cut: impl FnOnce(&mut Proc)) {
+    let host = free_fci_host();
+    let report = tmp(&format!("{name}.json"));
+    let plane = shipped("plane-nsbm");
+    let mut sim = arm(&host, &plane, 3000, &report);
+    let ep = free_loopback_endpoint().unwrap();
+    let mut routed = router.then(|| spawn(router_line(&listen_on(&ep))));
+    let (bridge_zenoh, ctl_zenoh) = match router {
+        true => (client_of(&ep), client_of(&ep)),
+        false => (listen_on(&ep), connect_to(&ep)),
+    };
+    let bridge = FrankaArgs {
+        cycles: Some(2000),
+        ..bridge_args(bridge_zenoh, &host, &plane)
+    };
+    let (mut b, bridge_out) = spawn_logged(bridge.argv(), &format!("{name}.stderr"));
+    let mut ctl = spawn(controller(ctl_zenoh).argv());
+    {
+        let (_s, mut states) = observer(&ep);
+        while next_state(&mut states, Duration::from_secs(60)).time_s <= 0.5 {}
+    }
+    cut(routed.as_mut().unwrap_or(&mut ctl));
+    assert!(wait(&mut b, Duration::from_secs(60)).success());
+    assert!(wait(&mut sim, Duration::from_secs(60)).success());
+    let stderr = std::fs::read_to_string(&bridge_out).unwrap();
+    assert!(
+        stderr.contains("stopped: no command from the controller for 10 cycles"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("10 extrapolated"), "{stderr}");
+    let r = read_report(&report);
+    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
+    assert_eq!(r.report.limit_violations, 0);
+    let last = r.report.time_series.last().unwrap();
+    assert!(last.dq.iter().all(|v| *v == 0.0), "{:?}", last.dq);
+}
+
 /// `twin run SCENARIO --robot HOST --lockstep --cycles N --realtime ignore`.
 fn run_on_arm(
     host: &str,
@@ -199,54 +258,15 @@ fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v10() {
     }
 }
 
-/// The controller killed mid-motion: the bridge extrapolates for its 10 cycles, then brings
-/// the arm to rest on the jerk-limited stop, before the arm's own communication reflex, and
-/// says so; the arm raised nothing and no command broke a bound.
+/// The controller killed mid-motion ends in the bridge's stop.
 #[test]
 fn a_controller_killed_mid_motion_ends_in_the_bridge_s_stop() {
     // many processes busy in lockstep: not beside a real-time test
     let _turn = real_time_turn();
-    let host = free_fci_host();
-    let report = tmp("franka-killed.json");
-    let plane = shipped("plane-nsbm");
-    let mut sim = arm(&host, &plane, 3000, &report);
-    let ep = free_loopback_endpoint().unwrap();
-    let bridge = FrankaArgs {
-        zenoh: listen_on(&ep),
-        robot: fci_at(&host).unwrap(),
-        version: FciVersionArg::Auto,
-        scenario: Some(plane.into()),
-        lockstep: true,
-        cycles: Some(2000),
-        wrench: WrenchArg::Node,
-        realtime: RealtimeArg::Ignore,
-        deadline_us: 500,
-    };
-    let (mut b, bridge_out) = spawn_logged(bridge.argv(), "franka-killed.stderr");
-    // the controller, killed once the arm moves
-    let mut ctl = spawn(controller(connect_to(&ep)).argv());
-    let (_s, mut states) = observer(&ep);
-    loop {
-        let s = next_state(&mut states, Duration::from_secs(60));
-        if s.time_s > 0.5 {
-            break;
-        }
-    }
-    ctl.0.kill().unwrap();
-    let _ = ctl.0.wait();
-    assert!(wait(&mut b, Duration::from_secs(60)).success());
-    assert!(wait(&mut sim, Duration::from_secs(60)).success());
-    let stderr = std::fs::read_to_string(&bridge_out).unwrap();
-    assert!(
-        stderr.contains("stopped: no command from the controller for 10 cycles"),
-        "{stderr}"
-    );
-    assert!(stderr.contains("10 extrapolated"), "{stderr}");
-    let r = read_report(&report);
-    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
-    assert_eq!(r.report.limit_violations, 0);
-    let last = r.report.time_series.last().unwrap();
-    assert!(last.dq.iter().all(|v| *v == 0.0), "{:?}", last.dq);
+    commands_stop_mid_motion("franka-killed", false, |ctl| {
+        ctl.0.kill().unwrap();
+        let _ = ctl.0.wait();
+    });
 }
 
 /// The arm's link stalled 50 ms mid-motion (`twin check`'s fault, by message id, in lockstep):
@@ -318,61 +338,24 @@ fn a_stalled_robot_link_ends_in_the_arm_s_own_stop() {
     );
 }
 
-/// The zenoh link cut mid-motion (the bridge and the controller meet through a router, which is
-/// killed): the bridge hears nothing, extrapolates its 10 cycles and brings the arm to rest on
-/// its own stop, before the arm's communication reflex; the arm raised nothing.
+/// The zenoh link cut mid-motion (the router the bridge and the controller meet through,
+/// killed) ends in the bridge's stop as well.
 #[test]
 fn a_cut_zenoh_link_ends_in_the_bridge_s_stop() {
     // many processes busy in lockstep: not beside a real-time test
     let _turn = real_time_turn();
-    let host = free_fci_host();
-    let report = tmp("franka-cut.json");
-    let plane = shipped("plane-nsbm");
-    let mut sim = arm(&host, &plane, 3000, &report);
-    let ep = free_loopback_endpoint().unwrap();
-    let mut router = spawn(router_line(&listen_on(&ep)));
-    let bridge = FrankaArgs {
-        zenoh: client_of(&ep),
-        robot: fci_at(&host).unwrap(),
-        version: FciVersionArg::Auto,
-        scenario: Some(plane.into()),
-        lockstep: true,
-        cycles: Some(2000),
-        wrench: WrenchArg::Node,
-        realtime: RealtimeArg::Ignore,
-        deadline_us: 500,
-    };
-    let (mut b, bridge_out) = spawn_logged(bridge.argv(), "franka-cut.stderr");
-    let _ctl = spawn(controller(client_of(&ep)).argv());
-    {
-        let (_s, mut states) = observer(&ep);
-        loop {
-            if next_state(&mut states, Duration::from_secs(60)).time_s > 0.5 {
-                break;
-            }
-        }
-    }
-    router.0.kill().unwrap();
-    router.0.wait().unwrap();
-    assert!(wait(&mut b, Duration::from_secs(60)).success());
-    assert!(wait(&mut sim, Duration::from_secs(60)).success());
-    let stderr = std::fs::read_to_string(&bridge_out).unwrap();
-    assert!(
-        stderr.contains("stopped: no command from the controller for 10 cycles"),
-        "{stderr}"
-    );
-    let r = read_report(&report);
-    assert!(r.robot_errors.is_empty(), "{:?}", r.robot_errors);
-    assert_eq!(r.report.limit_violations, 0);
-    let last = r.report.time_series.last().unwrap();
-    assert!(last.dq.iter().all(|v| *v == 0.0), "{:?}", last.dq);
+    commands_stop_mid_motion("franka-cut", true, |router| {
+        router.0.kill().unwrap();
+        router.0.wait().unwrap();
+    });
 }
 
 /// franky-sim (`franky-sim==1.0.4` from PyPI: a MuJoCo FR3 behind libfranka's protocol,
 /// robot server version 10, written by others): the bridge reads its states, answers a
 /// recovery, and drives a joint-velocity motion with the project's controller in real time to
-/// its end, no command refused and no stop but for a late controller. franky-sim raises no reflex at all (it checks no bound and no lost packet), so the
-/// arm's reflex cannot be shown against it. Skipped, saying so, where CI could not install it.
+/// its end, no command refused and no stop but for a late controller. franky-sim raises no
+/// reflex at all (it checks no bound and no lost packet), so the arm's reflex cannot be shown
+/// against it. Skipped, saying so, where CI could not install it.
 #[test]
 fn the_bridge_drives_franky_sim() {
     let Some(python) = python_or_skip("franky-sim") else {
@@ -414,15 +397,10 @@ fn the_bridge_drives_franky_sim() {
     std::fs::write(&circle, toml).unwrap();
     let ep = free_loopback_endpoint().unwrap();
     let bridge = FrankaArgs {
-        zenoh: listen_on(&ep),
-        robot: fci_at(&host).unwrap(),
-        version: FciVersionArg::Auto,
-        scenario: Some(circle),
         lockstep: false,
         cycles: Some(2000),
-        wrench: WrenchArg::Node,
-        realtime: RealtimeArg::Ignore,
         deadline_us: 900,
+        ..bridge_args(listen_on(&ep), &host, circle.to_str().unwrap())
     };
     let (mut b, bridge_out) = spawn_logged(bridge.argv(), "franky-sim-bridge.stderr");
     let (_s, mut states) = observer(&ep);

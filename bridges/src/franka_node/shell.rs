@@ -7,11 +7,11 @@ use std::time::{Duration, Instant};
 use twin_bus::zenoh::pubsub::Subscriber;
 use twin_bus::zenoh::query::Queryable;
 use twin_bus::zenoh::Session;
-use twin_bus::{lock, on_message, serve, BusError, Pub};
+use twin_bus::{lock, on_message, serve, serve_scenario, BusError, Pub};
 use twin_model::{MotionState, Panda};
 use twin_protocol::{
     topics, FrankaError, JointTorqueCommand, JointTorques, JointVelocityCommand, Message,
-    Obstacles, Prefix, RecoveryReply, RobotState, ScenarioReply, Stamp, Topic, Wrench,
+    Obstacles, Prefix, RecoveryReply, RobotState, Stamp, Topic, Wrench,
 };
 
 use super::{FrankaConfig, WrenchSource};
@@ -131,15 +131,7 @@ impl Shell {
                 .recv_timeout(Duration::from_secs(5))
                 .unwrap_or_else(|_| fail("the arm did not answer the recovery in 5 s"))
         })?;
-        let reply = ScenarioReply {
-            stamp: Stamp::now(),
-            name: cfg.scenario.name.clone(),
-            toml: cfg.scenario.to_toml(),
-        };
-        let scenario = serve(session, p, &topics::SCENARIO, move || ScenarioReply {
-            stamp: Stamp::now(),
-            ..reply.clone()
-        })?;
+        let scenario = serve_scenario(session, p, &cfg.scenario.name, cfg.scenario.to_toml())?;
         Ok(Shell {
             inbox,
             recover,

@@ -22,7 +22,7 @@ pub use zenoh;
 
 mod service;
 mod subscribe;
-pub use service::{query, serve};
+pub use service::{query, serve, serve_scenario};
 pub use subscribe::{Latest, Received, Sub};
 
 /// Locks `m`, taking the data over from a holder that panicked: the nodes' shared state is

@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use twin_protocol::{encode, encoding, Message, Prefix, Service};
+use twin_protocol::{encode, encoding, topics, Message, Prefix, ScenarioReply, Service, Stamp};
 use zenoh::query::Queryable;
 use zenoh::{Session, Wait};
 
@@ -34,6 +34,25 @@ pub fn serve<R: Message>(
             key,
             source,
         })
+}
+
+/// Serves a scenario on `scenario` under `prefix` (its name and TOML, stamped at each answer):
+/// what the twin and the bridge to a real arm both serve the nodes that join them.
+pub fn serve_scenario(
+    session: &Session,
+    prefix: &Prefix,
+    name: &str,
+    toml: String,
+) -> Result<Queryable<()>, BusError> {
+    let reply = ScenarioReply {
+        stamp: Stamp::now(),
+        name: name.to_string(),
+        toml,
+    };
+    serve(session, prefix, &topics::SCENARIO, move || ScenarioReply {
+        stamp: Stamp::now(),
+        ..reply.clone()
+    })
 }
 
 /// Asks `service` under `prefix` and returns the first answer that decodes as `R`, or `None`

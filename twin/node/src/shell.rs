@@ -8,11 +8,11 @@ use std::time::{Duration, Instant};
 use twin_bus::zenoh::pubsub::Subscriber;
 use twin_bus::zenoh::query::Queryable;
 use twin_bus::zenoh::Session;
-use twin_bus::{lock, on_message, serve, Pub};
+use twin_bus::{lock, on_message, serve, serve_scenario, Pub};
 use twin_protocol::{
     topics, DecodeError, Diagnostics, FrankaError, JointTorqueCommand, JointTorques,
     JointVelocityCommand, Message, Obstacles, OperatorWrench, Prefix, RecoveryReply, RobotMode,
-    RobotState, ScenarioReply, Stamp, Stepping, Topic, Wrench,
+    RobotState, Stamp, Stepping, Topic, Wrench,
 };
 use twin_types::Chain;
 use twin_world::Histogram;
@@ -296,15 +296,7 @@ impl Shell {
                 message,
             }
         })?;
-        let reply = ScenarioReply {
-            stamp: Stamp::now(),
-            name: cfg.scenario.name.clone(),
-            toml: cfg.scenario.to_toml(),
-        };
-        let scenario = serve(session, p, &topics::SCENARIO, move || ScenarioReply {
-            stamp: Stamp::now(),
-            ..reply.clone()
-        })?;
+        let scenario = serve_scenario(session, p, &cfg.scenario.name, cfg.scenario.to_toml())?;
         Ok(Shell {
             expects_operator: cfg.scenario.operator.is_some(),
             state: Pub::new(session, p, &topics::ROBOT_STATE)?,
