@@ -8,11 +8,14 @@
 # recover` every 5 s once the arm stands, and counted: the hour goes on instead of idling in
 # reflex, and the report says how many there were.
 # Usage: scripts/soak.sh [--minutes N] [--window-s S] [--bound-mib M] [--twin BIN] [--out DIR]
-#   defaults: 60 minutes, 600 s windows, 32 MiB, target/release/twin, target/soak
+#                       [--realtime try|enforce|ignore]
+#   defaults: 60 minutes, 600 s windows, 32 MiB, target/release/twin, target/soak, try (the
+#   twin and the controller take SCHED_FIFO and locked memory where granted; ignore is the
+#   baseline without)
 # Exits 1 if a process died or grew beyond the bound; the figures are in DIR/soak.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-minutes=60; window=600; bound=32; twin=target/release/twin; out=target/soak
+minutes=60; window=600; bound=32; twin=target/release/twin; out=target/soak; realtime=try
 while [ $# -gt 0 ]; do
   case "$1" in
     --minutes) minutes=$2; shift 2 ;;
@@ -20,6 +23,7 @@ while [ $# -gt 0 ]; do
     --bound-mib) bound=$2; shift 2 ;;
     --twin) twin=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
+    --realtime) realtime=$2; shift 2 ;;
     *) echo "unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -41,9 +45,9 @@ cleanup() {
 }
 trap cleanup EXIT
 start twin sim --listen "$ep" --scenario "$scenario" --cycles 0 --quiet \
-  --stats-every-s "$window" --report "$out/report.json" --wait-s 60
+  --stats-every-s "$window" --report "$out/report.json" --wait-s 60 --realtime "$realtime"
 sleep 1
-start controller controller --connect "$ep"
+start controller controller --connect "$ep" --realtime "$realtime"
 start human-tracker human-tracker replay data/humans/test_mocapbank.suit.mcap --connect "$ep" \
   --person bystander --loop --wait-s 30
 start operator operator --connect "$ep"
@@ -91,7 +95,9 @@ for i in "${!pids[@]}"; do kill -INT "${pids[$i]}" 2>/dev/null || true; done
 sleep 2
 failed=0
 {
-  echo "# soak: $minutes min in real time, every node its own process ($scenario)"
+  echo "# soak: $minutes min in real time, every node its own process ($scenario), --realtime $realtime"
+  echo
+  grep -h "SCHED_FIFO\|real time not asked" "$out/twin.log" "$out/controller.log" | sed 's/^/    /' || true
   echo
   echo "| window (s) | cycles | missed while moving | reflexes | loop latency p50 / p99 / max (us) |"
   echo "|---|---|---|---|---|"
@@ -111,15 +117,18 @@ failed=0
   done
   echo
   if [ -f "$out/report.json" ]; then
-    python3 - "$out/report.json" <<'PY'
+    python3 - "$out/report.json" "$minutes" <<'PY'
 import json, sys
 r = json.load(open(sys.argv[1]))
+hours = float(sys.argv[2]) / 60.0
 l = r["loop_latency_us"]
 from collections import Counter
 errors = Counter(str(e["error"]) for e in r["robot_errors"])
 print("whole run: %d missed cycles, loop latency p50 %.0f p99 %.0f max %.0f us, robot errors %d%s"
       % (r["missed_cycles"], l["p50"], l["p99"], l["max"], len(r["robot_errors"]),
          "".join(" (%s %d)" % kv for kv in sorted(errors.items()))))
+print("per hour: %.0f missed cycles, %.1f reflexes"
+      % (r["missed_cycles"] / hours, len(r["robot_errors"]) / hours))
 PY
   fi
   echo "reflexes cleared by the supervisor: $(wc -l < "$out/recoveries.log" 2>/dev/null || echo 0)"

@@ -7,7 +7,10 @@
 //!   1 and 10 people against the same cycle with the thesis's plane cost;
 //! - the scenario controller's whole cycle on human-path-nsbm (that cycle, plus the tracking
 //!   feedback, the closest pair for the diagnostics and speed and separation monitoring) with 1
-//!   and 10 people, against the same scenario with nobody tracked.
+//!   and 10 people (in a workcell, and crowding the arm), against the same scenario with nobody
+//!   tracked;
+//! - every robot-body pair's exact distance brute force (no cull), 1 person and 10 crowding: the
+//!   floor the cost's culls are measured against.
 //!
 //! `cargo bench -p controller --bench human_cost`
 
@@ -95,6 +98,31 @@ fn main() {
         .iter()
         .map(|c| parry3d_f64::shape::Capsule::new(to(&c.a), to(&c.b), c.radius))
         .collect();
+    // baseline: every robot x body pair's exact distance, no cull (what the cost would cost
+    // brute force, before its weights and gradient)
+    let brute = |people: &[Vec<BodyCapsule>]| {
+        let body: Vec<twin_model::WorldCapsule> = people
+            .iter()
+            .flatten()
+            .map(|c| twin_model::WorldCapsule {
+                a: c.a.into(),
+                b: c.b.into(),
+                radius: c.radius,
+            })
+            .collect();
+        let robot = robot.world().to_vec();
+        time(n / 4, move |_| {
+            let mut m = f64::INFINITY;
+            for r in &robot {
+                for b in &body {
+                    m = m.min(twin_model::capsule_distance(r, b).distance);
+                }
+            }
+            black_box(m);
+        })
+    };
+    let brute1 = brute(&[person(0, false)]);
+    let brute_crowd = brute(&(0..10).map(|k| person(k, true)).collect::<Vec<_>>());
     let id = parry3d_f64::math::Pose::IDENTITY;
     let gjk1 = time(n / 10, |_| {
         let mut m = f64::INFINITY;
@@ -152,6 +180,7 @@ fn main() {
     let whole0 = whole(0, false);
     let whole1 = whole(1, false);
     let whole10 = whole(10, false);
+    let whole_crowd = whole(10, true);
 
     let row = |name: &str, p: &Percentiles| {
         println!("{name:<44} p50 {:>7.2} us  p99 {:>7.2} us", p.p50, p.p99);
@@ -164,9 +193,17 @@ fn main() {
     row("cost + gradient, 10 people in a workcell", &cost10);
     row("cost + gradient, 10 people crowding the arm", &cost_crowd);
     row("baseline: parry GJK distances, 1 person", &gjk1);
+    row("baseline: every pair's distance, 1 person", &brute1);
+    row("baseline: every pair's distance, 10 crowding", &brute_crowd);
     println!(
         "ratio GJK distances / our cost with gradient (1 person): {:.1}x",
         gjk1.p50 / cost1.p50
+    );
+    println!(
+        "ratio our cost with gradient / every pair's distance brute force (p99): 1 person \
+         {:.2}x, 10 crowding {:.2}x",
+        cost1.p99 / brute1.p99,
+        cost_crowd.p99 / brute_crowd.p99
     );
     let group = |title: &str, baseline: (&str, &Percentiles), rows: [(&str, &Percentiles); 2]| {
         println!("{title}");
@@ -193,4 +230,5 @@ fn main() {
         ("nobody tracked", &whole0),
         [("1 person", &whole1), ("10 people in a workcell", &whole10)],
     );
+    row("10 people crowding the arm (worst case)", &whole_crowd);
 }

@@ -4,7 +4,7 @@
 use arrayvec::ArrayVec;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use twin_model::proximity::{lower_bound, RobotCapsules, WorldCapsule};
+use twin_model::proximity::{RobotCapsules, WorldCapsule, MAX_ROBOT_CAPSULES};
 use twin_model::{capsule_distance, Kinematics, Link, Panda, TaskJacobian, TaskSelection, Vector7};
 use twin_types::{BodyCapsule, Plane, Segment};
 
@@ -194,8 +194,11 @@ pub struct ClosestPair {
 pub struct HumanDistance {
     robot: RobotCapsules,
     parts: ArrayVec<BodyPart, MAX_TRACKED_CAPSULES>,
+    /// Each part's bounding sphere, computed once when the person is added (the cull's
+    /// lower bounds then cost one square root a pair).
+    spheres: ArrayVec<Sphere, MAX_TRACKED_CAPSULES>,
     /// Per person: a sphere holding all its capsules, and its range in `parts`.
-    groups: ArrayVec<(WorldCapsule, usize, usize), MAX_PEOPLE>,
+    groups: ArrayVec<(Sphere, usize, usize), MAX_PEOPLE>,
     people: u8,
     /// Smooth-minimum sharpness beta (1/m).
     pub sharpness: f64,
@@ -216,6 +219,7 @@ impl HumanDistance {
         HumanDistance {
             robot,
             parts: ArrayVec::new(),
+            spheres: ArrayVec::new(),
             groups: ArrayVec::new(),
             people: 0,
             sharpness: 40.0,
@@ -226,6 +230,7 @@ impl HumanDistance {
     /// Forgets every person (keeps the room).
     pub fn clear(&mut self) {
         self.parts.clear();
+        self.spheres.clear();
         self.groups.clear();
         self.people = 0;
     }
@@ -276,12 +281,14 @@ impl HumanDistance {
         self.people = self.people.saturating_add(1);
         let start = self.parts.len();
         for c in capsules.iter().filter(kept) {
+            let capsule = WorldCapsule {
+                a: Vector3::from(c.a),
+                b: Vector3::from(c.b),
+                radius: c.radius + grow_m,
+            };
+            self.spheres.push(Sphere::of(&capsule));
             self.parts.push(BodyPart {
-                capsule: WorldCapsule {
-                    a: Vector3::from(c.a),
-                    b: Vector3::from(c.b),
-                    radius: c.radius + grow_m,
-                },
+                capsule,
                 person,
                 segment: c.segment,
                 grown_m: grow_m,
@@ -302,12 +309,15 @@ impl HumanDistance {
                     ((p.capsule.a - c).norm().max((p.capsule.b - c).norm())) + p.capsule.radius
                 })
                 .fold(0.0, f64::max);
-            let sphere = WorldCapsule {
-                a: c,
-                b: c,
-                radius: r,
-            };
-            self.groups.push((sphere, start, self.parts.len()));
+            // (as the bounding sphere of a zero-length capsule at c of radius r, exactly)
+            self.groups.push((
+                Sphere {
+                    centre: c,
+                    radius: r,
+                },
+                start,
+                self.parts.len(),
+            ));
         }
         Ok(())
     }
@@ -322,44 +332,53 @@ impl HumanDistance {
         &self.parts
     }
 
-    /// The robot's capsules placed at `kin`, the fixed base left out of the cost when `moving`.
-    fn placed(&self, kin: &Kinematics) -> RobotCapsules {
-        let mut r = self.robot.clone();
-        r.update(kin);
-        r
+    /// The robot's capsules placed at `kin`, with their bounding spheres.
+    fn placed(&self, kin: &Kinematics) -> Placed {
+        let mut capsules = self.robot.clone();
+        capsules.update(kin);
+        let mut spheres = [Sphere::default(); MAX_ROBOT_CAPSULES];
+        for (s, c) in spheres.iter_mut().zip(capsules.world()) {
+            *s = Sphere::of(c);
+        }
+        Placed { capsules, spheres }
     }
 
     /// The closest robot-human pair at `kin` over every capsule, the base included (exact, no
     /// cut-off); `None` with nobody tracked.
     pub fn closest(&self, kin: &Kinematics) -> Option<ClosestPair> {
-        let r = self.placed(kin);
+        self.closest_placed(&self.placed(kin))
+    }
+
+    /// [`HumanDistance::closest`] of the robot placed as `r`.
+    fn closest_placed(&self, r: &Placed) -> Option<ClosestPair> {
         let mut best: Option<ClosestPair> = None;
-        for (i, rc) in r.world().iter().enumerate() {
+        for i in 0..r.capsules.len() {
             for (sphere, from, to) in &self.groups {
                 // a person, then a capsule, whose bounding spheres are farther than the best
                 // pair so far cannot hold a closer one
-                if best.is_some_and(|b| lower_bound(rc, sphere) >= b.distance) {
+                if best.is_some_and(|b| r.spheres[i].gap(sphere) >= b.distance) {
                     continue;
                 }
-                self.offer_parts(&mut best, rc, r.link(i), &self.parts[*from..*to]);
+                self.offer_parts(&mut best, r, i, *from..*to);
             }
         }
         best
     }
 
-    /// Offers every part of `parts` not culled by its bounding sphere against `best`.
+    /// Offers every part in `range` not culled by its bounding sphere against `best`.
     fn offer_parts(
         &self,
         best: &mut Option<ClosestPair>,
-        rc: &WorldCapsule,
-        link: Link,
-        parts: &[BodyPart],
+        r: &Placed,
+        i: usize,
+        range: std::ops::Range<usize>,
     ) {
-        for part in parts {
-            if best.is_some_and(|b| lower_bound(rc, &part.capsule) >= b.distance) {
+        let (rc, rs) = (&r.capsules.world()[i], &r.spheres[i]);
+        for (part, sphere) in self.parts[range.clone()].iter().zip(&self.spheres[range]) {
+            if best.is_some_and(|b| rs.gap(sphere) >= b.distance) {
                 continue;
             }
-            self.offer(best, rc, link, part);
+            self.offer(best, rc, r.capsules.link(i), part);
         }
     }
 
@@ -371,11 +390,11 @@ impl HumanDistance {
         let r = self.placed(kin);
         for (sphere, from, to) in &self.groups {
             let mut best: Option<ClosestPair> = None;
-            for (i, rc) in r.world().iter().enumerate() {
-                if best.is_some_and(|b| lower_bound(rc, sphere) >= b.distance) {
+            for i in 0..r.capsules.len() {
+                if best.is_some_and(|b| r.spheres[i].gap(sphere) >= b.distance) {
                     continue;
                 }
-                self.offer_parts(&mut best, rc, r.link(i), &self.parts[*from..*to]);
+                self.offer_parts(&mut best, &r, i, *from..*to);
             }
             if let Some(b) = best {
                 out.push(b);
@@ -404,12 +423,46 @@ impl HumanDistance {
     }
 }
 
+/// A capsule's bounding sphere, as [`WorldCapsule::bounding_sphere`] computes it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Sphere {
+    centre: Vector3<f64>,
+    radius: f64,
+}
+
+impl Sphere {
+    fn of(c: &WorldCapsule) -> Self {
+        let (centre, radius) = c.bounding_sphere();
+        Sphere { centre, radius }
+    }
+
+    /// The lower bound of the distance of the capsules in `self` and `other`:
+    /// [`twin_model::proximity::lower_bound`] to the bit, from spheres computed once.
+    #[inline]
+    fn gap(&self, other: &Sphere) -> f64 {
+        (self.centre - other.centre).norm() - self.radius - other.radius
+    }
+}
+
+/// The robot placed for one evaluation, with its capsules' bounding spheres.
+struct Placed {
+    capsules: RobotCapsules,
+    spheres: [Sphere; MAX_ROBOT_CAPSULES],
+}
+
 /// Pairs weighing less than e^-WEIGHT_SPAN of the closest in the smooth minimum are left out
 /// (their share is below 3e-9).
 const WEIGHT_SPAN: f64 = 20.0;
 
-/// Pairs within the cut-off kept between the two passes without recomputing them.
+/// Pairs kept between the two passes without recomputing them: every pair of ten people
+/// crowding the arm (10 x 17 capsules x 9 moving robot capsules); past it pass 2 computes them
+/// again. 2048 pairs of 64 bytes: 128 KiB of stack.
 const PAIR_ROOM: usize = 1024;
+
+/// How far (m) a pair's lower bound must lie beyond the smooth minimum's span before the pair
+/// is skipped unseen: far more than the rounding by which a computed distance can fall below
+/// its bound, so a skipped pair is one whose weight would have been left out anyway.
+const SPAN_MARGIN: f64 = 1e-6;
 
 impl Cost for HumanDistance {
     fn evaluate(&self, _: &Panda, kin: &Kinematics, _: &Vector7) -> CostEval {
@@ -428,20 +481,14 @@ impl HumanDistance {
         let eval = self.evaluate_placed(kin, &r, &mut best);
         let best = match best {
             // a culled pair (its lower bound past the cut-off) may be closer than one past it
-            Some(b) if b.distance > self.cutoff => self.closest(kin),
-            None if !self.parts.is_empty() => self.closest(kin),
+            Some(b) if b.distance > self.cutoff => self.closest_placed(&r),
+            None if !self.parts.is_empty() => self.closest_placed(&r),
             found => {
                 // the base's pairs, which the cost leaves out
                 let mut best = found;
-                for (i, rc) in r.world().iter().enumerate() {
-                    if r.link(i).moving_joints() != 0 {
-                        continue;
-                    }
-                    for part in &self.parts {
-                        if best.is_some_and(|b| lower_bound(rc, &part.capsule) >= b.distance) {
-                            continue;
-                        }
-                        self.offer(&mut best, rc, r.link(i), part);
+                for i in 0..r.capsules.len() {
+                    if r.capsules.link(i).moving_joints() == 0 {
+                        self.offer_parts(&mut best, &r, i, 0..self.parts.len());
                     }
                 }
                 best
@@ -455,29 +502,40 @@ impl HumanDistance {
     fn evaluate_placed(
         &self,
         kin: &Kinematics,
-        r: &RobotCapsules,
+        r: &Placed,
         best: &mut Option<ClosestPair>,
     ) -> CostEval {
         let beta = self.sharpness.max(1e-6);
-        // pass 1: every pair within the cut-off, exactly, kept (up to PAIR_ROOM) for pass 2
+        // pass 1: every pair within the cut-off, exactly, kept (up to PAIR_ROOM) for pass 2;
+        // a pair whose bound lies beyond the span of the smallest distance so far can neither
+        // be the minimum nor weigh in pass 2, and is not computed
+        let reach = WEIGHT_SPAN / beta + SPAN_MARGIN;
         let (mut m, mut bound) = (f64::INFINITY, f64::INFINITY);
         let mut kept: ArrayVec<(f64, Vector3<f64>, Vector3<f64>, u8), PAIR_ROOM> = ArrayVec::new();
         let mut overflow = false;
-        for (i, rc) in r.world().iter().enumerate() {
-            let joints = r.link(i).moving_joints();
+        for (i, rc) in r.capsules.world().iter().enumerate() {
+            let joints = r.capsules.link(i).moving_joints();
             if joints == 0 {
                 continue;
             }
+            let rs = &r.spheres[i];
             for (sphere, from, to) in &self.groups {
-                let lb = lower_bound(rc, sphere);
+                let lb = rs.gap(sphere);
                 if lb > self.cutoff {
                     bound = bound.min(lb);
                     continue;
                 }
-                for part in &self.parts[*from..*to] {
-                    let lb = lower_bound(rc, &part.capsule);
+                if lb > m + reach {
+                    continue;
+                }
+                let parts = self.parts[*from..*to].iter().zip(&self.spheres[*from..*to]);
+                for (part, sphere) in parts {
+                    let lb = rs.gap(sphere);
                     if lb > self.cutoff {
                         bound = bound.min(lb);
+                        continue;
+                    }
+                    if lb > m + reach {
                         continue;
                     }
                     let pair = capsule_distance(rc, &part.capsule);
@@ -485,7 +543,7 @@ impl HumanDistance {
                     if best.is_none_or(|b| pair.distance < b.distance) {
                         *best = Some(ClosestPair {
                             distance: pair.distance,
-                            link: r.link(i),
+                            link: r.capsules.link(i),
                             part: *part,
                             robot_point: pair.axis_first,
                             normal: pair.normal,
@@ -521,13 +579,13 @@ impl HumanDistance {
         };
         if overflow {
             // more pairs than the room: compute them again
-            for (i, rc) in r.world().iter().enumerate() {
-                let joints = r.link(i).moving_joints();
+            for (i, rc) in r.capsules.world().iter().enumerate() {
+                let joints = r.capsules.link(i).moving_joints();
                 if joints == 0 {
                     continue;
                 }
-                for part in &self.parts {
-                    if lower_bound(rc, &part.capsule) > span.min(self.cutoff) {
+                for (part, sphere) in self.parts.iter().zip(&self.spheres) {
+                    if r.spheres[i].gap(sphere) > span.min(self.cutoff) {
                         continue;
                     }
                     let pair = capsule_distance(rc, &part.capsule);

@@ -51,6 +51,8 @@ pub enum NodeError {
     NoTwin { key: String, waited: Duration },
     #[error("stopped before a twin answered")]
     Stopped,
+    #[error(transparent)]
+    Realtime(#[from] twin_bus::realtime::Refused),
 }
 
 /// What the node needs besides its session.
@@ -526,6 +528,11 @@ pub struct ControllerArgs {
     /// (in place of the scenario's `[compensation]`).
     #[arg(long)]
     pub payload: Option<PathBuf>,
+    /// Real-time scheduling for the node's threads, as libfranka's RealtimeConfig: try
+    /// (SCHED_FIFO and locked memory where the system grants them, saying which was),
+    /// enforce (or not start) or ignore.
+    #[arg(long, value_enum, default_value_t = twin_bus::realtime::Realtime::Try)]
+    pub realtime: twin_bus::realtime::Realtime,
 }
 
 impl ControllerArgs {
@@ -547,6 +554,7 @@ impl ControllerArgs {
         if let Some(p) = &self.payload {
             a.extend(["--payload".into(), p.into()]);
         }
+        a.extend(["--realtime".into(), self.realtime.name().into()]);
         a
     }
 }
@@ -559,6 +567,9 @@ pub fn main_with(args: &ControllerArgs, stop: &AtomicBool) -> Result<NodeStats, 
         None => None,
     };
     let prefix = args.zenoh.prefix()?;
+    // before the session opens: zenoh's threads, where the cycles run, inherit the policy
+    let granted = twin_bus::realtime::take(args.realtime)?;
+    eprintln!("controller: {granted}");
     let session = args.zenoh.open(Role::Connector)?;
     let wait = Duration::from_secs_f64(args.wait_s.clamp(0.1, 86_400.0));
     let scenario = match twin_scenario(&session, &prefix, local, wait, stop) {

@@ -127,7 +127,7 @@ fn run_on_arm(
         quiet: true,
         robot: fci_at(host),
         robot_version: version,
-        realtime: RealtimeArg::Ignore,
+        realtime: Some(RealtimeArg::Ignore),
         ..defaults()
     };
     Command::new(TWIN).args(run.argv()).output().unwrap()
@@ -284,7 +284,7 @@ fn a_stalled_robot_link_ends_in_the_arm_s_own_stop() {
         cycles: Some(2500),
         quiet: true,
         robot: fci_at("127.0.0.1"),
-        realtime: RealtimeArg::Ignore,
+        realtime: Some(RealtimeArg::Ignore),
         ..defaults()
     };
     // the program's arm is `{host}`: the check's twin
@@ -464,7 +464,7 @@ fn a_controller_that_would_break_a_bound_never_moves_the_arm() {
                 lockstep: true,
                 quiet: true,
                 robot: fci_at(&host),
-                realtime: RealtimeArg::Ignore,
+                realtime: Some(RealtimeArg::Ignore),
                 ..defaults()
             }
             .argv(),

@@ -113,8 +113,28 @@ fn a_split_run_moves_as_the_shared_one() {
     );
     assert_eq!(split.setting, Setting::Split);
     assert_eq!(split.report.scenario, "welding-nsbm");
-    let shared = twin_report("shared-run.json", args);
+    let shared = twin_report("shared-run.json", args.clone());
     assert_same_motion(&shared, &split);
+    // the processes joined over a Unix socket (the default on one host) and over loopback TCP
+    let tcp = twin_report(
+        "split-tcp-run.json",
+        RunArgs {
+            split: true,
+            link: twin_bus::LocalLink::Tcp,
+            ..args
+        },
+    );
+    assert_same_motion(&shared, &tcp);
+    // where the time went: the twin's steps and the controller's cycles, inside the loop
+    for r in [&shared, &split, &tcp] {
+        assert!(r.twin_step_total_us > 0.0 && r.controller_total_us > 0.0);
+        let inside = r.twin_step_total_us + r.controller_total_us;
+        assert!(
+            inside <= r.wall_time_s * 1e6,
+            "{inside} us in a {} s loop",
+            r.wall_time_s
+        );
+    }
 }
 
 /// The people's part of two runs' reports: what reached the controller and the closest pair.

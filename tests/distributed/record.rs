@@ -64,7 +64,7 @@ fn a_60_s_lockstep_run_is_recorded_whole() {
     let (keys, cut) = by_key(&bytes);
     assert_eq!(cut, None);
     // states from seq 0, none missing: those the twin sent while it waited for a controller
-    // (20 ms each), then the one the first command answered and one after each cycle
+    // (2 ms each), then the one the first command answered and one after each cycle
     let states = seqs(&keys["twin/robot/state"]);
     let last = *states.last().unwrap();
     assert_eq!(states, (0..=last).collect::<Vec<_>>());

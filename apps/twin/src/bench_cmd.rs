@@ -50,6 +50,14 @@ pub enum BenchCommand {
         #[arg(long)]
         python: Option<PathBuf>,
     },
+    /// Where the default run's time goes in lockstep: the whole command per setting (one
+    /// shared session, isolated sessions, processes), split into start-up, the twin's step,
+    /// the controller, the people's cost and messaging, against the ideal-arm runner.
+    Lockstep {
+        /// Repetitions per setting (the median is shown).
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+    },
     /// Echo pings back (the far end of `bench loop`'s separate-process row).
     Pong {
         #[command(flatten)]
@@ -75,6 +83,14 @@ pub fn bench(command: BenchCommand) -> Result<()> {
         BenchCommand::Guiding { cycles, reps } => {
             let rows = twin::bench_guiding::measure(cycles.max(100), reps)?;
             print!("{}", twin::bench_guiding::table(&rows));
+        }
+        BenchCommand::Lockstep { reps } => {
+            let settings = twin::bench_lockstep::SETTINGS
+                .iter()
+                .map(|(name, args)| (*name, args.iter().map(|a| a.to_string()).collect()))
+                .collect::<Vec<_>>();
+            let f = twin::bench_lockstep::measure(reps, &settings, None)?;
+            print!("{}", twin::bench_lockstep::table(&f));
         }
         BenchCommand::Record { seconds } => {
             let rows = twin::bench_record::recorder_cost(seconds)?;

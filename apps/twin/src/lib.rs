@@ -8,6 +8,7 @@
 pub mod bench;
 pub mod bench_fci;
 pub mod bench_guiding;
+pub mod bench_lockstep;
 pub mod bench_record;
 pub mod bench_replay;
 pub mod check;

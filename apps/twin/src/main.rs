@@ -19,7 +19,7 @@ use node_cmd::{echo, recover, sim};
 use twin::check::CheckArgs;
 use twin::cli::{
     CompareArgs, CompareGuidingArgs, EchoArgs, ExpectedMotionArgs, FrankaArgs, PlotArgs,
-    RecordArgs, ReplayArgs, RunArgs, ScenarioRunArgs, SimArgs,
+    RealtimeArg, RecordArgs, ReplayArgs, RunArgs, ScenarioRunArgs, SimArgs,
 };
 use twin_bus::{Mode, Role, ZenohArgs};
 use twin_model::{JointLimits, Vector7, Q_START};
@@ -284,6 +284,12 @@ fn run(cli: Cli) -> Result<()> {
             eprintln!("{stats}");
         }
         Command::Run { args } => {
+            if !args.lockstep && !args.split {
+                // every node of the run in this process: before the sessions open, so that
+                // zenoh's threads (the controller's cycles run on them) inherit it
+                let r = args.realtime.unwrap_or(RealtimeArg::Try).realtime();
+                eprintln!("twin run: {}", twin_bus::realtime::take(r)?);
+            }
             let b = twin::progress_bar(args.quiet, "twin run");
             let r = twin::run::run(&args.options()?, twin::progress_to(&b), &STOP)?;
             b.finish_and_clear();

@@ -74,6 +74,11 @@ pub fn sim(args: &SimArgs) -> Result<()> {
         );
         cfg.stats_every = Some((s / twin_model::CYCLE_S).round() as usize);
     }
+    if stepping == Stepping::RealTime {
+        // before the session opens: zenoh's threads, which deliver the commands, inherit it
+        let granted = twin_bus::realtime::take(args.realtime)?;
+        eprintln!("twin sim: {granted}");
+    }
     let session = args.zenoh.open(Role::Listener)?;
     let b = twin::progress_bar(args.quiet, "twin sim");
     let r = twin_node::run(

@@ -33,15 +33,9 @@ mod bridge;
 mod shell;
 use shell::{Answer, Shell};
 
-/// Whether the bridge takes real-time scheduling, as libfranka's `RealtimeConfig`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Realtime {
-    /// SCHED_FIFO and locked memory, or the bridge does not start.
-    #[default]
-    Enforce,
-    /// Neither asked for (a twin on this machine, a desktop without a real-time kernel).
-    Ignore,
-}
+/// Whether the bridge takes real-time scheduling, as libfranka's `RealtimeConfig` (default
+/// `Enforce` for a real arm).
+pub use twin_bus::realtime::Realtime;
 
 /// Where the scenario's sensor wrench comes from with a real arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -349,24 +343,9 @@ fn connect_once(cfg: &FrankaConfig) -> Result<FciClient, FrankaNodeError> {
 
 /// Takes SCHED_FIFO and locks the memory when asked; says what was granted.
 fn take_realtime(r: Realtime) -> Result<String, FrankaNodeError> {
-    if r == Realtime::Ignore {
-        return Ok("real time not asked for (--realtime ignore)".into());
-    }
-    // SAFETY: plain system calls on this thread and process, arguments valid by construction
-    let (fifo, locked) = unsafe {
-        let param = libc::sched_param { sched_priority: 80 };
-        let fifo = libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0;
-        let locked = libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) == 0;
-        (fifo, locked)
-    };
-    match (fifo, locked) {
-        (true, true) => Ok("SCHED_FIFO priority 80, memory locked".into()),
-        (f, l) => Err(FrankaNodeError::Realtime(format!(
-            "SCHED_FIFO {}, memory locking {}",
-            if f { "granted" } else { "refused" },
-            if l { "granted" } else { "refused" }
-        ))),
-    }
+    twin_bus::realtime::take(r)
+        .map(|g| g.to_string())
+        .map_err(|e| FrankaNodeError::Realtime(e.0.to_string()))
 }
 
 /// How the bridge is asked to end.

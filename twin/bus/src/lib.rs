@@ -20,6 +20,7 @@ use zenoh::{Config, Session, Wait};
 
 pub use zenoh;
 
+pub mod realtime;
 mod service;
 mod subscribe;
 pub use service::{query, serve, serve_scenario};
@@ -205,18 +206,19 @@ impl ZenohArgs {
         if listen.is_empty() && !connect.is_empty() && mode == Mode::Peer {
             // peers form a mesh: one that only connects also listens on a free port, so the
             // peers it learns of by gossip (a tracker, a recorder) can reach it; on loopback
-            // when everything it connects to is local
+            // when everything it connects to is local, on a socket of its own when everything
+            // it connects to is one
+            let unix = connect.iter().all(|e| e.starts_with("unixsock-stream/"));
             let local = connect
                 .iter()
                 .all(|e| e.contains("127.0.0.1") || e.contains("[::1]") || e.contains("localhost"));
-            listen.push(
-                if local {
-                    "tcp/127.0.0.1:0"
-                } else {
-                    "tcp/[::]:0"
-                }
-                .into(),
-            );
+            listen.push(if unix {
+                format!("unixsock-stream/{}", fresh_socket_path().display())
+            } else if local {
+                "tcp/127.0.0.1:0".into()
+            } else {
+                "tcp/[::]:0".into()
+            });
         }
         if !listen.is_empty() || self.zenoh_config.is_none() {
             set(&mut config, "listen/endpoints", endpoints(&listen))?;
@@ -363,6 +365,42 @@ pub fn decode_expected<M: Message>(sample: &Sample, expected: &Encoding) -> Resu
 pub fn free_loopback_endpoint() -> std::io::Result<String> {
     let l = std::net::TcpListener::bind("127.0.0.1:0")?;
     Ok(format!("tcp/127.0.0.1:{}", l.local_addr()?.port()))
+}
+
+/// How the nodes of a run on one host join: loopback TCP, or a Unix domain socket (zenoh's
+/// `unixsock-stream`; no TCP stack between the processes). Across hosts it is always TCP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum LocalLink {
+    Tcp,
+    #[default]
+    Unix,
+}
+
+/// A free endpoint on this host for `link`: a loopback TCP port, or a fresh socket path in the
+/// temporary directory (zenoh takes the path, and a `.lock` beside it, and removes both when
+/// the session closes).
+pub fn free_local_endpoint(link: LocalLink) -> std::io::Result<String> {
+    match link {
+        LocalLink::Tcp => free_loopback_endpoint(),
+        LocalLink::Unix => Ok(format!("unixsock-stream/{}", fresh_socket_path().display())),
+    }
+}
+
+/// A socket path no one uses: the process, a counter and the clock in the name; in `/tmp`
+/// when the temporary directory's path is too long for a socket address (108 bytes).
+fn fresh_socket_path() -> std::path::PathBuf {
+    static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    let name = format!("twin-{}-{n}-{nanos}.sock", std::process::id());
+    let dir = std::env::temp_dir();
+    if dir.join(&name).as_os_str().len() < 100 {
+        dir.join(name)
+    } else {
+        std::path::PathBuf::from("/tmp").join(name)
+    }
 }
 
 #[cfg(test)]

@@ -73,8 +73,14 @@ impl LinkCapsules {
 
     /// The arm's capsules plus the Franka hand and fingers (fingers closed).
     pub fn panda_with_hand() -> Self {
-        Self::from_urdf_str(PANDA_COLLISION_URDF, "embedded panda_collision.urdf")
-            .expect("the embedded collision URDF is checked by the test suite")
+        // parsed once per process: every cost, scene and proximity query starts from it
+        static PARSED: std::sync::OnceLock<LinkCapsules> = std::sync::OnceLock::new();
+        PARSED
+            .get_or_init(|| {
+                Self::from_urdf_str(PANDA_COLLISION_URDF, "embedded panda_collision.urdf")
+                    .expect("the embedded collision URDF is checked by the test suite")
+            })
+            .clone()
     }
 
     /// Reads a collision URDF from a file.

@@ -53,10 +53,12 @@ impl PairDistance {
     }
 }
 
+#[inline]
 fn pvec(v: &Vector3<f64>) -> PVec {
     PVec::new(v.x, v.y, v.z)
 }
 
+#[inline]
 fn param(loc: &SegmentPointLocation) -> f64 {
     match *loc {
         SegmentPointLocation::OnVertex(0) => 0.0,
@@ -66,6 +68,7 @@ fn param(loc: &SegmentPointLocation) -> f64 {
 }
 
 /// The distance between capsules `p` and `q`, with its witnesses and normal.
+#[inline]
 pub fn capsule_distance(p: &WorldCapsule, q: &WorldCapsule) -> PairDistance {
     let (pa, pb, qa, qb) = (pvec(&p.a), pvec(&p.b), pvec(&q.a), pvec(&q.b));
     let (lp, lq) = closest_points_segment_segment_with_locations_nD((&pa, &pb), (&qa, &qb));

@@ -137,6 +137,13 @@ pub struct RunReport {
     /// run's speed against real time (about 1 in real time; lockstep runs as fast as it can).
     #[serde(default)]
     pub wall_time_s: f64,
+    /// Where the run's wall time went (us, summed over the run): the twin's own steps, and
+    /// the controller's computation of each cycle as its diagnostics report it (timings only:
+    /// no result depends on them).
+    #[serde(default)]
+    pub twin_step_total_us: f64,
+    #[serde(default)]
+    pub controller_total_us: f64,
     /// Joint positions and velocities at the end.
     pub final_q: [f64; 7],
     pub final_dq: [f64; 7],
@@ -166,6 +173,8 @@ pub fn run(
     let clock = (node.clock.overruns, wall_time_s);
     let fci = node.fci.map(|f| f.stats());
     let refused = node.refused;
+    let (twin_step_total_us, controller_total_us) =
+        (node.twin_step_total_us, node.controller_total_us);
     let mut report = finish(
         node.shell,
         cfg.stepping,
@@ -176,6 +185,8 @@ pub fn run(
     )?;
     report.fci = fci;
     report.refused_commands = refused;
+    report.twin_step_total_us = twin_step_total_us;
+    report.controller_total_us = controller_total_us;
     Ok(report)
 }
 
@@ -196,6 +207,9 @@ struct Node<'a> {
     /// Zenoh commands of the wrong interface, refused.
     refused: u64,
     window: Window,
+    /// The run's time split (us, summed): the twin's steps, the controller's computation.
+    twin_step_total_us: f64,
+    controller_total_us: f64,
 }
 
 impl<'a> Node<'a> {
@@ -230,6 +244,8 @@ impl<'a> Node<'a> {
             missed_last: false,
             refused: 0,
             window: Window::new(cfg.stats_every),
+            twin_step_total_us: 0.0,
+            controller_total_us: 0.0,
         })
     }
 
@@ -390,7 +406,10 @@ impl<'a> Node<'a> {
         {
             t.release_hands();
         }
+        let stepped = Instant::now();
         let event: TickEvent = t.step(dq.as_ref(), arrival.diagnostics.as_ref(), cycle_us);
+        self.twin_step_total_us += stepped.elapsed().as_secs_f64() * 1e6;
+        self.controller_total_us += cycle_us;
         if zenoh.is_some_and(|c| c.finished) && dq.is_some() && event == TickEvent::Applied {
             // the controller hands the robot back: idle if it stands, a reflex if it moves
             if let Err(FinishError::StillMoving(bound)) = t.finish_motion() {
@@ -515,6 +534,8 @@ fn finish(
         foreign_commands: foreign,
         late_commands: late,
         refused_commands: 0,
+        twin_step_total_us: 0.0,
+        controller_total_us: 0.0,
         final_q: outcome.final_state.q.into(),
         final_dq: outcome.final_state.dq.into(),
         final_mode: outcome.final_mode,

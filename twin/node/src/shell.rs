@@ -90,6 +90,10 @@ pub(crate) struct Inbox {
     /// wait for it, not waited for again until it answers a state.
     pub(crate) operator: Option<OperatorWrench>,
     pub(crate) operator_late: bool,
+    /// The node's thread waits on the condition variable: only then does an arrival wake it
+    /// (a notification is a system call, and in a shared session every answer arrives on
+    /// the waiting thread itself, before it waits).
+    pub(crate) waiting: bool,
 }
 
 impl Inbox {
@@ -206,12 +210,19 @@ fn on_command<M: Message + Into<Command>>(
                 }
                 g.latest = Some(c);
                 g.latest_latency = latency;
-                cv.notify_all();
+                if g.waiting {
+                    cv.notify_all();
+                }
             }
             Err(_) => g.invalid += 1,
         }
     })
 }
+
+/// Lockstep: how long the twin polls for a cycle's answer before it blocks (an answer from
+/// the same session is there before the wait begins; one from another session or process
+/// takes one round trip, `twin bench lockstep` measures it).
+const LOCKSTEP_POLL: Duration = Duration::from_micros(300);
 
 /// The node's subscriptions, services and publishers.
 pub(crate) struct Shell {
@@ -250,6 +261,7 @@ impl Shell {
                 late: 0,
                 operator: None,
                 operator_late: false,
+                waiting: false,
             }),
             Condvar::new(),
         ));
@@ -264,7 +276,9 @@ impl Shell {
                 Ok(o) => {
                     g.operator = Some(o);
                     g.operator_late = false;
-                    cv.notify_all();
+                    if g.waiting {
+                        cv.notify_all();
+                    }
                 }
                 Err(_) => g.invalid += 1,
             }
@@ -278,7 +292,9 @@ impl Shell {
                 Ok(d) if g.owner.is_some_and(|o| o != d.controller_id) => {}
                 Ok(d) => {
                     g.diagnostics[(d.seq as usize) % RING] = Some(d);
-                    cv.notify_all();
+                    if g.waiting {
+                        cv.notify_all();
+                    }
                 }
                 Err(_) => g.invalid += 1,
             }
@@ -377,7 +393,23 @@ impl Shell {
     /// controller that publishes none costs a short wait, not a cycle).
     pub(crate) fn await_command(&self, seq: u64, timeout: Duration) -> Arrival {
         let (mutex, cv) = &*self.inbox;
-        let g = lock(mutex);
+        // another session's answer takes two wake-ups of blocked threads to arrive, each
+        // tens of microseconds on a virtual machine: a short poll first, giving the CPU to
+        // whoever is ready (zenoh's receiving thread among them), then the condition variable
+        let until = Instant::now() + LOCKSTEP_POLL;
+        while Instant::now() < until {
+            let g = lock(mutex);
+            let answered = g.latest.filter(|c| c.seq == seq);
+            let complete = g.arrival(seq).diagnostics.is_some()
+                || answered.is_some_and(|c| g.without_diagnostics == Some(c.controller_id));
+            if answered.is_some() && complete {
+                break;
+            }
+            drop(g);
+            std::thread::yield_now();
+        }
+        let mut g = lock(mutex);
+        g.waiting = true;
         let (g, _) = cv
             .wait_timeout_while(g, timeout, |g| g.latest.is_none_or(|c| c.seq != seq))
             .unwrap_or_else(PoisonError::into_inner);
@@ -402,6 +434,7 @@ impl Shell {
                 g.latest.is_some_and(|c| c.seq == seq) && g.arrival(seq).diagnostics.is_none()
             })
             .unwrap_or_else(PoisonError::into_inner);
+        g.waiting = false;
         let arrival = g.arrival(seq);
         if arrival.command.is_some() && arrival.diagnostics.is_none() {
             g.without_diagnostics = id;

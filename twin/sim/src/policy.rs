@@ -20,8 +20,10 @@ pub const LOCKSTEP_AFTER_MISS: Duration = Duration::from_millis(100);
 /// clock's pace).
 pub const LOCKSTEP_FCI_GLANCE: Duration = Duration::from_millis(1);
 
-/// Lockstep: the wait for a controller to take an idle robot before the cycle goes on.
-pub const LOCKSTEP_BEFORE_START: Duration = Duration::from_millis(20);
+/// Lockstep: the wait for a controller to take an idle robot before the cycle goes on (the
+/// idle state is sent again: a controller that subscribed after the last one answers this
+/// one, so a run's start waits a few milliseconds, not tens; the idle clock stands).
+pub const LOCKSTEP_BEFORE_START: Duration = Duration::from_millis(2);
 
 /// Who commands the robot this cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -38,6 +38,8 @@ pub enum RealtimeArg {
     /// SCHED_FIFO and locked memory, or the bridge does not start.
     #[default]
     Enforce,
+    /// Both asked for; the bridge runs with what is granted, and says what was refused.
+    Try,
     /// Neither asked for.
     Ignore,
 }
@@ -46,6 +48,7 @@ impl RealtimeArg {
     pub fn realtime(self) -> bridges::franka_node::Realtime {
         match self {
             RealtimeArg::Enforce => bridges::franka_node::Realtime::Enforce,
+            RealtimeArg::Try => bridges::franka_node::Realtime::Try,
             RealtimeArg::Ignore => bridges::franka_node::Realtime::Ignore,
         }
     }

@@ -16,12 +16,16 @@ pub struct RunArgs {
     /// Step as fast as the CPU allows, the twin waiting for each cycle's command.
     #[arg(long)]
     pub lockstep: bool,
-    /// One zenoh session per node, joined over loopback TCP.
+    /// One zenoh session per node, joined on this host (--link).
     #[arg(long, conflicts_with = "split")]
     pub isolated: bool,
-    /// Each node in its own process, joined over loopback TCP.
+    /// Each node in its own process, joined on this host (--link).
     #[arg(long)]
     pub split: bool,
+    /// How the sessions of --isolated and --split join on this host: a Unix domain socket
+    /// (the faster, `twin bench lockstep` measures both) or loopback TCP.
+    #[arg(long, value_enum, default_value_t)]
+    pub link: twin_bus::LocalLink,
     /// Also listen here, so outside tools (twin echo, Python) can join the run.
     #[arg(long, value_name = "ENDPOINT")]
     pub listen: Vec<String>,
@@ -91,9 +95,11 @@ pub struct RunArgs {
     /// With --robot: the robot server version to speak.
     #[arg(long, value_enum, default_value_t)]
     pub robot_version: super::FciVersionArg,
-    /// With --robot: real-time scheduling, as libfranka's RealtimeConfig.
-    #[arg(long, value_enum, default_value_t)]
-    pub realtime: super::RealtimeArg,
+    /// Real-time scheduling, as libfranka's RealtimeConfig: with --robot default enforce (the
+    /// bridge does not start without it), otherwise try (SCHED_FIFO and locked memory where
+    /// the system grants them, saying which was); a lockstep run takes none.
+    #[arg(long, value_enum)]
+    pub realtime: Option<super::RealtimeArg>,
 }
 
 /// `--admittance`.
@@ -134,6 +140,7 @@ impl RunArgs {
                 Setting::Shared
             },
             listen: self.listen.clone(),
+            link: self.link,
             zenoh_config_dir: self.zenoh_config_dir.clone(),
             prefix: Prefix::new(&self.prefix)?,
             cycles: self.cycles,
@@ -145,7 +152,7 @@ impl RunArgs {
             robot: self.robot.map(|address| crate::run::RobotBridge {
                 address,
                 version: self.robot_version.version(),
-                realtime: self.realtime.realtime(),
+                realtime: self.realtime.unwrap_or_default().realtime(),
             }),
         })
     }
@@ -167,6 +174,7 @@ impl RunArgs {
         for e in &self.listen {
             a.extend(["--listen".into(), e.into()]);
         }
+        a.extend(["--link".into(), super::franka::name(&self.link)]);
         if let Some(d) = &self.zenoh_config_dir {
             a.extend(["--zenoh-config-dir".into(), d.into()]);
         }
@@ -213,7 +221,9 @@ impl RunArgs {
             "--robot-version".into(),
             super::franka::name(&self.robot_version),
         ]);
-        a.extend(["--realtime".into(), super::franka::name(&self.realtime)]);
+        if let Some(r) = &self.realtime {
+            a.extend(["--realtime".into(), super::franka::name(r)]);
+        }
         a
     }
 }

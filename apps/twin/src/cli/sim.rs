@@ -39,6 +39,11 @@ pub struct SimArgs {
     /// cycles and loop-latency percentiles (for soaks; scripts/soak.sh reads them).
     #[arg(long, value_name = "SECONDS")]
     pub stats_every_s: Option<f64>,
+    /// Real-time scheduling in real time (not in lockstep), as libfranka's RealtimeConfig:
+    /// try (SCHED_FIFO and locked memory where the system grants them, saying which was),
+    /// enforce (or not start) or ignore.
+    #[arg(long, value_enum, default_value_t = twin_bus::realtime::Realtime::Try)]
+    pub realtime: twin_bus::realtime::Realtime,
 }
 
 impl SimArgs {
@@ -70,6 +75,7 @@ impl SimArgs {
         if let Some(s) = self.stats_every_s {
             a.extend(["--stats-every-s".into(), s.to_string().into()]);
         }
+        a.extend(["--realtime".into(), self.realtime.name().into()]);
         a
     }
 }

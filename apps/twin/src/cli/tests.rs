@@ -60,6 +60,7 @@ fn child_command_lines_parse_back_into_the_same_options() {
         quiet: true,
         fci: Some("127.0.0.7:1337".parse().unwrap()),
         stats_every_s: Some(600.0),
+        realtime: twin_bus::realtime::Realtime::Enforce,
     };
     let argv = std::iter::once(OsString::from("sim")).chain(sim.to_args());
     assert_eq!(Sim::parse_from(argv).args, sim);
@@ -76,6 +77,7 @@ fn child_command_lines_parse_back_into_the_same_options() {
         quiet: false,
         fci: None,
         stats_every_s: None,
+        realtime: twin_bus::realtime::Realtime::Try,
     };
     assert_eq!(Sim::parse_from(["sim"]).args, bare);
 
@@ -86,6 +88,7 @@ fn child_command_lines_parse_back_into_the_same_options() {
         allow_unbounded_gpm: true,
         wait_s: 3.0,
         payload: Some("/tmp/drill payload.toml".into()),
+        realtime: twin_bus::realtime::Realtime::Ignore,
     };
     let argv = std::iter::once(OsString::from("controller")).chain(ctl.to_args());
     assert_eq!(Ctl::parse_from(argv).args, ctl);
@@ -116,6 +119,7 @@ fn run_and_compare_command_lines_parse_back_into_the_same_options() {
         isolated: false,
         split: true,
         listen: vec![],
+        link: twin_bus::LocalLink::Tcp,
         zenoh_config_dir: Some("/tmp/lab pki".into()),
         prefix: "lab/twin2".into(),
         report: Some("/tmp/r.json".into()),
@@ -135,7 +139,7 @@ fn run_and_compare_command_lines_parse_back_into_the_same_options() {
         fci: Some("127.0.0.7:1337".parse().unwrap()),
         robot: None,
         robot_version: crate::cli::FciVersionArg::V5,
-        realtime: crate::cli::RealtimeArg::Ignore,
+        realtime: Some(crate::cli::RealtimeArg::Ignore),
     };
     assert_eq!(back(&split), split);
     let on_arm = RunArgs {

@@ -11,7 +11,7 @@ use controller::node::{NodeConfig, NodeStats};
 use human_tracker::node::{Clock, ReplayConfig};
 use human_tracker::SuitRecording;
 use twin_bus::zenoh::Session;
-use twin_bus::{config_with, free_loopback_endpoint, open};
+use twin_bus::{config_with, open};
 use twin_lab::resolve;
 pub use twin_lab::{PersonFile, PersonRun, Placement, Selection};
 pub use twin_node::Setting;
@@ -33,6 +33,8 @@ pub struct RunOptions {
     pub setting: Setting,
     /// Extra endpoints the run listens on, so outside tools can join.
     pub listen: Vec<String>,
+    /// How isolated sessions and split processes join on this host.
+    pub link: twin_bus::LocalLink,
     /// `--split` with the lab's zenoh configurations: a router from `DIR/router.json5`, each
     /// node a client with its own `DIR/NODE.json5`.
     pub zenoh_config_dir: Option<PathBuf>,
@@ -72,6 +74,7 @@ impl Default for RunOptions {
             stepping: Stepping::RealTime,
             setting: Setting::Shared,
             listen: vec![],
+            link: twin_bus::LocalLink::default(),
             zenoh_config_dir: None,
             prefix: Prefix::default(),
             cycles: None,
@@ -184,7 +187,7 @@ fn isolated_sessions(
     people: &[PersonRun],
     operator: bool,
 ) -> Result<(Session, Session, Vec<Session>)> {
-    let ep = free_loopback_endpoint()?;
+    let ep = twin_bus::free_local_endpoint(opts.link)?;
     let mut listen = vec![ep.clone()];
     listen.extend(opts.listen.iter().cloned());
     let twin = open(config_with(&listen, &[])?).context("opening the twin's session")?;

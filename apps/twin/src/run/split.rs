@@ -9,7 +9,7 @@ use anyhow::{bail, Context, Result};
 use controller::node::ControllerArgs;
 use human_tracker::cli::{ImportArgs, ReplayArgs};
 use human_tracker::node::Clock;
-use twin_bus::{free_loopback_endpoint, ZenohArgs};
+use twin_bus::ZenohArgs;
 use twin_node::{RunReport, SimNodeConfig};
 use twin_protocol::Stepping;
 use twin_world::Scenario;
@@ -135,6 +135,7 @@ impl Launch<'_> {
             quiet: true,
             fci: sim_cfg.fci,
             stats_every_s: None,
+            realtime: realtime_of(self.opts.stepping),
         };
         let mut line: Vec<OsString> = vec!["sim".into()];
         line.extend(args.to_args());
@@ -151,6 +152,7 @@ impl Launch<'_> {
             allow_unbounded_gpm: true,
             wait_s: 60.0,
             payload: None,
+            realtime: realtime_of(self.opts.stepping),
         };
         let mut line: Vec<OsString> = vec!["controller".into()];
         line.extend(args.to_args());
@@ -220,7 +222,7 @@ pub(super) fn split(
     std::fs::create_dir_all(&dir)?;
     let launch = Launch {
         exe,
-        ep: free_loopback_endpoint()?,
+        ep: twin_bus::free_local_endpoint(opts.link)?,
         dir,
         opts,
     };
@@ -249,4 +251,13 @@ pub(super) fn split(
     report.setting = Setting::Split;
     let _ = std::fs::remove_dir_all(&launch.dir);
     Ok(report)
+}
+
+/// The real-time scheduling a split run's node asks for: what the system grants in real
+/// time, nothing in lockstep (a batch run as fast as the machine goes).
+fn realtime_of(stepping: Stepping) -> twin_bus::realtime::Realtime {
+    match stepping {
+        Stepping::RealTime => twin_bus::realtime::Realtime::Try,
+        Stepping::Lockstep => twin_bus::realtime::Realtime::Ignore,
+    }
 }

@@ -201,8 +201,14 @@ fn urdf_pose(p: &urdf_rs::Pose) -> Pose {
 impl LinkInertials {
     /// The shipped Panda: Gaz et al.'s values from the embedded `panda_fci.urdf`.
     pub fn panda() -> Self {
-        Self::from_urdf_str(PANDA_FCI_URDF, "embedded panda_fci.urdf")
-            .expect("the embedded FCI URDF is checked by the test suite")
+        // parsed once per process (the twin, the controller and the model library each ask)
+        static PARSED: std::sync::OnceLock<LinkInertials> = std::sync::OnceLock::new();
+        PARSED
+            .get_or_init(|| {
+                Self::from_urdf_str(PANDA_FCI_URDF, "embedded panda_fci.urdf")
+                    .expect("the embedded FCI URDF is checked by the test suite")
+            })
+            .clone()
     }
 
     /// Reads a URDF file.
