@@ -201,7 +201,8 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         }
     })?;
     while !stop.load(Ordering::Relaxed) {
-        std::thread::sleep(Duration::from_millis(10));
+        // parked, so that whoever stops the node can wake it at once (a run's end)
+        std::thread::park_timeout(Duration::from_millis(10));
         let mut g = lock(&shell);
         // a state past its wait for a person: answered with that person as last seen
         if let Err(e) = g.answer_pending(Some((cfg.people_wait, cfg.people_start_wait))) {

@@ -252,7 +252,7 @@ pub fn run(
                 }
             })?;
             while !stop.load(Ordering::Relaxed) {
-                std::thread::sleep(Duration::from_millis(5));
+                std::thread::park_timeout(Duration::from_millis(5));
                 if let Some(e) = failure.lock().ok().and_then(|mut f| f.take()) {
                     return Err(e.into());
                 }

@@ -266,3 +266,32 @@ fn node_commands_name_bad_options() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+/// `twin sim` in real time says what real-time scheduling it asked for and what the system
+/// granted (libfranka's RealtimeConfig, plus `try`), before it opens its session; `ignore`
+/// asks for nothing, and a lockstep twin takes none.
+#[test]
+fn the_twin_says_which_real_time_scheduling_was_granted() {
+    let ep = twin_bus::free_loopback_endpoint().unwrap();
+    let said = |extra: &[&str]| {
+        let mut a = vec!["sim", "--listen", &ep, "--wait-s", "0.1", "--quiet"];
+        a.extend_from_slice(extra);
+        String::from_utf8_lossy(&twin(&a).stderr).to_string()
+    };
+    let tried = said(&["--realtime", "try"]);
+    assert!(
+        tried.contains("twin sim: SCHED_FIFO priority 80 ") && tried.contains(", memory locking "),
+        "{tried}"
+    );
+    assert!(
+        tried.contains("granted") || tried.contains("refused"),
+        "{tried}"
+    );
+    let ignored = said(&["--realtime", "ignore"]);
+    assert!(
+        ignored.contains("twin sim: real time not asked for"),
+        "{ignored}"
+    );
+    let lockstep = said(&["--lockstep"]);
+    assert!(!lockstep.contains("SCHED_FIFO"), "{lockstep}");
+}

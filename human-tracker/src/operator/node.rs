@@ -68,7 +68,8 @@ pub fn run(
         }
     })?;
     while !stop.load(Ordering::Relaxed) {
-        std::thread::sleep(Duration::from_millis(10));
+        // parked, so that whoever stops the node can wake it at once (a run's end)
+        std::thread::park_timeout(Duration::from_millis(10));
         if let Some(e) = lock(&shared).4.take() {
             return Err(e.into());
         }

@@ -1,6 +1,7 @@
 //! Real-time scheduling for a node's process, as libfranka's `RealtimeConfig` asks for it:
 //! SCHED_FIFO for the calling thread (the threads it starts afterwards inherit it, zenoh's
-//! among them when the session opens later) and every page of the process locked in memory.
+//! among them when the session opens later) and the process's memory locked, each page as it
+//! is first touched (`MCL_ONFAULT`), so that none is paged out under the cycle.
 //! `Try` takes what the system grants and says what it refused, for a twin on a desktop.
 
 use std::fmt;
@@ -94,7 +95,11 @@ mod os {
                 sched_priority: super::PRIORITY,
             };
             let fifo = libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0;
-            let locked = libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) == 0;
+            // on fault: a page is locked when first touched, not every mapping filled when
+            // made (MCL_FUTURE alone faulted in each buffer zenoh maps: on the soak it missed
+            // 7.6 times the cycles of no real time at all, SCHED_FIFO alone 0.18 times)
+            let locked =
+                libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE | libc::MCL_ONFAULT) == 0;
             (fifo, locked)
         }
     }

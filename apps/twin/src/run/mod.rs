@@ -380,6 +380,12 @@ fn around_robot<R>(
     };
     let result = robot(stop_run);
     stop.store(true, Ordering::Relaxed);
+    // each node's thread waits parked between its checks: woken, it sees the stop now
+    let parked = threads.iter().map(|t| t.thread());
+    let parked = parked.chain(controller.iter().map(|t| t.thread()));
+    for t in parked.chain(operator.iter().map(|t| t.thread())) {
+        t.unpark();
+    }
     let stats = match controller.map(|c| c.join()) {
         Some(Ok(r)) => r?,
         Some(Err(_)) => bail!("the controller thread panicked"),
