@@ -259,6 +259,20 @@ fn finish_run(r: &twin_node::RunReport, report: Option<&PathBuf>) -> Result<()> 
     Ok(())
 }
 
+/// `twin run` on the twin: every node in this process (or as processes with --split).
+fn run_scenario(args: &RunArgs) -> Result<()> {
+    if !args.lockstep && !args.split {
+        // every node of the run in this process: before the sessions open, so that zenoh's
+        // threads (the controller's cycles run on them) inherit it
+        let r = args.realtime.unwrap_or(RealtimeArg::Try).realtime();
+        eprintln!("twin run: {}", twin_bus::realtime::take(r)?);
+    }
+    let b = twin::progress_bar(args.quiet, "twin run");
+    let r = twin::run::run(&args.options()?, twin::progress_to(&b), &STOP)?;
+    b.finish_and_clear();
+    finish_run(&r, args.report.as_ref())
+}
+
 static STOP: AtomicBool = AtomicBool::new(false);
 
 /// A second Ctrl-C, or Ctrl-\\ (SIGQUIT).
@@ -283,18 +297,7 @@ fn run(cli: Cli) -> Result<()> {
             let stats = twin::run::run_on_arm(&opts, &arm, &STOP, &HALT)?;
             eprintln!("{stats}");
         }
-        Command::Run { args } => {
-            if !args.lockstep && !args.split {
-                // every node of the run in this process: before the sessions open, so that
-                // zenoh's threads (the controller's cycles run on them) inherit it
-                let r = args.realtime.unwrap_or(RealtimeArg::Try).realtime();
-                eprintln!("twin run: {}", twin_bus::realtime::take(r)?);
-            }
-            let b = twin::progress_bar(args.quiet, "twin run");
-            let r = twin::run::run(&args.options()?, twin::progress_to(&b), &STOP)?;
-            b.finish_and_clear();
-            finish_run(&r, args.report.as_ref())?;
-        }
+        Command::Run { args } => run_scenario(&args)?,
         Command::Compare { args } => compare(&args)?,
         Command::Sim { args } => sim(&args)?,
         Command::Franka { args } => node_cmd::franka(&args, &HALT)?,
