@@ -328,12 +328,16 @@ fn path_run_with_tracker(
 #[test]
 fn a_killed_tracker_leaves_its_person_stale_and_the_arm_stops() {
     let r = path_run_with_tracker("stale.json", 4000, None, |tracker, bodies| {
-        // the tracker dies after 30 frames (1 s of the recording)
-        for _ in 1..30 {
-            assert!(bodies
-                .recv_timeout(Duration::from_secs(60))
-                .unwrap()
-                .is_some());
+        // the tracker dies after 30 frames (1 s of the recording): counted by their twin time,
+        // as an idle twin's states have the tracker repeat its frame (as often as the idle
+        // twin sends them: a count of samples would depend on that pace)
+        let mut seen = std::collections::BTreeSet::new();
+        while seen.len() < 30 {
+            let s = bodies.recv_timeout(Duration::from_secs(60)).unwrap();
+            let s = s.expect("a body within 60 s");
+            let body: twin_protocol::BodyCapsules =
+                twin_protocol::decode(None, &s.payload().to_bytes()).unwrap();
+            seen.insert(body.time_s.to_bits());
         }
         tracker.0.kill().unwrap();
     });
