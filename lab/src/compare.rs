@@ -10,7 +10,6 @@ use serde::{Deserialize, Serialize};
 use twin_world::arrivals::ClosestPair;
 use twin_world::{Method, Percentiles, Report};
 
-use crate::ideal::InLoopPerson;
 use crate::selection::{resolve, Selection};
 
 /// The methods compared by default.
@@ -105,14 +104,7 @@ pub fn compare(
         s.method = *m;
         s.validate(&s.name.clone())
             .with_context(|| format!("method {}", m.label()))?;
-        let mut in_loop = Vec::with_capacity(people.len());
-        for (p, rec) in people.iter().zip(&recordings) {
-            in_loop.push(
-                InLoopPerson::new(&p.id, rec.clone(), &p.placement)
-                    .with_context(|| format!("person `{}` has no frames", p.id))?
-                    .leaving_at(p.leave_s),
-            );
-        }
+        let mut in_loop = crate::ideal::in_loop_people(&people, &recordings)?;
         let report = crate::ideal::run_with_people(&s, cycles_per_method, &mut in_loop, |c, n| {
             progress(k, c, n)
         })?;

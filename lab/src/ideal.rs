@@ -31,6 +31,23 @@ pub struct InLoopPerson {
     left: bool,
 }
 
+/// The run's people replayed in the loop, each from their recording (in order), placed and
+/// leaving as the selection says.
+pub fn in_loop_people(
+    people: &[crate::PersonRun],
+    recordings: &[SuitRecording],
+) -> anyhow::Result<Vec<InLoopPerson>> {
+    people
+        .iter()
+        .zip(recordings)
+        .map(|(p, rec)| {
+            InLoopPerson::new(&p.id, rec.clone(), &p.placement)
+                .map(|i| i.leaving_at(p.leave_s))
+                .ok_or_else(|| anyhow::anyhow!("person `{}` has no frames", p.id))
+        })
+        .collect()
+}
+
 impl InLoopPerson {
     /// `None` for a recording without frames.
     pub fn new(id: &str, rec: SuitRecording, placement: &Placement) -> Option<Self> {

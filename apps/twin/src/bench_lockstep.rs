@@ -14,7 +14,7 @@ use std::process::Command;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use twin_lab::ideal::{run_observed, run_with_people, InLoopPerson};
+use twin_lab::ideal::{in_loop_people, run_observed, run_with_people};
 use twin_lab::{resolve, Selection};
 use twin_node::RunReport;
 
@@ -123,17 +123,7 @@ fn read(path: &Path) -> Result<RunReport> {
 /// over its states (s, median), the scenario's name.
 fn ideal(reps: usize) -> Result<(f64, f64, String)> {
     let (scenario, people, recordings) = resolve(&Selection::default())?;
-    let in_loop = || -> Result<Vec<InLoopPerson>> {
-        people
-            .iter()
-            .zip(&recordings)
-            .map(|(p, rec)| {
-                InLoopPerson::new(&p.id, rec.clone(), &p.placement)
-                    .map(|i| i.leaving_at(p.leave_s))
-                    .with_context(|| format!("person `{}` has no frames", p.id))
-            })
-            .collect()
-    };
+    let in_loop = || in_loop_people(&people, &recordings);
     let (mut loops, mut costs) = (Vec::new(), Vec::new());
     for _ in 0..reps {
         let mut p = in_loop()?;

@@ -145,8 +145,8 @@ pub enum FrankaNodeError {
     SetupRefused(franka_fci::Command, Status),
     #[error("the pre-flight from the arm's pose failed, the arm was not moved: {0}")]
     Preflight(String),
-    #[error("real time was enforced and not granted: {0} (run with the capability, or --realtime ignore)")]
-    Realtime(String),
+    #[error(transparent)]
+    Realtime(#[from] twin_bus::realtime::Refused),
 }
 
 /// What the bridge did.
@@ -343,9 +343,7 @@ fn connect_once(cfg: &FrankaConfig) -> Result<FciClient, FrankaNodeError> {
 
 /// Takes SCHED_FIFO and locks the memory when asked; says what was granted.
 fn take_realtime(r: Realtime) -> Result<String, FrankaNodeError> {
-    twin_bus::realtime::take(r)
-        .map(|g| g.to_string())
-        .map_err(|e| FrankaNodeError::Realtime(e.0.to_string()))
+    Ok(twin_bus::realtime::take(r)?.to_string())
 }
 
 /// How the bridge is asked to end.

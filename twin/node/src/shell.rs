@@ -18,6 +18,7 @@ use twin_types::Chain;
 use twin_world::Histogram;
 
 use crate::{SimError, SimNodeConfig};
+use twin_sim::policy::LOCKSTEP_POLL;
 use twin_sim::Twin;
 
 /// Publication times and diagnostics are kept for this many recent cycles.
@@ -218,11 +219,6 @@ fn on_command<M: Message + Into<Command>>(
         }
     })
 }
-
-/// Lockstep: how long the twin polls for a cycle's answer before it blocks (an answer from
-/// the same session is there before the wait begins; one from another session or process
-/// takes one round trip, `twin bench lockstep` measures it).
-const LOCKSTEP_POLL: Duration = Duration::from_micros(300);
 
 /// The node's subscriptions, services and publishers.
 pub(crate) struct Shell {

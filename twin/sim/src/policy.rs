@@ -25,6 +25,11 @@ pub const LOCKSTEP_FCI_GLANCE: Duration = Duration::from_millis(1);
 /// one, so a run's start waits a few milliseconds, not tens; the idle clock stands).
 pub const LOCKSTEP_BEFORE_START: Duration = Duration::from_millis(2);
 
+/// Lockstep: how long the twin polls for a cycle's answer before it blocks (an answer from
+/// the same session is there before the wait begins; one from another session or process
+/// takes a round trip, two wake-ups of blocked threads, which `twin bench lockstep` measures).
+pub const LOCKSTEP_POLL: Duration = Duration::from_micros(300);
+
 /// Who commands the robot this cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Driver {

@@ -462,14 +462,8 @@ fn dry_run(
         let mut s = sc.clone();
         s.start = (*q).into();
         s.validate(&s.name.clone()).map_err(|e| e.to_string())?;
-        let mut in_loop = Vec::new();
-        for (p, rec) in people.iter().zip(&recordings) {
-            in_loop.push(
-                twin_lab::ideal::InLoopPerson::new(&p.id, rec.clone(), &p.placement)
-                    .ok_or_else(|| format!("person `{}` has no frames", p.id))?
-                    .leaving_at(p.leave_s),
-            );
-        }
+        let mut in_loop =
+            twin_lab::ideal::in_loop_people(&people, &recordings).map_err(|e| e.to_string())?;
         let r = twin_lab::ideal::run_with_people(&s, cycles, &mut in_loop, |_, _| {})
             .map_err(|e| e.to_string())?;
         match r.limit_violations {
