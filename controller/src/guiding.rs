@@ -60,6 +60,8 @@ pub struct TorqueGuiding {
     mode: AdmittanceMode,
     rest: Vector7,
     limits: twin_model::JointLimits,
+    /// Without the posture term and the guards (the thesis's controllers alone).
+    thesis_terms_only: bool,
     last: Vector7,
 }
 
@@ -72,6 +74,7 @@ impl TorqueGuiding {
             mode,
             scheme,
             helping_gain,
+            thesis_terms_only,
             mass_kg,
             inertia_kg_m2,
             damping_n_s_m,
@@ -112,6 +115,7 @@ impl TorqueGuiding {
             },
             rest: Vector7::from(scenario.start),
             limits: scenario.limits().ok()?,
+            thesis_terms_only: *thesis_terms_only,
             last: Vector7::zeros(),
         })
     }
@@ -149,6 +153,9 @@ impl TorqueGuiding {
                 GuidingScheme::Helping => Some(helping_torque(self.gain, &m.jacobian, f_ext)),
                 _ => impedance_torque(&self.impedance, &m, &twist_of(&m.jacobian, dq), f_ext),
             }?;
+            if self.thesis_terms_only {
+                return Some(task + null_space_torque(self.mode, 1.0, &m, away)?);
+            }
             let posture = POSTURE_STIFFNESS * (self.rest - q) - POSTURE_DAMPING * dq + away;
             Some(task + null_space_torque(self.mode, 1.0, &m, &posture)? + self.guard(q, dq))
         });

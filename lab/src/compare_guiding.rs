@@ -115,6 +115,7 @@ impl GuidingController {
             mode,
             scheme,
             helping_gain: None,
+            thesis_terms_only: false,
             wrench: [0.0; 6],
             from_s: 0.0,
             to_s: f64::INFINITY,

@@ -222,6 +222,7 @@ fn a_joint_impedance_loop_gives_way_to_a_push_and_springs_back() {
         mode: twin_world::AdmittanceMode::Full,
         scheme: twin_world::GuidingScheme::Admittance,
         helping_gain: None,
+        thesis_terms_only: false,
         wrench: [15.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         mass_kg: None,
         inertia_kg_m2: None,
@@ -242,4 +243,56 @@ fn a_joint_impedance_loop_gives_way_to_a_push_and_springs_back() {
         "it springs back: {r}"
     );
     assert!(twin.robot_errors.is_empty());
+}
+
+/// A motion that ends while the arm still moves, and the program's next one started at once
+/// (libfranka's generate_consecutive_motions does so): the twin answered the finished `Move`
+/// at once while it braked the arm, so the next `Move` met a moving robot and was refused
+/// ("command not possible in the current mode"). It answers once the arm is idle, keeping the
+/// motion in the state until then, as libfranka's finishMotion waits for. Torque, joint
+/// velocity and joint position motions back to back on the dynamic arm, in both versions.
+fn consecutive_motions_run(lib: &str) {
+    let Some(python) = libfranka_python() else {
+        return;
+    };
+    let mut sc = twin_world::load_or_default(None).unwrap();
+    sc.tool = None;
+    sc.robot.model = twin_world::robot::RobotModel::Dynamic;
+    sc.robot.dynamics.friction = twin_model::FrictionModel::None;
+    let (r, twin) = on_scenario(
+        &python,
+        &sc,
+        &format!("consecutive-{lib}"),
+        lib,
+        "consecutive",
+    );
+    println!("{r}");
+    let motions = r["motions"].as_array().unwrap();
+    for m in motions {
+        assert!(m["error"].is_null(), "a motion failed: {m}; all: {r}");
+    }
+    assert_eq!(motions.len(), 7, "{r}");
+    let speed = |m: &serde_json::Value| m["end_speed"].as_f64().unwrap();
+    for m in motions.iter().filter(|m| m["kind"] == "torque") {
+        assert!(speed(m) > 0.1, "the torque motion ended at speed: {m}");
+    }
+    for m in motions.iter().filter(|m| m["kind"] != "torque") {
+        // the joint controller's plant still follows the commanded stop
+        assert!(
+            speed(m) > 1e-4,
+            "the arm still moved as the motion ended: {m}"
+        );
+    }
+    assert_eq!(r["after"]["robot_mode"], "Idle");
+    assert!(twin.robot_errors.is_empty(), "{:?}", twin.robot_errors);
+}
+
+#[test]
+fn pylibfranka_0_21_a_motion_ending_at_speed_does_not_refuse_the_next() {
+    consecutive_motions_run("pylibfranka");
+}
+
+#[test]
+fn libfranka_0_9_a_motion_ending_at_speed_does_not_refuse_the_next() {
+    consecutive_motions_run("panda_py");
 }

@@ -9,7 +9,10 @@ a joint impedance loop holding its pose, a torque step beyond the 1000 N m/s rat
 beyond joint 7's range, each reflex recovered. Prints one JSON object on its last line.
 
 `spring` runs libfranka's joint impedance loop for 1.5 s while the scenario pushes the flange,
-and reports how far the arm gave way and where it ended. `physics` (pylibfranka, on a twin without friction, motor inertia or torque lag) instead
+and reports how far the arm gave way and where it ended. `consecutive` runs torque, joint
+velocity and joint position motions back to back, each ending while the arm still moves and
+the next started at once (no sleep, as libfranka's generate_consecutive_motions does), and
+reports each motion's error (none expected) and the speed the arm ended it at. `physics` (pylibfranka, on a twin without friction, motor inertia or torque lag) instead
 commands M(q) a + c(q, dq) from libfranka's own model and reports the acceleration the arm
 shows against a, then coasts after a push and reports the kinetic energy 1/2 dq' M dq.
 """
@@ -78,6 +81,35 @@ class PyLibfranka:
             if done:
                 return first, s, n
 
+    def _generator_loop(self, ctl, command_of, duration):
+        t, first, n, last = 0.0, None, 0, None
+        while True:
+            s, d = ctl.readOnce()
+            if first is None:
+                first = s
+            else:
+                t += d.to_sec()
+            cmd = command_of(t, first)
+            done = t >= duration
+            cmd.motion_finished = done
+            ctl.writeOnce(cmd)
+            n, last = n + 1, s
+            if done:
+                return first, last, n
+
+    def velocity_loop(self, dq_of, duration):
+        """dq_of(t) -> 7 joint velocities; returns (first state, last state, cycles)."""
+        f = self.f
+        ctl = self.robot.start_joint_velocity_control(f.ControllerMode.JointImpedance)
+        return self._generator_loop(ctl, lambda t, s0: f.JointVelocities(dq_of(t)), duration)
+
+    def position_loop(self, q_of, duration):
+        """q_of(t, q0) -> 7 joint positions; returns (first state, last state, cycles)."""
+        f = self.f
+        ctl = self.robot.start_joint_position_control(f.ControllerMode.JointImpedance)
+        return self._generator_loop(
+            ctl, lambda t, s0: f.JointPositions(q_of(t, list(s0.q_d))), duration)
+
     def model(self):
         return self.robot.load_model()
 
@@ -111,6 +143,31 @@ class PandaPy:
         # libfranka's rate limiter and filter off: the program's own stream is what is checked
         self.robot.control(callback, limit_rate=False, cutoff_frequency=1000.0)
         return st["first"], st["last"], st["n"]
+
+    def _generator_loop(self, control, make, values_of, duration):
+        st = {"t": 0.0, "first": None, "last": None, "n": 0}
+
+        def callback(s, d):
+            if st["first"] is None:
+                st["first"] = s
+            else:
+                st["t"] += d.to_sec()
+            st["last"] = s
+            st["n"] += 1
+            cmd = make(values_of(st["t"], st["first"]))
+            cmd.motion_finished = st["t"] >= duration
+            return cmd
+
+        control(callback, limit_rate=False, cutoff_frequency=1000.0)
+        return st["first"], st["last"], st["n"]
+
+    def velocity_loop(self, dq_of, duration):
+        return self._generator_loop(self.robot.control_joint_velocity, self.l.JointVelocities,
+                                    lambda t, s0: dq_of(t), duration)
+
+    def position_loop(self, q_of, duration):
+        return self._generator_loop(self.robot.control_joint_position, self.l.JointPositions,
+                                    lambda t, s0: q_of(t, list(s0.q_d)), duration)
 
     def model(self):
         return None
@@ -188,8 +245,58 @@ def spring(robot):
                       "tau_ext_final": log[-1][2]}))
 
 
+def consecutive(robot):
+    """Motions back to back, each ending while the arm moves: none may be refused."""
+    def push(sign, joint, peak):
+        # a torque ramped within the rate limit (20 ms up), held: the joint speeds up
+        def tau(t, s):
+            out = [0.0] * 7
+            out[joint] = sign * peak * min(t / 0.02, 1.0)
+            return out
+        return tau
+
+    def stop_fast(t, duration, peak):
+        # up to `peak` rad/s and down again within the bounds, the last 60 ms a quick cosine stop
+        if t >= duration:
+            return 0.0
+        if t > duration - 0.06:
+            return peak * (1 + math.cos(math.pi * (t - duration + 0.06) / 0.06)) / 2
+        return peak * min(t / 0.3, 1.0) ** 2 * (3 - 2 * min(t / 0.3, 1.0))
+
+    motions = [
+        ("torque", lambda: robot.torque_loop(push(1.0, 0, 1.0), 0.4)),
+        ("torque", lambda: robot.torque_loop(push(-1.0, 0, 1.0), 0.4)),
+        ("velocity", lambda: robot.velocity_loop(
+            lambda t: [0, 0, 0, stop_fast(t, 0.6, 0.4), 0, -stop_fast(t, 0.6, 0.4), 0], 0.6)),
+        ("torque", lambda: robot.torque_loop(push(1.0, 3, 0.6), 0.3)),
+        ("position", lambda: robot.position_loop(
+            lambda t, q0: [q0[0], q0[1], q0[2], q0[3],
+                           q0[4] + 0.15 * (1 - math.cos(math.pi * min(t / 0.4, 1.0))) / 2,
+                           q0[5], q0[6]], 0.4)),
+        ("torque", lambda: robot.torque_loop(push(-1.0, 3, 0.6), 0.3)),
+        ("velocity", lambda: robot.velocity_loop(
+            lambda t: [0, 0, stop_fast(t, 0.5, 0.3), 0, 0, 0, 0], 0.5)),
+    ]
+    out = []
+    for kind, run in motions:
+        try:
+            first, last, n = run()
+            out.append({"kind": kind, "error": None, "cycles": n,
+                        "first_mode": state_of(first)["robot_mode"],
+                        "end_speed": max(abs(v) for v in last.dq),
+                        "end_mode": state_of(last)["robot_mode"]})
+        except Exception as e:
+            out.append({"kind": kind, "error": error_of(e)})
+            break
+    time.sleep(0.3)
+    print(json.dumps({"motions": out, "after": state_of(robot.read())}))
+
+
 def main():
     robot = (PyLibfranka if LIB == "pylibfranka" else PandaPy)(HOST)
+    if MODE == "consecutive":
+        consecutive(robot)
+        return
     if MODE == "spring":
         spring(robot)
         return

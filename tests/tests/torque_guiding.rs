@@ -284,6 +284,7 @@ fn the_diagonal_under_impedance_as_the_thesis_found_it() {
             mode,
             scheme,
             helping_gain: None,
+            thesis_terms_only: false,
             wrench: [0.0; 6],
             mass_kg: Some(mass),
             inertia_kg_m2: Some(inertia),

@@ -140,6 +140,12 @@ impl TorqueMotion {
         &self.plant
     }
 
+    /// Starts where the joint controller's plant is (the dynamic arm may still settle after a
+    /// motion ended): the measured motion goes on without a jump.
+    pub fn resume_from(&mut self, plant: &Plant) {
+        self.plant.continue_from(plant);
+    }
+
     /// The robot's own model.
     pub fn model(&self) -> &Dynamics {
         &self.model
@@ -378,6 +384,11 @@ impl JointTracking {
     /// Takes the arm over where a torque motion left it, moving as it moved.
     pub fn resume_from(&mut self, plant: &Plant) {
         self.plant.continue_from(plant);
+    }
+
+    /// The plant the joint controller moves.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
     }
 
     /// How closely the arm followed so far.

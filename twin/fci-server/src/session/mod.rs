@@ -79,6 +79,11 @@ pub struct Motion {
     pub torque: bool,
     /// Commands applied.
     pub commands: u64,
+    /// The client finished the motion while the arm still moved: the robot brakes it to rest
+    /// on its own, the state shows the motion running until then (libfranka repeats its last
+    /// command until it does), and the `Move` is answered once the arm is idle, so that the
+    /// program's next motion finds the robot ready however fast the first one ended.
+    pub finishing: bool,
 }
 
 /// What a request leads to.
@@ -290,8 +295,8 @@ impl FciSession {
     }
 
     /// `LoadModelLibrary` (version 5's `Robot::loadModel()`): the twin's own model library
-    /// (crate `twin-fci-models`) as the server read it where cargo built it (see
-    /// [`crate::model_library`]), or `Error` and a note saying where it looked.
+    /// (crate `twin-fci-models`, built with the server and carried in its bytes; see
+    /// [`crate::model_library`]), or `Error` and a note saying why not.
     fn model_library(
         &self,
         id: u32,
@@ -303,8 +308,8 @@ impl FciSession {
         match crate::model_library::for_client(architecture, system, &self.library) {
             Ok(found) => {
                 notes.push(format!(
-                    "serving the twin's model library {} ({} bytes)",
-                    found.path.display(),
+                    "serving the twin's model library, {} ({} bytes)",
+                    found.source,
                     found.bytes.len()
                 ));
                 self.reply(command, id, Status::Success, &found.bytes)
@@ -375,6 +380,7 @@ impl FciSession {
             controller: ControllerMode::of_move(m.controller_mode),
             torque,
             commands: 0,
+            finishing: false,
         });
         self.reflex_reason = ErrorSet::default();
         self.motions += 1;
@@ -399,7 +405,7 @@ impl FciSession {
     /// (`None`: no motion runs). Joint positions become their difference over one cycle;
     /// Cartesian commands go through the EE's Jacobian with joint 3 as the elbow.
     pub fn joint_command(&self, c: &RobotCommand, twin: &Twin) -> Option<Vector7> {
-        let motion = self.motion?;
+        let motion = self.motion.filter(|m| !m.finishing)?;
         if motion.torque {
             return Some(Vector7::from(c.tau_J_d));
         }
@@ -466,6 +472,22 @@ impl FciSession {
         c: Option<&RobotCommand>,
     ) -> Option<Vec<u8>> {
         let motion = self.motion.as_mut()?;
+        if motion.finishing {
+            // braking to rest by the robot's own stop: the client's repeated last command is
+            // no command, and no cycle of it counts as lost
+            let status = match event {
+                TickEvent::Raised(e) => {
+                    self.reflex_reason = ErrorSet::default().with(error_in(e, motion.generator));
+                    self.reflexes += 1;
+                    Status::ReflexAborted
+                }
+                _ if ready(twin) => Status::Success,
+                _ => return None,
+            };
+            let move_id = motion.move_id;
+            self.motion = None;
+            return Some(self.bytes(Command::Move, move_id, status, &[]));
+        }
         let got = c.is_some();
         // the rate counts from the motion's first command (the client starts when it has
         // seen the motion in a state)
@@ -489,7 +511,11 @@ impl FciSession {
             }
             _ if c.is_some_and(|c| c.motion_generation_finished || c.torque_command_finished) => {
                 match twin.finish_motion() {
-                    Ok(()) | Err(FinishError::NotMoving) => Some(Status::Success),
+                    Ok(()) | Err(FinishError::NotMoving) if ready(twin) => Some(Status::Success),
+                    Ok(()) | Err(FinishError::NotMoving) => {
+                        motion.finishing = true;
+                        None
+                    }
                     Err(FinishError::StillMoving(bound)) => {
                         let e = error_of(bound);
                         twin.abort(e);
@@ -506,6 +532,11 @@ impl FciSession {
         self.motion = None;
         Some(self.bytes(Command::Move, move_id, status, &[]))
     }
+}
+
+/// Whether the robot stands idle, ready for the next `Move`.
+fn ready(twin: &Twin) -> bool {
+    twin.robot().mode() == TwinMode::Idle && !twin.robot().stopping()
 }
 
 /// A column-major 4x4 as a pose (its rotation part re-orthonormalised is not needed: the

@@ -65,7 +65,7 @@ impl Twin {
         let model = twin_model::Dynamics::panda()
             .with_load(model_load)
             .map_err(TorqueStartError::Load)?;
-        self.torque = Some(Box::new(TorqueMotion::new(
+        let mut motion = TorqueMotion::new(
             self.robot.state().q,
             self.arm.clone(),
             model,
@@ -73,7 +73,13 @@ impl Twin {
             thresholds,
             *self.robot.limits(),
             twin_model::FRANKA_GRAVITY,
-        )));
+        );
+        // on the dynamic arm the motion takes the arm where the joint controller holds it,
+        // still settling if the last motion just ended (at rest before any motion: the same)
+        if let Some(t) = &self.tracking {
+            motion.resume_from(t.plant());
+        }
+        self.torque = Some(Box::new(motion));
         self.robot.begin_external();
         Ok(())
     }

@@ -113,6 +113,11 @@ pub enum EeCommand {
         /// The helping controller's gain (default 3, section 2.5).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         helping_gain: Option<f64>,
+        /// The torque schemes as the thesis wrote them: without the null-space posture term and
+        /// the joint-limit and velocity guards this project adds (default false: with them; off,
+        /// the elbow may drift in the null space until a joint meets its bound).
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        thesis_terms_only: bool,
         #[serde(default)]
         wrench: [f64; 6],
         /// The desired dynamics (2.40), in place of the mode's defaults: translational mass
