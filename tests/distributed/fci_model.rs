@@ -1,10 +1,11 @@
 //! libfranka 0.9's model on the twin: `Robot::loadModel()` asks for a model library
 //! (`LoadModelLibrary`, robot server version 5), and `twin sim --fci` answers with its own
-//! (crate `twin-fci-models`, built by cargo with the twin) whose functions are twin-model's.
+//! (crate `twin-fci-models`, built with the twin and carried in its binary) whose functions are
+//! twin-model's.
 //! The official libfranka 0.9.2 (panda-python 1.1.1's) loads it, and every pose, Jacobian,
 //! mass matrix, Coriolis and gravity vector it computes is twin-model's to 1e-9; the pose of
-//! the end effector is the state's `O_T_EE`. Without the library the request is refused with
-//! a log line naming where the twin looked.
+//! the end effector is the state's `O_T_EE`. Told to serve a library file that is missing, the
+//! twin refuses the request with a log line naming it.
 
 use super::*;
 use franka_fci::service::{Architecture, System};
@@ -22,7 +23,9 @@ fn panda_py_python() -> Option<String> {
         .output()
         .is_ok_and(|o| o.status.success());
     if !ok {
-        println!("SKIPPED: {python} has no panda-python (.ci/run installs it)");
+        reference_missing(&format!(
+            "{python} has no panda-python (.ci/run installs it)"
+        ));
         return None;
     }
     Some(python)
@@ -31,6 +34,15 @@ fn panda_py_python() -> Option<String> {
 /// `twin sim --fci HOST --lockstep` on a free loopback address, its standard error into
 /// `log`, `env` set for it; returns the process and the FCI address once the twin streams.
 fn fci_sim(name: &str, env: &[(&str, &OsStr)]) -> (Proc, std::net::SocketAddr, PathBuf) {
+    fci_sim_of(Path::new(TWIN), name, env)
+}
+
+/// [`fci_sim`] of the twin binary `exe`.
+fn fci_sim_of(
+    exe: &Path,
+    name: &str,
+    env: &[(&str, &OsStr)],
+) -> (Proc, std::net::SocketAddr, PathBuf) {
     let fci = twin_fci_server::free_loopback_address().unwrap();
     let ep = free_loopback_endpoint().unwrap();
     let sim = SimArgs {
@@ -39,7 +51,7 @@ fn fci_sim(name: &str, env: &[(&str, &OsStr)]) -> (Proc, std::net::SocketAddr, P
         ..real_time_sim(&ep, &tmp(&format!("{name}.json")))
     };
     let log = tmp(&format!("{name}.log"));
-    let mut cmd = Command::new(TWIN);
+    let mut cmd = Command::new(exe);
     cmd.args(sim.argv())
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(&log).unwrap());
@@ -75,9 +87,9 @@ fn this_target() -> Option<(u8, u8)> {
     }
 }
 
-/// The Rust client asks as libfranka 0.9 does: the bytes are the library cargo built beside
-/// the twin binary; a client of another architecture is refused; a twin whose library is
-/// missing refuses and says where it looked.
+/// The Rust client asks as libfranka 0.9 does: the bytes are the library built with the twin
+/// (embedded in it); a client of another architecture is refused; a twin told to serve a file
+/// that is missing refuses and says where it looked.
 #[test]
 fn the_twin_serves_its_model_library_to_version_5_clients() {
     let Some((arch, system)) = this_target() else {
@@ -85,8 +97,6 @@ fn the_twin_serves_its_model_library_to_version_5_clients() {
         return;
     };
     let t = Duration::from_secs(10);
-    let built = model_library::read_first(&model_library::candidates(None, Some(Path::new(TWIN))))
-        .expect("cargo built the model library with the twin");
 
     let (mut sim, fci, log) = fci_sim("fci-model-served", &[]);
     let mut c = FciClient::connect(fci, Version::V5, t).unwrap();
@@ -97,7 +107,10 @@ fn the_twin_serves_its_model_library_to_version_5_clients() {
         })
         .unwrap();
     assert_eq!(status, Status::Success);
-    assert!(bytes == built.bytes, "the library beside the twin binary");
+    assert!(
+        bytes == model_library::EMBEDDED,
+        "the library built with the twin"
+    );
     let other = Architecture::ALL
         .into_iter()
         .find(|a| a.code() != arch)
@@ -308,12 +321,25 @@ fn assert_dynamics(
     );
 }
 
+/// `cargo install` copies the twin's binary alone into `~/.cargo/bin`: a twin so installed
+/// answered libfranka 0.9's `loadModel()` with an error until its user found and set
+/// `TWIN_FCI_MODEL_LIBRARY` (the library was a file beside cargo's build). The library is now
+/// in the binary's own bytes; the binary here runs from a directory of its own, nothing beside
+/// it, as `cargo install` leaves it.
 #[test]
 fn libfranka_0_9_loads_the_twins_model_and_computes_twin_models_numbers() {
     let Some(python) = panda_py_python() else {
         return;
     };
-    let (mut sim, fci, log) = fci_sim("fci-model-libfranka", &[]);
+    let installed = tmp("installed/bin");
+    std::fs::create_dir_all(&installed).unwrap();
+    let exe = installed.join("twin");
+    // a link where the file system allows it: the same bytes, without copying the binary
+    std::fs::hard_link(TWIN, &exe)
+        .or_else(|_| std::fs::copy(TWIN, &exe).map(drop))
+        .unwrap();
+    assert_eq!(std::fs::read_dir(&installed).unwrap().count(), 1);
+    let (mut sim, fci, log) = fci_sim_of(&exe, "fci-model-libfranka", &[]);
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/fci_model.py");
     let out = Command::new(&python)
         .arg(script)
@@ -326,7 +352,10 @@ fn libfranka_0_9_loads_the_twins_model_and_computes_twin_models_numbers() {
     interrupt(&mut sim);
     let log = std::fs::read_to_string(log).unwrap();
     assert!(r.get("error").is_none(), "{}\n{log}", r["error"]);
-    assert!(log.contains("serving the twin's model library"), "{log}");
+    assert!(
+        log.contains("serving the twin's model library, built with this binary"),
+        "{log}"
+    );
 
     // at the twin's state, as a program calls the model with it
     let s = &r["state"];

@@ -130,6 +130,12 @@ enum Command {
         #[arg(long, conflicts_with = "poses")]
         pose_file: Option<PathBuf>,
     },
+    /// Write the model library a libfranka 0.9 client downloads with `loadModel()` (the
+    /// twin's own, built with this binary and carried in it) to FILE.
+    ModelLibrary {
+        /// Where to write it (e.g. libtwin_fci_models.so).
+        out: PathBuf,
+    },
     /// The simulated operator as its own node: guides the handle of the twin's scenario's
     /// `[operator]` (its wrench on `operator/wrench`, its body on `human/capsules/<id>`).
     Operator {
@@ -238,7 +244,8 @@ fn main() {
         );
     }
     if let Err(e) = run(cli) {
-        eprintln!("error: {e:#}");
+        // each cause once (zenoh's errors print theirs in their own message too)
+        eprintln!("error: {}", twin_types::Chain(e.as_ref()));
         std::process::exit(2);
     }
 }
@@ -334,7 +341,7 @@ fn run(cli: Cli) -> Result<()> {
             let (r, report) =
                 twin_lab::expected::run(&scenario, args.frame.into(), twin::progress_to(&bar))?;
             bar.finish_and_clear();
-            let files = twin_lab::expected::write(&r, &args.out)?;
+            let files = twin_lab::expected::write(&r, &args.out, args.series_every)?;
             println!("{}", twin_lab::expected::markdown(&r));
             if report.limit_violations > 0 {
                 println!(
@@ -372,6 +379,15 @@ fn run(cli: Cli) -> Result<()> {
         Command::Plot { args } => record_cmd::plot(&args)?,
         Command::Ros2 { args } => record_cmd::ros2(&args, &STOP)?,
         Command::Echo { args } => echo(&args)?,
+        Command::ModelLibrary { out } => {
+            twin_fci_server::model_library::write_embedded(&out)
+                .with_context(|| format!("could not write {}", out.display()))?;
+            println!(
+                "wrote the twin's model library for libfranka 0.9 to {} ({} bytes)",
+                out.display(),
+                twin_fci_server::model_library::EMBEDDED.len()
+            );
+        }
         Command::Fk {
             q,
             json,

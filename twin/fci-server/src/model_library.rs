@@ -3,37 +3,34 @@
 //! `GetRobotModel`): the twin's own, crate `twin-fci-models`, a cdylib exporting the functions
 //! of libfranka's `libfcimodels.h` computed with `twin-model`.
 //!
-//! Where its bytes come from: cargo builds the cdylib whenever it builds this crate (a
-//! dependency edge), into the target directory's `deps/` (`target/debug/deps/
-//! libtwin_fci_models.so`), and beside the binaries when the package itself is built. The
-//! server reads it once, on a thread of its own as it binds (the file is a few hundred kB to
-//! a MB: no file is read on the cycle thread; a rebuilt library is served from the next
-//! start), from the first of:
-//!
-//! 1. the file `TWIN_FCI_MODEL_LIBRARY` names, if that variable is set (and nothing else);
-//! 2. `deps/libtwin_fci_models.so` beside the running executable (a `cargo build` or
-//!    `cargo run` of the `twin` binary; the test binaries, which live in `deps/`, find it at
-//!    3);
-//! 3. `libtwin_fci_models.so` beside the running executable (an installation that copies the
-//!    library next to the binary).
+//! Where its bytes come from: this crate's build script builds the cdylib (with the build's
+//! profile) and the server carries it in its own bytes ([`EMBEDDED`]), so a twin copied alone
+//! (`cargo install`, a binary moved to the lab's machine) serves it as `cargo run` does. The
+//! file `TWIN_FCI_MODEL_LIBRARY` names, if that variable is set, is served instead (a library
+//! of one's own, or the check of a missing one); it is read once, on a thread of its own as the
+//! server binds, never on the cycle thread.
 //!
 //! A library that is missing is an `Error` status (libfranka: "Server reports error when
-//! loading model library") and a log line naming every place looked at. So is a client whose
+//! loading model library") and a log line naming the file looked at. So is a client whose
 //! architecture or system is not the one the library was built for: the twin has the library
-//! cargo built for its own target only. Nothing outside these paths is read (never Franka's
-//! library, never a system path).
+//! built for its own target only. Nothing else is read (never Franka's library, never a system
+//! path).
 
+use std::borrow::Cow;
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
 use franka_fci::service::{Architecture, System};
 
-/// The variable that names the library file, overriding the search beside the executable.
+/// The variable that names a library file to serve instead of the embedded one.
 pub const ENV: &str = "TWIN_FCI_MODEL_LIBRARY";
 
-/// The target the library beside this binary was built for (cargo builds both for one
-/// target): `None` where libfranka has no code for it.
+/// The twin's model library as the build script built it for this binary's target and profile.
+pub static EMBEDDED: &[u8] = include_bytes!(env!("TWIN_FCI_MODEL_LIBRARY_BUILT"));
+
+/// The target the embedded library was built for (the build script builds it for the server's
+/// own): `None` where libfranka has no code for it.
 pub fn built_for() -> (Option<Architecture>, Option<System>) {
     let arch = if cfg!(target_arch = "x86_64") {
         Some(Architecture::X64)
@@ -56,71 +53,94 @@ pub fn built_for() -> (Option<Architecture>, Option<System>) {
     (arch, system)
 }
 
-/// The places looked at, in order: the variable's file alone when it is set, else `deps/` and
-/// the directory of `exe`.
-pub fn candidates(env: Option<OsString>, exe: Option<&Path>) -> Vec<PathBuf> {
-    if let Some(p) = env.filter(|p| !p.is_empty()) {
-        return vec![PathBuf::from(p)];
-    }
-    let name = twin_fci_models::library_file_name();
-    match exe.and_then(Path::parent) {
-        Some(dir) => vec![dir.join("deps").join(&name), dir.join(name)],
-        None => Vec::new(),
+/// Where a served library came from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    /// The library built with this binary, in its bytes.
+    Embedded,
+    /// The file `TWIN_FCI_MODEL_LIBRARY` named.
+    File(PathBuf),
+}
+
+impl std::fmt::Display for Source {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Source::Embedded => write!(f, "built with this binary"),
+            Source::File(p) => write!(f, "{} (from {ENV})", p.display()),
+        }
     }
 }
 
 /// The library found.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Found {
-    pub path: PathBuf,
-    pub bytes: Vec<u8>,
+    pub source: Source,
+    pub bytes: Cow<'static, [u8]>,
 }
 
-/// The first candidate that reads as a file; else why not, naming each place.
-pub fn read_first(candidates: &[PathBuf]) -> Result<Found, String> {
-    let mut tried = Vec::new();
-    for path in candidates {
-        match std::fs::read(path) {
-            Ok(bytes) if !bytes.is_empty() => {
-                return Ok(Found {
-                    path: path.clone(),
-                    bytes,
-                })
-            }
-            Ok(_) => tried.push(format!("{} (empty)", path.display())),
-            Err(e) => tried.push(format!("{} ({e})", path.display())),
-        }
+/// The embedded library.
+pub fn embedded() -> Found {
+    Found {
+        source: Source::Embedded,
+        bytes: Cow::Borrowed(EMBEDDED),
     }
-    if tried.is_empty() {
-        return Err(
-            "the twin's model library was not found: the running executable's \
-                    directory is unknown"
-                .into(),
-        );
+}
+
+/// The library `TWIN_FCI_MODEL_LIBRARY`'s value `env` names when set (and not empty), else the
+/// embedded one; a named file that cannot be read is why, with its path.
+pub fn resolve(env: Option<OsString>) -> Result<Found, String> {
+    let Some(path) = env.filter(|p| !p.is_empty()).map(PathBuf::from) else {
+        return Ok(embedded());
+    };
+    read_file(&path)
+}
+
+/// The library in the file `path`.
+pub fn read_file(path: &Path) -> Result<Found, String> {
+    match std::fs::read(path) {
+        Ok(bytes) if !bytes.is_empty() => Ok(Found {
+            source: Source::File(path.to_path_buf()),
+            bytes: Cow::Owned(bytes),
+        }),
+        Ok(_) => Err(format!(
+            "the model library {} that {ENV} names is empty",
+            path.display()
+        )),
+        Err(e) => Err(format!(
+            "the model library {} that {ENV} names could not be read ({e}); unset {ENV} to \
+             serve the one built with the twin",
+            path.display()
+        )),
     }
-    Err(format!(
-        "the twin's model library was not found; looked at {} (build it with `cargo build`, \
-         which builds it with the twin, or name the file in {ENV})",
-        tried.join(", ")
-    ))
+}
+
+/// Writes the embedded library to `path` (`twin model-library`: the library a libfranka 0.9
+/// client would download, for a look at it or for a client of one's own).
+pub fn write_embedded(path: &Path) -> std::io::Result<()> {
+    std::fs::write(path, EMBEDDED)
 }
 
 /// The library as read once: filled by [`preload`]'s thread.
 pub type Preloaded = Arc<OnceLock<Result<Found, String>>>;
 
-/// Starts reading the library beside the running executable (or `TWIN_FCI_MODEL_LIBRARY`'s
-/// file) on a thread of its own; read on the caller's thread if none can start.
+/// The library to serve: the embedded one at once, or the file `TWIN_FCI_MODEL_LIBRARY` names,
+/// read on a thread of its own (on the caller's if none can start).
 pub fn preload() -> Preloaded {
     let cell: Preloaded = Arc::new(OnceLock::new());
-    let read = || {
-        let exe = std::env::current_exe().ok();
-        read_first(&candidates(std::env::var_os(ENV), exe.as_deref()))
-    };
+    let env = std::env::var_os(ENV).filter(|p| !p.is_empty());
+    if env.is_none() {
+        let _ = cell.set(Ok(embedded()));
+        return cell;
+    }
     let filler = cell.clone();
+    let read = move || resolve(env);
     let spawned = std::thread::Builder::new()
         .name("fci-model-library".into())
-        .spawn(move || {
-            let _ = filler.set(read());
+        .spawn({
+            let read = read.clone();
+            move || {
+                let _ = filler.set(read());
+            }
         });
     if spawned.is_err() {
         let _ = cell.set(read());
@@ -150,7 +170,7 @@ pub fn for_client(architecture: u8, system: u8, library: &Preloaded) -> Result<&
             _ => "a target libfranka does not name".into(),
         };
         return Err(format!(
-            "the client asks for a model library for {asked}; the twin has the one cargo built \
+            "the client asks for a model library for {asked}; the twin has the one built \
              for its own target, {ours}"
         ));
     }
@@ -162,44 +182,28 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_variable_alone_or_beside_the_executable() {
-        let name = twin_fci_models::library_file_name();
-        let exe = Path::new("/r/target/debug/twin");
-        assert_eq!(
-            candidates(None, Some(exe)),
-            [
-                PathBuf::from("/r/target/debug/deps").join(&name),
-                PathBuf::from("/r/target/debug").join(&name)
-            ]
-        );
-        assert_eq!(
-            candidates(Some("/x/lib.so".into()), Some(exe)),
-            [PathBuf::from("/x/lib.so")]
-        );
-        assert_eq!(candidates(Some("".into()), Some(exe)).len(), 2);
-        assert!(candidates(None, None).is_empty());
-    }
-
-    #[test]
-    fn a_missing_library_names_every_place_looked_at() {
+    fn the_variable_names_the_file_else_the_embedded_library() {
+        assert_eq!(resolve(None).unwrap(), embedded());
+        assert_eq!(resolve(Some("".into())).unwrap(), embedded());
         let dir = std::env::temp_dir().join(format!("twin-model-lib-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let (a, b) = (dir.join("missing.so"), dir.join("present.so"));
-        let err = read_first(std::slice::from_ref(&a)).unwrap_err();
+        let err = resolve(Some(a.clone().into())).unwrap_err();
         assert!(
             err.contains(&a.display().to_string()) && err.contains(ENV),
             "{err}"
         );
         std::fs::write(&b, b"\x7fELF").unwrap();
-        let found = read_first(&[a, b.clone()]).unwrap();
-        assert_eq!((found.path, found.bytes), (b, b"\x7fELF".to_vec()));
+        let found = resolve(Some(b.clone().into())).unwrap();
+        assert_eq!(found.source, Source::File(b));
+        assert_eq!(&*found.bytes, b"\x7fELF");
         let _ = std::fs::remove_dir_all(dir);
     }
 
-    /// The test binary lives in `deps/`, where cargo built the cdylib as this crate's
-    /// dependency.
+    /// The bytes the build script embedded are the library cargo builds from `twin-fci-models`:
+    /// a shared object exporting every symbol libfranka 0.9 resolves.
     #[test]
-    fn the_library_cargo_built_is_found_for_this_target() {
+    fn the_embedded_library_is_a_shared_object_for_this_target() {
         let (a, s) = built_for();
         let (Some(a), Some(s)) = (a, s) else {
             println!("SKIPPED: a target libfranka has no model library for");
@@ -209,12 +213,23 @@ mod tests {
             println!("SKIPPED: {ENV} is set");
             return;
         }
+        assert!(EMBEDDED.len() > 1000);
+        if cfg!(target_os = "linux") {
+            assert_eq!(&EMBEDDED[..4], b"\x7fELF");
+            // a shared object (ET_DYN), not an executable
+            assert_eq!(u16::from_le_bytes([EMBEDDED[16], EMBEDDED[17]]), 3);
+        }
+        for symbol in twin_fci_models::SYMBOLS {
+            assert!(
+                EMBEDDED
+                    .windows(symbol.len())
+                    .any(|w| w == symbol.as_bytes()),
+                "{symbol} exported"
+            );
+        }
         let library = preload();
         let found = for_client(a.code(), s.code(), &library).unwrap();
-        assert!(found.bytes.len() > 1000, "{}", found.path.display());
-        if cfg!(target_os = "linux") {
-            assert_eq!(&found.bytes[..4], b"\x7fELF");
-        }
+        assert_eq!(found.source, Source::Embedded);
         let other = Architecture::ALL.into_iter().find(|x| *x != a).unwrap();
         let err = for_client(other.code(), s.code(), &library).unwrap_err();
         assert!(err.contains(other.name()), "{err}");
