@@ -123,8 +123,7 @@ fn bad_mvnx_files_name_what_and_where() {
 
 #[test]
 fn the_python_mvnx_package_reads_the_same_file() {
-    let Ok(python) = std::env::var("TWIN_PYTHON") else {
-        println!("SKIPPED: TWIN_PYTHON is not set (.ci/run sets it to a venv with `mvnx`)");
+    let Some(python) = twin_tests::python_or_skip("`mvnx`") else {
         return;
     };
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");

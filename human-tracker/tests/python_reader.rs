@@ -9,8 +9,7 @@ use human_tracker::{import_bvh, suit_file, Bvh, ImportOptions, Segment};
 
 #[test]
 fn the_python_mcap_package_reads_a_suit_recording() {
-    let Ok(python) = std::env::var("TWIN_PYTHON") else {
-        println!("SKIPPED: TWIN_PYTHON is not set (.ci/run sets it to a venv with `mcap`)");
+    let Some(python) = twin_tests::python_or_skip("`mcap`") else {
         return;
     };
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");

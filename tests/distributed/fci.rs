@@ -19,7 +19,9 @@ pub(super) fn libfranka_python() -> Option<String> {
         .output()
         .is_ok_and(|o| o.status.success());
     if !ok {
-        println!("SKIPPED: {python} has no pylibfranka / panda-python (.ci/run installs them)");
+        reference_missing(&format!(
+            "{python} has no pylibfranka / panda-python (.ci/run installs them)"
+        ));
         return None;
     }
     Some(python)

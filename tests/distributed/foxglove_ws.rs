@@ -20,7 +20,7 @@ const PACKAGES: [&str; 5] = [
 fn node_or_skip() -> Option<(String, PathBuf)> {
     let why = "(.ci/run installs node and npm from Debian, and the packages from npm into target/ci-node)";
     let Ok(modules) = std::env::var("TWIN_NODE_MODULES") else {
-        println!("SKIPPED: TWIN_NODE_MODULES is not set {why}");
+        reference_missing(&format!("TWIN_NODE_MODULES is not set {why}"));
         return None;
     };
     let modules = PathBuf::from(modules);
@@ -28,14 +28,14 @@ fn node_or_skip() -> Option<(String, PathBuf)> {
         .iter()
         .find(|p| !modules.join(p).join("package.json").is_file())
     {
-        println!("SKIPPED: {p} is not in {} {why}", modules.display());
+        reference_missing(&format!("{p} is not in {} {why}", modules.display()));
         return None;
     }
     let node = std::env::var("TWIN_NODE").unwrap_or_else(|_| "node".into());
     match Command::new(&node).arg("--version").output() {
         Ok(o) if o.status.success() => Some((node, modules)),
         _ => {
-            println!("SKIPPED: `{node} --version` did not run {why}");
+            reference_missing(&format!("`{node} --version` did not run {why}"));
             None
         }
     }

@@ -363,7 +363,9 @@ fn the_bridge_drives_franky_sim() {
     };
     let exe = Path::new(&python).with_file_name("franky-sim");
     if !exe.exists() {
-        println!("SKIPPED: franky-sim is not installed beside {python} (.ci/run installs it)");
+        reference_missing(&format!(
+            "franky-sim is not installed beside {python} (.ci/run installs it)"
+        ));
         return;
     }
     let _turn = real_time_turn();

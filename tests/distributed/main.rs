@@ -300,16 +300,7 @@ pub(crate) fn spawn_silent(args: impl IntoIterator<Item = impl AsRef<OsStr>>) ->
     )
 }
 
-/// The interpreter of CI's venv (`TWIN_PYTHON`), or `None` after saying SKIPPED and why.
-pub(crate) fn python_or_skip(what: &str) -> Option<String> {
-    match std::env::var("TWIN_PYTHON") {
-        Ok(p) => Some(p),
-        Err(_) => {
-            println!("SKIPPED: TWIN_PYTHON is not set (.ci/run sets it to a venv with {what})");
-            None
-        }
-    }
-}
+pub(crate) use twin_tests::{python_or_skip, reference_missing};
 
 /// A finished process's stdout, once it is known to have succeeded (else both streams shown).
 pub(crate) fn succeeded(o: &std::process::Output) -> String {

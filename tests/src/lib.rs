@@ -1,3 +1,32 @@
 //! Integration tests across the twin's crates live in `tests/tests/`. This library compiles the
 //! README's Rust examples as doctests, so the README cannot drift from the code.
 #![doc = include_str!("../../README.md")]
+
+/// The variable CI sets: a test whose outside reference (a Python or npm client, pinocchio,
+/// an official libfranka build) is missing fails there instead of skipping.
+pub const REQUIRE_REFERENCES: &str = "TWIN_REQUIRE_REFERENCES";
+
+/// Says why a test's outside reference is missing: on a user's machine the test skips
+/// (`SKIPPED: why` on stdout, and the caller returns); where [`REQUIRE_REFERENCES`] is set (CI,
+/// which installs every reference) it panics, so that no run passes without its reference.
+pub fn reference_missing(why: &str) {
+    let required = std::env::var_os(REQUIRE_REFERENCES).is_some_and(|v| !v.is_empty() && v != "0");
+    if required {
+        panic!("the test's outside reference is missing ({REQUIRE_REFERENCES} is set): {why}");
+    }
+    println!("SKIPPED: {why}");
+}
+
+/// CI's Python interpreter (`TWIN_PYTHON`, a venv with the outside clients), or `None` after
+/// [`reference_missing`] said which clients `what` needs it for.
+pub fn python_or_skip(what: &str) -> Option<String> {
+    match std::env::var("TWIN_PYTHON") {
+        Ok(p) if !p.is_empty() => Some(p),
+        _ => {
+            reference_missing(&format!(
+                "TWIN_PYTHON is not set (.ci/run sets it to a venv with {what})"
+            ));
+            None
+        }
+    }
+}

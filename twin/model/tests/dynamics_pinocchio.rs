@@ -129,10 +129,7 @@ fn deviation(what: &str, k: usize, ours: &[f64], theirs: &[f64]) -> f64 {
 
 #[test]
 fn dynamics_agree_with_pinocchio_on_random_states() {
-    let Ok(python) = std::env::var("TWIN_PYTHON") else {
-        println!(
-            "SKIPPED: TWIN_PYTHON is not set (.ci/run sets it to a venv with `pin`, pinocchio)"
-        );
+    let Some(python) = twin_tests::python_or_skip("`pin`, pinocchio") else {
         return;
     };
     let root = env!("CARGO_MANIFEST_DIR");
@@ -173,7 +170,7 @@ fn dynamics_agree_with_pinocchio_on_random_states() {
     );
     let reply: Value = serde_json::from_slice(&out.stdout).unwrap();
     if let Some(why) = reply["skip"].as_str() {
-        println!("SKIPPED: {why}");
+        twin_tests::reference_missing(why);
         return;
     }
     let results = reply["results"].as_array().unwrap();
