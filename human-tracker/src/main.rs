@@ -24,7 +24,8 @@ fn main() {
     // before any session opens: Ctrl-C / SIGTERM end the replay cleanly
     let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
     if let Err(e) = cli::run(cli.command, &STOP) {
-        eprintln!("error: {e:#}");
+        // each cause once (zenoh's errors print theirs in their own message too)
+        eprintln!("error: {}", twin_types::Chain(e.as_ref()));
         std::process::exit(2);
     }
 }

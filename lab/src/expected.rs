@@ -39,13 +39,22 @@ pub struct AxisFigures {
     pub peak_measured: f64,
 }
 
+/// The cycles between two samples of `expected-motion.json`'s series by default: 100 Hz, so a
+/// 27 s run writes about 1 MB instead of 10 (every cycle: `--series-every 1`).
+pub const SERIES_EVERY: usize = 10;
+
 /// A run's expected and measured motion (`expected-motion.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ExpectedRun {
     pub scenario: String,
     pub frame: Frame,
-    /// `None` when the scheme promises no motion of its own (the helping controller).
+    /// `None` when the scheme promises no motion of its own (the helping controller); over
+    /// every cycle of the run, whatever the series' rate.
     pub axes: Option<[AxisFigures; 6]>,
+    /// The time between two samples of the series below (s): the cycle (1 ms) in memory, the
+    /// rate written (see [`SERIES_EVERY`]) in the file.
+    #[serde(default = "cycle_s")]
+    pub series_period_s: f64,
     pub t: Vec<f64>,
     /// The wrench the controller acted on (about the TCP: N, N m), in `frame`.
     pub wrench: Vec<[f64; 6]>,
@@ -56,6 +65,32 @@ pub struct ExpectedRun {
     /// The TCP's roll, pitch and yaw from its start orientation (deg): the orientation along
     /// the path that the thesis plots beside the velocities.
     pub orientation_deg: Vec<[f64; 3]>,
+}
+
+fn cycle_s() -> f64 {
+    twin_model::CYCLE_S
+}
+
+impl ExpectedRun {
+    /// The run with every `every`-th sample of its series (the first included); the figures
+    /// stay those of every cycle.
+    pub fn every(&self, every: usize) -> ExpectedRun {
+        let every = every.max(1);
+        fn pick<T: Copy>(v: &[T], k: usize) -> Vec<T> {
+            v.iter().step_by(k).copied().collect()
+        }
+        ExpectedRun {
+            scenario: self.scenario.clone(),
+            frame: self.frame,
+            axes: self.axes,
+            series_period_s: self.series_period_s * every as f64,
+            t: pick(&self.t, every),
+            wrench: pick(&self.wrench, every),
+            expected: self.expected.as_deref().map(|e| pick(e, every)),
+            measured: pick(&self.measured, every),
+            orientation_deg: pick(&self.orientation_deg, every),
+        }
+    }
 }
 
 /// The frame the wrench and the twists are drawn in.
@@ -95,6 +130,7 @@ pub fn run(
         scenario: scenario.name.clone(),
         frame,
         axes: None,
+        series_period_s: dt,
         t: Vec::new(),
         wrench: Vec::new(),
         expected: promise.map(|_| Vec::new()),
@@ -179,13 +215,13 @@ pub fn markdown(r: &ExpectedRun) -> String {
     t.to_string()
 }
 
-/// Writes `expected-motion.json`, `expected-motion.md` and the chart (PNG and SVG: the wrench
-/// acted on, the expected against the measured velocity per axis, and the orientation from
-/// the start) into `out`.
-pub fn write(r: &ExpectedRun, out: &Path) -> Result<Vec<PathBuf>> {
+/// Writes `expected-motion.json` (its series every `series_every` cycles), `expected-motion.md`
+/// and the chart (PNG and SVG, from every cycle: the wrench acted on, the expected against the
+/// measured velocity per axis, and the orientation from the start) into `out`.
+pub fn write(r: &ExpectedRun, out: &Path, series_every: usize) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let json = out.join("expected-motion.json");
-    std::fs::write(&json, serde_json::to_string(r)?)
+    std::fs::write(&json, serde_json::to_string(&r.every(series_every))?)
         .with_context(|| format!("writing {}", json.display()))?;
     let md = out.join("expected-motion.md");
     std::fs::write(

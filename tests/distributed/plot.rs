@@ -158,7 +158,8 @@ fn compare_guiding_writes_its_table_and_charts() {
 }
 
 /// `twin expected-motion` on the shipped full-impedance twist, in the tool's frame: the table,
-/// its JSON (the promise and the measurement cycle by cycle) and the chart.
+/// its JSON (the promise and the measurement at 100 Hz: every cycle made 10 MB for 27 s) and
+/// the chart.
 #[test]
 fn expected_motion_writes_the_promise_beside_the_measurement() {
     let dir = tmp("expected-motion");
@@ -166,6 +167,7 @@ fn expected_motion_writes_the_promise_beside_the_measurement() {
         scenario: scenario("twist-z-impedance.toml").into(),
         out: dir.clone(),
         frame: FrameArg::Tool,
+        series_every: twin_lab::expected::SERIES_EVERY,
         quiet: true,
     };
     let stdout = succeeded(&twin(args.argv()));
@@ -175,7 +177,10 @@ fn expected_motion_writes_the_promise_beside_the_measurement() {
             .unwrap();
     assert_eq!(v["frame"], "tool");
     let n = v["t"].as_array().unwrap().len();
-    assert_eq!(n, 2500, "2.5 s at 1 kHz");
+    assert_eq!(n, 250, "2.5 s at 100 Hz");
+    assert_eq!(v["series_period_s"], 0.01);
+    let dt = v["t"][1].as_f64().unwrap() - v["t"][0].as_f64().unwrap();
+    assert!((dt - 0.01).abs() < 1e-9, "{dt}");
     for key in ["wrench", "expected", "measured"] {
         assert_eq!(v[key].as_array().unwrap().len(), n, "{key}");
     }

@@ -119,7 +119,7 @@ pub enum Role {
 }
 
 /// The zenoh options every node takes.
-#[derive(Debug, Clone, Default, PartialEq, clap::Args)]
+#[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct ZenohArgs {
     /// Endpoint to connect to, e.g. tcp/192.168.1.10:7447 (repeatable).
     #[arg(long = "connect", value_name = "ENDPOINT")]
@@ -134,8 +134,22 @@ pub struct ZenohArgs {
     #[arg(long = "zenoh-config", value_name = "FILE")]
     pub zenoh_config: Option<PathBuf>,
     /// Key prefix shared by the nodes of one twin.
-    #[arg(long, default_value = "twin")]
+    #[arg(long, default_value = twin_protocol::topics::DEFAULT_PREFIX)]
     pub prefix: String,
+}
+
+/// What the command line gives without flags: no endpoints given, the default mode and
+/// prefix (`twin`), as the nodes' own defaults.
+impl Default for ZenohArgs {
+    fn default() -> Self {
+        ZenohArgs {
+            connect: Vec::new(),
+            listen: Vec::new(),
+            mode: None,
+            zenoh_config: None,
+            prefix: twin_protocol::topics::DEFAULT_PREFIX.into(),
+        }
+    }
 }
 
 fn set(config: &mut Config, key: &str, value: String) -> Result<(), BusError> {
@@ -387,7 +401,9 @@ pub fn free_local_endpoint(link: LocalLink) -> std::io::Result<String> {
 }
 
 /// A socket path no one uses: the process, a counter and the clock in the name; in `/tmp`
-/// when the temporary directory's path is too long for a socket address (108 bytes).
+/// when the temporary directory's path is too long for a socket address (108 bytes). The
+/// sockets (and zenoh's `.lock` files beside them) of processes that no longer run, killed
+/// before zenoh could remove them, are removed first.
 fn fresh_socket_path() -> std::path::PathBuf {
     static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -396,16 +412,117 @@ fn fresh_socket_path() -> std::path::PathBuf {
         .map_or(0, |d| d.subsec_nanos());
     let name = format!("twin-{}-{n}-{nanos}.sock", std::process::id());
     let dir = std::env::temp_dir();
-    if dir.join(&name).as_os_str().len() < 100 {
-        dir.join(name)
+    let dir = if dir.join(&name).as_os_str().len() < 100 {
+        dir
     } else {
-        std::path::PathBuf::from("/tmp").join(name)
+        std::path::PathBuf::from("/tmp")
+    };
+    if n == 0 {
+        remove_stale_sockets(&dir);
     }
+    dir.join(name)
+}
+
+/// Removes from `dir` the socket files [`free_local_endpoint`] named (`twin-PID-...sock`, and
+/// their `.lock`) whose process no longer runs: a node killed hard leaves its socket behind.
+/// How many were removed.
+pub fn remove_stale_sockets(dir: &std::path::Path) -> usize {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(pid) = name.to_str().and_then(socket_owner) else {
+            continue;
+        };
+        if !process_runs(pid) && std::fs::remove_file(entry.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+/// Removes a Unix socket endpoint's file and zenoh's lock beside it when dropped (nothing for
+/// other endpoints): a launcher holds one for the socket its children listen on, so that a
+/// child killed hard leaves no file behind once the run ends.
+#[derive(Debug)]
+pub struct SocketFileGuard(pub String);
+
+impl Drop for SocketFileGuard {
+    fn drop(&mut self) {
+        if let Some(path) = self.0.strip_prefix("unixsock-stream/") {
+            let _ = std::fs::remove_file(path);
+            let _ = std::fs::remove_file(format!("{path}.lock"));
+        }
+    }
+}
+
+/// The process id in a socket file's name of ours (`twin-PID-N-NANOS.sock[.lock]`).
+fn socket_owner(name: &str) -> Option<u32> {
+    let rest = name.strip_prefix("twin-")?;
+    if !(rest.ends_with(".sock") || rest.ends_with(".sock.lock")) {
+        return None;
+    }
+    let mut parts = rest.split('-');
+    let pid = parts.next()?.parse().ok()?;
+    (parts.count() == 2).then_some(pid)
+}
+
+/// Whether process `pid` runs (or exists and is another user's).
+fn process_runs(pid: u32) -> bool {
+    let Ok(pid) = libc::pid_t::try_from(pid) else {
+        return false;
+    };
+    // SAFETY: signal 0 only checks that the process exists; nothing is sent
+    let r = unsafe { libc::kill(pid, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::Parser;
+
+    /// A split run's child killed hard (SIGKILL) left its Unix socket file, and zenoh's lock
+    /// beside it, in the temporary directory for good: the next node removes those of
+    /// processes that no longer run, and keeps the others.
+    #[test]
+    fn a_killed_nodes_socket_file_is_removed_and_a_running_ones_kept() {
+        let dir = std::env::temp_dir().join(format!("twin-bus-sockets-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead = child.id();
+        child.wait().unwrap();
+        let stale = [
+            format!("twin-{dead}-0-123.sock"),
+            format!("twin-{dead}-0-123.sock.lock"),
+        ];
+        let live = format!("twin-{}-3-456.sock", std::process::id());
+        let other = "twin-notes.sock".to_string();
+        for f in stale.iter().chain([&live, &other]) {
+            std::fs::write(dir.join(f), b"").unwrap();
+        }
+        assert_eq!(remove_stale_sockets(&dir), 2);
+        for f in &stale {
+            assert!(!dir.join(f).exists(), "{f}");
+        }
+        assert!(dir.join(&live).exists() && dir.join(&other).exists());
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    /// `ZenohArgs::default()` had an empty prefix (a derived `Default`) where the command line
+    /// gives `twin`: code that built its options from the default joined no twin.
+    #[test]
+    fn the_default_options_are_the_command_lines_without_flags() {
+        #[derive(Parser)]
+        struct Cli {
+            #[command(flatten)]
+            zenoh: ZenohArgs,
+        }
+        assert_eq!(Cli::parse_from(["node"]).zenoh, ZenohArgs::default());
+        assert_eq!(ZenohArgs::default().prefix().unwrap(), Prefix::default());
+    }
 
     #[test]
     fn defaults_listen_on_the_robot_and_connect_elsewhere() {
@@ -442,6 +559,24 @@ mod tests {
         // zenoh's reason is the cause, for `{:#}` and `twin_types::Chain` to print
         let cause = std::error::Error::source(&e).expect("zenoh's error");
         assert!(!cause.to_string().is_empty());
+    }
+
+    /// zenoh's errors print their cause in their own message and return it as their source:
+    /// through `Chain` a cause was printed twice.
+    #[test]
+    fn a_zenoh_error_prints_each_cause_once() {
+        let config = config_with(&["tcp/256.1.1.1:7447".into()], &[]).unwrap();
+        let e = open(config)
+            .err()
+            .expect("an endpoint that cannot be bound");
+        let text = twin_types::Chain(&e).to_string();
+        let mut cause = std::error::Error::source(&e);
+        assert!(cause.is_some(), "{text}");
+        while let Some(c) = cause {
+            let c_text = c.to_string();
+            assert_eq!(text.matches(&c_text).count(), 1, "{c_text:?} in {text:?}");
+            cause = c.source();
+        }
     }
 
     #[test]

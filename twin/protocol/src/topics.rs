@@ -12,9 +12,12 @@ use crate::Message;
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Prefix(String);
 
+/// The prefix of a twin that was given none.
+pub const DEFAULT_PREFIX: &str = "twin";
+
 impl Default for Prefix {
     fn default() -> Self {
-        Prefix("twin".into())
+        Prefix(DEFAULT_PREFIX.into())
     }
 }
 

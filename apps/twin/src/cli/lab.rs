@@ -139,6 +139,10 @@ pub struct ExpectedMotionArgs {
     /// The frame of the wrench and the twists: the robot's base, or the tool's (the TCP's).
     #[arg(long, value_enum, default_value_t)]
     pub frame: FrameArg,
+    /// Write every N-th cycle's sample of the series into expected-motion.json (default 10:
+    /// 100 Hz; 1 writes every cycle); the table and the chart use every cycle.
+    #[arg(long, default_value_t = twin_lab::expected::SERIES_EVERY)]
+    pub series_every: usize,
     #[arg(long)]
     pub quiet: bool,
 }
@@ -154,6 +158,10 @@ impl ExpectedMotionArgs {
         if self.frame == FrameArg::Tool {
             a.extend(["--frame".into(), "tool".into()]);
         }
+        a.extend([
+            "--series-every".into(),
+            self.series_every.to_string().into(),
+        ]);
         if self.quiet {
             a.push("--quiet".into());
         }

@@ -226,6 +226,8 @@ pub(super) fn split(
         dir,
         opts,
     };
+    // the twin's socket goes with the run, however its children ended
+    let _socket = twin_bus::SocketFileGuard(launch.ep.clone());
     let report_path = launch.dir.join("report.json");
     let _router = launch.router()?;
     let mut twin = launch.twin(scenario, sim_cfg, &report_path)?;
