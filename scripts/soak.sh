@@ -12,7 +12,8 @@
 #   defaults: 60 minutes, 600 s windows, 32 MiB, target/release/twin, target/soak, try (the
 #   twin and the controller take SCHED_FIFO and locked memory where granted; ignore is the
 #   baseline without)
-# Exits 1 if a process died or grew beyond the bound; the figures are in DIR/soak.md.
+# Exits 1 if a process died or grew beyond the bound, or the recorder dropped a message or wrote
+# no summary (each message zenoh lost on the way to it is named); the figures are in DIR/soak.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 minutes=60; window=600; bound=32; twin=target/release/twin; out=target/soak; realtime=try
@@ -92,8 +93,17 @@ kill "$supervisor" 2>/dev/null || true
 kill -INT "${pids[0]}" 2>/dev/null || true
 for _ in $(seq 100); do kill -0 "${pids[0]}" 2>/dev/null || break; sleep 0.1; done
 for i in "${!pids[@]}"; do kill -INT "${pids[$i]}" 2>/dev/null || true; done
-sleep 2
+# every process ends in its own time (the recorder writes what it queued, then its summary)
+for p in "${pids[@]}"; do
+  for _ in $(seq 300); do kill -0 "$p" 2>/dev/null || break; sleep 0.1; done
+done
 failed=0
+# what the recorder kept: nothing may be dropped by its own queue, and every message zenoh
+# lost on the way (a hole in a publisher's own count) is named, by key and publisher
+rec_line=$(grep -h '^recorded' "$out/recorder.log" | tail -1 || true)
+rec_dropped=$(sed -nE 's/.*, ([0-9]+) dropped,.*/\1/p' <<< "$rec_line")
+rec_lost=$(sed -nE 's/.*\(([0-9]+) lost on the way,.*/\1/p' <<< "$rec_line")
+if [ -z "$rec_line" ] || [ -z "$rec_dropped" ] || [ "$rec_dropped" != 0 ]; then failed=1; fi
 {
   echo "# soak: $minutes min in real time, every node its own process ($scenario), --realtime $realtime"
   echo
@@ -133,12 +143,23 @@ PY
   fi
   echo "reflexes cleared by the supervisor: $(wc -l < "$out/recoveries.log" 2>/dev/null || echo 0)"
   echo
-  grep -h "recorded\|dropped" "$out/recorder.log" | tail -1 || true
+  echo "recorder: ${rec_line:-no summary (the recorder did not end cleanly)}"
+  if [ "${rec_lost:-0}" != 0 ]; then
+    echo
+    echo "messages lost on the way to the recorder (zenoh dropped them at a publisher whose queue to the"
+    echo "recorder stayed full past its wait; the real-time publishers do not block the loop for a subscriber):"
+    echo
+    grep -h '^lost on the way' "$out/recorder.log" | sed 's/^/    /' || true
+  fi
+  echo "(sequence gaps on robot/command, controller/diagnostics and operator/wrench are states nobody answered,"
+  echo " such as stale ones the controller refused; they are in the missed cycles above, not losses)"
   echo
   if [ "$failed" = 0 ]; then
-    echo "every process alive at the end, none grew by more than $bound MiB"
+    echo "every process alive at the end, none grew by more than $bound MiB, the recorder dropped nothing"
   else
-    echo "FAILED: a process died or grew by more than $bound MiB"
+    echo "FAILED: a process died or grew by more than $bound MiB, or the recorder dropped messages or wrote no summary"
   fi
-} | tee "$out/soak.md"
+} > "$out/soak.md"
+# (not a pipe into tee: `failed` is set in this shell, and decides the exit)
+cat "$out/soak.md"
 exit $failed

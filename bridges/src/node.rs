@@ -8,14 +8,14 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, RecvTimeoutError, SyncSender, TrySendError};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use twin_bus::zenoh::{Session, Wait};
 use twin_protocol::topics::SCENARIO;
 use twin_protocol::{Prefix, ScenarioReply};
 
-use crate::record::{RecordStats, Recorder};
+use crate::record::{LossBook, RecordStats, Recorder, KEPT_RUNS};
 use crate::scene::Scene;
 use crate::RecordError;
 
@@ -163,25 +163,37 @@ impl Recording {
         let recorder = Recorder::new(BufWriter::with_capacity(1 << 20, file))?;
         let (tx, rx) = sync_channel::<Received>(cfg.queue.max(1));
         let dropped = Arc::new(AtomicU64::new(0));
+        // what arrived of each publisher, noted before the queue: a hole there was lost on the
+        // way, a sample the queue refuses is ours
+        let book = Arc::new(Mutex::new(LossBook::default()));
         let mut subscribers = Vec::new();
         for key in cfg.key_exprs() {
             let tx: SyncSender<Received> = tx.clone();
             let dropped = dropped.clone();
+            let book = book.clone();
             let overflow = cfg.overflow;
             let sub = session
                 .declare_subscriber(key.clone())
                 .callback(move |s| {
                     let sample = Received::now(s);
-                    let lost = match overflow {
-                        Overflow::Drop => matches!(tx.try_send(sample), Err(TrySendError::Full(_))),
+                    let origin = sample
+                        .sample
+                        .attachment()
+                        .and_then(|a| twin_protocol::Origin::from_bytes(&a.to_bytes()));
+                    let mut book = book.lock().unwrap_or_else(PoisonError::into_inner);
+                    book.arrived(sample.key(), origin, sample.log_time_ns);
+                    match overflow {
+                        Overflow::Drop => {
+                            if let Err(TrySendError::Full(s)) = tx.try_send(sample) {
+                                dropped.fetch_add(1, Ordering::Relaxed);
+                                book.dropped(s.key());
+                            }
+                        }
                         // an error means the recording ended: nothing to keep it for
                         Overflow::Block => {
+                            drop(book);
                             let _ = tx.send(sample);
-                            false
                         }
-                    };
-                    if lost {
-                        dropped.fetch_add(1, Ordering::Relaxed);
                     }
                 })
                 .wait()
@@ -245,6 +257,9 @@ impl Recording {
                     }
                 }
                 recorder.add_dropped(dropped.load(Ordering::Relaxed));
+                let book =
+                    std::mem::take(&mut *book.lock().unwrap_or_else(PoisonError::into_inner));
+                recorder.note_losses(book);
                 let mut extra = BTreeMap::new();
                 // what the recording cost this thread (the callbacks' copies are the
                 // publishers' threads' and not in it)
@@ -282,14 +297,31 @@ impl Drop for Recording {
     }
 }
 
-/// One line on what a recording holds: `recorded N messages on K keys (G gaps, D dropped) into FILE`.
+/// What a recording holds: `recorded N messages on K keys (L lost on the way, D dropped, G
+/// sequence gaps) into FILE`, then a line for each run of lost messages, by key (a gap in the
+/// sequence numbers of a key that answers states is a state nobody answered, no loss).
 pub fn summary_line(stats: &RecordStats, path: &Path) -> String {
-    format!(
-        "recorded {} messages on {} keys ({} gaps, {} dropped) into {}",
+    let mut s = format!(
+        "recorded {} messages on {} keys ({} lost on the way, {} dropped, {} sequence gaps) into {}",
         stats.messages(),
         stats.keys.len(),
-        stats.gaps(),
+        stats.lost(),
         stats.dropped,
+        stats.gaps(),
         path.display()
-    )
+    );
+    for (key, k) in &stats.keys {
+        for run in &k.lost_runs {
+            s.push_str(&format!(
+                "\nlost on the way (zenoh dropped them before the recorder's subscriber): {key}: {run}"
+            ));
+        }
+        if k.lost > k.lost_runs.iter().map(|r| r.count).sum::<u64>() {
+            s.push_str(&format!(
+                "\nlost on the way: {key}: {} in all (the first {KEPT_RUNS} runs named)",
+                k.lost
+            ));
+        }
+    }
+    s
 }

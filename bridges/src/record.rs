@@ -31,8 +31,17 @@ pub const CHUNK_BYTES: u64 = 256 * 1024;
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct KeyStats {
     pub messages: u64,
-    /// Sequence numbers skipped (sum of the holes).
+    /// Sequence numbers skipped (sum of the holes): on a key whose messages answer the robot's
+    /// states (commands, diagnostics, the operator's wrench) a state nobody answered, which is
+    /// no loss; see [`KeyStats::lost`] for what was lost.
     pub gaps: u64,
+    /// Messages a publisher put that never reached the recorder (holes in its count of puts,
+    /// the [`Origin`](twin_protocol::Origin) each message carries): zenoh dropped them on the way.
+    pub lost: u64,
+    /// Messages the recorder's own queue had no room for.
+    pub dropped: u64,
+    /// The first runs of lost messages, in the order they were noticed.
+    pub lost_runs: Vec<LostRun>,
     /// Sequence numbers that went back or repeated (a restarted publisher).
     pub out_of_order: u64,
     pub first_seq: Option<u64>,
@@ -55,6 +64,95 @@ impl KeyStats {
     }
 }
 
+/// A run of messages one publisher put that never reached the recorder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LostRun {
+    pub publisher: u64,
+    /// The count of the first message lost, and how many in a row.
+    pub first: u64,
+    pub count: u64,
+    /// When the recorder received the publisher's messages before and after the run (ns since
+    /// the epoch; none before: the run was lost before the first message arrived, which a hole
+    /// cannot show).
+    pub after_ns: u64,
+    pub before_ns: u64,
+}
+
+/// How many runs of lost messages a key keeps (the count of lost messages is exact beyond).
+pub const KEPT_RUNS: usize = 32;
+
+impl std::fmt::Display for LostRun {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "publisher {:016x}: messages {}..={} ({}) between {:.6} s and {:.6} s",
+            self.publisher,
+            self.first,
+            self.first + self.count - 1,
+            self.count,
+            self.after_ns as f64 * 1e-9,
+            self.before_ns as f64 * 1e-9,
+        )
+    }
+}
+
+/// What arrived of each publisher of each key, as the samples arrive (before the recorder's
+/// queue, in zenoh's callback): a hole in a publisher's count is a loss on the way, a sample
+/// the queue refuses a drop of ours. Pure; the node feeds it.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct LossBook {
+    keys: BTreeMap<String, KeyLoss>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+struct KeyLoss {
+    /// Each publisher's next count and when its last message arrived.
+    next: BTreeMap<u64, (u64, u64)>,
+    lost: u64,
+    dropped: u64,
+    runs: Vec<LostRun>,
+}
+
+impl LossBook {
+    fn key(&mut self, key: &str) -> &mut KeyLoss {
+        if !self.keys.contains_key(key) {
+            self.keys.insert(key.to_string(), KeyLoss::default());
+        }
+        self.keys.get_mut(key).expect("inserted")
+    }
+
+    /// A sample of `key` arrived at `at_ns` with `origin` (none: a publisher that does not
+    /// number its messages; only its sequence numbers can be checked).
+    pub fn arrived(&mut self, key: &str, origin: Option<twin_protocol::Origin>, at_ns: u64) {
+        let Some(o) = origin else { return };
+        let k = self.key(key);
+        match k.next.get(&o.publisher).copied() {
+            Some((next, after_ns)) if o.count > next => {
+                let count = o.count - next;
+                k.lost += count;
+                if k.runs.len() < KEPT_RUNS {
+                    k.runs.push(LostRun {
+                        publisher: o.publisher,
+                        first: next,
+                        count,
+                        after_ns,
+                        before_ns: at_ns,
+                    });
+                }
+            }
+            // a repeat or an older message (zenoh's reliable channel delivers neither) is no loss
+            Some((next, _)) if o.count < next => return,
+            _ => {}
+        }
+        k.next.insert(o.publisher, (o.count + 1, at_ns));
+    }
+
+    /// A sample of `key` the recorder's queue had no room for.
+    pub fn dropped(&mut self, key: &str) {
+        self.key(key).dropped += 1;
+    }
+}
+
 /// What a recording holds, per key.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct RecordStats {
@@ -72,15 +170,27 @@ impl RecordStats {
         self.keys.values().map(|k| k.gaps).sum()
     }
 
+    /// Messages lost on the way, every key.
+    pub fn lost(&self) -> u64 {
+        self.keys.values().map(|k| k.lost).sum()
+    }
+
     /// As MCAP metadata (`twin.recording`): totals, then `KEY.messages`, `KEY.gaps`, ...
     pub fn to_metadata(&self) -> BTreeMap<String, String> {
         let mut m = BTreeMap::new();
         m.insert("messages".into(), self.messages().to_string());
         m.insert("gaps".into(), self.gaps().to_string());
+        m.insert("lost".into(), self.lost().to_string());
         m.insert("dropped".into(), self.dropped.to_string());
         for (key, k) in &self.keys {
             m.insert(format!("{key}.messages"), k.messages.to_string());
             m.insert(format!("{key}.gaps"), k.gaps.to_string());
+            m.insert(format!("{key}.lost"), k.lost.to_string());
+            m.insert(format!("{key}.dropped"), k.dropped.to_string());
+            if !k.lost_runs.is_empty() {
+                let runs: Vec<String> = k.lost_runs.iter().map(LostRun::to_string).collect();
+                m.insert(format!("{key}.lost_runs"), runs.join("; "));
+            }
             m.insert(format!("{key}.out_of_order"), k.out_of_order.to_string());
             m.insert(format!("{key}.undecodable"), k.undecodable.to_string());
             if let (Some(f), Some(l)) = (k.first_seq, k.last_seq) {
@@ -312,6 +422,17 @@ impl<W: Write + Seek> Recorder<W> {
         &self.stats
     }
 
+    /// Takes the losses and drops the node noted as the samples arrived into the statistics
+    /// (before [`Recorder::finish`]).
+    pub fn note_losses(&mut self, book: LossBook) {
+        for (key, l) in book.keys {
+            let k = self.stats.keys.entry(key).or_default();
+            k.lost += l.lost;
+            k.dropped += l.dropped;
+            k.lost_runs.extend(l.runs);
+        }
+    }
+
     /// Writes the metadata, the summary and the footer.
     pub fn finish(mut self, extra: &BTreeMap<String, String>) -> Result<RecordStats, RecordError> {
         let mut metadata = self.stats.to_metadata();
@@ -446,5 +567,52 @@ mod tests {
         assert_eq!(k.gaps, 2);
         assert_eq!(k.out_of_order, 1);
         assert_eq!((k.first_seq, k.last_seq), (Some(5), Some(4)));
+    }
+
+    /// The soak's recording reported gaps on `robot/command` that were states no controller
+    /// answered (stale ones it refused), not losses: a loss is a hole in one publisher's own
+    /// count, told apart from the holes of another publisher of the key and from the messages
+    /// with no count.
+    #[test]
+    fn a_hole_in_a_publishers_count_is_a_loss_and_a_hole_in_the_states_answered_is_not() {
+        use twin_protocol::Origin;
+        let mut book = LossBook::default();
+        let o = |publisher, count| Some(Origin { publisher, count });
+        for (count, at) in [(0, 10), (1, 11), (4, 14), (5, 15)] {
+            book.arrived("twin/robot/state", o(7, count), at);
+        }
+        // a second publisher on the same key (a second twin), numbering from its own 0
+        book.arrived("twin/robot/state", o(9, 0), 12);
+        book.arrived("twin/robot/state", o(9, 1), 13);
+        // a repeat, and a message of a publisher that numbers nothing
+        book.arrived("twin/robot/state", o(7, 5), 16);
+        book.arrived("twin/robot/state", None, 17);
+        book.dropped("twin/robot/command");
+        let mut stats = RecordStats::default();
+        // the commands' sequence numbers have holes: states nobody answered
+        let cmd = stats.keys.entry("twin/robot/command".into()).or_default();
+        for s in [1, 2, 5] {
+            cmd.see(Some(s));
+        }
+        let mut r = Recorder::new(std::io::Cursor::new(Vec::new())).unwrap();
+        r.stats = stats;
+        r.note_losses(book);
+        let state = &r.stats.keys["twin/robot/state"];
+        assert_eq!((state.lost, state.dropped), (2, 0));
+        assert_eq!(
+            state.lost_runs,
+            [LostRun {
+                publisher: 7,
+                first: 2,
+                count: 2,
+                after_ns: 11,
+                before_ns: 14
+            }]
+        );
+        let command = &r.stats.keys["twin/robot/command"];
+        assert_eq!((command.gaps, command.lost, command.dropped), (2, 0, 1));
+        let meta = r.stats.to_metadata();
+        assert_eq!(meta["lost"], "2");
+        assert!(meta["twin/robot/state.lost_runs"].contains("messages 2..=3 (2)"));
     }
 }

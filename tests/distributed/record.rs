@@ -395,8 +395,16 @@ fn the_recorder_node_counts_what_its_full_queue_dropped() {
         stderr.contains(&format!("{} dropped", num("dropped"))),
         "{stderr}"
     );
-    // a dropped sample is a hole in its key's sequence, unless it was the last
+    // a dropped sample is a hole in its key's sequence, unless it was the last; it is the
+    // recorder's own drop, counted by key, and nothing was lost on the way
     assert!(num("gaps") > 0 && num("gaps") <= num("dropped"), "{meta:?}");
+    let per_key: u64 = meta
+        .iter()
+        .filter(|(k, _)| k.ends_with(".dropped"))
+        .map(|(_, v)| v.parse::<u64>().unwrap())
+        .sum();
+    assert_eq!(per_key, num("dropped"), "{meta:?}");
+    assert_eq!(num("lost"), 0, "{meta:?}");
     // what was kept decodes, in order per key
     let (keys, cut) = by_key(&bytes);
     assert_eq!(cut, None);
@@ -500,4 +508,102 @@ fn a_malformed_recording_is_repaired_up_to_its_bad_record_not_aborted_on() {
         "{:?}",
         meta.get("repaired")
     );
+}
+
+/// The soak's recording counted 228 "gaps" on `robot/command` that were states no controller
+/// answered (stale ones it refused), and could not have told them from messages zenoh lost:
+/// every publisher now numbers its puts (the origin attached to each message), and the recorder
+/// names a hole in one publisher's count, by key, publisher and count, apart from the holes in
+/// the sequence numbers.
+#[test]
+fn the_recorder_names_a_message_lost_on_the_way_apart_from_a_state_nobody_answered() {
+    use bridges::node::{summary_line, RecordConfig, Recording};
+    use std::sync::Arc;
+    use twin_protocol::Origin;
+    let session = open(config_with(&[], &[]).unwrap()).unwrap();
+    let prefix = Prefix::new("lost-on-the-way").unwrap();
+    let out = tmp("lost-on-the-way.mcap");
+    let mut cfg = RecordConfig::new(&out, prefix.clone());
+    cfg.foxglove_hz = None;
+    let rec = Recording::start(&session, cfg).unwrap();
+
+    // the project's publisher numbers what it puts from 0, under an id of its own
+    let seen = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let s2 = seen.clone();
+    let key = prefix.key(&topics::ROBOT_COMMAND);
+    let _watch = session
+        .declare_subscriber(key.clone())
+        .callback(move |s| {
+            let o = s
+                .attachment()
+                .and_then(|a| Origin::from_bytes(&a.to_bytes()));
+            s2.lock().unwrap().push(o);
+        })
+        .wait()
+        .unwrap();
+    let command = |seq| JointVelocityCommand {
+        seq,
+        controller_id: 1,
+        stamp: Stamp::default(),
+        dq: [0.0; 7],
+        finished: false,
+    };
+    let mut ours = twin_bus::Pub::new(&session, &prefix, &topics::ROBOT_COMMAND).unwrap();
+    for seq in [1, 2, 3] {
+        ours.put(&command(seq)).unwrap();
+    }
+    let origins = std::mem::take(&mut *seen.lock().unwrap());
+    let first = origins[0].expect("an origin on the message");
+    assert_eq!(
+        origins,
+        (0..3)
+            .map(|count| Some(Origin { count, ..first }))
+            .collect::<Vec<_>>()
+    );
+
+    // another publisher on the key: states 6 and 7 unanswered (sequence gaps), its message
+    // numbered 2 lost on the way
+    let p = session
+        .declare_publisher(key.clone())
+        .encoding(twin_protocol::encoding::<JointVelocityCommand>())
+        .wait()
+        .unwrap();
+    let mut buf = Vec::new();
+    for (seq, count) in [(4, 0), (5, 1), (8, 3), (9, 4)] {
+        twin_protocol::encode(&command(seq), &mut buf);
+        let origin = Origin {
+            publisher: 99,
+            count,
+        };
+        p.put(buf.clone())
+            .attachment(origin.to_bytes().to_vec())
+            .wait()
+            .unwrap();
+    }
+    let stats = rec.stop().unwrap();
+    let k = &stats.keys[&key];
+    assert_eq!(
+        (k.messages, k.gaps, k.lost, k.dropped),
+        (7, 2, 1, 0),
+        "{k:?}"
+    );
+    assert_eq!(
+        (
+            k.lost_runs[0].publisher,
+            k.lost_runs[0].first,
+            k.lost_runs[0].count
+        ),
+        (99, 2, 1)
+    );
+    let line = summary_line(&stats, &out);
+    assert!(
+        line.contains("(1 lost on the way, 0 dropped, 2 sequence gaps)")
+            && line.contains(&format!(
+                "lost on the way (zenoh dropped them before the recorder's subscriber): {key}: \
+                 publisher 0000000000000063: messages 2..=2 (1)"
+            )),
+        "{line}"
+    );
+    let meta = summary_metadata(&std::fs::read(&out).unwrap());
+    assert_eq!(meta[&format!("{key}.lost")], "1");
 }

@@ -56,7 +56,8 @@ fn joint_states_and_wrench_reach_a_ros2_subscriber_on_rmw_zenohs_layout() {
     for topic in ["joint_states", "wrench"] {
         assert!(r["counts"][topic].as_u64().unwrap() >= 50, "{topic}");
         // the attachment's sequence numbers count every sample the bridge took, one it dropped
-        // too: a gap is a drop, and zenoh itself (blocking, reliable) loses nothing
+        // too: a gap is a drop, and zenoh itself (blocking, reliable) loses nothing once the
+        // subscriber's routes have settled (the script's first 0.2 s are not counted)
         let seqs: Vec<i64> = serde_json::from_value(r["seqs"][topic].clone()).unwrap();
         assert!(seqs.windows(2).all(|w| w[1] > w[0]), "{topic}: {seqs:?}");
         missed += seqs
@@ -64,7 +65,11 @@ fn joint_states_and_wrench_reach_a_ros2_subscriber_on_rmw_zenohs_layout() {
             .map(|w| (w[1] - w[0] - 1) as u64)
             .sum::<u64>();
     }
-    println!("the subscriber missed {missed} samples, the bridge reports {dropped} dropped");
+    println!(
+        "the subscriber missed {missed} samples, the bridge reports {dropped} dropped; every gap, \
+         the settling window's too: {}",
+        r["gaps"]
+    );
     assert!(
         missed <= dropped,
         "missed {missed}, the bridge dropped {dropped}: {err}"

@@ -5,6 +5,12 @@ twin's publishers in the liveliness graph, subscribe to `<domain>/joint_states/*
 and the attachment (sequence number, source timestamp, GID). Prints one JSON object.
 
 Usage: python ros2_subscriber.py ENDPOINT DOMAIN_ID COUNT
+
+Samples that arrive in the first SETTLE_S after the subscription's first one are checked but
+not counted for gaps: while a new subscriber's routes settle in zenoh (its two subscriptions
+and the liveliness query declared one after the other), the first samples of a running
+publisher may miss one (CI saw a single sample missing among a subscriber's first fifty once,
+with the bridge's queue dropping none). Each gap's position and time are reported.
 """
 import json
 import struct
@@ -16,6 +22,7 @@ import zenoh
 from rosbags.typesys import Stores, get_typestore
 
 ENDPOINT, DOMAIN, COUNT = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+SETTLE_S = 0.2
 TYPES = {"joint_states": "sensor_msgs/msg/JointState", "wrench": "geometry_msgs/msg/WrenchStamped"}
 store = get_typestore(Stores.ROS2_JAZZY)
 
@@ -57,6 +64,7 @@ def check(key, payload, att):
 
 
 raw = {t: [] for t in TYPES}
+first_at = [None]
 
 
 def on_sample(sample):
@@ -73,8 +81,13 @@ def on_sample(sample):
             done.set()
             return
         att = sample.attachment
-        raw[topic].append((key, bytes(sample.payload.to_bytes()), bytes(att.to_bytes()) if att else b""))
-        if all(len(v) >= COUNT for v in raw.values()):
+        now = time.monotonic()
+        if first_at[0] is None:
+            first_at[0] = now
+        settled = now - first_at[0] >= SETTLE_S
+        raw[topic].append((key, bytes(sample.payload.to_bytes()), bytes(att.to_bytes()) if att else b"",
+                           now - first_at[0], settled))
+        if all(sum(1 for r in v if r[4]) >= COUNT for v in raw.values()):
             done.set()
 
 
@@ -86,18 +99,27 @@ with zenoh.open(conf) as session:
     for s in subs:
         s.undeclare()
 
+settling = {t: [] for t in TYPES}
+gaps = []
 for topic, samples in raw.items():
-    for key, payload, att in samples:
+    last = None
+    for key, payload, att, at, settled in samples:
         try:
             t, entry = check(key, payload, att)
-            seen[t].append(entry)
         except Exception as e:  # reported, not swallowed
             errors.append(f"{key}: {e!r}")
+            continue
+        if last is not None and entry["seq"] != last + 1:
+            gaps.append({"topic": t, "after_seq": last, "seq": entry["seq"], "at_s": at, "settled": settled})
+        last = entry["seq"]
+        (seen if settled else settling)[t].append(entry)
 
 print(json.dumps({
     "errors": errors,
     "counts": {t: len(v) for t, v in seen.items()},
     "first": {t: (v[0] if v else None) for t, v in seen.items()},
     "seqs": {t: [e["seq"] for e in v] for t, v in seen.items()},
+    "settling": {t: len(v) for t, v in settling.items()},
+    "gaps": gaps,
     "tokens": tokens,
 }))

@@ -118,6 +118,12 @@ pub enum Role {
     Local,
 }
 
+/// The zenoh setting of the batches a link's queue holds for the default (data) priority, and
+/// the value every node takes: zenoh's largest (its default is 2, 128 KiB: a quarter of a
+/// second of a 1 kHz run's messages).
+pub const TX_QUEUE_KEY: &str = "transport/link/tx/queue/size/data";
+pub const TX_QUEUE_BATCHES: usize = 16;
+
 /// The zenoh options every node takes.
 #[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct ZenohArgs {
@@ -202,6 +208,10 @@ impl ZenohArgs {
             None => {
                 let mut c = Config::default();
                 set(&mut c, "scouting/multicast/enabled", "false".into())?;
+                // the most batches zenoh allows towards each peer (lazily allocated): a peer
+                // that stalls for tens of milliseconds (a descheduled recorder) no longer makes
+                // the real-time publishers' Drop congestion control lose its messages
+                set(&mut c, TX_QUEUE_KEY, TX_QUEUE_BATCHES.to_string())?;
                 c
             }
         };
@@ -276,12 +286,28 @@ pub fn config_with(listen: &[String], connect: &[String]) -> Result<Config, BusE
     .config(Role::Local)
 }
 
-/// A typed publisher; encodes into a reused buffer.
+/// A typed publisher; encodes into a reused buffer and numbers what it puts (the
+/// [`Origin`](twin_protocol::Origin) attached to each message), so that a subscriber can tell
+/// a message lost on the way.
 pub struct Pub<M> {
     publisher: Publisher<'static>,
     key: String,
     buf: Vec<u8>,
+    origin: twin_protocol::Origin,
     _m: PhantomData<fn(M)>,
+}
+
+/// An id for a new publisher of `session`: its session's id and the process's count of
+/// publishers, hashed (unique among the publishers of a key in practice; not secret).
+fn publisher_id(session: &Session) -> u64 {
+    use std::hash::{Hash, Hasher};
+    static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let mut h = std::hash::DefaultHasher::new();
+    session.zid().to_string().hash(&mut h);
+    std::process::id().hash(&mut h);
+    N.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+        .hash(&mut h);
+    h.finish()
 }
 
 impl<M: Message> Pub<M> {
@@ -302,19 +328,31 @@ impl<M: Message> Pub<M> {
             publisher,
             key,
             buf: Vec::with_capacity(512),
+            origin: twin_protocol::Origin {
+                publisher: publisher_id(session),
+                count: 0,
+            },
             _m: PhantomData,
         })
     }
 
     pub fn put(&mut self, m: &M) -> Result<(), BusError> {
         encode(m, &mut self.buf);
+        let origin = self.origin;
+        self.origin.count += 1;
         self.publisher
             .put(self.buf.as_slice())
+            .attachment(origin.to_bytes().to_vec())
             .wait()
             .map_err(|source| BusError::Put {
                 key: self.key.clone(),
                 source,
             })
+    }
+
+    /// The origin the next message will carry.
+    pub fn origin(&self) -> twin_protocol::Origin {
+        self.origin
     }
 
     pub fn key(&self) -> &str {
@@ -541,6 +579,7 @@ mod tests {
             format!("[\"{DEFAULT_ENDPOINT}\"]")
         );
         assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
+        assert_eq!(c.get_json(TX_QUEUE_KEY).unwrap(), "16");
         // a node that starts before its peer joins within 0.1 s of it, not after zenoh's 1-4 s
         assert!(c
             .get_json("connect/retry")

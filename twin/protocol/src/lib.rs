@@ -23,6 +23,7 @@
 pub mod cdr;
 mod error;
 mod messages;
+pub mod origin;
 pub mod ros2;
 mod services;
 pub mod topics;
@@ -33,6 +34,7 @@ use serde::Serialize;
 
 pub use error::{DecodeError, PrefixError};
 pub use messages::*;
+pub use origin::Origin;
 pub use topics::{Prefix, Service, Topic};
 pub use torque::{JointTorqueCommand, JointTorques};
 pub use twin_types::{Coded, Stamp};
