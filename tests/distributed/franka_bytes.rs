@@ -330,8 +330,15 @@ fn same_commands(python: &str, version: FciVersionArg, script: fn(&str) -> Strin
         ctl.0.kill().unwrap();
         let _ = ctl.0.wait();
     });
-    let template = franka_fci::RobotCommand::decode(v, &official[1]).unwrap();
     let mut out = [0u8; 512];
+    // our codec reads the official client's datagrams and writes them back to the very bytes it
+    // sent, so that the comparison below is not of our codec with itself
+    for bytes in &official {
+        let c = franka_fci::RobotCommand::decode(v, bytes).unwrap();
+        let n = c.encode(v, &mut out);
+        assert_eq!(&out[..n], &bytes[..], "libfranka's {c:?} re-encoded");
+    }
+    let template = franka_fci::RobotCommand::decode(v, &official[1]).unwrap();
     for bytes in &bridged {
         let b = franka_fci::RobotCommand::decode(v, bytes).unwrap();
         let expected = franka_fci::RobotCommand {
@@ -358,12 +365,17 @@ fn same_commands(python: &str, version: FciVersionArg, script: fn(&str) -> Strin
 }
 
 /// Before any motion the bridge tells the arm of the scenario's tool (`SetLoad`) and, with a
-/// person guiding, of the guiding collision thresholds (`SetCollisionBehavior`), in the bytes
-/// libfranka sends for `set_load` and the four-array `set_collision_behavior`.
+/// person guiding, of the guiding collision thresholds (`SetCollisionBehavior`): byte for byte
+/// (but for the command's id) what pylibfranka 0.21.3 sends for `set_load` and
+/// `set_collision_behavior` called with the same values, captured on their way to the twin's
+/// FCI server as the bridge's are (only their length and command code were compared before).
 #[test]
 fn the_bridge_tells_the_arm_of_the_tool_as_libfranka_does() {
     // many processes busy in lockstep: not beside a real-time test
     let _turn = real_time_turn();
+    let Some(python) = libfranka_python() else {
+        return;
+    };
     let guide = shipped("guide-circle-yz");
     let bytes = requests_through_relay("franka-setup", &guide, 100, |relay_host| {
         let ep = free_loopback_endpoint().unwrap();
@@ -381,23 +393,69 @@ fn the_bridge_tells_the_arm_of_the_tool_as_libfranka_does() {
     let names: Vec<_> = sent.iter().map(|(_, r, _)| r.command()).collect();
     use franka_fci::Command as C;
     assert_eq!(names, [C::Connect, C::SetLoad, C::SetCollisionBehavior]);
-    let franka_fci::Request::SetLoad { m_load, .. } = &sent[1].1 else {
+    let franka_fci::Request::SetLoad {
+        m_load,
+        f_x_cload,
+        i_load,
+    } = &sent[1].1
+    else {
         unreachable!()
     };
     assert!((m_load - 1.839).abs() < 1e-12, "{m_load}");
-    // the layouts of pylibfranka's own set_load and set_collision_behavior, with these values
-    let official = golden(v);
-    for (id, r, m) in &sent[1..] {
-        let o = official
-            .iter()
-            .find(|o| o.command() == r.command())
-            .unwrap();
-        assert_eq!(o.encode(v, *id).unwrap().len(), m.len());
-        assert_eq!(
-            &m[..4],
-            &o.encode(v, *id).unwrap()[..4],
-            "the same command code"
+    let franka_fci::Request::SetCollisionBehavior {
+        lower_torque_thresholds_acceleration: lta,
+        upper_torque_thresholds_acceleration: uta,
+        lower_torque_thresholds_nominal: ltn,
+        upper_torque_thresholds_nominal: utn,
+        lower_force_thresholds_acceleration: lfa,
+        upper_force_thresholds_acceleration: ufa,
+        lower_force_thresholds_nominal: lfn,
+        upper_force_thresholds_nominal: ufn,
+    } = &sent[2].1
+    else {
+        unreachable!()
+    };
+    // libfranka's four-array form (the only one pylibfranka binds) sets the acceleration
+    // phase's thresholds to the nominal ones
+    assert_eq!((lta, uta, lfa, ufa), (ltn, utn, lfn, ufn));
+    // the same calls from pylibfranka, with the bridge's values (Python's repr of a float reads
+    // back to the same double)
+    let list = |v: &[f64]| {
+        let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+        format!("[{}]", items.join(", "))
+    };
+    let official = requests_through_relay("franka-setup-official", &guide, 0, |host| {
+        let script = format!(
+            "import pylibfranka as f\n\
+             r = f.Robot('{host}', f.RealtimeConfig.kIgnore)\n\
+             r.set_load({m_load:?}, {}, {})\n\
+             r.set_collision_behavior({}, {}, {}, {})\n",
+            list(f_x_cload),
+            list(i_load),
+            list(ltn),
+            list(utn),
+            list(lfn),
+            list(ufn),
         );
+        let out = Command::new(&python)
+            .args(["-c", &script])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    });
+    let theirs = requests_in(v, &official);
+    for (_, r, ours) in &sent[1..] {
+        let (_, _, b) = theirs
+            .iter()
+            .find(|(_, o, _)| o.command() == r.command())
+            .unwrap_or_else(|| panic!("pylibfranka sent no {:?}", r.command()));
+        // the header's command id (bytes 4..8) is each client's own count
+        let without_id = |m: &[u8]| [&m[..4], &m[8..]].concat();
+        assert_eq!(without_id(ours), without_id(b), "{:?}", r.command());
     }
 }
 
