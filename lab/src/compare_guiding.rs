@@ -126,6 +126,14 @@ impl GuidingController {
         }
     }
 
+    /// Whether it commands joint torques (and so carries the posture term and the guards).
+    pub fn uses_torque(&self) -> bool {
+        matches!(
+            self,
+            GuidingController::TranslationalImpedance | GuidingController::Helping
+        )
+    }
+
     pub fn label(&self) -> &'static str {
         match self {
             GuidingController::TranslationalAdmittance => "translational admittance",
@@ -186,10 +194,32 @@ pub struct GuidingRow {
     pub null_space_force_n: Option<f64>,
     #[serde(default)]
     pub null_space_path_error_m: Option<f64>,
+    /// A torque scheme's run as the thesis wrote it, without the posture term and the guards
+    /// this project adds (`ee_command.thesis_terms_only`): whether the ranking rests on them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thesis_terms: Option<ThesisTerms>,
     /// Why a row was not run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
 }
+
+/// A torque scheme's figures without the posture term and the guards, over the part of the run
+/// before its first reflex (a joint meeting its bound as the elbow drifts in the null space);
+/// `None` figures: the run ended before a figure could be measured.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ThesisTerms {
+    pub mean_force_n: Option<f64>,
+    pub mean_speed_m_s: Option<f64>,
+    pub lap_time_s: Option<f64>,
+    pub mean_tracking_error_m: Option<f64>,
+    /// The time the figures are over (s): the whole run, or up to the reflex.
+    pub measured_s: f64,
+    /// The reflex that ended the run early, by libfranka's name.
+    pub reflex: Option<String>,
+}
+
+/// The shortest run without the terms whose figures the table gives (s): a lap's first part.
+pub const THESIS_TERMS_MIN_S: f64 = 2.0;
 
 /// The comparison (`compare-guiding.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -257,7 +287,8 @@ pub fn compare(
     }
     let controllers = GuidingController::ALL;
     let per_run = if rows == Rows::WithNullSpace { 3 } else { 1 };
-    let total = runs.len() * controllers.len() * per_run;
+    let torque = controllers.iter().filter(|c| c.uses_torque()).count();
+    let total = runs.len() * (controllers.len() * per_run + torque);
     let mut done = 0;
     let mut out = Vec::new();
     let mut reports = Vec::new();
@@ -270,6 +301,11 @@ pub fn compare(
             done += 1;
             progress(done, total);
             let mut row = GuidingRow::of(&s.name, c, *bystander, &report);
+            if c.uses_torque() {
+                row.thesis_terms = Some(thesis_terms(&s, people)?);
+                done += 1;
+                progress(done, total);
+            }
             if rows == Rows::WithNullSpace {
                 // both without speed and separation monitoring, whose slowing the null space
                 // changes (it moves the arm from the people): the null space's own part
@@ -298,6 +334,17 @@ type Person = (String, SuitRecording, Placement, Option<f64>);
 
 /// One run with its people replayed in the loop.
 fn run(s: &Scenario, people: &[Person]) -> Result<Report> {
+    run_for(s, people, None, |_| {})
+}
+
+/// [`run`] for `cycles` (the scenario's duration by default), `observe` shown the twin each
+/// cycle.
+fn run_for(
+    s: &Scenario,
+    people: &[Person],
+    cycles: Option<usize>,
+    mut observe: impl FnMut(&twin_sim::Twin),
+) -> Result<Report> {
     let mut in_loop = Vec::new();
     for (id, rec, placement, leave_s) in people {
         in_loop.push(
@@ -306,12 +353,58 @@ fn run(s: &Scenario, people: &[Person]) -> Result<Report> {
                 .leaving_at(*leave_s),
         );
     }
-    Ok(crate::ideal::run_with_people(
+    Ok(crate::ideal::run_observed(
         s,
-        None,
+        cycles,
         &mut in_loop,
         |_, _| {},
+        |twin, _| observe(twin),
     )?)
+}
+
+/// The torque scheme of `s` without the posture term and the guards: the whole run, or, when
+/// it ends in a reflex, the run again up to the cycle before it (the same run, to the bit, cut
+/// where the robot would have stopped), so that the figures are of guiding, not of a stopped
+/// arm.
+fn thesis_terms(s: &Scenario, people: &[Person]) -> Result<ThesisTerms> {
+    let mut s = s.clone();
+    if let EeCommand::Admittance {
+        thesis_terms_only, ..
+    } = &mut s.ee_command
+    {
+        *thesis_terms_only = true;
+    }
+    let mut cycle = 0usize;
+    let mut reflex = None;
+    let whole = run_for(&s, people, None, |twin| {
+        if reflex.is_none() && twin.robot().mode() == twin_types::RobotMode::Reflex {
+            reflex = Some((cycle, twin.robot().error()));
+        }
+        cycle += 1;
+    })?;
+    let (report, measured_s, reflex) = match reflex {
+        None => (whole, s.duration_s, None),
+        Some((k, e)) => {
+            // the reflex shows in the state of cycle k: the cycles before it moved the arm
+            let cycles = k.saturating_sub(1);
+            let cut = run_for(&s, people, Some(cycles), |_| {})?;
+            (
+                cut,
+                cycles as f64 * twin_model::CYCLE_S,
+                Some(e.name().to_string()),
+            )
+        }
+    };
+    let g = report.guiding.filter(|_| measured_s >= THESIS_TERMS_MIN_S);
+    Ok(ThesisTerms {
+        mean_force_n: g.map(|g| g.mean_force_n),
+        mean_speed_m_s: g.map(|g| g.mean_speed_m_s),
+        // a run cut short never arrived: its laps are not measured
+        lap_time_s: g.filter(|_| reflex.is_none()).map(|g| g.lap_time_s),
+        mean_tracking_error_m: g.map(|g| g.mean_tracking_error_m),
+        measured_s,
+        reflex,
+    })
 }
 
 impl GuidingRow {
@@ -335,6 +428,7 @@ impl GuidingRow {
             null_space_active_fraction: Some(report.null_space_active_fraction),
             null_space_force_n: None,
             null_space_path_error_m: None,
+            thesis_terms: None,
             note: None,
         }
     }
@@ -398,7 +492,73 @@ pub fn markdown(c: &GuidingComparison) -> String {
             signed(r.null_space_path_error_m.map(|v| v * 1e3), 2),
         ]);
     }
-    t.to_string()
+    let mut out = t.to_string();
+    out.push_str(&thesis_terms_markdown(c));
+    out
+}
+
+/// The torque schemes without the posture term and the guards beside their rows, and the
+/// order by mean force of each path's controllers both ways.
+fn thesis_terms_markdown(c: &GuidingComparison) -> String {
+    let f = |v: Option<f64>, digits: usize| v.map_or("n/a".into(), |v| format!("{v:.digits$}"));
+    let mut t = crate::Table::new([
+        "scenario",
+        "controller",
+        "mean force (N): with the terms / without",
+        "mean speed (m/s): with / without",
+        "lap time (s): with / without",
+        "measured without (s)",
+        "ended by",
+    ]);
+    let mut any = false;
+    for r in c.rows.iter().filter(|r| r.note.is_none()) {
+        let Some(x) = &r.thesis_terms else { continue };
+        any = true;
+        t.row([
+            r.scenario.clone(),
+            r.label(),
+            format!("{} / {}", f(r.mean_force_n, 3), f(x.mean_force_n, 3)),
+            format!("{} / {}", f(r.mean_speed_m_s, 4), f(x.mean_speed_m_s, 4)),
+            format!("{} / {}", f(r.lap_time_s, 2), f(x.lap_time_s, 2)),
+            format!("{:.1}", x.measured_s),
+            x.reflex.clone().unwrap_or_else(|| "the run's end".into()),
+        ]);
+    }
+    if !any {
+        return String::new();
+    }
+    let mut out = format!(
+        "\nThe torque schemes as the thesis wrote them, without the null-space posture term and \
+         the joint-limit and velocity guards this project adds (over the run up to its first \
+         reflex, if any; no figure under {THESIS_TERMS_MIN_S} s):\n\n{t}"
+    );
+    let mut scenarios: Vec<&str> = c.rows.iter().map(|r| r.scenario.as_str()).collect();
+    scenarios.dedup();
+    for name in scenarios {
+        let rows: Vec<&GuidingRow> = c
+            .rows
+            .iter()
+            .filter(|r| r.scenario == name && !r.bystander && r.note.is_none())
+            .collect();
+        let order = |pick: &dyn Fn(&GuidingRow) -> Option<f64>| {
+            let mut v: Vec<(f64, &str)> = rows
+                .iter()
+                .filter_map(|r| Some((pick(r)?, r.controller.label())))
+                .collect();
+            v.sort_by(|a, b| a.0.total_cmp(&b.0));
+            v.iter().map(|(_, l)| *l).collect::<Vec<_>>().join(" < ")
+        };
+        let with = order(&|r| r.mean_force_n);
+        let without = order(&|r| match &r.thesis_terms {
+            Some(x) => x.mean_force_n,
+            None => r.mean_force_n,
+        });
+        out.push_str(&format!(
+            "\n{name}, by mean force: {with} (with the terms); {without} (the torque schemes \
+             without)\n"
+        ));
+    }
+    out
 }
 
 /// Writes `compare-guiding.json`, `compare-guiding.md` and a bar chart per scenario (PNG and

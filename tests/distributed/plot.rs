@@ -143,6 +143,25 @@ fn compare_guiding_writes_its_table_and_charts() {
             "{c}"
         );
         assert!(run.iter().all(|r| r["limit_violations"] == 0), "{c}");
+        // the torque schemes also ran as the thesis wrote them (no posture term, no guards),
+        // over some seconds at least before any reflex, the others did not
+        let torque = c == "translational_impedance" || c == "helping";
+        for r in &run {
+            let x = &r["thesis_terms"];
+            assert_eq!(x.is_object(), torque, "{c}: {r}");
+            if torque {
+                assert!(x["measured_s"].as_f64().unwrap() > 2.0, "{c}: {x}");
+                assert!(x["mean_force_n"].as_f64().is_some(), "{c}: {x}");
+            }
+        }
+    }
+    // the order by mean force of each path, with the torque schemes' terms and without
+    for stem in ["guide-triangle-xy", "guide-circle-xy", "guide-circle-yz"] {
+        assert!(
+            stdout.contains(&format!("{stem}, by mean force: "))
+                && stdout.contains("(the torque schemes without)"),
+            "{stdout}"
+        );
     }
     for stem in ["guide-triangle-xy", "guide-circle-xy", "guide-circle-yz"] {
         for ext in ["png", "svg"] {
