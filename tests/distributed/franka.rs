@@ -119,6 +119,7 @@ fn run_on_arm(
     scenario: &str,
     version: FciVersionArg,
     cycles: usize,
+    report: Option<&Path>,
 ) -> std::process::Output {
     let run = RunArgs {
         file: Some(scenario.into()),
@@ -128,6 +129,7 @@ fn run_on_arm(
         robot: fci_at(host),
         robot_version: version,
         realtime: Some(RealtimeArg::Ignore),
+        report: report.map(Path::to_path_buf),
         ..defaults()
     };
     Command::new(TWIN).args(run.argv()).output().unwrap()
@@ -145,11 +147,30 @@ fn bridged_and_zenoh(
     version: FciVersionArg,
     cycles: usize,
 ) -> (RunReport, RunReport, String) {
+    let (bridged, zenoh, stderr, _) = bridged_measured_and_zenoh(name, version, cycles, false);
+    (bridged, zenoh, stderr)
+}
+
+/// [`bridged_and_zenoh`], and with `measure` the report `twin run --robot --report` wrote of
+/// the arm's run from its states.
+fn bridged_measured_and_zenoh(
+    name: &str,
+    version: FciVersionArg,
+    cycles: usize,
+    measure: bool,
+) -> (RunReport, RunReport, String, Option<serde_json::Value>) {
     let host = free_fci_host();
     let report = tmp(&format!("franka-arm-{name}-{version:?}.json"));
+    let measured = tmp(&format!("franka-measured-{name}-{version:?}.json"));
     let default = shipped(name);
     let mut sim = arm(&host, &default, cycles + 500, &report);
-    let out = run_on_arm(&host, &default, version, cycles);
+    let out = run_on_arm(
+        &host,
+        &default,
+        version,
+        cycles,
+        measure.then_some(measured.as_path()),
+    );
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(out.status.success(), "{stderr}");
     assert!(wait(&mut sim, Duration::from_secs(60)).success());
@@ -162,7 +183,9 @@ fn bridged_and_zenoh(
             ..lockstep_run(&default)
         },
     );
-    (bridged, zenoh, stderr)
+    let measured = measure
+        .then(|| serde_json::from_str(&std::fs::read_to_string(&measured).unwrap()).unwrap());
+    (bridged, zenoh, stderr, measured)
 }
 
 /// Version 5 sends the state in double precision: the project's controller, fed the arm's
@@ -172,7 +195,8 @@ fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v5() {
     // many processes busy in lockstep: not beside a real-time test
     let _turn = real_time_turn();
     let cycles = 1500;
-    let (bridged, zenoh, stderr) = through_the_bridge(FciVersionArg::V5, cycles);
+    let (bridged, zenoh, stderr, measured) =
+        bridged_measured_and_zenoh("human-path-nsbm", FciVersionArg::V5, cycles, true);
     assert!(stderr.contains("robot server version 5"), "{stderr}");
     assert!(stderr.contains("0 refused"), "{stderr}");
     assert!(
@@ -193,6 +217,23 @@ fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v5() {
     // and the run ended with the arm at rest, the bridge's motion finished
     let last = a.last().unwrap();
     assert!(last.dq.iter().all(|v| *v == 0.0), "{:?}", last.dq);
+    // `twin run --robot` wrote no report; now it measures the arm's run from its states as the
+    // twin measures its own: the same motion, the same closest approach to the person
+    let m = measured.unwrap();
+    let series = m["time_series"].as_array().unwrap();
+    assert!(series.len() >= cycles, "{}", series.len());
+    for (x, y) in series.iter().zip(b) {
+        let q: Vec<f64> = serde_json::from_value(x["q"].clone()).unwrap();
+        assert_eq!(q, y.q, "q at t = {}", y.t);
+    }
+    assert_eq!(m["limit_violations"], 0);
+    assert_eq!(m["robot_errors"], serde_json::json!([]));
+    let closest = m["human"]["min_distance_m"].as_f64().unwrap();
+    let twin_closest = zenoh.report.human.as_ref().unwrap().min_distance_m;
+    assert!(
+        (closest - twin_closest).abs() < 1e-12,
+        "{closest} against the twin's {twin_closest}"
+    );
 }
 
 /// A torque controller through the bridge (the project's, on `twist-z-gravity`: the twist on

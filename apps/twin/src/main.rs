@@ -294,15 +294,21 @@ extern "C" fn on_quit(_: libc::c_int) {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run { args } if args.robot.is_some() => {
-            anyhow::ensure!(
-                args.report.is_none(),
-                "--report writes the twin's report: a run on the arm has none (record it with \
-                 --record FILE.mcap)"
-            );
             let opts = args.options()?;
             let arm = opts.robot.expect("--robot was given");
-            let stats = twin::run::run_on_arm(&opts, &arm, &STOP, &HALT)?;
+            let (stats, measured) =
+                twin::run::run_on_arm(&opts, &arm, &STOP, &HALT, args.report.is_some())?;
             eprintln!("{stats}");
+            if let Some(path) = &args.report {
+                // the arm's run measured from its states, as the twin's report measures the twin's
+                match measured {
+                    Some(r) => write_json(path, &r)?,
+                    None => anyhow::bail!(
+                        "the controller answered no state of the arm: no report to write to {}",
+                        path.display()
+                    ),
+                }
+            }
         }
         Command::Run { args } => run_scenario(&args)?,
         Command::Compare { args } => compare(&args)?,

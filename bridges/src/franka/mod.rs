@@ -469,5 +469,6 @@ impl TorqueGate {
     }
 }
 
+pub mod report;
 #[cfg(test)]
 mod tests;

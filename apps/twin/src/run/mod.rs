@@ -411,13 +411,19 @@ fn around_robot<R>(
 }
 
 /// `twin run --robot`: the scenario's people, operator, controller and bridges around a real
-/// arm (the bridge in the twin's place), in one process on one shared session.
+/// arm (the bridge in the twin's place), in one process on one shared session; with `report`,
+/// the arm's run measured from its states as the twin measures its own (`None` if the
+/// controller answered no state).
 pub fn run_on_arm(
     opts: &RunOptions,
     arm: &RobotBridge,
     stop: &AtomicBool,
     halt: &AtomicBool,
-) -> Result<bridges::franka_node::FrankaStats> {
+    report: bool,
+) -> Result<(
+    bridges::franka_node::FrankaStats,
+    Option<bridges::franka::report::ArmRun>,
+)> {
     if opts.setting != Setting::Shared || opts.fci.is_some() {
         bail!(
             "--robot runs every node in one process on one session: without --isolated, \
@@ -437,6 +443,12 @@ pub fn run_on_arm(
     cfg.stepping = opts.stepping;
     cfg.cycles = opts.cycles.unwrap_or(0);
     cfg.preflight = Some(dry_run(&scenario, &people, &recordings, opts.cycles));
+    let expected = opts
+        .cycles
+        .unwrap_or((scenario.duration_s / twin_model::CYCLE_S).round() as usize);
+    let measuring = report
+        .then(|| ArmMeasure::start(&session, &opts.prefix, &scenario, expected))
+        .transpose()?;
     let trackers = Trackers::new(&people, recordings, sessions);
     let robot = |stop: &AtomicBool| -> Result<_> {
         let stops = bridges::franka_node::Stops { stop, halt };
@@ -445,7 +457,79 @@ pub fn run_on_arm(
     let r = around_robot(&session, scenario, opts, trackers, stop, robot);
     finish_recording(recording)?;
     say_drops(viz.as_ref(), ros2.as_ref());
-    Ok(r?.0)
+    let stats = r?.0;
+    Ok((stats, measuring.and_then(ArmMeasure::finish)))
+}
+
+/// What the bus carried of the arm's run, into an [`bridges::franka::report::ArmReport`] on a
+/// thread of its own (the bridge's cycle only hands each sample over).
+struct ArmMeasure {
+    _subscribers: Vec<twin_bus::zenoh::pubsub::Subscriber<()>>,
+    thread: std::thread::JoinHandle<Option<bridges::franka::report::ArmRun>>,
+    tx: std::sync::mpsc::SyncSender<ArmSample>,
+}
+
+enum ArmSample {
+    State(twin_protocol::RobotState),
+    Diagnostics(twin_protocol::Diagnostics),
+    End,
+}
+
+impl ArmMeasure {
+    fn start(
+        session: &Session,
+        prefix: &twin_protocol::Prefix,
+        scenario: &Scenario,
+        expected: usize,
+    ) -> Result<Self> {
+        // eight seconds of the run's samples: the builder keeps up with 1 kHz by far
+        let (tx, rx) = std::sync::mpsc::sync_channel::<ArmSample>(1 << 14);
+        let (t1, t2) = (tx.clone(), tx.clone());
+        let states = twin_bus::on_message(
+            session,
+            prefix,
+            &twin_protocol::topics::ROBOT_STATE,
+            move |m, _| {
+                if let Ok(s) = m {
+                    let _ = t1.try_send(ArmSample::State(s));
+                }
+            },
+        )?;
+        let diagnostics = twin_bus::on_message(
+            session,
+            prefix,
+            &twin_protocol::topics::CONTROLLER_DIAGNOSTICS,
+            move |m, _| {
+                if let Ok(d) = m {
+                    let _ = t2.try_send(ArmSample::Diagnostics(d));
+                }
+            },
+        )?;
+        let mut report = bridges::franka::report::ArmReport::new(scenario, expected);
+        let thread = std::thread::Builder::new()
+            .name("twin-arm-report".into())
+            .spawn(move || {
+                while let Ok(s) = rx.recv() {
+                    match s {
+                        ArmSample::State(s) => report.state(&s),
+                        ArmSample::Diagnostics(d) => report.diagnostics(&d),
+                        ArmSample::End => break,
+                    }
+                }
+                report.finish()
+            })?;
+        Ok(ArmMeasure {
+            _subscribers: vec![states, diagnostics],
+            thread,
+            tx,
+        })
+    }
+
+    fn finish(self) -> Option<bridges::franka::report::ArmRun> {
+        let _ = self.tx.send(ArmSample::End);
+        drop(self._subscribers);
+        self.thread.join().ok().flatten()
+    }
 }
 
 /// The pre-flight of `twin run --robot`: the project's controller on the scenario, its people
