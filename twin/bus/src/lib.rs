@@ -605,9 +605,7 @@ mod tests {
     #[test]
     fn a_zenoh_error_prints_each_cause_once() {
         let config = config_with(&["tcp/256.1.1.1:7447".into()], &[]).unwrap();
-        let e = open(config)
-            .err()
-            .expect("an endpoint that cannot be bound");
+        let e = open(config).expect_err("an endpoint that cannot be bound");
         let text = twin_types::Chain(&e).to_string();
         let mut cause = std::error::Error::source(&e);
         assert!(cause.is_some(), "{text}");
