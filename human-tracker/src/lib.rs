@@ -6,6 +6,8 @@
 //! - [`bvh`], [`preset`], [`import`]: motion capture (BVH, any channel layout and naming) to a
 //!   suit recording, with the raw IMU channels ([`imu`]) synthesised from the motion;
 //! - [`mvnx`]: Xsens MVNX exports, read and written;
+//! - [`mvn`]: Xsens MVN's real-time network stream, decoded and encoded, and a live source
+//!   of people from it;
 //! - [`register`]: a capture's floor at z = 0 and its start over the origin, found from the
 //!   recording itself;
 //! - [`suit_file`]: suit recordings as MCAP;
@@ -24,6 +26,7 @@ pub mod fusion;
 pub mod import;
 pub mod imu;
 pub mod load;
+pub mod mvn;
 pub mod mvnx;
 #[cfg(feature = "node")]
 pub mod node;

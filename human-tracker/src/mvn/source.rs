@@ -1,0 +1,463 @@
+//! A live source of people: datagrams in, people frames out ([`LiveSource`]), and MVN's stream
+//! as one ([`MvnSource`]): one tracked person per character, its body sized from the suit's
+//! own calibration (the scale message) or a height, placed in the robot's frame, every datagram
+//! counted by what became of it. Pure: the node hands it what its socket received.
+
+use nalgebra::Isometry3;
+
+use super::decode::{meta_value, Datagram, Header, Payload};
+use super::reassemble::{Assembled, Reassembler};
+use super::{segment_of, MessageType, Refusal};
+use crate::body::{BodyModel, Segment, SegmentCapsule};
+use crate::recording::{capsules_of, SuitFrame};
+
+/// A live system's frames (Xsens MVN here; OptiTrack NatNet, Rokoko's stream or a BVH
+/// broadcast would be others): each datagram as it arrived, the frames it completes.
+pub trait LiveSource {
+    /// One datagram received at `received_s` (the receiver's clock, s); the people frames it
+    /// completes are pushed onto `out`.
+    fn datagram(&mut self, bytes: &[u8], received_s: f64, out: &mut Vec<LiveFrame>);
+    /// What became of every datagram so far.
+    fn counters(&self) -> &LiveCounters;
+}
+
+/// One person's frame as the live system measured it, in the robot's frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LiveFrame {
+    /// The person: MVN's character id.
+    pub character: u8,
+    /// The sender's sample counter and clock (ms).
+    pub sample: u32,
+    pub time_ms: u32,
+    /// When the datagram that completed it arrived (the receiver's clock, s).
+    pub received_s: f64,
+    pub capsules: [SegmentCapsule; 17],
+    /// The fastest of the 17 segment origins in the same sample's linear kinematics (m/s),
+    /// where the stream carries them.
+    pub measured_speed_m_s: Option<f64>,
+}
+
+/// What a source did with its datagrams.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct LiveCounters {
+    pub datagrams: u64,
+    /// Body samples turned into frames.
+    pub samples_applied: u64,
+    /// Holes in a character's sample counter (which a sender may also skip on purpose).
+    pub samples_lost: u64,
+    /// A sample older than the newest applied (never published after it) or one already seen.
+    pub out_of_order: u64,
+    pub duplicates: u64,
+    /// A character's counter that went far back: a restarted sender, followed from there.
+    pub restarts: u64,
+    /// Datagrams refused, by [`Refusal`] (in [`Refusal::ALL`]'s order).
+    pub refused: [u64; 9],
+    /// Split samples dropped whole (a fragment missing or out of place).
+    pub incomplete: u64,
+    /// Datagrams of characters not followed (`--characters`).
+    pub foreign_characters: u64,
+    /// Datagrams of characters beyond the people capacity.
+    pub over_capacity: u64,
+    /// Pose datagrams of fewer segments than a body: props and tracked objects.
+    pub props_ignored: u64,
+    /// Scale messages whose segments do not make a body (named in [`MvnSource::scale_error`]).
+    pub scales_refused: u64,
+    /// Datagrams by message type code (0-99).
+    pub by_type: Vec<u64>,
+}
+
+impl LiveCounters {
+    fn refuse(&mut self, r: Refusal) {
+        let i = Refusal::ALL
+            .iter()
+            .position(|x| *x == r)
+            .expect("every reason");
+        self.refused[i] += 1;
+    }
+
+    /// Datagrams refused, every reason.
+    pub fn refused_total(&self) -> u64 {
+        self.refused.iter().sum()
+    }
+
+    /// Datagrams of type `kind`.
+    pub fn of_type(&self, kind: MessageType) -> u64 {
+        self.by_type
+            .get(usize::from(kind.code()))
+            .copied()
+            .unwrap_or(0)
+    }
+}
+
+/// How far back a character's sample counter may go before it is a restart, not reordering.
+pub const REORDER_WINDOW: u32 = 64;
+
+/// What the MVN source follows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceConfig {
+    /// The characters followed (`None`: every one, up to `capacity`).
+    pub characters: Option<Vec<u8>>,
+    /// The most people followed at once.
+    pub capacity: usize,
+    /// The suit frame in the robot's base frame.
+    pub placement: Isometry3<f64>,
+    /// The body's height until the suit's scale message sizes it (m).
+    pub height_m: f64,
+}
+
+/// One character of the stream.
+#[derive(Debug, Clone)]
+struct Character {
+    id: u8,
+    newest: Option<u32>,
+    body: BodyModel,
+    sized_by_scale: bool,
+    name: Option<String>,
+    /// The newest linear kinematics: its sample and the fastest origin's speed.
+    speed: Option<(u32, f64)>,
+    /// Pose types seen (Euler, Unity: a user who enabled the wrong one).
+    saw_quaternion: bool,
+    saw_other_pose: Option<MessageType>,
+    last_received_s: f64,
+    /// The newest applied sample's time code (ms).
+    newest_time_ms: u32,
+}
+
+/// MVN's network stream as a [`LiveSource`].
+#[derive(Debug)]
+pub struct MvnSource {
+    cfg: SourceConfig,
+    default_body: BodyModel,
+    characters: Vec<Character>,
+    reassembler: Reassembler,
+    counters: LiveCounters,
+    scale_error: Option<String>,
+}
+
+impl MvnSource {
+    /// A source for `cfg`; `Err` for a height no body has.
+    pub fn new(cfg: SourceConfig) -> Result<Self, crate::body::BodyError> {
+        let default_body = BodyModel::from_height(cfg.height_m)?;
+        Ok(MvnSource {
+            cfg,
+            default_body,
+            characters: Vec::new(),
+            reassembler: Reassembler::new(),
+            counters: LiveCounters {
+                by_type: vec![0; 100],
+                ..LiveCounters::default()
+            },
+            scale_error: None,
+        })
+    }
+
+    /// The characters seen, in the order they first came.
+    pub fn seen(&self) -> Vec<u8> {
+        self.characters.iter().map(|c| c.id).collect()
+    }
+
+    /// Character `id`'s name, from the stream's meta data.
+    pub fn name(&self, id: u8) -> Option<&str> {
+        self.characters.iter().find(|c| c.id == id)?.name.as_deref()
+    }
+
+    /// Whether character `id`'s body is sized by the suit's own scale message.
+    pub fn sized_by_scale(&self, id: u8) -> bool {
+        self.characters
+            .iter()
+            .any(|c| c.id == id && c.sized_by_scale)
+    }
+
+    /// Why the last refused scale message made no body.
+    pub fn scale_error(&self) -> Option<&str> {
+        self.scale_error.as_deref()
+    }
+
+    /// The characters silent since before `now_s - stale_s` (the receiver's clock).
+    pub fn stale(&self, now_s: f64, stale_s: f64) -> Vec<u8> {
+        self.characters
+            .iter()
+            .filter(|c| now_s - c.last_received_s > stale_s)
+            .map(|c| c.id)
+            .collect()
+    }
+
+    /// What a user whose stream carries no quaternion pose should change in MVN, if anything.
+    pub fn hint(&self) -> Option<String> {
+        let c = self
+            .characters
+            .iter()
+            .find(|c| !c.saw_quaternion && c.saw_other_pose.is_some())?;
+        let kind = c.saw_other_pose.expect("checked");
+        Some(format!(
+            "character {} streams MVN's \"{}\" (type {:02}) but no \"{}\" (type 02), which the \
+             tracker builds the body from: enable \"Position + Orientation (Quaternion)\" in \
+             MVN's Network Streamer (Z-up)",
+            c.id,
+            kind.label(),
+            kind.code(),
+            MessageType::QuaternionPose.label()
+        ))
+    }
+
+    fn followed(&self, id: u8) -> bool {
+        self.cfg
+            .characters
+            .as_ref()
+            .is_none_or(|list| list.contains(&id))
+    }
+
+    /// The character's state, created while there is room; `None` beyond the capacity.
+    fn character(&mut self, id: u8) -> Option<&mut Character> {
+        let i = self.character_index(id)?;
+        Some(&mut self.characters[i])
+    }
+
+    /// [`MvnSource::character`]'s index.
+    fn character_index(&mut self, id: u8) -> Option<usize> {
+        if let Some(i) = self.characters.iter().position(|c| c.id == id) {
+            return Some(i);
+        }
+        if self.characters.len() >= self.cfg.capacity {
+            return None;
+        }
+        self.characters.push(Character {
+            id,
+            newest: None,
+            body: self.default_body.clone(),
+            sized_by_scale: false,
+            name: None,
+            speed: None,
+            saw_quaternion: false,
+            saw_other_pose: None,
+            last_received_s: f64::NEG_INFINITY,
+            newest_time_ms: 0,
+        });
+        Some(self.characters.len() - 1)
+    }
+
+    /// One whole message (a single datagram, or a split sample joined).
+    fn message(&mut self, bytes: &[u8], received_s: f64, out: &mut Vec<LiveFrame>) {
+        let d = match Datagram::decode(bytes) {
+            Ok(d) => d,
+            Err(r) => return self.counters.refuse(r),
+        };
+        let h = d.header;
+        if !self.followed(h.character) {
+            self.counters.foreign_characters += 1;
+            return;
+        }
+        match d.payload {
+            Payload::QuaternionPose(items) => {
+                // a body has its 23 segments first, ids 1-23 (then props, then fingers); a
+                // tracked object comes as a datagram of its own with one segment
+                let body = items.len() >= 23
+                    && (0..23).all(|i| items.get(i).map(|s| s.id) == Some(i as i32 + 1));
+                if !body {
+                    self.counters.props_ignored += 1;
+                    return;
+                }
+                let placement = self.cfg.placement;
+                let Some(i) = self.character_index(h.character) else {
+                    self.counters.over_capacity += 1;
+                    return;
+                };
+                let c = &mut self.characters[i];
+                c.saw_quaternion = true;
+                c.last_received_s = received_s;
+                let order = order(c.newest.map(|n| (n, c.newest_time_ms)), h.sample, h.time_ms);
+                match order {
+                    Order::Newer { lost } => {
+                        self.counters.samples_lost += u64::from(lost);
+                    }
+                    Order::Restart => self.counters.restarts += 1,
+                    Order::Duplicate => {
+                        self.counters.duplicates += 1;
+                        return;
+                    }
+                    Order::Older => {
+                        self.counters.out_of_order += 1;
+                        return;
+                    }
+                }
+                c.newest = Some(h.sample);
+                c.newest_time_ms = h.time_ms;
+                let mut frame = SuitFrame {
+                    time_s: f64::from(h.time_ms) * 1e-3,
+                    orientations: [nalgebra::UnitQuaternion::identity(); 17],
+                    positions: [nalgebra::Vector3::zeros(); 17],
+                };
+                for s in items.iter().take(23) {
+                    if let Some(seg) = segment_of(s.id) {
+                        frame.positions[seg.index()] = s.position_m();
+                        frame.orientations[seg.index()] = s.orientation();
+                    }
+                }
+                let mut capsules = [SegmentCapsule::default(); 17];
+                capsules_of(&c.body, &frame, &placement, &mut capsules);
+                // the same sample's linear kinematics, or the one before's (MVN may send the pose
+                // of a sample before its kinematics)
+                let measured_speed_m_s = c
+                    .speed
+                    .filter(|(s, _)| h.sample.wrapping_sub(*s) <= 1)
+                    .map(|(_, v)| v);
+                out.push(LiveFrame {
+                    character: h.character,
+                    sample: h.sample,
+                    time_ms: h.time_ms,
+                    received_s,
+                    capsules,
+                    measured_speed_m_s,
+                });
+                self.counters.samples_applied += 1;
+            }
+            Payload::LinearKinematics(items) => {
+                if let Some(c) = self.character(h.character) {
+                    let fastest = items
+                        .iter()
+                        .filter(|s| segment_of(s.id).is_some())
+                        .map(|s| {
+                            let v = s.velocity.map(f64::from);
+                            (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+                        })
+                        .fold(0.0, f64::max);
+                    c.speed = Some((h.sample, fastest));
+                }
+            }
+            Payload::Scale(segments) if !segments.is_empty() => self.scale(h, segments),
+            Payload::MetaData(text) => {
+                if let (Some(name), Some(c)) =
+                    (meta_value(text, "name"), self.character(h.character))
+                {
+                    c.name = Some(name.to_string());
+                }
+            }
+            Payload::Unused { .. }
+                if matches!(h.kind, MessageType::EulerPose | MessageType::UnityPose) =>
+            {
+                if let Some(c) = self.character(h.character) {
+                    c.saw_other_pose = Some(h.kind);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// A scale message: the segments' T-pose origins size the character's body.
+    fn scale(&mut self, h: Header, segments: super::decode::ScaleSegments<'_>) {
+        let mut origins = [None; 17];
+        for s in segments.iter() {
+            if let Some(seg) = Segment::EVERY.into_iter().find(|g| g.mvn_name() == s.name) {
+                origins[seg.index()] = Some(nalgebra::Vector3::from(s.origin.map(f64::from)));
+            }
+        }
+        let body = match origins.iter().position(Option::is_none) {
+            Some(i) => Err(format!(
+                "character {}'s scale message has no segment {}",
+                h.character,
+                Segment::EVERY[i].mvn_name()
+            )),
+            None => {
+                let p = origins.map(|o| o.expect("every one checked"));
+                let q = [nalgebra::UnitQuaternion::identity(); 17];
+                crate::mvnx::calibration_body(&q, &p).map_err(|e| {
+                    format!(
+                        "character {}'s scale message does not fit the body model: {e}",
+                        h.character
+                    )
+                })
+            }
+        };
+        match body {
+            Ok(body) => {
+                if let Some(c) = self.character(h.character) {
+                    c.body = body;
+                    c.sized_by_scale = true;
+                }
+            }
+            Err(why) => {
+                self.counters.scales_refused += 1;
+                self.scale_error = Some(why);
+            }
+        }
+    }
+}
+
+impl LiveSource for MvnSource {
+    fn datagram(&mut self, bytes: &[u8], received_s: f64, out: &mut Vec<LiveFrame>) {
+        self.counters.datagrams += 1;
+        let h = match Header::decode(bytes) {
+            Ok((h, _)) => h,
+            Err(r) => return self.counters.refuse(r),
+        };
+        let code = usize::from(h.kind.code());
+        self.counters.by_type[code] += 1;
+        let whole = match self.reassembler.push(&h, bytes) {
+            Ok(Assembled::Whole(b)) => b.to_vec(),
+            Ok(Assembled::Waiting) => return,
+            Err(r) => {
+                self.counters.incomplete = self.reassembler.incomplete;
+                return self.counters.refuse(r);
+            }
+        };
+        self.counters.incomplete = self.reassembler.incomplete;
+        self.message(&whole, received_s, out);
+    }
+
+    fn counters(&self) -> &LiveCounters {
+        &self.counters
+    }
+}
+
+/// Where a sample stands against the newest applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Order {
+    Newer { lost: u32 },
+    Duplicate,
+    Older,
+    Restart,
+}
+
+/// `sample` at `time_ms` against the character's newest sample and its time (the counter wraps
+/// at 2^32): further back than reordering goes, or back in time by more than a second, is a
+/// restarted sender.
+fn order(newest: Option<(u32, u32)>, sample: u32, time_ms: u32) -> Order {
+    let Some((n, newest_ms)) = newest else {
+        return Order::Newer { lost: 0 };
+    };
+    let ahead = sample.wrapping_sub(n);
+    if ahead == 0 {
+        Order::Duplicate
+    } else if ahead < u32::MAX / 2 {
+        Order::Newer { lost: ahead - 1 }
+    } else if n.wrapping_sub(sample) <= REORDER_WINDOW && time_ms.saturating_add(1000) >= newest_ms
+    {
+        Order::Older
+    } else {
+        Order::Restart
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn samples_are_ordered_across_the_wrap_and_a_restart_is_told_from_reordering() {
+        let at = |n: u32| Some((n, n * 4));
+        assert_eq!(order(None, 7, 28), Order::Newer { lost: 0 });
+        assert_eq!(order(at(7), 8, 32), Order::Newer { lost: 0 });
+        assert_eq!(order(at(7), 10, 40), Order::Newer { lost: 2 });
+        assert_eq!(order(at(7), 7, 28), Order::Duplicate);
+        assert_eq!(order(at(7), 5, 20), Order::Older);
+        assert_eq!(
+            order(Some((u32::MAX - 1, 9)), 1, 21),
+            Order::Newer { lost: 2 }
+        );
+        assert_eq!(order(Some((1, 9)), u32::MAX, 5), Order::Older);
+        assert_eq!(order(at(5000), 0, 0), Order::Restart);
+        // a restart soon after the start: its clock went back too
+        assert_eq!(order(at(30), 0, 0), Order::Older);
+        assert_eq!(order(Some((30, 5000)), 0, 0), Order::Restart);
+    }
+}
