@@ -3,6 +3,7 @@
 
 mod import;
 mod info;
+mod live;
 mod replay;
 #[cfg(test)]
 mod tests;
@@ -16,6 +17,7 @@ use clap::Subcommand;
 use crate::{load_recording, suit_file};
 
 pub use import::{ImportArgs, OriginArg, UnitArg, UpArg};
+pub use live::{live, stream, LiveArgs, StreamArgs, StreamStats, PEOPLE_CAPACITY};
 pub use replay::{replay, ReplayArgs};
 
 use info::{print_info, print_registration};
@@ -51,6 +53,19 @@ pub enum Command {
         #[command(flatten)]
         args: ReplayArgs,
     },
+    /// Track people live from a suit's network stream (Xsens MVN's Network Streamer, UDP or
+    /// TCP): one person per character, as body capsules in the robot's base frame, with the
+    /// stream's counters on `PREFIX/human/live/status`.
+    Live {
+        #[command(flatten)]
+        args: LiveArgs,
+    },
+    /// Send a recording as MVN's Network Streamer sends a suit (for labs without one, and for
+    /// tests), with faults injected on request.
+    Stream {
+        #[command(flatten)]
+        args: StreamArgs,
+    },
 }
 
 impl Command {
@@ -71,6 +86,14 @@ impl Command {
             }
             Command::Replay { args } => {
                 a.push("replay".into());
+                a.extend(args.to_args());
+            }
+            Command::Live { args } => {
+                a.push("live".into());
+                a.extend(args.to_args());
+            }
+            Command::Stream { args } => {
+                a.push("stream".into());
                 a.extend(args.to_args());
             }
         }
@@ -138,6 +161,14 @@ pub fn run(command: Command, stop: &AtomicBool) -> Result<()> {
         }
         Command::Replay { args } => {
             let stats = replay(&args, stop)?;
+            eprintln!("{stats}");
+        }
+        Command::Live { args } => {
+            let stats = live(&args, stop)?;
+            eprintln!("{stats}");
+        }
+        Command::Stream { args } => {
+            let stats = stream(&args, stop)?;
             eprintln!("{stats}");
         }
     }

@@ -25,12 +25,15 @@ pub mod cli;
 pub mod fusion;
 pub mod import;
 pub mod imu;
+#[cfg(feature = "node")]
+pub mod live;
 pub mod load;
 pub mod mvn;
 pub mod mvnx;
 #[cfg(feature = "node")]
 pub mod node;
 pub mod operator;
+pub mod placement;
 pub mod preset;
 pub mod recording;
 pub mod register;

@@ -23,6 +23,7 @@
 
 pub mod decode;
 pub mod encode;
+pub mod framing;
 pub mod reassemble;
 pub mod source;
 pub mod stream;

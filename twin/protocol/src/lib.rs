@@ -22,6 +22,7 @@
 
 pub mod cdr;
 mod error;
+mod live;
 mod messages;
 pub mod origin;
 pub mod ros2;
@@ -33,6 +34,7 @@ mod world;
 use serde::Serialize;
 
 pub use error::{DecodeError, PrefixError};
+pub use live::LiveStatus;
 pub use messages::*;
 pub use origin::Origin;
 pub use topics::{Prefix, Service, Topic};
@@ -123,6 +125,7 @@ pub enum AnyMessage {
     JointTorques(JointTorques),
     RecoveryReply(RecoveryReply),
     ScenarioReply(ScenarioReply),
+    LiveStatus(LiveStatus),
 }
 
 impl AnyMessage {
@@ -138,6 +141,7 @@ impl AnyMessage {
             AnyMessage::OperatorWrench(m) => Some(m.seq),
             AnyMessage::JointTorqueCommand(m) => Some(m.seq),
             AnyMessage::JointTorques(m) => Some(m.seq),
+            AnyMessage::LiveStatus(m) => Some(m.seq),
             AnyMessage::RecoveryReply(_) | AnyMessage::ScenarioReply(_) => None,
         }
     }
@@ -156,6 +160,7 @@ impl AnyMessage {
             AnyMessage::JointTorques(m) => m.stamp,
             AnyMessage::RecoveryReply(m) => m.stamp,
             AnyMessage::ScenarioReply(m) => m.stamp,
+            AnyMessage::LiveStatus(m) => m.stamp,
         }
     }
 
@@ -175,6 +180,7 @@ impl AnyMessage {
             JointTorques::TYPE => AnyMessage::JointTorques(decode(s, bytes)?),
             RecoveryReply::TYPE => AnyMessage::RecoveryReply(decode(s, bytes)?),
             ScenarioReply::TYPE => AnyMessage::ScenarioReply(decode(s, bytes)?),
+            LiveStatus::TYPE => AnyMessage::LiveStatus(decode(s, bytes)?),
             other => {
                 return Err(DecodeError::WrongType {
                     expected: "a twin message",

@@ -265,6 +265,35 @@ pub const SCENARIO_REPLY: Ros2Schema = Ros2Schema {
     ),
 };
 
+/// `twin.LiveStatus/1`.
+pub const LIVE_STATUS: Ros2Schema = Ros2Schema {
+    name: "twin_msgs/msg/LiveStatus",
+    definition: with_header!(
+        "# twin.LiveStatus/1: what a live tracker did with its stream, once a second\n\
+         std_msgs/Header header\n\
+         uint64 seq\n\
+         string source\n\
+         uint64 datagrams\n\
+         uint64 samples_applied\n\
+         # holes in the sender's sample counter (a sender may also skip samples)\n\
+         uint64 samples_lost\n\
+         uint64 out_of_order\n\
+         uint64 duplicates\n\
+         uint64 restarts\n\
+         uint64 refused\n\
+         uint64 incomplete\n\
+         uint64 foreign\n\
+         uint64 over_capacity\n\
+         uint64 props_ignored\n\
+         uint32 characters\n\
+         uint32 stale\n\
+         # receive to publish, us\n\
+         float64 latency_p50_us\n\
+         float64 latency_p99_us\n\
+         float64 latency_max_us\n"
+    ),
+};
+
 /// The ROS 2 schema of a contract type (`twin.RobotState`, without the version).
 pub fn schema_of(twin_type: &str) -> Option<Ros2Schema> {
     Some(match twin_type {
@@ -279,12 +308,13 @@ pub fn schema_of(twin_type: &str) -> Option<Ros2Schema> {
         OperatorWrench::TYPE => OPERATOR_WRENCH,
         RecoveryReply::TYPE => RECOVERY_REPLY,
         ScenarioReply::TYPE => SCENARIO_REPLY,
+        crate::LiveStatus::TYPE => LIVE_STATUS,
         _ => return None,
     })
 }
 
 /// Every schema, for tests and documentation.
-pub const ALL: [Ros2Schema; 11] = [
+pub const ALL: [Ros2Schema; 12] = [
     ROBOT_STATE,
     JOINT_VELOCITY_COMMAND,
     JOINT_TORQUE_COMMAND,
@@ -296,4 +326,5 @@ pub const ALL: [Ros2Schema; 11] = [
     OPERATOR_WRENCH,
     RECOVERY_REPLY,
     SCENARIO_REPLY,
+    LIVE_STATUS,
 ];

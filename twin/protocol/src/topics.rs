@@ -3,6 +3,7 @@
 use std::marker::PhantomData;
 
 use crate::error::PrefixError;
+use crate::live::LiveStatus;
 use crate::messages::*;
 use crate::torque::{JointTorqueCommand, JointTorques};
 use crate::Message;
@@ -121,6 +122,8 @@ pub const WORLD_OBSTACLES: Topic<Obstacles> = Topic::new("world/obstacles");
 /// The tracked human bodies, one key per person below it (`human/capsules/<person>`, see
 /// [`Prefix::person_key`]).
 pub const HUMAN_CAPSULES: Topic<BodyCapsules> = Topic::new("human/capsules");
+/// What a live tracker did with its stream, once a second.
+pub const LIVE_STATUS: Topic<LiveStatus> = Topic::new("human/live/status");
 /// What the simulated operator's hands do to the handle, each robot state answered.
 pub const OPERATOR_WRENCH: Topic<OperatorWrench> = Topic::new("operator/wrench");
 /// Clears a reflex error once the robot has stopped (libfranka's `automaticErrorRecovery`).
@@ -129,7 +132,7 @@ pub const ROBOT_RECOVER: Service<RecoveryReply> = Service::new("robot/recover");
 pub const SCENARIO: Service<ScenarioReply> = Service::new("scenario");
 
 /// Every topic's name and the schema it carries, for help texts and recorders.
-pub fn all() -> [(&'static str, &'static str); 9] {
+pub fn all() -> [(&'static str, &'static str); 10] {
     [
         (ROBOT_STATE.name, RobotState::TYPE),
         (ROBOT_COMMAND.name, JointVelocityCommand::TYPE),
@@ -140,6 +143,7 @@ pub fn all() -> [(&'static str, &'static str); 9] {
         (WORLD_OBSTACLES.name, Obstacles::TYPE),
         (HUMAN_CAPSULES.name, BodyCapsules::TYPE),
         (OPERATOR_WRENCH.name, OperatorWrench::TYPE),
+        (LIVE_STATUS.name, LiveStatus::TYPE),
     ]
 }
 

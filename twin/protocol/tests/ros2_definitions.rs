@@ -344,6 +344,32 @@ fn every_definition_walks_its_message_to_the_last_byte() {
     };
     let v = walk(&ros2::RECOVERY_REPLY, &bytes(&rec));
     assert_eq!(v["cleared"], Value::I(5));
+
+    let live = LiveStatus {
+        seq: 3,
+        stamp: stamp(),
+        source: "mvn udp/0.0.0.0:9763".into(),
+        datagrams: 10,
+        samples_applied: 9,
+        samples_lost: 1,
+        out_of_order: 2,
+        duplicates: 3,
+        restarts: 0,
+        refused: 4,
+        incomplete: 5,
+        foreign: 6,
+        over_capacity: 7,
+        props_ignored: 8,
+        characters: 2,
+        stale: 1,
+        latency_p50_us: 12.5,
+        latency_p99_us: 80.0,
+        latency_max_us: 400.0,
+    };
+    let v = walk(&ros2::LIVE_STATUS, &bytes(&live));
+    assert_eq!(v["source"], Value::S("mvn udp/0.0.0.0:9763".into()));
+    assert_eq!(v["props_ignored"], Value::I(8));
+    assert_eq!(v["latency_max_us"], Value::F(400.0));
 }
 
 #[test]
@@ -360,6 +386,7 @@ fn every_type_of_the_contract_has_a_definition() {
         OperatorWrench::TYPE,
         RecoveryReply::TYPE,
         ScenarioReply::TYPE,
+        LiveStatus::TYPE,
     ] {
         let s = ros2::schema_of(t).unwrap_or_else(|| panic!("{t} has no ROS 2 definition"));
         assert_eq!(s.name, format!("twin_msgs/msg/{}", &t["twin.".len()..]));
@@ -374,6 +401,6 @@ fn every_type_of_the_contract_has_a_definition() {
             }
         }
     }
-    assert_eq!(ros2::ALL.len(), 11);
+    assert_eq!(ros2::ALL.len(), 12);
     assert!(ros2::schema_of("twin.Nope").is_none());
 }
