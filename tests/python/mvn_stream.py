@@ -198,6 +198,7 @@ def read_datagrams(path):
 
 def receive(port, count, out):
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
     s.bind(("127.0.0.1", port))
     s.settimeout(30.0)
     print("ready", flush=True)
