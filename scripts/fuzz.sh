@@ -11,7 +11,7 @@ cd "$(dirname "$0")/.."
 seconds=${1:-60}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(contract recording suit_mcap bvh mvnx scenario fci_tcp fci_udp)
+[ ${#targets[@]} -gt 0 ] || targets=(contract recording suit_mcap bvh mvnx scenario fci_tcp fci_udp mvn)
 toolchain=${FUZZ_TOOLCHAIN:-nightly}
 cargo "+$toolchain" --version >/dev/null 2>&1 || { echo "fuzz: no $toolchain toolchain (rustup toolchain install $toolchain)" >&2; exit 2; }
 cargo "+$toolchain" fuzz --version >/dev/null 2>&1 || { echo "fuzz: cargo-fuzz missing (cargo install cargo-fuzz --locked)" >&2; exit 2; }

@@ -14,7 +14,7 @@ use twin_protocol::{
 pub type Body = fn(&[u8]);
 
 /// The targets, by name (each `fuzz_targets/NAME.rs` and each folder of the corpus).
-pub const TARGETS: [(&str, Body); 8] = [
+pub const TARGETS: [(&str, Body); 9] = [
     ("contract", contract),
     ("recording", recording),
     ("suit_mcap", suit_mcap),
@@ -23,6 +23,7 @@ pub const TARGETS: [(&str, Body); 8] = [
     ("scenario", scenario),
     ("fci_tcp", fci_tcp),
     ("fci_udp", fci_udp),
+    ("mvn", mvn),
 ];
 
 /// Decodes as `M`; what decodes must encode to bytes that decode to the same encoding.
@@ -185,4 +186,34 @@ pub fn fci_udp(data: &[u8]) {
     };
     let _ = RobotCommand::decode(version, rest);
     let _ = RobotState::decode(version, rest);
+}
+
+/// Xsens MVN's network stream: the input cut into datagrams (each a 2-byte length and its
+/// bytes) through the live source, as a socket delivers them; every frame it gives is finite,
+/// and a whole datagram decodes or is refused, never half read.
+pub fn mvn(data: &[u8]) {
+    use human_tracker::mvn::{LiveSource, MvnSource, SourceConfig};
+    let _ = human_tracker::mvn::decode::Datagram::decode(data);
+    let Ok(mut src) = MvnSource::new(SourceConfig {
+        characters: None,
+        capacity: 4,
+        placement: nalgebra::Isometry3::identity(),
+        height_m: 1.75,
+    }) else {
+        return;
+    };
+    let mut frames = Vec::new();
+    let mut rest = data;
+    while rest.len() >= 2 {
+        let n = usize::from(u16::from_be_bytes([rest[0], rest[1]])).min(rest.len() - 2);
+        src.datagram(&rest[2..2 + n], 0.0, &mut frames);
+        rest = &rest[2 + n..];
+    }
+    for f in &frames {
+        for c in &f.capsules {
+            assert!(c.a.iter().chain(c.b.iter()).all(|x| x.is_finite()) && c.radius.is_finite());
+        }
+    }
+    let c = src.counters();
+    assert!(c.samples_applied <= c.datagrams);
 }
