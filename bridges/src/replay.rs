@@ -66,6 +66,8 @@ pub struct ReplayStats {
     pub comparison: Comparison,
     /// Why the file's reading stopped early (a cut recording), if it did.
     pub cut: Option<String>,
+    /// Step pace: states of a real-time run, published marked lockstep.
+    pub stepped_real_time: u64,
 }
 
 /// The live controller's commands against the recording's (step pace).
@@ -165,8 +167,16 @@ pub fn replay(
     };
     if let Pace::Step { timeout } = cfg.pace {
         // the controller listens to every key before the first state goes out: a state it
-        // missed would never be answered
-        await_subscribers(&plan.publishers, timeout, stop)?;
+        // missed would never be answered (a live tracker's status is for people watching,
+        // not for the controller)
+        let inputs = plan
+            .publishers
+            .iter()
+            .filter(|(k, _)| {
+                split_prefix(k).is_none_or(|(_, t)| t != twin_protocol::topics::LIVE_STATUS.name)
+            })
+            .map(|(_, p)| p);
+        await_subscribers(inputs, timeout, stop)?;
     }
     let mut stats = publish(cfg, bytes, &plan, &answers, stop)?;
     if stats.cut.is_none() && !stop.load(Ordering::Relaxed) {
@@ -310,13 +320,13 @@ fn subscribe_commands(
 }
 
 /// Waits until every publisher has a subscriber (up to `timeout`, or `stop`).
-fn await_subscribers(
-    publishers: &HashMap<String, Publisher<'static>>,
+fn await_subscribers<'a>(
+    publishers: impl Iterator<Item = &'a Publisher<'static>>,
     timeout: Duration,
     stop: &AtomicBool,
 ) -> Result<(), RecordError> {
     let until = Instant::now() + timeout;
-    for p in publishers.values() {
+    for p in publishers {
         while !p.matching_status().wait().is_ok_and(|m| m.matching()) {
             if Instant::now() > until || stop.load(Ordering::Relaxed) {
                 return Err(RecordError::NoSubscriber {
@@ -452,7 +462,21 @@ fn publish(
                 }
             }
         }
-        put(publisher, &m.data, encoding.as_str(), &mut stats)?;
+        match &state {
+            // a real-time run's state, stepped: marked lockstep, so that the controller answers
+            // it whatever its age (the recorded stamp is the run's wall clock)
+            Some(s) if s.stepping == twin_protocol::Stepping::RealTime => {
+                let stepped = RobotState {
+                    stepping: twin_protocol::Stepping::Lockstep,
+                    ..*s
+                };
+                let mut buf = Vec::with_capacity(m.data.len());
+                twin_protocol::encode(&stepped, &mut buf);
+                put(publisher, &buf, encoding.as_str(), &mut stats)?;
+                stats.stepped_real_time += 1;
+            }
+            _ => put(publisher, &m.data, encoding.as_str(), &mut stats)?,
+        }
         if let (Pace::Step { timeout }, Some(state)) = (cfg.pace, &state) {
             await_answer(
                 state,

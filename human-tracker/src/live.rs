@@ -100,6 +100,10 @@ pub struct LiveConfig {
     pub max_frames: Option<u64>,
     pub duration_s: Option<f64>,
     pub quiet: bool,
+    /// Stamp each body with the twin's clock (the newest robot state's `time_s` when it
+    /// arrived) instead of the node's own, so that a run's recording holds its live people on
+    /// the twin's time, as the replay node's are.
+    pub twin_clock: bool,
 }
 
 /// What the node did: the source's counters and the receive-to-publish latency.
@@ -179,6 +183,8 @@ struct Shell {
     status: Pub<LiveStatus>,
     status_seq: u64,
     start: Instant,
+    /// The newest robot state's time (f64 bits; NaN before any), with `twin_clock`.
+    twin_time: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
 
 impl Shell {
@@ -209,9 +215,10 @@ impl Shell {
                 }
             };
             let p = &mut self.people[p];
+            let twin_t = f64::from_bits(self.twin_time.load(Ordering::Relaxed));
             p.msg.seq = p.frames;
             p.msg.stamp = stamp;
-            p.msg.time_s = received_s;
+            p.msg.time_s = if twin_t.is_nan() { received_s } else { twin_t };
             p.msg.recording_time_s = f64::from(f.time_ms) * 1e-3;
             p.msg.next_time_s = f64::INFINITY;
             p.msg.capsules.clear();
@@ -282,6 +289,22 @@ pub fn run(session: &Session, cfg: &LiveConfig, stop: &AtomicBool) -> Result<Liv
         published: 0,
         status_seq: 0,
         start: Instant::now(),
+        twin_time: std::sync::Arc::new(std::sync::atomic::AtomicU64::new(f64::NAN.to_bits())),
+    };
+    let _clock = if cfg.twin_clock {
+        let t = shell.twin_time.clone();
+        Some(twin_bus::on_message(
+            session,
+            &cfg.prefix,
+            &topics::ROBOT_STATE,
+            move |m, _| {
+                if let Ok(s) = m {
+                    t.store(s.time_s.to_bits(), Ordering::Relaxed);
+                }
+            },
+        )?)
+    } else {
+        None
     };
     let endpoint = cfg.endpoint;
     let mut buf = vec![0u8; MAX_DATAGRAM + 1];

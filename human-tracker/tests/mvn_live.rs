@@ -11,11 +11,9 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use human_tracker::body::SegmentCapsule;
 use human_tracker::mvn::decode::{Datagram, Payload};
 use human_tracker::mvn::stream::{StreamConfig, Streamer};
 use human_tracker::mvn::{encode, MessageType};
-use human_tracker::recording::capsules_of;
 use human_tracker::{suit_file, Placement, SuitRecording};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde_json::Value;
@@ -241,6 +239,7 @@ fn the_rust_decoder_reads_every_datagram_the_independent_encoder_writes() {
         characters: None,
         capacity: 4,
         placement: Placement::default().isometry(),
+        anchor_start: false,
         height_m: 1.75,
     })
     .unwrap();
@@ -566,24 +565,24 @@ fn the_live_node_publishes_every_sample_of_a_240_hz_stream_as_the_offline_replay
         cfg.rate_hz = Some(f64::from(rate));
         let s = Streamer::new(shipped(), cfg).unwrap();
         let wire = as_on_the_wire(s.recording());
+        // `--at` places the person's start as the replay node places a recording's
         let placement = Placement {
             at: [1.1, -0.2, -0.75],
             yaw_deg: 160.0,
-        }
-        .isometry();
+        };
+        let mut replay = human_tracker::Replay::new(wire, &placement, true).unwrap();
+        let mut msg = human_tracker::Replay::message("p");
         for (k, b) in got.iter().enumerate() {
             assert_eq!(b.person, "mvn0");
             assert_eq!(b.seq, k as u64);
-            let mut caps = [SegmentCapsule::default(); 17];
-            capsules_of(
-                &wire.body,
-                &wire.frames[s.frame_of_sample(k as u64)],
-                &placement,
-                &mut caps,
-            );
-            let expected: Vec<twin_types::BodyCapsule> =
-                caps.iter().map(twin_types::BodyCapsule::from).collect();
-            assert_eq!(b.capsules, expected, "{rate} Hz, sample {k}");
+            let due = human_tracker::replay::Due {
+                frame: s.frame_of_sample(k as u64),
+                recording_time_s: 0.0,
+                lap: 0,
+                next_time_s: 0.0,
+            };
+            replay.body_into(&due, &mut msg);
+            assert_eq!(b.capsules, msg.capsules, "{rate} Hz, sample {k}");
             // the suit's own time code rides along
             let t = (k as f64 / f64::from(rate) * 1000.0).round() * 1e-3;
             assert!(

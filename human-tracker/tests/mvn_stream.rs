@@ -29,6 +29,7 @@ fn source() -> MvnSource {
         characters: None,
         capacity: 16,
         placement: placement().isometry(),
+        anchor_start: false,
         height_m: 1.75,
     })
     .unwrap()
@@ -160,6 +161,36 @@ fn the_live_source_gives_the_offline_replays_capsules_bit_for_bit() {
         }
         // the linear kinematics' speeds ride along with the pose of the same sample
         assert!(frames[5..].iter().all(|f| f.measured_speed_m_s.is_some()));
+    }
+}
+
+/// With the start anchored (`--at`), each person's first body stands where the replay node puts
+/// a recording's start: the live capsules are the replay node's own, bit for bit.
+#[test]
+fn with_the_start_anchored_the_live_capsules_are_the_replay_nodes() {
+    let mut s = streamer(120.0, clean());
+    let mut src = MvnSource::new(SourceConfig {
+        characters: None,
+        capacity: 16,
+        placement: placement().isometry(),
+        anchor_start: true,
+        height_m: 1.75,
+    })
+    .unwrap();
+    let frames = run(&mut s, &mut src, 1200);
+    let wire = as_on_the_wire(s.recording());
+    let mut replay = human_tracker::Replay::new(wire, &placement(), true).unwrap();
+    let mut msg = human_tracker::Replay::message("p");
+    for (k, f) in frames.iter().enumerate() {
+        let due = human_tracker::replay::Due {
+            frame: s.frame_of_sample(k as u64),
+            recording_time_s: 0.0,
+            lap: 0,
+            next_time_s: 0.0,
+        };
+        replay.body_into(&due, &mut msg);
+        let live: Vec<twin_types::BodyCapsule> = f.capsules.iter().map(Into::into).collect();
+        assert_eq!(live, msg.capsules, "sample {k}");
     }
 }
 
@@ -318,6 +349,7 @@ fn a_prop_never_overwrites_a_body_and_two_characters_are_two_people() {
             characters: None,
             capacity: 1,
             placement: placement().isometry(),
+            anchor_start: false,
             height_m: 1.75,
         }
     })

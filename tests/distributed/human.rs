@@ -250,7 +250,7 @@ fn nsbm_with_the_human_cost_keeps_the_person_farther_than_no_cost() {
 }
 
 /// The end effector's speed (m/s) at each cycle of a run's time series.
-fn tcp_speeds(r: &RunReport) -> Vec<f64> {
+pub(crate) fn tcp_speeds(r: &RunReport) -> Vec<f64> {
     let panda = twin_model::Panda::default();
     let tcp = |q: &[f64; 7]| {
         panda
@@ -265,7 +265,7 @@ fn tcp_speeds(r: &RunReport) -> Vec<f64> {
         .collect()
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
 }

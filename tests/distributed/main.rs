@@ -20,6 +20,7 @@ mod franka;
 mod franka_bytes;
 mod human;
 mod lifecycle;
+mod live;
 mod lockstep;
 mod network;
 mod outages;

@@ -85,6 +85,14 @@ pub fn replay(args: &ReplayArgs, stop: &AtomicBool) -> Result<()> {
             stats.commands.len(),
             stats.comparison
         );
+        if stats.stepped_real_time > 0 {
+            eprintln!(
+                "{} states of a real-time run were stepped (marked lockstep): a real-time run's \
+                 commands depend on its timing, so a stepped one answers them as a controller \
+                 would with every state on time",
+                stats.stepped_real_time
+            );
+        }
     }
     Ok(())
 }

@@ -35,13 +35,16 @@ pub struct LiveArgs {
     /// The most people followed at once (the controller holds 16).
     #[arg(long, default_value_t = PEOPLE_CAPACITY)]
     pub capacity: usize,
-    /// The suit frame's origin in the robot's base frame, X,Y,Z in m (default 1,0,-0.75).
+    /// Where each person's first body stands in the robot's base frame (the floor point under
+    /// the pelvis), X,Y,Z in m, as the replay node places a recording's start (default
+    /// 1,0,-0.75).
     #[arg(long, allow_hyphen_values = true, conflicts_with = "placement")]
     pub at: Option<String>,
     /// The suit frame's heading about the base's z axis (deg; default 180).
     #[arg(long, allow_hyphen_values = true, conflicts_with = "placement")]
     pub yaw_deg: Option<f64>,
-    /// The suit frame's placement as `twin calibrate-suit` measured it (TOML).
+    /// The suit frame's placement as `twin calibrate-suit` measured it (TOML): the suit
+    /// frame's own origin placed, not the person's start.
     #[arg(long)]
     pub placement: Option<PathBuf>,
     /// The body's height until the suit's scale message sizes it (m).
@@ -65,6 +68,9 @@ pub struct LiveArgs {
     /// No counters on stderr but the last.
     #[arg(long)]
     pub quiet: bool,
+    /// Stamp the bodies with the twin's clock (its robot states' time) instead of the node's.
+    #[arg(long)]
+    pub twin_clock: bool,
 }
 
 impl LiveArgs {
@@ -85,6 +91,7 @@ impl LiveArgs {
             max_frames: None,
             duration_s: None,
             quiet: false,
+            twin_clock: false,
         }
     }
 
@@ -119,6 +126,9 @@ impl LiveArgs {
         if self.quiet {
             a.push("--quiet".into());
         }
+        if self.twin_clock {
+            a.push("--twin-clock".into());
+        }
         a
     }
 
@@ -126,6 +136,7 @@ impl LiveArgs {
     pub fn config(&self) -> Result<LiveConfig> {
         let endpoint = Endpoint::parse(&self.mvn).map_err(|e| anyhow::anyhow!("--mvn {e}"))?;
         let characters = parse_characters(&self.characters)?;
+        let anchor_start = self.placement.is_none();
         let placement = match &self.placement {
             Some(f) => SuitPlacement::from_file(f)?.isometry(),
             None => {
@@ -158,6 +169,7 @@ impl LiveArgs {
                 characters,
                 capacity: self.capacity,
                 placement,
+                anchor_start,
                 height_m: self.height_m,
             },
             person_prefix: self.person_prefix.clone(),
@@ -166,6 +178,7 @@ impl LiveArgs {
             max_frames: self.max_frames,
             duration_s: self.duration_s,
             quiet: self.quiet,
+            twin_clock: self.twin_clock,
         })
     }
 }

@@ -109,3 +109,90 @@ fn each_subcommand_line_parses_back_into_the_same_subcommand() {
         assert_eq!(Cli::parse_from(argv).command, c);
     }
 }
+
+#[derive(Parser)]
+struct Live {
+    #[command(flatten)]
+    args: LiveArgs,
+}
+
+#[derive(Parser)]
+struct Stream {
+    #[command(flatten)]
+    args: StreamArgs,
+}
+
+#[test]
+fn the_live_and_stream_command_lines_parse_back_into_the_same_options() {
+    let live = LiveArgs {
+        characters: "0,2".into(),
+        capacity: 4,
+        at: Some("1,-0.5,-0.75".into()),
+        yaw_deg: Some(170.0),
+        height_m: 1.62,
+        person_prefix: "suit".into(),
+        stale_ms: 80.0,
+        report_every_s: 0.0,
+        max_frames: Some(100),
+        duration_s: Some(3.5),
+        quiet: true,
+        twin_clock: true,
+        ..LiveArgs::at("tcp/10.0.0.9:9763")
+    };
+    let argv = std::iter::once("live".into()).chain(live.to_args());
+    assert_eq!(Live::parse_from(argv).args, live);
+    let bare = Live::parse_from(["live"]).args;
+    assert_eq!(bare, LiveArgs::at("udp/0.0.0.0:9763"));
+    let stream = Stream::parse_from([
+        "stream",
+        "a.bvh",
+        "--to",
+        "udp/127.0.0.1:9763",
+        "--rate",
+        "120",
+        "--loss",
+        "0.05",
+        "--split",
+        "3",
+        "--garbage",
+        "100",
+        "--types",
+        "02,21",
+    ])
+    .args;
+    let argv = std::iter::once("stream".into()).chain(stream.to_args());
+    assert_eq!(Stream::parse_from(argv).args, stream);
+}
+
+#[test]
+fn bad_live_and_stream_options_are_named() {
+    let e = LiveArgs::at("udp/no-such-host")
+        .config()
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--mvn") && e.contains("no-such-host"), "{e}");
+    let e = LiveArgs::at("sctp/0.0.0.0:1")
+        .config()
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("protocol `sctp`"), "{e}");
+    let e = LiveArgs {
+        characters: "0,x".into(),
+        ..LiveArgs::at("udp/0.0.0.0:9763")
+    }
+    .config()
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("--characters"), "{e}");
+    let s = Stream::parse_from([
+        "stream",
+        "a.bvh",
+        "--to",
+        "udp/127.0.0.1:9",
+        "--types",
+        "02,01",
+    ])
+    .args;
+    let e = s.config().unwrap_err().to_string();
+    assert!(e.contains("type 01") && e.contains("Euler"), "{e}");
+}

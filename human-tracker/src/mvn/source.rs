@@ -101,6 +101,10 @@ pub struct SourceConfig {
     pub capacity: usize,
     /// The suit frame in the robot's base frame.
     pub placement: Isometry3<f64>,
+    /// Each person's first body's floor point under the pelvis goes to the placement's origin,
+    /// as the replay node places a recording's start (`--at`); off, the suit frame's own
+    /// origin does (a calibrated placement, `--placement`).
+    pub anchor_start: bool,
     /// The body's height until the suit's scale message sizes it (m).
     pub height_m: f64,
 }
@@ -121,6 +125,8 @@ struct Character {
     last_received_s: f64,
     /// The newest applied sample's time code (ms).
     newest_time_ms: u32,
+    /// The character's placement (the start anchored, once its first body came).
+    placement: Option<Isometry3<f64>>,
 }
 
 /// MVN's network stream as a [`LiveSource`].
@@ -232,6 +238,7 @@ impl MvnSource {
             saw_other_pose: None,
             last_received_s: f64::NEG_INFINITY,
             newest_time_ms: 0,
+            placement: None,
         });
         Some(self.characters.len() - 1)
     }
@@ -293,6 +300,16 @@ impl MvnSource {
                         frame.orientations[seg.index()] = s.orientation();
                     }
                 }
+                let anchor = self.cfg.anchor_start;
+                let placement = *c.placement.get_or_insert_with(|| {
+                    if anchor {
+                        // the replay's own placement of a recording's start
+                        let root = frame.positions[0];
+                        placement * nalgebra::Translation3::new(-root.x, -root.y, 0.0)
+                    } else {
+                        placement
+                    }
+                });
                 let mut capsules = [SegmentCapsule::default(); 17];
                 capsules_of(&c.body, &frame, &placement, &mut capsules);
                 // the same sample's linear kinematics, or the one before's (MVN may send the pose

@@ -198,6 +198,7 @@ pub fn mvn(data: &[u8]) {
         characters: None,
         capacity: 4,
         placement: nalgebra::Isometry3::identity(),
+        anchor_start: false,
         height_m: 1.75,
     }) else {
         return;

@@ -95,6 +95,27 @@ pub struct RunArgs {
     /// With --robot: the robot server version to speak.
     #[arg(long, value_enum, default_value_t)]
     pub robot_version: super::FciVersionArg,
+    /// Live people from a suit's network stream, beside the scenario's recorded ones (or
+    /// instead, with --people-only): `mvn:udp/ADDRESS:PORT` (Xsens MVN's Network Streamer, e.g.
+    /// mvn:udp/0.0.0.0:9763; TCP as mvn:tcp/...). Real time only.
+    #[arg(long, value_name = "mvn:ENDPOINT")]
+    pub people: Option<String>,
+    /// Where the live suit's frame lies in the robot's base frame, X,Y,Z[,YAW_DEG] (m, deg;
+    /// default 1,0,-0.75,180).
+    #[arg(
+        long,
+        value_name = "X,Y,Z[,YAW_DEG]",
+        allow_hyphen_values = true,
+        requires = "people",
+        conflicts_with = "people_placement"
+    )]
+    pub people_at: Option<String>,
+    /// The live suit's placement as `twin calibrate-suit` measured it (TOML).
+    #[arg(long, value_name = "FILE", requires = "people")]
+    pub people_placement: Option<PathBuf>,
+    /// The live people alone: the scenario's recorded ones are left out.
+    #[arg(long, requires = "people")]
+    pub people_only: bool,
     /// Real-time scheduling, as libfranka's RealtimeConfig: with --robot default enforce (the
     /// bridge does not start without it), otherwise try (SCHED_FIFO and locked memory where
     /// the system grants them, saying which was); a lockstep run takes none.
@@ -115,7 +136,11 @@ impl RunArgs {
 
     /// The run these options ask for.
     pub fn options(&self) -> anyhow::Result<RunOptions> {
-        let people = people_args(&self.human, &self.human_at)?;
+        let mut people = people_args(&self.human, &self.human_at)?;
+        let live = self.live_people()?;
+        if self.people_only {
+            people = Some(Vec::new());
+        }
         Ok(RunOptions {
             selection: Selection {
                 scenario_path: self.file.clone(),
@@ -154,7 +179,44 @@ impl RunArgs {
                 version: self.robot_version.version(),
                 realtime: self.realtime.unwrap_or_default().realtime(),
             }),
+            live,
         })
+    }
+
+    /// `--people mvn:ENDPOINT` and its placement, as the live node's options (the run's own
+    /// prefix and session are its).
+    fn live_people(&self) -> anyhow::Result<Option<human_tracker::cli::LiveArgs>> {
+        let Some(source) = &self.people else {
+            return Ok(None);
+        };
+        let Some(endpoint) = source.strip_prefix("mvn:") else {
+            anyhow::bail!(
+                "--people `{source}`: the live sources are `mvn:udp/ADDRESS:PORT` (Xsens MVN's \
+                 network stream) and `mvn:tcp/ADDRESS:PORT`"
+            );
+        };
+        if self.lockstep {
+            anyhow::bail!(
+                "--people {source}: a live stream has no lockstep (the suit streams in real \
+                 time): run without --lockstep"
+            );
+        }
+        if self.isolated || self.split {
+            anyhow::bail!(
+                "--people joins the run's own session: with --isolated or --split, run `twin \
+                 human-tracker live --mvn {endpoint} --connect ENDPOINT` beside the run (it \
+                 joins the run's --listen endpoint)"
+            );
+        }
+        let mut live = human_tracker::cli::LiveArgs::at(endpoint);
+        live.at = self.people_at.clone();
+        live.placement = self.people_placement.clone();
+        live.twin_clock = true;
+        live.quiet = self.quiet;
+        live.report_every_s = 0.0;
+        // checked now, before anything starts
+        live.config()?;
+        Ok(Some(live))
     }
 
     /// The command line that parses back into these options (`twin run ARGS`; the tests
@@ -223,6 +285,18 @@ impl RunArgs {
         ]);
         if let Some(r) = &self.realtime {
             a.extend(["--realtime".into(), super::franka::name(r)]);
+        }
+        if let Some(p) = &self.people {
+            a.extend(["--people".into(), p.into()]);
+        }
+        if let Some(p) = &self.people_at {
+            a.extend(["--people-at".into(), p.into()]);
+        }
+        if let Some(p) = &self.people_placement {
+            a.extend(["--people-placement".into(), p.into()]);
+        }
+        if self.people_only {
+            a.push("--people-only".into());
         }
         a
     }

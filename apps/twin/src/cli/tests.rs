@@ -140,6 +140,10 @@ fn run_and_compare_command_lines_parse_back_into_the_same_options() {
         robot: None,
         robot_version: crate::cli::FciVersionArg::V5,
         realtime: Some(crate::cli::RealtimeArg::Ignore),
+        people: Some("mvn:udp/0.0.0.0:9763".into()),
+        people_at: Some("1.2,-0.4,-0.75,150".into()),
+        people_placement: None,
+        people_only: true,
     };
     assert_eq!(back(&split), split);
     let on_arm = RunArgs {

@@ -55,6 +55,8 @@ pub struct RunOptions {
     /// A real arm in the twin's place, through the bridge (`twin franka`), with this scenario's
     /// world, people and operator around it.
     pub robot: Option<RobotBridge>,
+    /// Live people from a suit's stream, tracked by a live node in the run's process.
+    pub live: Option<human_tracker::cli::LiveArgs>,
 }
 
 /// `twin run --robot`: the arm the bridge connects to, and how.
@@ -84,6 +86,7 @@ impl Default for RunOptions {
             ros2: None,
             fci: None,
             robot: None,
+            live: None,
         }
     }
 }
@@ -366,6 +369,19 @@ fn around_robot<R>(
                 .spawn(move || human_tracker::node::run(&session, rec, &cfg, &s2))?,
         );
     }
+    let live = match &opts.live {
+        Some(args) => {
+            let mut cfg = args.config()?;
+            cfg.prefix = opts.prefix.clone();
+            let (session, s2) = (ctl.clone(), stop.clone());
+            Some(
+                std::thread::Builder::new()
+                    .name("human-tracker live".into())
+                    .spawn(move || human_tracker::live::run(&session, &cfg, &s2))?,
+            )
+        }
+        None => None,
+    };
     let mut node_cfg = NodeConfig::new(scenario, opts.prefix.clone());
     node_cfg.allow_unbounded_gpm = true; // the twin is where raw GPM may be tried
     let (session, s2) = (ctl.clone(), stop.clone());
@@ -397,6 +413,12 @@ fn around_robot<R>(
                 r.context("the operator")?;
             }
             Err(_) => bail!("the operator thread panicked"),
+        }
+    }
+    if let Some(t) = live {
+        match t.join() {
+            Ok(r) => eprintln!("{}", r.context("the live tracker")?),
+            Err(_) => bail!("the live tracker panicked"),
         }
     }
     for (t, p) in threads.into_iter().zip(trackers.people) {
