@@ -232,3 +232,146 @@ mod tests {
         assert!(matches!(e, PlacementError::Residual { .. }), "{e}");
     }
 }
+
+/// How a calibration takes its poses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibrationConfig {
+    /// Poses to take before the fit.
+    pub poses: usize,
+    /// How long both the grip and the hand must hold still for a pose (s).
+    pub hold_s: f64,
+    /// The most either may move within that time (m).
+    pub still_m: f64,
+    /// How far a pose's grip must lie from every pose taken (m).
+    pub apart_m: f64,
+}
+
+impl Default for CalibrationConfig {
+    fn default() -> Self {
+        CalibrationConfig {
+            poses: 6,
+            hold_s: 1.0,
+            still_m: 0.003,
+            apart_m: 0.05,
+        }
+    }
+}
+
+/// A calibration in progress (`twin calibrate-suit`), pure: the robot's grip point and the
+/// suit's hand point, each as it comes on one clock; a pose is taken when both have held still
+/// for the hold time, apart from the poses taken, as the means over that time.
+#[derive(Debug, Clone)]
+pub struct Calibration {
+    cfg: CalibrationConfig,
+    robot: std::collections::VecDeque<(f64, Point3<f64>)>,
+    suit: std::collections::VecDeque<(f64, Point3<f64>)>,
+    poses: Vec<(Point3<f64>, Point3<f64>)>,
+}
+
+/// The mean of a window's points, if they span `hold_s` and stay within `still_m` of it.
+fn still(
+    w: &std::collections::VecDeque<(f64, Point3<f64>)>,
+    now: f64,
+    hold_s: f64,
+    still_m: f64,
+) -> Option<Point3<f64>> {
+    let first = w.front()?;
+    if now - first.0 < 0.9 * hold_s || w.len() < 3 {
+        return None;
+    }
+    let mean = w.iter().fold(Vector3::zeros(), |a, (_, p)| a + p.coords) / w.len() as f64;
+    w.iter()
+        .all(|(_, p)| (p.coords - mean).norm() <= still_m)
+        .then_some(Point3::from(mean))
+}
+
+impl Calibration {
+    pub fn new(cfg: CalibrationConfig) -> Self {
+        Calibration {
+            cfg,
+            robot: Default::default(),
+            suit: Default::default(),
+            poses: Vec::new(),
+        }
+    }
+
+    fn keep(
+        w: &mut std::collections::VecDeque<(f64, Point3<f64>)>,
+        t: f64,
+        p: Point3<f64>,
+        hold_s: f64,
+    ) {
+        w.push_back((t, p));
+        while w.front().is_some_and(|(t0, _)| t - t0 > hold_s) {
+            w.pop_front();
+        }
+    }
+
+    /// The robot's grip point (base frame) at `t` (s); a pose taken now, if one is.
+    pub fn robot(&mut self, t: f64, grip: Point3<f64>) -> Option<(Point3<f64>, Point3<f64>)> {
+        Self::keep(&mut self.robot, t, grip, self.cfg.hold_s);
+        self.take(t)
+    }
+
+    /// The suit's hand point (suit frame) at `t` (s); a pose taken now, if one is.
+    pub fn suit(&mut self, t: f64, hand: Point3<f64>) -> Option<(Point3<f64>, Point3<f64>)> {
+        Self::keep(&mut self.suit, t, hand, self.cfg.hold_s);
+        self.take(t)
+    }
+
+    fn take(&mut self, t: f64) -> Option<(Point3<f64>, Point3<f64>)> {
+        if self.done() {
+            return None;
+        }
+        let c = self.cfg;
+        let r = still(&self.robot, t, c.hold_s, c.still_m)?;
+        let s = still(&self.suit, t, c.hold_s, c.still_m)?;
+        if self.poses.iter().any(|(_, q)| (q - r).norm() < c.apart_m) {
+            return None;
+        }
+        self.poses.push((s, r));
+        Some((s, r))
+    }
+
+    /// The poses taken: (suit frame, base frame).
+    pub fn poses(&self) -> &[(Point3<f64>, Point3<f64>)] {
+        &self.poses
+    }
+
+    pub fn done(&self) -> bool {
+        self.poses.len() >= self.cfg.poses
+    }
+
+    /// The fit of the poses taken.
+    pub fn fit(&self) -> Result<SuitPlacement, PlacementError> {
+        let (s, r): (Vec<_>, Vec<_>) = self.poses.iter().copied().unzip();
+        fit(&s, &r)
+    }
+}
+
+/// The hands' point the grip is held at, from a body's capsules: the midpoint of the hands'
+/// capsules' centres (both hands on the handle), or one hand's centre.
+pub fn hand_point(capsules: &[crate::body::SegmentCapsule; 17], hands: Hands) -> Point3<f64> {
+    use crate::body::Segment;
+    let centre = |s: Segment| {
+        let c = &capsules[s.index()];
+        Point3::from((c.a.coords + c.b.coords) * 0.5)
+    };
+    match hands {
+        Hands::Both => Point3::from(
+            (centre(Segment::LeftHand).coords + centre(Segment::RightHand).coords) * 0.5,
+        ),
+        Hands::Left => centre(Segment::LeftHand),
+        Hands::Right => centre(Segment::RightHand),
+    }
+}
+
+/// Which hands hold the handle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "node", derive(clap::ValueEnum))]
+pub enum Hands {
+    #[default]
+    Both,
+    Left,
+    Right,
+}

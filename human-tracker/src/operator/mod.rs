@@ -36,6 +36,11 @@ impl OperatorBody {
         })
     }
 
+    /// The operator's body model.
+    pub fn body(&self) -> &BodyModel {
+        &self.body
+    }
+
     /// Where the suit frame stands for a grip at `grip` (base frame): its floor point
     /// `stand_m` in front of the grip (+x), facing the robot (-x).
     pub fn placement(&self, grip: &Vector3<f64>) -> Isometry3<f64> {
@@ -76,9 +81,12 @@ impl OperatorBody {
             let down = -Vector3::z();
             let ua = UnitQuaternion::from_rotation_matrix(&turn(&down, &(elbow - shoulder)));
             let fa = UnitQuaternion::from_rotation_matrix(&turn(&down, &(wrist - elbow)));
+            // the hand from the wrist to the handle: its palm (the middle of its capsule) on
+            // the grip, as a hand holding a handle has it (and a suit's calibration takes it)
+            let ha = UnitQuaternion::from_rotation_matrix(&turn(&down, &(target - wrist)));
             orientations[upper.index()] = ua;
             orientations[fore.index()] = fa;
-            orientations[hand.index()] = fa;
+            orientations[hand.index()] = ha;
         }
         (
             placement,
