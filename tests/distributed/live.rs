@@ -191,3 +191,24 @@ fn a_killed_sender_leaves_the_live_person_stale_and_the_arm_stops() {
         "the arm stopped: {last}"
     );
 }
+
+/// `twin calibrate-suit`'s refusals name what is wrong before anything starts: too few poses
+/// for a rigid fit, an endpoint that is no UDP one.
+#[test]
+fn calibrate_suit_refuses_what_cannot_calibrate() {
+    for (extra, says) in [
+        (&["--poses", "2"][..], "a rigid fit needs 3"),
+        (&["--mvn", "tcp/127.0.0.1:9"][..], "reads MVN's UDP stream"),
+        (&["--mvn", "udp/nowhere"][..], "--mvn"),
+    ] {
+        let o = Command::new(TWIN)
+            .arg("calibrate-suit")
+            .args(["--out", tmp("p.toml").to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{extra:?}: {err}");
+    }
+}

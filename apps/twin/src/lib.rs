@@ -11,6 +11,7 @@ pub mod bench_guiding;
 pub mod bench_lockstep;
 pub mod bench_record;
 pub mod bench_replay;
+pub mod calibrate;
 pub mod check;
 pub mod cli;
 pub mod echo;

@@ -130,6 +130,14 @@ enum Command {
         #[arg(long, conflicts_with = "poses")]
         pose_file: Option<PathBuf>,
     },
+    /// Register a live suit's frame to the robot's base: the operator holds the handle still
+    /// at a few poses while the suit streams (MVN); writes the placement (TOML) that `twin run
+    /// --people-placement` and `twin human-tracker live --placement` take.
+    #[command(name = twin::calibrate::CalibrateArgs::NAME)]
+    CalibrateSuit {
+        #[command(flatten)]
+        args: twin::calibrate::CalibrateArgs,
+    },
     /// Write the model library a libfranka 0.9 client downloads with `loadModel()` (the
     /// twin's own, built with this binary and carried in it) to FILE.
     ModelLibrary {
@@ -385,6 +393,18 @@ fn run(cli: Cli) -> Result<()> {
         Command::Plot { args } => record_cmd::plot(&args)?,
         Command::Ros2 { args } => record_cmd::ros2(&args, &STOP)?,
         Command::Echo { args } => echo(&args)?,
+        Command::CalibrateSuit { args } => {
+            let p = twin::calibrate::calibrate(&args, &STOP)?;
+            println!(
+                "the suit's frame: translation {:?} m, rotation (w, x, y, z) {:?}; residual {:.1} mm \
+                 over {} poses -> {}",
+                p.translation_m,
+                p.rotation_wxyz,
+                p.residual_mm.unwrap_or(f64::NAN),
+                p.poses.unwrap_or(0),
+                args.out.display()
+            );
+        }
         Command::ModelLibrary { out } => {
             twin_fci_server::model_library::write_embedded(&out)
                 .with_context(|| format!("could not write {}", out.display()))?;
@@ -467,6 +487,11 @@ mod tests {
             ["--robot", "127.0.0.1"]
         );
         through_the_cli!([EchoArgs::NAME], Command::Echo, ["twin/**"]);
+        through_the_cli!(
+            [twin::calibrate::CalibrateArgs::NAME],
+            Command::CalibrateSuit,
+            ["--out", "p.toml", "--hands", "right", "--grip", "0,0,0.15"]
+        );
         through_the_cli!([RecordArgs::NAME], Command::Record, ["--out", "r.mcap"]);
         through_the_cli!([ReplayArgs::NAME], Command::Replay, ["r.mcap"]);
         through_the_cli!([PlotArgs::NAME], Command::Plot, ["r.json"]);
