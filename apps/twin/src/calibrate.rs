@@ -163,7 +163,11 @@ pub fn calibrate(args: &CalibrateArgs, stop: &AtomicBool) -> Result<SuitPlacemen
     let mut frames = Vec::new();
     while !twin_bus::lock(&cal).done() {
         if stop.load(Ordering::Relaxed) {
-            bail!("stopped with {} of {} poses", twin_bus::lock(&cal).poses().len(), args.poses);
+            bail!(
+                "stopped with {} of {} poses",
+                twin_bus::lock(&cal).poses().len(),
+                args.poses
+            );
         }
         if start.elapsed().as_secs_f64() > args.timeout_s {
             let c = source.counters();
@@ -183,7 +187,10 @@ pub fn calibrate(args: &CalibrateArgs, stop: &AtomicBool) -> Result<SuitPlacemen
         source.datagram(&buf[..n], start.elapsed().as_secs_f64(), &mut frames);
         for f in &frames {
             let mut c = twin_bus::lock(&cal);
-            if let Some(p) = c.suit(start.elapsed().as_secs_f64(), hand_point(&f.capsules, args.hands)) {
+            if let Some(p) = c.suit(
+                start.elapsed().as_secs_f64(),
+                hand_point(&f.capsules, args.hands),
+            ) {
                 say(c.poses().len(), p);
             }
         }

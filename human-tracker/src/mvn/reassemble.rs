@@ -109,6 +109,17 @@ impl Reassembler {
         Ok(Assembled::Whole(&self.joined))
     }
 
+    /// The sample the last [`Assembled::Whole`] of joined fragments holds, taken out to read
+    /// while the reassembler goes on ([`Reassembler::give_back`] returns its buffer).
+    pub fn take_joined(&mut self) -> Vec<u8> {
+        std::mem::take(&mut self.joined)
+    }
+
+    /// The buffer [`Reassembler::take_joined`] took, for the next joined sample.
+    pub fn give_back(&mut self, buf: Vec<u8>) {
+        self.joined = buf;
+    }
+
     fn held(&self) -> usize {
         self.pending.iter().map(|p| p.bytes.len()).sum()
     }

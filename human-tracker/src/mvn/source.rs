@@ -409,8 +409,12 @@ impl LiveSource for MvnSource {
         };
         let code = usize::from(h.kind.code());
         self.counters.by_type[code] += 1;
-        let whole = match self.reassembler.push(&h, bytes) {
-            Ok(Assembled::Whole(b)) => b.to_vec(),
+        if h.fragment == 0 && h.last {
+            // a whole sample, as MVN sends them: read where it lies
+            return self.message(bytes, received_s, out);
+        }
+        let joined = match self.reassembler.push(&h, bytes) {
+            Ok(Assembled::Whole(_)) => self.reassembler.take_joined(),
             Ok(Assembled::Waiting) => return,
             Err(r) => {
                 self.counters.incomplete = self.reassembler.incomplete;
@@ -418,7 +422,8 @@ impl LiveSource for MvnSource {
             }
         };
         self.counters.incomplete = self.reassembler.incomplete;
-        self.message(&whole, received_s, out);
+        self.message(&joined, received_s, out);
+        self.reassembler.give_back(joined);
     }
 
     fn counters(&self) -> &LiveCounters {
