@@ -112,6 +112,8 @@ pub struct LiveStats {
     pub counters: LiveCounters,
     pub published: u64,
     pub characters: Vec<u8>,
+    /// Every character whose body the stream carried, followed or not.
+    pub in_stream: Vec<u8>,
     /// Receive to publish (us).
     pub latency_us: twin_world::Percentiles,
     /// What the user should change in MVN, if the stream carries no usable pose.
@@ -238,6 +240,7 @@ impl Shell {
             counters: self.source.counters().clone(),
             published: self.published,
             characters: self.source.seen(),
+            in_stream: self.source.bodies_in_stream(),
             latency_us: self.latency.percentiles(),
             hint: self.source.hint(),
             scale_error: self.source.scale_error().map(str::to_string),

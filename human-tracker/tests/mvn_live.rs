@@ -694,3 +694,87 @@ fn the_live_node_counts_each_fault_exactly_and_survives_a_flood_of_garbage() {
     // the garbage was refused, never a body: every datagram is one of the stream's or refused
     let _ = second;
 }
+
+/// Bad input, named: a port another program holds, a character that never appears (the ones
+/// that do are said), a stream without the quaternion pose (the type to enable is said).
+#[test]
+fn the_live_node_names_a_port_in_use_a_missing_character_and_the_type_to_enable() {
+    let held = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = held.local_addr().unwrap().port();
+    let ep = free_endpoint();
+    let o = Command::new(TRACKER)
+        .arg("live")
+        .args([
+            "--mvn",
+            &format!("udp/127.0.0.1:{port}"),
+            "--listen",
+            &ep,
+            "--duration-s",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(&format!(
+            "cannot listen for the MVN stream on udp/127.0.0.1:{port}"
+        )),
+        "{err}"
+    );
+    drop(held);
+
+    let port = free_udp_port();
+    let w = watch(&ep);
+    let mut node = Proc(
+        Command::new(TRACKER)
+            .arg("live")
+            .args(["--mvn", &format!("udp/127.0.0.1:{port}"), "--connect", &ep])
+            .args(["--characters", "3", "--report-every-s", "0"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let log = listening(&mut node);
+    w.until("the node's first status", |_| true);
+    let sent = stream(
+        &format!("udp/127.0.0.1:{port}"),
+        &["--rate", "120", "--samples", "60", "--character", "1"],
+    );
+    let datagrams = number_before(&sent, " datagrams;");
+    w.until("every datagram taken", |s| s.datagrams == datagrams);
+    // a sender of the Euler pose only, on another character the node does not follow either
+    let mut euler = Vec::new();
+    encode::quaternion_pose(
+        &mut euler,
+        &encode::Stamp::body(0, 0, 3),
+        &Streamer::new(shipped(), StreamConfig::new("e"))
+            .unwrap()
+            .segments_of_frame(0),
+    );
+    euler[4..6].copy_from_slice(b"01");
+    let payload = 23 * 28;
+    euler.truncate(24);
+    euler.extend(std::iter::repeat_n(0u8, payload));
+    euler[22..24].copy_from_slice(&(payload as u16).to_be_bytes());
+    let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    s.send_to(&euler, ("127.0.0.1", port)).unwrap();
+    w.until("the Euler datagram taken", |s| s.datagrams == datagrams + 1);
+    interrupt(&mut node);
+    let err = rest(log);
+    assert!(
+        err.contains(
+            "characters [3] never appeared; the stream carried the bodies of characters [1]"
+        ),
+        "{err}"
+    );
+    assert!(
+        !err.contains("stale"),
+        "a character without a body is not a stale person: {err}"
+    );
+    assert!(
+        err.contains("enable \"Position + Orientation (Quaternion)\""),
+        "{err}"
+    );
+}

@@ -211,7 +211,7 @@ pub fn live(args: &LiveArgs, stop: &AtomicBool) -> Result<LiveStats> {
         if !missing.is_empty() && stats.counters.datagrams > 0 {
             eprintln!(
                 "human-tracker live: characters {missing:?} never appeared; the stream carried {} (--characters)",
-                seen_of(&stats)
+                in_stream(&stats)
             );
         }
     }
@@ -224,11 +224,11 @@ pub fn live(args: &LiveArgs, stop: &AtomicBool) -> Result<LiveStats> {
     Ok(stats)
 }
 
-fn seen_of(stats: &LiveStats) -> String {
-    if stats.characters.is_empty() {
+fn in_stream(stats: &LiveStats) -> String {
+    if stats.in_stream.is_empty() {
         "no body of any character".into()
     } else {
-        format!("characters {:?}", stats.characters)
+        format!("the bodies of characters {:?}", stats.in_stream)
     }
 }
 

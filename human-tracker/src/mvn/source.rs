@@ -138,6 +138,8 @@ pub struct MvnSource {
     reassembler: Reassembler,
     counters: LiveCounters,
     scale_error: Option<String>,
+    /// The characters whose bodies the stream carried, followed or not.
+    bodies_in_stream: [bool; 256],
 }
 
 impl MvnSource {
@@ -154,12 +156,25 @@ impl MvnSource {
                 ..LiveCounters::default()
             },
             scale_error: None,
+            bodies_in_stream: [false; 256],
         })
     }
 
-    /// The characters seen, in the order they first came.
+    /// The characters followed whose bodies came, in the order they first came.
     pub fn seen(&self) -> Vec<u8> {
-        self.characters.iter().map(|c| c.id).collect()
+        self.characters
+            .iter()
+            .filter(|c| c.saw_quaternion)
+            .map(|c| c.id)
+            .collect()
+    }
+
+    /// Every character whose body the stream carried, followed or not (what a user asking
+    /// for a character that never appears is told).
+    pub fn bodies_in_stream(&self) -> Vec<u8> {
+        (0..=255u8)
+            .filter(|c| self.bodies_in_stream[usize::from(*c)])
+            .collect()
     }
 
     /// Character `id`'s name, from the stream's meta data.
@@ -183,7 +198,7 @@ impl MvnSource {
     pub fn stale(&self, now_s: f64, stale_s: f64) -> Vec<u8> {
         self.characters
             .iter()
-            .filter(|c| now_s - c.last_received_s > stale_s)
+            .filter(|c| c.saw_quaternion && now_s - c.last_received_s > stale_s)
             .map(|c| c.id)
             .collect()
     }
@@ -250,6 +265,11 @@ impl MvnSource {
             Err(r) => return self.counters.refuse(r),
         };
         let h = d.header;
+        if let Payload::QuaternionPose(items) = &d.payload {
+            if items.len() >= 23 {
+                self.bodies_in_stream[usize::from(h.character)] = true;
+            }
+        }
         if !self.followed(h.character) {
             self.counters.foreign_characters += 1;
             return;
