@@ -177,7 +177,12 @@ impl TrackedPeople {
                 let dt = body.recording_time_s - p.body.recording_time_s;
                 std::mem::swap(&mut p.prev, &mut p.body.capsules);
                 copy_body(&mut p.body, body);
-                if let Some(v) = body_speed(&p.prev, &p.body.capsules, dt) {
+                // the tracker's own measurement (a live suit's segment velocities), else the
+                // last two frames differenced
+                if let Some(v) = body
+                    .measured_speed_m_s
+                    .or_else(|| body_speed(&p.prev, &p.body.capsules, dt))
+                {
                     p.speed_m_s = v;
                 }
                 p.frames += 1;
@@ -191,6 +196,7 @@ impl TrackedPeople {
                     time_s: 0.0,
                     recording_time_s: 0.0,
                     next_time_s: 0.0,
+                    measured_speed_m_s: None,
                     capsules: Vec::with_capacity(body.capsules.len().max(17)),
                 };
                 copy_body(&mut b, body);
@@ -199,7 +205,8 @@ impl TrackedPeople {
                     Person {
                         body: b,
                         prev: Vec::with_capacity(body.capsules.len().max(17)),
-                        speed_m_s: 0.0,
+                        // a first frame's speed only where the tracker measured it
+                        speed_m_s: body.measured_speed_m_s.unwrap_or(0.0),
                         frames: 1,
                         late: false,
                     },
@@ -381,6 +388,7 @@ fn copy_body(to: &mut BodyCapsules, from: &BodyCapsules) {
     to.time_s = from.time_s;
     to.recording_time_s = from.recording_time_s;
     to.next_time_s = from.next_time_s;
+    to.measured_speed_m_s = from.measured_speed_m_s;
     if to.person != from.person {
         to.person.clear();
         to.person.push_str(&from.person);

@@ -19,6 +19,7 @@ fn body(id: &str, x: f64, seq: u64) -> BodyCapsules {
         time_s: t,
         recording_time_s: t,
         next_time_s: t + 1.0 / 30.0,
+        measured_speed_m_s: None,
         capsules: (0..17u8)
             .map(|k| BodyCapsule {
                 segment: Segment::EVERY[k as usize],
@@ -231,4 +232,25 @@ fn a_person_unseen_grows_by_where_they_may_have_walked() {
     people.update(&body("bob", 0.8, 1));
     people.fill(&mut ctl, 0.1, |_| 0.0);
     assert!(radii(&ctl).iter().all(|r| *r == 0.05));
+}
+
+/// A tracker that measures its person's speed (a live suit's segment velocities) is taken at
+/// its word; one that does not is differenced between its last two frames.
+#[test]
+fn a_measured_speed_is_used_and_otherwise_the_frames_are_differenced() {
+    let mut p = TrackedPeople::default();
+    p.update(&body("alice", 1.0, 0));
+    p.update(&body("alice", 1.0, 1));
+    // the body's far end moves 0.02 m a frame at 30 Hz: 0.6 m/s, differenced
+    let differenced = p.people()[0].speed_m_s;
+    assert!((differenced - 0.6).abs() < 1e-9, "{differenced}");
+    let mut measured = body("alice", 1.0, 2);
+    measured.measured_speed_m_s = Some(1.25);
+    p.update(&measured);
+    assert_eq!(p.people()[0].speed_m_s, 1.25);
+    let mut first = body("bob", 0.9, 0);
+    first.measured_speed_m_s = Some(0.4);
+    p.update(&first);
+    let bob = p.people().iter().find(|x| x.body.person == "bob").unwrap();
+    assert_eq!(bob.speed_m_s, 0.4, "a first frame's measured speed");
 }

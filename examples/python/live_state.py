@@ -91,6 +91,8 @@ def body_capsules(r):
     m["time_s"], m["recording_time_s"] = r.f64(), r.f64()
     # when the next frame is due (inf: none follows); no capsules: the person left
     m["next_time_s"] = r.f64()
+    # the tracker's own measure of the fastest point's speed (NaN: none measured)
+    m["measured_speed_m_s"] = r.f64()
     caps = []
     for _ in range(r.u32()):
         seg = r.u8()

@@ -223,6 +223,7 @@ impl Shell {
             p.msg.time_s = if twin_t.is_nan() { received_s } else { twin_t };
             p.msg.recording_time_s = f64::from(f.time_ms) * 1e-3;
             p.msg.next_time_s = f64::INFINITY;
+            p.msg.measured_speed_m_s = f.measured_speed_m_s;
             p.msg.capsules.clear();
             p.msg
                 .capsules

@@ -203,6 +203,7 @@ impl Replay {
             time_s: 0.0,
             recording_time_s: 0.0,
             next_time_s: f64::INFINITY,
+            measured_speed_m_s: None,
             capsules: Vec::with_capacity(17),
         }
     }

@@ -159,8 +159,23 @@ fn the_live_source_gives_the_offline_replays_capsules_bit_for_bit() {
                 "{rate} Hz, sample {k}"
             );
         }
-        // the linear kinematics' speeds ride along with the pose of the same sample
-        assert!(frames[5..].iter().all(|f| f.measured_speed_m_s.is_some()));
+        // the suit's own kinematics give the fastest end point's speed: the frames' ends
+        // differenced say the same, to the first order of the turn between two samples (the
+        // sender differenced its samples; v + w x r against the chord)
+        for w in frames[5..].windows(2) {
+            let measured = w[1].measured_speed_m_s.expect("21 and 22 of the sample");
+            let differenced = w[1]
+                .capsules
+                .iter()
+                .zip(&w[0].capsules)
+                .flat_map(|(a, b)| [(a.a - b.a).norm(), (a.b - b.b).norm()])
+                .fold(0.0, f64::max)
+                * rate;
+            assert!(
+                (measured - differenced).abs() < 0.1 * differenced + 0.02,
+                "{rate} Hz: measured {measured} m/s, differenced {differenced} m/s"
+            );
+        }
     }
 }
 

@@ -251,8 +251,9 @@ pub struct StreamArgs {
     /// The character's name in the meta data.
     #[arg(long, default_value = "recording")]
     pub name: String,
-    /// The message types, e.g. 02,13,12,21 (of 02, 12, 13, 21, 22, 23, 24, 25).
-    #[arg(long, default_value = "13,12,02,21")]
+    /// The message types, in the order each sample sends them (of 02, 12, 13, 21, 22, 23, 24,
+    /// 25; the scale and meta data once a second).
+    #[arg(long, default_value = "13,12,21,22,02")]
     pub types: String,
     /// Stop after this many samples (default: the recording's duration).
     #[arg(long)]

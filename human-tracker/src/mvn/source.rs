@@ -32,8 +32,9 @@ pub struct LiveFrame {
     /// When the datagram that completed it arrived (the receiver's clock, s).
     pub received_s: f64,
     pub capsules: [SegmentCapsule; 17],
-    /// The fastest of the 17 segment origins in the same sample's linear kinematics (m/s),
-    /// where the stream carries them.
+    /// The fastest capsule end point's speed from the suit's own linear and angular segment
+    /// kinematics of the same sample (or the one before), `v + w x r` of each end (m/s); `None`
+    /// without both (a speed from origins alone would miss a limb's turning).
     pub measured_speed_m_s: Option<f64>,
 }
 
@@ -117,8 +118,10 @@ struct Character {
     body: BodyModel,
     sized_by_scale: bool,
     name: Option<String>,
-    /// The newest linear kinematics: its sample and the fastest origin's speed.
-    speed: Option<(u32, f64)>,
+    /// The newest linear and angular kinematics of the 17 segments (their sample; the origins'
+    /// velocities, the angular velocities, rad/s), suit frame.
+    linear: Option<(u32, [nalgebra::Vector3<f64>; 17])>,
+    angular: Option<(u32, [nalgebra::Vector3<f64>; 17])>,
     /// Pose types seen (Euler, Unity: a user who enabled the wrong one).
     saw_quaternion: bool,
     saw_other_pose: Option<MessageType>,
@@ -248,7 +251,8 @@ impl MvnSource {
             body: self.default_body.clone(),
             sized_by_scale: false,
             name: None,
-            speed: None,
+            linear: None,
+            angular: None,
             saw_quaternion: false,
             saw_other_pose: None,
             last_received_s: f64::NEG_INFINITY,
@@ -332,12 +336,16 @@ impl MvnSource {
                 });
                 let mut capsules = [SegmentCapsule::default(); 17];
                 capsules_of(&c.body, &frame, &placement, &mut capsules);
-                // the same sample's linear kinematics, or the one before's (MVN may send the pose
-                // of a sample before its kinematics)
-                let measured_speed_m_s = c
-                    .speed
-                    .filter(|(s, _)| h.sample.wrapping_sub(*s) <= 1)
-                    .map(|(_, v)| v);
+                // the same sample's kinematics, or the one before's (MVN may send the pose of a
+                // sample before its kinematics)
+                let recent = |k: &Option<(u32, [nalgebra::Vector3<f64>; 17])>| {
+                    k.filter(|(s, _)| h.sample.wrapping_sub(*s) <= 1)
+                        .map(|(_, v)| v)
+                };
+                let measured_speed_m_s = match (recent(&c.linear), recent(&c.angular)) {
+                    (Some(v), Some(w)) => Some(fastest_end(&c.body, &frame, &v, &w)),
+                    _ => None,
+                };
                 out.push(LiveFrame {
                     character: h.character,
                     sample: h.sample,
@@ -350,15 +358,25 @@ impl MvnSource {
             }
             Payload::LinearKinematics(items) => {
                 if let Some(c) = self.character(h.character) {
-                    let fastest = items
-                        .iter()
-                        .filter(|s| segment_of(s.id).is_some())
-                        .map(|s| {
-                            let v = s.velocity.map(f64::from);
-                            (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
-                        })
-                        .fold(0.0, f64::max);
-                    c.speed = Some((h.sample, fastest));
+                    let mut v = [nalgebra::Vector3::zeros(); 17];
+                    for s in items.iter() {
+                        if let Some(seg) = segment_of(s.id) {
+                            v[seg.index()] = nalgebra::Vector3::from(s.velocity.map(f64::from));
+                        }
+                    }
+                    c.linear = Some((h.sample, v));
+                }
+            }
+            Payload::AngularKinematics(items) => {
+                if let Some(c) = self.character(h.character) {
+                    let mut w = [nalgebra::Vector3::zeros(); 17];
+                    for s in items.iter() {
+                        if let Some(seg) = segment_of(s.id) {
+                            w[seg.index()] =
+                                nalgebra::Vector3::from(s.angular_velocity.map(f64::from));
+                        }
+                    }
+                    c.angular = Some((h.sample, w));
                 }
             }
             Payload::Scale(segments) if !segments.is_empty() => self.scale(h, segments),
@@ -449,6 +467,26 @@ impl LiveSource for MvnSource {
     fn counters(&self) -> &LiveCounters {
         &self.counters
     }
+}
+
+/// The fastest capsule end point of `body` at `frame` whose segments move with the origins'
+/// velocities `v` and the angular velocities `w` (suit frame): `v + w x (R r)` of each end.
+fn fastest_end(
+    body: &BodyModel,
+    frame: &SuitFrame,
+    v: &[nalgebra::Vector3<f64>; 17],
+    w: &[nalgebra::Vector3<f64>; 17],
+) -> f64 {
+    let mut fastest = 0.0f64;
+    for s in Segment::EVERY {
+        let i = s.index();
+        let g = &body.segments[i];
+        for end in [g.a, g.b] {
+            let r = frame.orientations[i] * end;
+            fastest = fastest.max((v[i] + w[i].cross(&r)).norm());
+        }
+    }
+    fastest
 }
 
 /// Where a sample stands against the newest applied.

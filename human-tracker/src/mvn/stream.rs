@@ -12,12 +12,15 @@ use super::{MessageType, HEADER_LEN};
 use crate::recording::SuitRecording;
 
 /// The message types a stream carries by default: the scale and the name (once a second), the
-/// quaternion pose and the linear segment kinematics (every sample).
-pub const DEFAULT_TYPES: [MessageType; 4] = [
+/// linear and angular segment kinematics and the quaternion pose (every sample, in this
+/// order: a receiver has the sample's speeds when its pose completes it; the live source takes
+/// the sample before's when a sender sends the pose first).
+pub const DEFAULT_TYPES: [MessageType; 5] = [
     MessageType::Scale,
     MessageType::MetaData,
-    MessageType::QuaternionPose,
     MessageType::LinearKinematics,
+    MessageType::AngularKinematics,
+    MessageType::QuaternionPose,
 ];
 
 /// The message types the sender can write.

@@ -57,6 +57,16 @@ pub trait Message: Sized {
     fn write(&self, w: &mut cdr::Writer<'_>);
     /// Reads the CDR body; validates ranges and finiteness.
     fn read(r: &mut cdr::Reader<'_>) -> Result<Self, DecodeError>;
+
+    /// The oldest wire version still read (recordings made before a layout change).
+    const OLDEST: u16 = Self::VERSION;
+
+    /// Reads the body of wire version `version` (from [`Message::OLDEST`] to
+    /// [`Message::VERSION`]).
+    fn read_version(r: &mut cdr::Reader<'_>, version: u16) -> Result<Self, DecodeError> {
+        let _ = version;
+        Self::read(r)
+    }
 }
 
 /// `twin.Type/VERSION`, the schema in zenoh's encoding field.
@@ -98,13 +108,15 @@ pub fn decode<M: Message>(schema: Option<&str>, bytes: &[u8]) -> Result<M, Decod
                 got: name.to_string(),
             });
         }
-        if version != M::VERSION {
+        if !(M::OLDEST..=M::VERSION).contains(&version) {
             return Err(DecodeError::UnsupportedVersion {
                 message: M::TYPE,
                 supported: M::VERSION,
                 got: version,
             });
         }
+        let mut r = cdr::Reader::new(bytes)?;
+        return M::read_version(&mut r, version);
     }
     let mut r = cdr::Reader::new(bytes)?;
     M::read(&mut r)

@@ -198,11 +198,11 @@ pub const OBSTACLES: Ros2Schema = Ros2Schema {
     ),
 };
 
-/// `twin.BodyCapsules/3`.
+/// `twin.BodyCapsules/4`.
 pub const BODY_CAPSULES: Ros2Schema = Ros2Schema {
     name: "twin_msgs/msg/BodyCapsules",
     definition: with_header!(
-        "# twin.BodyCapsules/3: one tracked person as capsules in panda_link0 (none: the\n",
+        "# twin.BodyCapsules/4: one tracked person as capsules in panda_link0 (none: the\n",
         "# person has left)\n",
         "std_msgs/Header header\n",
         "uint64 seq\n",
@@ -211,6 +211,8 @@ pub const BODY_CAPSULES: Ros2Schema = Ros2Schema {
         "float64 recording_time_s\n",
         "# when the next frame is due, on the clock of time_s (inf: none follows)\n",
         "float64 next_time_s\n",
+        "# the fastest capsule end point's speed as the tracker measured it, m/s (NaN: none)\n",
+        "float64 measured_speed_m_s\n",
         "twin_msgs/Capsule[] capsules\n",
         sep!(),
         "MSG: twin_msgs/Capsule\n",

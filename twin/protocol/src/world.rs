@@ -68,9 +68,12 @@ impl Message for Obstacles {
     }
 }
 
+/// Version 4 added `measured_speed_m_s` after `next_time_s`; version 3 (recordings made before)
+/// is still read, as measuring none.
 impl Message for BodyCapsules {
     const TYPE: &'static str = "twin.BodyCapsules";
-    const VERSION: u16 = 3;
+    const VERSION: u16 = 4;
+    const OLDEST: u16 = 3;
     const ROS2_PREFIX: Option<&'static str> = None;
 
     fn write(&self, w: &mut Writer<'_>) {
@@ -80,6 +83,8 @@ impl Message for BodyCapsules {
         w.f64(self.time_s);
         w.f64(self.recording_time_s);
         w.f64(self.next_time_s);
+        // NaN on the wire: none measured
+        w.f64(self.measured_speed_m_s.unwrap_or(f64::NAN));
         w.u32(self.capsules.len() as u32);
         for c in &self.capsules {
             w.u8(c.segment.code());
@@ -90,6 +95,10 @@ impl Message for BodyCapsules {
     }
 
     fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        Self::read_version(r, Self::VERSION)
+    }
+
+    fn read_version(r: &mut Reader<'_>, version: u16) -> Result<Self, DecodeError> {
         let stamp = read_header(r)?;
         let seq = r.u64()?;
         let person = r.str()?.to_string();
@@ -112,6 +121,21 @@ impl Message for BodyCapsules {
                 expected: "a number not before time_s, or inf",
             });
         }
+        let measured_speed_m_s = match version {
+            3 => None,
+            _ => match r.f64()? {
+                v if v.is_nan() => None,
+                v if v.is_finite() && v >= 0.0 => Some(v),
+                v => {
+                    return Err(DecodeError::OutOfRange {
+                        message: Self::TYPE,
+                        field: "measured_speed_m_s",
+                        value: v,
+                        expected: "a speed in m/s, 0 or more, or NaN (none measured)",
+                    })
+                }
+            },
+        };
         let n = r.seq_len(56)?;
         if n > MAX_CAPSULES_PER_BODY {
             return Err(DecodeError::TooMany {
@@ -149,6 +173,7 @@ impl Message for BodyCapsules {
             time_s,
             recording_time_s,
             next_time_s,
+            measured_speed_m_s,
             capsules,
         })
     }
@@ -202,5 +227,68 @@ impl Message for OperatorWrench {
         check_finite(Self::TYPE, "target", &m.target)?;
         check_finite(Self::TYPE, "grip", &m.grip)?;
         Ok(m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A recording made before the measured speed (`twin.BodyCapsules/3`) still reads, as
+    /// measuring none; the current version carries the speed, and none as NaN.
+    #[test]
+    fn a_version_3_body_still_reads_and_version_4_carries_the_speed() {
+        let body = BodyCapsules {
+            seq: 4,
+            stamp: Stamp::default(),
+            person: "alice".into(),
+            time_s: 1.0,
+            recording_time_s: 2.0,
+            next_time_s: f64::INFINITY,
+            measured_speed_m_s: Some(0.5),
+            capsules: vec![BodyCapsule {
+                segment: Segment::Head,
+                a: [0.1, 0.2, 0.3],
+                b: [0.4, 0.5, 0.6],
+                radius: 0.1,
+            }],
+        };
+        let mut v4 = Vec::new();
+        crate::encode(&body, &mut v4);
+        let back: BodyCapsules =
+            crate::decode(Some("application/cdr;twin.BodyCapsules/4"), &v4).unwrap();
+        assert_eq!(back, body);
+        // the old layout: no speed after next_time_s
+        let mut v3 = Vec::new();
+        let mut w = Writer::new(&mut v3);
+        write_header(&mut w, &body.stamp, BASE_FRAME);
+        w.u64(body.seq);
+        w.str(&body.person);
+        w.f64(body.time_s);
+        w.f64(body.recording_time_s);
+        w.f64(body.next_time_s);
+        w.u32(1);
+        let c = &body.capsules[0];
+        w.u8(c.segment.code());
+        w.f64s(&c.a);
+        w.f64s(&c.b);
+        w.f64(c.radius);
+        let old: BodyCapsules =
+            crate::decode(Some("application/cdr;twin.BodyCapsules/3"), &v3).unwrap();
+        assert_eq!(
+            old,
+            BodyCapsules {
+                measured_speed_m_s: None,
+                ..body.clone()
+            }
+        );
+        let none = BodyCapsules {
+            measured_speed_m_s: None,
+            ..body
+        };
+        let mut b = Vec::new();
+        crate::encode(&none, &mut b);
+        assert_eq!(crate::decode::<BodyCapsules>(None, &b).unwrap(), none);
+        assert!(crate::decode::<BodyCapsules>(Some("twin.BodyCapsules/2"), &b).is_err());
     }
 }

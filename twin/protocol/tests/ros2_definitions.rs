@@ -292,6 +292,7 @@ fn every_definition_walks_its_message_to_the_last_byte() {
         time_s: 1.5,
         recording_time_s: 2.5,
         next_time_s: 1.5 + 1.0 / 30.0,
+        measured_speed_m_s: Some(0.75),
         capsules: vec![
             BodyCapsule {
                 segment: Segment::T8,

@@ -264,6 +264,7 @@ proptest! {
             planes: planes.into_iter().map(|(normal, offset)| Plane { normal, offset }).collect() })?;
         round_trip(&BodyCapsules { seq, stamp: Stamp::default(), person: format!("p{seq}"), time_s: 2.5,
             recording_time_s: 0.25, next_time_s: if seq % 2 == 0 { f64::INFINITY } else { 2.5 + 1.0 / 30.0 },
+            measured_speed_m_s: (seq % 3 == 0).then_some(0.125 * (seq % 7) as f64),
             capsules: caps.into_iter().map(|(segment, a, b, radius)| BodyCapsule { segment: Segment::from_code(segment % 17).unwrap(), a, b, radius }).collect() })?;
     }
 

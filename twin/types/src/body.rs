@@ -177,6 +177,11 @@ pub struct BodyCapsules {
     /// [`BodyCapsules::superseded_at`] `(t)` knows a newer frame belongs to its cycle and
     /// waits for it, so every layout sees the same frame at the same cycle.
     pub next_time_s: f64,
+    /// The fastest capsule end point's speed as the tracker measured it (m/s): a live suit's
+    /// own segment velocities; `None` where it measures none (a recording's replay), and the
+    /// controller differences the person's last two frames.
+    #[serde(default)]
+    pub measured_speed_m_s: Option<f64>,
     /// Empty when the tracker says the person has left the cell (they are then no longer
     /// avoided); a tracker that merely stops leaves its last body in place.
     pub capsules: Vec<BodyCapsule>,
