@@ -98,7 +98,7 @@ impl SuitPlacement {
         })?;
         let r = p.rotation_wxyz;
         let n = r.iter().map(|x| x * x).sum::<f64>();
-        if !(n.is_finite() && n > 1e-12) || !p.translation_m.iter().all(|x| x.is_finite()) {
+        if !(n.is_finite() && n > 1e-12 && p.translation_m.iter().all(|x| x.is_finite())) {
             return Err(PlacementError::Rotation(r, name.to_string()));
         }
         Ok(p)

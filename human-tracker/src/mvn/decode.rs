@@ -352,7 +352,7 @@ impl<'a> ScaleSegments<'a> {
         self.count == 0
     }
 
-    /// The segments, as checked by [`ScaleSegments::new`].
+    /// The segments (every entry checked when the payload was decoded).
     pub fn iter(&self) -> impl Iterator<Item = ScaleSegment<'a>> + 'a {
         let (bytes, count) = (self.bytes, self.count);
         let mut at = 4;
@@ -437,11 +437,7 @@ impl<'a> Payload<'a> {
                     _ => 0,
                 };
                 Payload::Unused {
-                    items: if len > 0 {
-                        bytes.len() / len
-                    } else {
-                        usize::from(items)
-                    },
+                    items: bytes.len().checked_div(len).unwrap_or(usize::from(items)),
                 }
             }
         })

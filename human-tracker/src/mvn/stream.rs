@@ -172,7 +172,7 @@ impl Streamer {
         let stamp = Stamp::body(sample, time_ms, self.cfg.character);
         let frame = self.frame_at(t);
         let pose = self.segments_of_frame(frame);
-        let once_a_second = self.k % (self.rate.round().max(1.0) as u64) == 0;
+        let once_a_second = self.k.is_multiple_of(self.rate.round().max(1.0) as u64);
         let mut messages: Vec<(MessageType, Vec<u8>)> = Vec::new();
         for kind in self.cfg.types.clone() {
             let buf = &mut self.buf;

@@ -100,7 +100,7 @@ pub struct RunArgs {
     /// mvn:udp/0.0.0.0:9763; TCP as mvn:tcp/...). Real time only.
     #[arg(long, value_name = "mvn:ENDPOINT")]
     pub people: Option<String>,
-    /// Where the live suit's frame lies in the robot's base frame, X,Y,Z[,YAW_DEG] (m, deg;
+    /// Where the live suit's frame lies in the robot's base frame, `X,Y,Z[,YAW_DEG]` (m, deg;
     /// default 1,0,-0.75,180).
     #[arg(
         long,
