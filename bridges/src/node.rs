@@ -247,8 +247,20 @@ impl Recording {
                         last_flush = Instant::now();
                     }
                     if stop_w.load(Ordering::Relaxed) {
-                        // what is queued already is kept
-                        drop(subscribers);
+                        // undeclaring waits for callbacks in flight, and one may be waiting
+                        // for room in the queue (`Overflow::Block`): keep writing while the
+                        // subscribers go, then what is queued (all of it is kept)
+                        let undeclare = std::thread::Builder::new()
+                            .name("twin-record-undeclare".into())
+                            .spawn(move || drop(subscribers))
+                            .map_err(|e| RecordError::Io(cfg.out.clone(), e))?;
+                        while !undeclare.is_finished() {
+                            if let Ok(s) = rx.recv_timeout(Duration::from_millis(5)) {
+                                let m = s.write_to(&mut recorder)?;
+                                draw(&mut recorder, scene.as_mut(), m)?;
+                            }
+                        }
+                        let _ = undeclare.join();
                         while let Ok(s) = rx.try_recv() {
                             let m = s.write_to(&mut recorder)?;
                             draw(&mut recorder, scene.as_mut(), m)?;

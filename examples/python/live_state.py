@@ -10,6 +10,7 @@ Prints one JSON object a line: {"key": ..., "type": ..., ...fields}.
 """
 import argparse
 import json
+import math
 import struct
 import threading
 
@@ -85,14 +86,21 @@ def robot_state(r):
     return m
 
 
+def finite_or_none(x):
+    """JSON has no NaN or infinity: the wire's "none" markers print as null."""
+    return x if math.isfinite(x) else None
+
+
 def body_capsules(r):
     """twin_msgs/msg/BodyCapsules: one person as capsules in panda_link0."""
     m = {"header": r.header(), "seq": r.u64(), "person": r.string()}
     m["time_s"], m["recording_time_s"] = r.f64(), r.f64()
-    # when the next frame is due (inf: none follows); no capsules: the person left
-    m["next_time_s"] = r.f64()
-    # the tracker's own measure of the fastest point's speed (NaN: none measured)
-    m["measured_speed_m_s"] = r.f64()
+    # when the next frame is due (inf on the wire, null here: none follows);
+    # no capsules: the person left
+    m["next_time_s"] = finite_or_none(r.f64())
+    # the tracker's own measure of the fastest point's speed (NaN on the wire,
+    # null here: none measured, the controller differences the poses)
+    m["measured_speed_m_s"] = finite_or_none(r.f64())
     caps = []
     for _ in range(r.u32()):
         seg = r.u8()
@@ -136,7 +144,7 @@ def main():
         with lock:
             if done.is_set():
                 return
-            print(json.dumps({"key": str(sample.key_expr), "type": name, **m}), flush=True)
+            print(json.dumps({"key": str(sample.key_expr), "type": name, **m}, allow_nan=False), flush=True)
             printed[0] += 1
             if a.count and printed[0] >= a.count:
                 done.set()

@@ -275,6 +275,11 @@ impl<'a> Node<'a> {
         }
         let plan = self.policy.plan(&view);
         let (arrival, fci_command) = self.await_arrival(plan, message_id, published);
+        if policy::holds(&plan, fci_command.is_some()) {
+            self.missed_last = false;
+            self.seq += 1;
+            return Ok(true);
+        }
         if let (Some(l), Some(d)) = (arrival.latency, arrival.diagnostics) {
             self.transport.record((l - d.solve_time_us).max(0.0));
         }

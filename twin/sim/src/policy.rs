@@ -194,6 +194,16 @@ pub fn missed(started: bool, driver: Driver, fci_command: bool, zenoh_command: b
         }
 }
 
+/// Lockstep: an FCI motion that has not sent its first command yet holds the twin (its state
+/// goes out again under the next message id, nothing steps), so that where the motion starts
+/// never depends on how fast the client answered its first state: a loaded machine gives the
+/// same run. In real time the arm moves on, as a real one does.
+pub fn holds(plan: &Plan, fci_command: bool) -> bool {
+    plan.driver == Driver::Fci
+        && matches!(plan.wait, Wait::Command { first: true, .. })
+        && !fci_command
+}
+
 /// Whether the cycle's command decides the robot's owner: whoever commands an idle robot
 /// takes it over (none: it has no owner), unless a libfranka motion has it.
 pub fn takes_ownership(mode: RobotMode, driver: Driver) -> bool {
@@ -367,6 +377,11 @@ mod tests {
             ..on
         };
         assert_eq!(p.plan(&reflex).driver, Driver::Fci);
+        // until that first command the twin holds; from it on, or in real time, it steps
+        assert!(holds(&p.plan(&start), false));
+        assert!(!holds(&p.plan(&start), true));
+        assert!(!holds(&p.plan(&on), false));
+        assert!(!holds(&policy(Stepping::RealTime).plan(&start), false));
     }
 
     #[test]
