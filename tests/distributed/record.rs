@@ -396,15 +396,30 @@ fn the_recorder_node_counts_what_its_full_queue_dropped() {
         "{stderr}"
     );
     // a dropped sample is a hole in its key's sequence, unless it was the last; it is the
-    // recorder's own drop, counted by key, and nothing was lost on the way
-    assert!(num("gaps") > 0 && num("gaps") <= num("dropped"), "{meta:?}");
-    let per_key: u64 = meta
-        .iter()
-        .filter(|(k, _)| k.ends_with(".dropped"))
-        .map(|(_, v)| v.parse::<u64>().unwrap())
-        .sum();
-    assert_eq!(per_key, num("dropped"), "{meta:?}");
-    assert_eq!(num("lost"), 0, "{meta:?}");
+    // recorder's own drop, counted by key. What the run's real-time publishers (Drop
+    // congestion control) let zenoh drop on a loaded machine is lost on the way: not the
+    // recorder's, and named in its report, run by run
+    assert!(
+        num("gaps") > 0 && num("gaps") <= num("dropped") + num("lost"),
+        "{meta:?}"
+    );
+    let per_key = |suffix: &str| -> u64 {
+        meta.iter()
+            .filter(|(k, _)| k.ends_with(suffix))
+            .map(|(_, v)| v.parse::<u64>().unwrap())
+            .sum()
+    };
+    assert_eq!(per_key(".dropped"), num("dropped"), "{meta:?}");
+    assert_eq!(per_key(".lost"), num("lost"), "{meta:?}");
+    assert!(
+        stderr.contains(&format!("({} lost on the way,", num("lost"))),
+        "{stderr}"
+    );
+    assert_eq!(
+        num("lost") > 0,
+        stderr.contains("lost on the way (zenoh dropped them before the recorder's subscriber)"),
+        "{stderr}"
+    );
     // what was kept decodes, in order per key
     let (keys, cut) = by_key(&bytes);
     assert_eq!(cut, None);
