@@ -2,7 +2,7 @@
 //! no friction, no transmission): there impedance control gives exactly the desired dynamics
 //! (2.40), the helping controller adds its gain times the operator's torques, and the
 //! dynamically consistent null space accelerates no end effector. On the twin's plant the
-//! differences are what the model lacks (the README's guiding comparison).
+//! differences are what the model lacks (docs/guiding.md's comparison).
 
 use controller::torque::AdmittanceMode;
 use controller::torque::{

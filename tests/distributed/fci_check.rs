@@ -113,7 +113,7 @@ fn twin_check_takes_a_zenoh_controller() {
     let c: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("check.json")).unwrap()).unwrap();
     // a debug build of the controller in real time may lose enough cycles in a row to be
-    // stopped early (see the README): what it drove is measured either way
+    // stopped early (see docs/fci.md): what it drove is measured either way
     let cycles = c["margins"]["cycles"].as_u64().unwrap();
     assert!(
         cycles > 100,

@@ -287,7 +287,7 @@ fn the_controller_moves_the_arm_through_the_bridge_as_it_moves_the_twin_v10() {
         .flat_map(|(x, y)| x.q.iter().zip(y.q).map(|(a, b)| (a - b).abs()))
         .fold(0.0, f64::max);
     println!("version 10: q within {worst:.2e} rad of the twin's over zenoh");
-    // the README's bound (1.13e-7 measured): states rounded to single precision, and the
+    // docs/real-arm.md's bound (1.13e-7 measured): states rounded to single precision, and the
     // controller's answers to them
     assert!(worst <= 1.2e-7, "{worst}");
     // at the same commands, the same motion to the bit: the twin, given the commands the

@@ -23,24 +23,30 @@ fn expand(kind: &str, chapter: u32, from: u32, to: u32) -> Vec<String> {
 
 /// Every number cited in `text`'s comments.
 fn cites(text: &str) -> BTreeSet<String> {
+    let mut out = BTreeSet::new();
+    for line in text.lines() {
+        let Some(i) = line.find("//") else { continue };
+        out.extend(numbers(&line[i..]));
+    }
+    out
+}
+
+/// Every number `text` names, ranges such as `(3.16)-(3.19)` or `Figures 2.15-2.23` one by one.
+fn numbers(text: &str) -> BTreeSet<String> {
     let eq = Regex::new(r"\(([1-9])\.(\d+)\)(?:-\(([1-9])\.(\d+)\))?").unwrap();
     let fig = Regex::new(r"(Figures?|Tables?) (\d)\.(\d+)(?:-(\d)\.(\d+))?").unwrap();
     let n = |m: Option<regex::Match>| m.map(|m| m.as_str().parse::<u32>().unwrap());
     let mut out = BTreeSet::new();
-    for line in text.lines() {
-        let Some(i) = line.find("//") else { continue };
-        let c = &line[i..];
-        for m in eq.captures_iter(c) {
-            let (ch, a) = (n(m.get(1)).unwrap(), n(m.get(2)).unwrap());
-            if a == 0 {
-                continue; // a number such as (2.0), not an equation
-            }
-            out.extend(expand("", ch, a, n(m.get(4)).unwrap_or(a)));
+    for m in eq.captures_iter(text) {
+        let (ch, a) = (n(m.get(1)).unwrap(), n(m.get(2)).unwrap());
+        if a == 0 {
+            continue; // a number such as (2.0), not an equation
         }
-        for m in fig.captures_iter(c) {
-            let (ch, a) = (n(m.get(2)).unwrap(), n(m.get(3)).unwrap());
-            out.extend(expand(&m[1], ch, a, n(m.get(5)).unwrap_or(a)));
-        }
+        out.extend(expand("", ch, a, n(m.get(4)).unwrap_or(a)));
+    }
+    for m in fig.captures_iter(text) {
+        let (ch, a) = (n(m.get(2)).unwrap(), n(m.get(3)).unwrap());
+        out.extend(expand(&m[1], ch, a, n(m.get(5)).unwrap_or(a)));
     }
     out
 }
@@ -89,7 +95,15 @@ fn rows(page: &str) -> BTreeMap<String, Vec<(String, String)>> {
                 items.push((file.to_string(), n.to_string()));
             }
         }
-        out.insert(number.to_string(), items);
+        // a row of a range stands for each number in it
+        let each = numbers(number);
+        assert!(!each.is_empty(), "not a thesis number: {number}");
+        for k in each {
+            assert!(
+                out.insert(k.clone(), items.clone()).is_none(),
+                "{k} has two rows"
+            );
+        }
     }
     out
 }
@@ -149,6 +163,17 @@ fn every_cited_number_has_a_row_and_every_row_names_real_items_that_cite_it() {
         wrong.is_empty(),
         "docs/equations.md is out of date: {wrong:#?}"
     );
+}
+
+#[test]
+fn a_row_of_a_range_stands_for_each_number_in_it() {
+    let r = rows("| Figures 2.15-2.23 | the diagonal | `a.rs` `f` |\n| (3.1) | x | `b.rs` `g` |");
+    assert_eq!(r.len(), 10);
+    assert_eq!(
+        r["Figure 2.19"],
+        vec![("a.rs".to_string(), "f".to_string())]
+    );
+    assert_eq!(r["(3.1)"], vec![("b.rs".to_string(), "g".to_string())]);
 }
 
 #[test]

@@ -1,8 +1,8 @@
 //! The fuzz targets' findings and seeds, replayed on the stable toolchain: every input saved in
-//! `tests/fuzz/regressions/TARGET/` (each one crashed a decoder once, see the README's fuzzing
-//! table) and every seed in `tests/fuzz/corpus/TARGET/` goes through the same target body as
-//! `cargo fuzz` runs (`tests/fuzz/src/lib.rs`, included here), which asserts each decoder's
-//! property beyond not panicking.
+//! `tests/fuzz/regressions/TARGET/` (each one crashed a decoder once, see the fuzzing table of
+//! `docs/reliability.md`) and every seed in `tests/fuzz/corpus/TARGET/` goes through the same
+//! target body as `cargo fuzz` runs (`tests/fuzz/src/lib.rs`, included here), which asserts each
+//! decoder's property beyond not panicking.
 
 #[allow(dead_code)]
 #[path = "../fuzz/src/lib.rs"]

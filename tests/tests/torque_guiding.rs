@@ -115,7 +115,7 @@ fn the_admittance_renders_its_promise_and_the_impedance_does_not() {
 /// impedance it is newtons: its null space, projected with the controller's model, leaks
 /// through what the model lacks, and it holds the tool's rotations too, which swing the grip.
 /// The helping controller's one null direction (the elbow) moves the handle little: there the
-/// thesis's "cannot take null-space commands" does not show (the README says why).
+/// thesis's "cannot take null-space commands" does not show (docs/guiding.md says why).
 #[test]
 fn the_null_space_costs_the_operator_nothing_under_admittance_and_newtons_under_impedance() {
     use twin_lab::compare_guiding::{compare, GuidingController, Rows};
