@@ -9,7 +9,6 @@ use twin_types::Plane;
 mod human;
 pub use human::{
     BodyPart, ClosestPair, HumanDistance, PersonNotHeld, MAX_PEOPLE, MAX_TRACKED_CAPSULES,
-    SEGMENTS_PER_PERSON,
 };
 
 /// A cost evaluated at one configuration.

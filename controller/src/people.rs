@@ -197,14 +197,14 @@ impl TrackedPeople {
                     recording_time_s: 0.0,
                     next_time_s: 0.0,
                     measured_speed_m_s: None,
-                    capsules: Vec::with_capacity(body.capsules.len().max(17)),
+                    capsules: Vec::with_capacity(body.capsules.len().max(Segment::COUNT)),
                 };
                 copy_body(&mut b, body);
                 self.people.insert(
                     i,
                     Person {
                         body: b,
-                        prev: Vec::with_capacity(body.capsules.len().max(17)),
+                        prev: Vec::with_capacity(body.capsules.len().max(Segment::COUNT)),
                         // a first frame's speed only where the tracker measured it
                         speed_m_s: body.measured_speed_m_s.unwrap_or(0.0),
                         frames: 1,

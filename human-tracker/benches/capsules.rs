@@ -6,7 +6,7 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, Criterion};
 use human_tracker::recording::capsules_of;
-use human_tracker::{import_bvh, Bvh, ImportOptions, SegmentCapsule};
+use human_tracker::{import_bvh, Bvh, ImportOptions, Segment, SegmentCapsule};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 fn bench(c: &mut Criterion) {
@@ -21,7 +21,7 @@ fn bench(c: &mut Criterion) {
         UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 2.0),
     );
     let frame = rec.frames[200];
-    let mut out = [SegmentCapsule::default(); 17];
+    let mut out = [SegmentCapsule::default(); Segment::COUNT];
     let mut poses = vec![Isometry3::identity(); bvh.joints.len()];
     let mut g = c.benchmark_group("one_frame");
     g.bench_function("capsules from a recorded frame", |b| {

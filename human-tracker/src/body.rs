@@ -20,7 +20,7 @@ use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-pub use twin_types::Segment;
+pub use twin_types::{PerSegment, Segment};
 
 /// Why a body model could not be built.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -82,13 +82,13 @@ impl Default for SegmentCapsule {
 pub struct BodyModel {
     /// Body height (m).
     pub height: f64,
-    pub segments: [SegmentGeometry; 17],
+    pub segments: PerSegment<SegmentGeometry>,
 }
 
 /// Radii (m) for a 1.75 m person, from ANSUR II circumferences / 2 pi (see the module doc),
 /// approximately: chest about 1000 mm, head 565 mm, biceps 330 mm, forearm 275 mm, thigh
 /// 610 mm, calf 375 mm; hand and foot from their breadths (about 85 mm and 100 mm) halved.
-const RADII_175: [(Segment, f64); 17] = {
+const RADII_175: PerSegment<(Segment, f64)> = {
     use Segment::*;
     [
         (Pelvis, 0.16),
@@ -109,6 +109,19 @@ const RADII_175: [(Segment, f64); 17] = {
         (LeftLowerLeg, 0.06),
         (LeftFoot, 0.05),
     ]
+};
+
+// the table is looked up by index: its rows must be in `Segment::EVERY`'s order (checked when
+// the crate compiles)
+const _: () = {
+    let mut i = 0;
+    while i < Segment::COUNT {
+        assert!(
+            RADII_175[i].0 as usize == i,
+            "RADII_175 is out of Segment order"
+        );
+        i += 1;
+    }
 };
 
 impl BodyModel {
@@ -221,8 +234,8 @@ impl BodyModel {
         &self,
         placement: &Isometry3<f64>,
         root: &Vector3<f64>,
-        orientations: &[UnitQuaternion<f64>; 17],
-        out: &mut [SegmentCapsule; 17],
+        orientations: &PerSegment<UnitQuaternion<f64>>,
+        out: &mut PerSegment<SegmentCapsule>,
     ) {
         let frame = crate::recording::SuitFrame::from_orientations(self, 0.0, *root, *orientations);
         crate::recording::capsules_of(self, &frame, placement, out);
@@ -230,7 +243,10 @@ impl BodyModel {
 
     /// A body of explicit geometry (from a recording's own skeleton), checked: finite, radii
     /// positive, a capsule's ends apart or together but never NaN.
-    pub fn from_segments(height: f64, segments: [SegmentGeometry; 17]) -> Result<Self, BodyError> {
+    pub fn from_segments(
+        height: f64,
+        segments: PerSegment<SegmentGeometry>,
+    ) -> Result<Self, BodyError> {
         if !(height.is_finite() && (0.5..=2.5).contains(&height)) {
             return Err(BodyError::Height(height));
         }
@@ -270,12 +286,12 @@ impl BodyModel {
 mod tests {
     use super::*;
 
-    fn rest(body: &BodyModel) -> [SegmentCapsule; 17] {
-        let mut out = [SegmentCapsule::default(); 17];
+    fn rest(body: &BodyModel) -> PerSegment<SegmentCapsule> {
+        let mut out = [SegmentCapsule::default(); Segment::COUNT];
         body.capsules_into(
             &Isometry3::identity(),
             &body.rest_root(),
-            &[UnitQuaternion::identity(); 17],
+            &[UnitQuaternion::identity(); Segment::COUNT],
             &mut out,
         );
         out
@@ -318,13 +334,13 @@ mod tests {
     #[test]
     fn a_segment_turns_its_children_with_it() {
         let body = BodyModel::from_height(1.75).unwrap();
-        let mut q = [UnitQuaternion::identity(); 17];
+        let mut q = [UnitQuaternion::identity(); Segment::COUNT];
         // the left upper arm raised forward by 90 degrees (about -y: z turns to +x)
         q[Segment::LeftUpperArm.index()] =
             UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2);
         q[Segment::LeftForeArm.index()] = q[Segment::LeftUpperArm.index()];
         q[Segment::LeftHand.index()] = q[Segment::LeftUpperArm.index()];
-        let mut out = [SegmentCapsule::default(); 17];
+        let mut out = [SegmentCapsule::default(); Segment::COUNT];
         body.capsules_into(&Isometry3::identity(), &body.rest_root(), &q, &mut out);
         let shoulder_z = 0.818 * 1.75;
         let tip = out[Segment::LeftHand.index()].b;

@@ -9,6 +9,7 @@
 //! Xiao, "Keeping a Good Attitude", Sensors 15(8), 2015, section 5.1. The filter is a pure
 //! per-sample step; [`fuse_recording`] runs it over a suit recording's raw channels.
 
+use crate::body::PerSegment;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::imu::{ImuSample, GRAVITY};
@@ -158,7 +159,7 @@ pub fn fuse_recording(
     let Some(first) = raw.first() else {
         return Ok(out);
     };
-    let mut filters: [Mahony; 17] =
+    let mut filters: PerSegment<Mahony> =
         std::array::from_fn(|i| Mahony::from_sample(&first[i], *params));
     for (k, samples) in raw.iter().enumerate() {
         if k > 0 {

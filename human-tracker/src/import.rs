@@ -9,6 +9,7 @@
 //! without a pelvis or a whole limb fails, naming the joints it has and the segments it could
 //! not map.
 
+use crate::body::PerSegment;
 use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use crate::body::{BodyError, BodyModel, Segment};
@@ -215,8 +216,8 @@ pub fn import_bvh(
     let mut frames = Vec::with_capacity(bvh.frames());
     for f in 0..bvh.frames() {
         bvh.poses_with(f, &conventions, &mut poses);
-        let mut orientations = [UnitQuaternion::identity(); 17];
-        let mut positions = [Vector3::zeros(); 17];
+        let mut orientations = [UnitQuaternion::identity(); Segment::COUNT];
+        let mut positions = [Vector3::zeros(); Segment::COUNT];
         for s in Segment::EVERY {
             let i = s.index();
             match (map[i], s.parent()) {
@@ -385,7 +386,7 @@ const LEG: f64 = 0.491;
 /// their tabulated fraction when the skeleton has no head.
 fn chain_stature(
     bvh: &Bvh,
-    map: &[Option<usize>; 17],
+    map: &PerSegment<Option<usize>>,
     positions: &[(usize, PositionChannels, &'static str)],
 ) -> f64 {
     // each joint's bone: its translation in its parent, as its channels read at frame 0
@@ -458,14 +459,14 @@ fn chain_stature(
 /// capsules to the next segment's joint (or the End Site), radii from the height's table.
 fn skeleton_body(
     bvh: &Bvh,
-    map: &[Option<usize>; 17],
+    map: &PerSegment<Option<usize>>,
     table: &BodyModel,
     joint_rest: &dyn Fn(usize) -> Vector3<f64>,
     to_m: &dyn Fn(Vector3<f64>) -> Vector3<f64>,
     height: f64,
 ) -> Result<BodyModel, BodyError> {
     // rest origins in the suit frame; derived segments sit at their parent's far end
-    let mut origin = [Vector3::zeros(); 17];
+    let mut origin = [Vector3::zeros(); Segment::COUNT];
     let mut segments = table.segments;
     for s in Segment::EVERY {
         let i = s.index();

@@ -13,6 +13,7 @@
 //! generator so the same options give the same recording. Derivatives are central differences
 //! (one-sided at the ends).
 
+use crate::body::{PerSegment, Segment};
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -94,9 +95,9 @@ pub fn synthesize(
     frames: &[SuitFrame],
     magnetic: &Vector3<f64>,
     noise: &SensorNoise,
-) -> Vec<[ImuSample; 17]> {
+) -> Vec<PerSegment<ImuSample>> {
     let n = frames.len();
-    let mut out = vec![[ImuSample::default(); 17]; n];
+    let mut out = vec![[ImuSample::default(); Segment::COUNT]; n];
     if n == 0 {
         return out;
     }
@@ -112,7 +113,7 @@ pub fn synthesize(
             _ => Vector3::zeros(),
         }
     };
-    let biases: Vec<(Vector3<f64>, Vector3<f64>)> = (0..17)
+    let biases: Vec<(Vector3<f64>, Vector3<f64>)> = (0..Segment::COUNT)
         .map(|_| {
             (
                 draw(&mut rng, noise.acc_bias),
@@ -123,7 +124,7 @@ pub fn synthesize(
     let gravity = Vector3::new(0.0, 0.0, -GRAVITY);
     for k in 0..n {
         let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
-        for i in 0..17 {
+        for i in 0..Segment::COUNT {
             let r: &UnitQuaternion<f64> = &frames[k].orientations[i];
             let accel = second_derivative(frames, k, |f| sensor(f, i));
             let dt = frames[b].time_s - frames[a].time_s;
@@ -181,7 +182,7 @@ mod tests {
             .map(|k| {
                 let t = k as f64 * dt;
                 let (root, r) = pose(t);
-                SuitFrame::from_orientations(&body, t, root, [r; 17])
+                SuitFrame::from_orientations(&body, t, root, [r; Segment::COUNT])
             })
             .collect()
     }

@@ -4,6 +4,7 @@
 //! rigid fit of Kabsch and Umeyama (no scale), with its residual and a refusal where the
 //! poses cannot fix a rotation.
 
+use crate::body::PerSegment;
 use std::path::Path;
 
 use nalgebra::{Isometry3, Matrix3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
@@ -351,7 +352,7 @@ impl Calibration {
 
 /// The hands' point the grip is held at, from a body's capsules: the midpoint of the hands'
 /// capsules' centres (both hands on the handle), or one hand's centre.
-pub fn hand_point(capsules: &[crate::body::SegmentCapsule; 17], hands: Hands) -> Point3<f64> {
+pub fn hand_point(capsules: &PerSegment<crate::body::SegmentCapsule>, hands: Hands) -> Point3<f64> {
     use crate::body::Segment;
     let centre = |s: Segment| {
         let c = &capsules[s.index()];

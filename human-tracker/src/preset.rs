@@ -6,6 +6,7 @@
 //! `leftarm` are the same joint. Each segment lists candidates in order of preference: the
 //! first present wins.
 
+use crate::body::PerSegment;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -156,7 +157,7 @@ impl Preset {
     }
 
     /// The joint (index into `names`) for each segment, where one of its candidates is present.
-    pub fn map(&self, names: &[String]) -> [Option<usize>; 17] {
+    pub fn map(&self, names: &[String]) -> PerSegment<Option<usize>> {
         let keys: Vec<String> = names.iter().map(|n| normalise(n)).collect();
         Segment::EVERY.map(|s| {
             self.candidates(s).iter().find_map(|c| {

@@ -3,6 +3,7 @@
 //! them, or from the body model's chain when a source has orientations only), the body's
 //! geometry, and which segments were derived rather than measured.
 
+use crate::body::PerSegment;
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -15,9 +16,9 @@ pub struct SuitFrame {
     /// Seconds from the recording's start.
     pub time_s: f64,
     /// Each segment's orientation in the suit frame (identity: the calibration pose).
-    pub orientations: [UnitQuaternion<f64>; 17],
+    pub orientations: PerSegment<UnitQuaternion<f64>>,
     /// Each segment's origin in the suit frame (m); `positions[0]` is the root (pelvis).
-    pub positions: [Vector3<f64>; 17],
+    pub positions: PerSegment<Vector3<f64>>,
 }
 
 impl SuitFrame {
@@ -27,9 +28,9 @@ impl SuitFrame {
         body: &BodyModel,
         time_s: f64,
         root: Vector3<f64>,
-        orientations: [UnitQuaternion<f64>; 17],
+        orientations: PerSegment<UnitQuaternion<f64>>,
     ) -> Self {
-        let mut positions = [Vector3::zeros(); 17];
+        let mut positions = [Vector3::zeros(); Segment::COUNT];
         for (i, g) in body.segments.iter().enumerate() {
             positions[i] = match g.segment.parent() {
                 None => root,
@@ -55,7 +56,7 @@ pub struct SuitRecording {
     /// Segments the source lacked, which follow their parent segment.
     pub derived: Vec<Segment>,
     /// The 17 sensors' raw readings per frame, where the recording has them.
-    pub raw: Option<Vec<[ImuSample; 17]>>,
+    pub raw: Option<Vec<PerSegment<ImuSample>>>,
     /// Where the recording came from (file and format).
     pub source: String,
     /// How its suit frame was registered to the floor and the start.
@@ -78,7 +79,7 @@ impl SuitRecording {
         &self,
         frame: usize,
         placement: &Isometry3<f64>,
-        out: &mut [SegmentCapsule; 17],
+        out: &mut PerSegment<SegmentCapsule>,
     ) {
         capsules_of(&self.body, &self.frames[frame], placement, out);
     }
@@ -89,7 +90,7 @@ pub fn capsules_of(
     body: &BodyModel,
     frame: &SuitFrame,
     placement: &Isometry3<f64>,
-    out: &mut [SegmentCapsule; 17],
+    out: &mut PerSegment<SegmentCapsule>,
 ) {
     for s in Segment::EVERY {
         let i = s.index();

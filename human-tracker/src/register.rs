@@ -69,7 +69,7 @@ pub const CONTACT_SPEED_M_S: f64 = 0.3;
 /// frame when it never does); `None` without frames.
 pub fn floor_height(rec: &SuitRecording) -> Option<f64> {
     let identity = Isometry3::identity();
-    let mut caps = [SegmentCapsule::default(); 17];
+    let mut caps = [SegmentCapsule::default(); Segment::COUNT];
     let lowest = |c: &SegmentCapsule| {
         (
             c.a.z.min(c.b.z) - c.radius,

@@ -1,6 +1,7 @@
 //! Replaying a suit recording: which frame is due at a time, and that frame's capsules in the
 //! robot's base frame as the wire message. Pure: the node drives it from a clock.
 
+use crate::body::{PerSegment, Segment};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use twin_protocol::{due_at, BodyCapsules, Stamp};
 
@@ -62,7 +63,7 @@ pub struct Replay {
     looped: bool,
     /// Replay period when looping (s): the recording's span plus one frame.
     period: f64,
-    caps: [SegmentCapsule; 17],
+    caps: PerSegment<SegmentCapsule>,
 }
 
 /// The frame due at a time: its index and its time in the recording (s from the first frame).
@@ -88,7 +89,7 @@ impl Replay {
             Translation3::new(-root.x, -root.y, 0.0)
         };
         let period = rec.duration_s() + 1.0 / rec.rate_hz.max(1e-3);
-        let caps = [SegmentCapsule::default(); 17];
+        let caps = [SegmentCapsule::default(); Segment::COUNT];
         Some(Replay {
             placement: placement.isometry() * start,
             looped,
@@ -204,7 +205,7 @@ impl Replay {
             recording_time_s: 0.0,
             next_time_s: f64::INFINITY,
             measured_speed_m_s: None,
-            capsules: Vec::with_capacity(17),
+            capsules: Vec::with_capacity(Segment::COUNT),
         }
     }
 }

@@ -13,12 +13,9 @@ use super::{Cost, CostEval};
 /// beyond it is never ignored: the controller counts them as not held and stops the arm).
 pub const MAX_PEOPLE: usize = 16;
 
-/// Capsules of one person in the suit's body model (its 17 segments).
-pub const SEGMENTS_PER_PERSON: usize = 17;
-
-/// Body capsules the human-distance cost holds at most: [`MAX_PEOPLE`] people of
-/// [`SEGMENTS_PER_PERSON`] segments (a person with more capsules takes more of the room).
-pub const MAX_TRACKED_CAPSULES: usize = MAX_PEOPLE * SEGMENTS_PER_PERSON;
+/// Body capsules the human-distance cost holds at most: [`MAX_PEOPLE`] people of the suit's
+/// [`Segment::COUNT`] segments (a person with more capsules takes more of the room).
+pub const MAX_TRACKED_CAPSULES: usize = MAX_PEOPLE * Segment::COUNT;
 
 /// A person the human-distance cost could not hold (its people or capsules full); nothing of
 /// them was added.

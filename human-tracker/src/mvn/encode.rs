@@ -1,6 +1,7 @@
 //! MXTP datagrams written as MVN writes them (the layouts of [`super::decode`], big-endian),
 //! into a reused buffer: what `human-tracker stream` sends, so that any MVN client reads it.
 
+use crate::body::PerSegment;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use super::decode::{SegmentAngular, SegmentLinear, SegmentPose};
@@ -216,8 +217,8 @@ pub fn body_segments(body: &BodyModel, frame: &SuitFrame) -> [SegmentPose; 23] {
 
 /// The T-pose origins of the 17 of `body` (every orientation identity: MVN's null pose), by
 /// MVN name, for a scale message.
-pub fn t_pose_origins(body: &BodyModel) -> [(&'static str, [f32; 3]); 17] {
-    let mut p = [Vector3::zeros(); 17];
+pub fn t_pose_origins(body: &BodyModel) -> PerSegment<(&'static str, [f32; 3])> {
+    let mut p = [Vector3::zeros(); Segment::COUNT];
     for s in Segment::EVERY {
         let g = &body.segments[s.index()];
         p[s.index()] = match s.parent() {
@@ -229,6 +230,6 @@ pub fn t_pose_origins(body: &BodyModel) -> [(&'static str, [f32; 3]); 17] {
 }
 
 /// The ids the tracker's 17 have in MVN, in the tracker's order.
-pub fn ids17() -> [i32; 17] {
+pub fn ids17() -> PerSegment<i32> {
     std::array::from_fn(|i| i32::from(mvn_id(Segment::EVERY[i])))
 }

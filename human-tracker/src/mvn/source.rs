@@ -3,6 +3,7 @@
 //! own calibration (the scale message) or a height, placed in the robot's frame, every datagram
 //! counted by what became of it. Pure: the node hands it what its socket received.
 
+use crate::body::PerSegment;
 use nalgebra::Isometry3;
 
 use super::decode::{meta_value, Datagram, Header, Payload};
@@ -31,7 +32,7 @@ pub struct LiveFrame {
     pub time_ms: u32,
     /// When the datagram that completed it arrived (the receiver's clock, s).
     pub received_s: f64,
-    pub capsules: [SegmentCapsule; 17],
+    pub capsules: PerSegment<SegmentCapsule>,
     /// The fastest capsule end point's speed from the suit's own linear and angular segment
     /// kinematics of the same sample (or the one before), `v + w x r` of each end (m/s); `None`
     /// without both (a speed from origins alone would miss a limb's turning).
@@ -120,8 +121,8 @@ struct Character {
     name: Option<String>,
     /// The newest linear and angular kinematics of the 17 segments (their sample; the origins'
     /// velocities, the angular velocities, rad/s), suit frame.
-    linear: Option<(u32, [nalgebra::Vector3<f64>; 17])>,
-    angular: Option<(u32, [nalgebra::Vector3<f64>; 17])>,
+    linear: Option<(u32, PerSegment<nalgebra::Vector3<f64>>)>,
+    angular: Option<(u32, PerSegment<nalgebra::Vector3<f64>>)>,
     /// Pose types seen (Euler, Unity: a user who enabled the wrong one).
     saw_quaternion: bool,
     saw_other_pose: Option<MessageType>,
@@ -315,8 +316,8 @@ impl MvnSource {
                 c.newest_time_ms = h.time_ms;
                 let mut frame = SuitFrame {
                     time_s: f64::from(h.time_ms) * 1e-3,
-                    orientations: [nalgebra::UnitQuaternion::identity(); 17],
-                    positions: [nalgebra::Vector3::zeros(); 17],
+                    orientations: [nalgebra::UnitQuaternion::identity(); Segment::COUNT],
+                    positions: [nalgebra::Vector3::zeros(); Segment::COUNT],
                 };
                 for s in items.iter().take(23) {
                     if let Some(seg) = segment_of(s.id) {
@@ -334,11 +335,11 @@ impl MvnSource {
                         placement
                     }
                 });
-                let mut capsules = [SegmentCapsule::default(); 17];
+                let mut capsules = [SegmentCapsule::default(); Segment::COUNT];
                 capsules_of(&c.body, &frame, &placement, &mut capsules);
                 // the same sample's kinematics, or the one before's (MVN may send the pose of a
                 // sample before its kinematics)
-                let recent = |k: &Option<(u32, [nalgebra::Vector3<f64>; 17])>| {
+                let recent = |k: &Option<(u32, PerSegment<nalgebra::Vector3<f64>>)>| {
                     k.filter(|(s, _)| h.sample.wrapping_sub(*s) <= 1)
                         .map(|(_, v)| v)
                 };
@@ -358,7 +359,7 @@ impl MvnSource {
             }
             Payload::LinearKinematics(items) => {
                 if let Some(c) = self.character(h.character) {
-                    let mut v = [nalgebra::Vector3::zeros(); 17];
+                    let mut v = [nalgebra::Vector3::zeros(); Segment::COUNT];
                     for s in items.iter() {
                         if let Some(seg) = segment_of(s.id) {
                             v[seg.index()] = nalgebra::Vector3::from(s.velocity.map(f64::from));
@@ -369,7 +370,7 @@ impl MvnSource {
             }
             Payload::AngularKinematics(items) => {
                 if let Some(c) = self.character(h.character) {
-                    let mut w = [nalgebra::Vector3::zeros(); 17];
+                    let mut w = [nalgebra::Vector3::zeros(); Segment::COUNT];
                     for s in items.iter() {
                         if let Some(seg) = segment_of(s.id) {
                             w[seg.index()] =
@@ -400,7 +401,7 @@ impl MvnSource {
 
     /// A scale message: the segments' T-pose origins size the character's body.
     fn scale(&mut self, h: Header, segments: super::decode::ScaleSegments<'_>) {
-        let mut origins = [None; 17];
+        let mut origins = [None; Segment::COUNT];
         for s in segments.iter() {
             if let Some(seg) = Segment::EVERY.into_iter().find(|g| g.mvn_name() == s.name) {
                 origins[seg.index()] = Some(nalgebra::Vector3::from(s.origin.map(f64::from)));
@@ -414,7 +415,7 @@ impl MvnSource {
             )),
             None => {
                 let p = origins.map(|o| o.expect("every one checked"));
-                let q = [nalgebra::UnitQuaternion::identity(); 17];
+                let q = [nalgebra::UnitQuaternion::identity(); Segment::COUNT];
                 crate::mvnx::calibration_body(&q, &p).map_err(|e| {
                     format!(
                         "character {}'s scale message does not fit the body model: {e}",
@@ -474,8 +475,8 @@ impl LiveSource for MvnSource {
 fn fastest_end(
     body: &BodyModel,
     frame: &SuitFrame,
-    v: &[nalgebra::Vector3<f64>; 17],
-    w: &[nalgebra::Vector3<f64>; 17],
+    v: &PerSegment<nalgebra::Vector3<f64>>,
+    w: &PerSegment<nalgebra::Vector3<f64>>,
 ) -> f64 {
     let mut fastest = 0.0f64;
     for s in Segment::EVERY {

@@ -14,6 +14,7 @@
 //! and the raw channels where the file has them, turned into segment axes: specific force
 //! R^T (a_free + g up), the segment's angular rate R^T w, the field R^T R_sensor m.
 
+use crate::body::PerSegment;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::body::{BodyError, BodyModel, Segment};
@@ -109,8 +110,8 @@ pub enum XmlCause {
 /// shapes. The height follows from the legs (thigh + shank = 0.491 H, Drillis and Contini's
 /// fractions as in [`crate::body`]).
 pub fn calibration_body(
-    q: &[UnitQuaternion<f64>; 17],
-    p: &[Vector3<f64>; 17],
+    q: &PerSegment<UnitQuaternion<f64>>,
+    p: &PerSegment<Vector3<f64>>,
 ) -> Result<BodyModel, BodyError> {
     use Segment::*;
     let leg = |u: Segment, l: Segment, f: Segment| {

@@ -2,6 +2,7 @@
 //! labels and frames, then the 17 instrumented segments' poses, the body from the calibration
 //! frame and the raw channels are taken from the lists.
 
+use crate::body::PerSegment;
 use std::path::Path;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -13,7 +14,7 @@ use crate::imu::{ImuSample, GRAVITY};
 use crate::recording::{SuitFrame, SuitRecording};
 
 /// The 17 segments' orientations and positions of one frame.
-type Pose17 = ([UnitQuaternion<f64>; 17], [Vector3<f64>; 17]);
+type Pose17 = (PerSegment<UnitQuaternion<f64>>, PerSegment<Vector3<f64>>);
 
 /// One `<frame>` as read: its attributes and lists.
 #[derive(Default)]
@@ -281,8 +282,8 @@ fn pose(f: &RawFrame, layout: &Layout, name: &str) -> Result<Pose17, MvnxError> 
     let label = frame_label(f);
     let q = numbers(f, "orientation", layout.nseg * 4, name, &label)?;
     let p = numbers(f, "position", layout.nseg * 3, name, &label)?;
-    let mut orientations = [UnitQuaternion::identity(); 17];
-    let mut positions = [Vector3::zeros(); 17];
+    let mut orientations = [UnitQuaternion::identity(); Segment::COUNT];
+    let mut positions = [Vector3::zeros(); Segment::COUNT];
     for (i, &k) in layout.seg_index.iter().enumerate() {
         let raw = Quaternion::new(q[4 * k], q[4 * k + 1], q[4 * k + 2], q[4 * k + 3]);
         orientations[i] = unit(raw, name, &label, "orientation", Segment::EVERY[i])?;
@@ -292,7 +293,7 @@ fn pose(f: &RawFrame, layout: &Layout, name: &str) -> Result<Pose17, MvnxError> 
 }
 
 /// A recording's frames and, where it has them, their raw channels.
-type Frames = (Vec<SuitFrame>, Option<Vec<[ImuSample; 17]>>);
+type Frames = (Vec<SuitFrame>, Option<Vec<PerSegment<ImuSample>>>);
 
 /// The normal frames as suit frames, times from the first, and their raw channels where
 /// every sensor is in the file and the first frame has the lists they come from.
@@ -327,10 +328,10 @@ fn read_frames(normal: &[&RawFrame], layout: &Layout, name: &str) -> Result<Fram
 /// rate R^T w, and the field R^T R_sensor m (R_sensor = R without `sensorOrientation`).
 fn raw_samples(
     f: &RawFrame,
-    orientations: &[UnitQuaternion<f64>; 17],
+    orientations: &PerSegment<UnitQuaternion<f64>>,
     layout: &Layout,
     name: &str,
-) -> Result<[ImuSample; 17], MvnxError> {
+) -> Result<PerSegment<ImuSample>, MvnxError> {
     let (nseg, nsens) = (layout.nseg, layout.nsens);
     let label = frame_label(f);
     let acc = numbers(f, "sensorFreeAcceleration", nsens * 3, name, &label)?;
@@ -340,8 +341,8 @@ fn raw_samples(
         Some(_) => Some(numbers(f, "sensorOrientation", nsens * 4, name, &label)?),
         None => None,
     };
-    let mut samples = [ImuSample::default(); 17];
-    for i in 0..17 {
+    let mut samples = [ImuSample::default(); Segment::COUNT];
+    for i in 0..Segment::COUNT {
         let s = layout.sensor_index[i].unwrap_or(0);
         let k = layout.seg_index[i];
         let rt = orientations[i].inverse();

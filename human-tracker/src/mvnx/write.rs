@@ -1,5 +1,6 @@
 //! Writing MVNX 4 from a suit recording (see the parent module for the layout).
 
+use crate::body::PerSegment;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -116,7 +117,7 @@ fn write_calibration(x: &mut String, body: &BodyModel) {
         body,
         0.0,
         body.rest_root(),
-        [UnitQuaternion::identity(); 17],
+        [UnitQuaternion::identity(); Segment::COUNT],
     );
     let (rq, rp) = all_segments(&rest, body);
     for kind in ["identity", "tpose", "tpose-isb"] {
@@ -200,12 +201,12 @@ fn motion(rec: &SuitRecording, poses: &[Pose23], k: usize) -> Motion {
 
 /// A frame's sensor lists from its raw channels: free acceleration (global frame, gravity
 /// removed), the field as measured, and each sensor's orientation (its segment's).
-fn write_sensors(x: &mut String, f: &SuitFrame, raw: &[ImuSample; 17]) {
+fn write_sensors(x: &mut String, f: &SuitFrame, raw: &PerSegment<ImuSample>) {
     let seg = |s: usize| f.orientations[s];
     list(
         x,
         "sensorFreeAcceleration",
-        (0..17).flat_map(|s| {
+        (0..Segment::COUNT).flat_map(|s| {
             let a = seg(s) * raw[s].acc - Vector3::new(0.0, 0.0, GRAVITY);
             [a.x, a.y, a.z]
         }),
@@ -213,9 +214,13 @@ fn write_sensors(x: &mut String, f: &SuitFrame, raw: &[ImuSample; 17]) {
     list(
         x,
         "sensorMagneticField",
-        (0..17).flat_map(|s| [raw[s].mag.x, raw[s].mag.y, raw[s].mag.z]),
+        (0..Segment::COUNT).flat_map(|s| [raw[s].mag.x, raw[s].mag.y, raw[s].mag.z]),
     );
-    list(x, "sensorOrientation", (0..17).flat_map(|s| quat(&seg(s))));
+    list(
+        x,
+        "sensorOrientation",
+        (0..Segment::COUNT).flat_map(|s| quat(&seg(s))),
+    );
 }
 
 /// Writes `rec` as an MVNX file.

@@ -5,6 +5,7 @@
 //! every robot state with the hands' wrench (`twin_world::Operator`). The loop is pure
 //! ([`OperatorLoop`]: the ideal runner drives it without zenoh); its node is [`run`] (feature `node`).
 
+use crate::body::PerSegment;
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use twin_model::Pose;
 use twin_protocol::{due_at, BodyCapsules, OperatorWrench, RobotState, Stamp};
@@ -24,7 +25,7 @@ pub const HANDS_APART_M: f64 = 0.08;
 pub struct OperatorBody {
     body: BodyModel,
     spec: OperatorSpec,
-    caps: [SegmentCapsule; 17],
+    caps: PerSegment<SegmentCapsule>,
 }
 
 impl OperatorBody {
@@ -32,7 +33,7 @@ impl OperatorBody {
         Ok(OperatorBody {
             body: BodyModel::from_height(spec.height_m)?,
             spec: spec.clone(),
-            caps: [SegmentCapsule::default(); 17],
+            caps: [SegmentCapsule::default(); Segment::COUNT],
         })
     }
 
@@ -56,7 +57,7 @@ impl OperatorBody {
         let placement = self.placement(grip);
         let g = placement.inverse() * Point3::from(*grip);
         let root = self.body.segment(Segment::Pelvis).origin_in_parent;
-        let mut orientations = [UnitQuaternion::identity(); 17];
+        let mut orientations = [UnitQuaternion::identity(); Segment::COUNT];
         let standing = SuitFrame::from_orientations(&self.body, t, root, orientations);
         for (upper, fore, hand, side) in [
             (
@@ -176,7 +177,7 @@ impl OperatorLoop {
         };
         let tool = scenario.tool.clone().unwrap_or_default().tool();
         let mut msg = crate::replay::Replay::message(&spec.id);
-        msg.capsules.reserve(17);
+        msg.capsules.reserve(Segment::COUNT);
         Ok(Some(OperatorLoop {
             operator: None,
             spec: spec.clone(),

@@ -1,6 +1,7 @@
 //! Reading suit recordings from MCAP (see the parent module for the layout): the metadata and
 //! body first, then the messages, each frame checked.
 
+use crate::body::PerSegment;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -160,12 +161,12 @@ fn parse_segments(list: &str) -> Result<Vec<Segment>, String> {
         .collect()
 }
 
-type Messages = (Vec<SuitFrame>, Option<Vec<[ImuSample; 17]>>);
+type Messages = (Vec<SuitFrame>, Option<Vec<PerSegment<ImuSample>>>);
 
 /// The frames and, where the file has them, as many raw channels, each message checked.
 fn read_messages(bytes: &[u8], name: &str) -> Result<Messages, SuitFileError> {
     let mut frames = Vec::new();
-    let mut raw: Vec<[ImuSample; 17]> = Vec::new();
+    let mut raw: Vec<PerSegment<ImuSample>> = Vec::new();
     let stream = mcap::MessageStream::new(bytes).map_err(|e| mcap_error(name, e))?;
     for m in stream {
         let m = m.map_err(|error| SuitFileError::Mcap {
@@ -229,16 +230,16 @@ fn frame_of(j: &FrameJson) -> Result<SuitFrame, (String, String)> {
         ("orientations", j.orientations.len()),
         ("positions", j.positions.len()),
     ] {
-        if n != 17 {
+        if n != Segment::COUNT {
             return Err((
                 field.into(),
                 format!("{n} entries, the suit has 17 segments"),
             ));
         }
     }
-    let mut orientations = [UnitQuaternion::identity(); 17];
-    let mut positions = [Vector3::zeros(); 17];
-    for i in 0..17 {
+    let mut orientations = [UnitQuaternion::identity(); Segment::COUNT];
+    let mut positions = [Vector3::zeros(); Segment::COUNT];
+    for i in 0..Segment::COUNT {
         let [w, x, y, z] = j.orientations[i].map(|v| v.unwrap_or(f64::NAN));
         let q = Quaternion::new(w, x, y, z);
         let n = q.norm();
@@ -266,10 +267,10 @@ fn frame_of(j: &FrameJson) -> Result<SuitFrame, (String, String)> {
 }
 
 /// A raw-channel message checked: 17 finite samples of each channel.
-fn imu_of(j: &ImuJson) -> Result<[ImuSample; 17], (String, String)> {
-    let mut out = [ImuSample::default(); 17];
+fn imu_of(j: &ImuJson) -> Result<PerSegment<ImuSample>, (String, String)> {
+    let mut out = [ImuSample::default(); Segment::COUNT];
     for (field, v) in [("acc", &j.acc), ("gyro", &j.gyro), ("mag", &j.mag)] {
-        if v.len() != 17 {
+        if v.len() != Segment::COUNT {
             return Err((
                 field.into(),
                 format!("{} entries, the suit has 17 sensors", v.len()),

@@ -1,5 +1,6 @@
 //! Writing suit recordings as MCAP (see the parent module for the layout).
 
+use crate::body::PerSegment;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 use std::path::Path;
@@ -125,7 +126,7 @@ fn write_frame<W: Write + Seek>(
     k: usize,
     f: &SuitFrame,
     frames: u16,
-    raw: Option<(u16, &[ImuSample; 17])>,
+    raw: Option<(u16, &PerSegment<ImuSample>)>,
 ) -> Result<(), McapError> {
     let time = (f.time_s.max(0.0) * 1e9).round() as u64;
     let header = |channel_id| mcap::records::MessageHeader {

@@ -19,8 +19,11 @@ macro_rules! segments {
         }
 
         impl Segment {
+            /// How many segments a body has.
+            pub const COUNT: usize = [$(Segment::$v,)+].len();
+
             /// Every segment, in index order (parents before children).
-            pub const EVERY: [Segment; 17] = [$(Segment::$v,)+];
+            pub const EVERY: [Segment; Segment::COUNT] = [$(Segment::$v,)+];
 
             /// Xsens MVN's name of the segment (`Pelvis`, `T8`, `RightUpperArm`, ...).
             pub fn mvn_name(self) -> &'static str {
@@ -28,6 +31,15 @@ macro_rules! segments {
                     $(Segment::$v => stringify!($v),)+
                 }
             }
+        }
+
+        /// The segments' names in code order as one `.msg` comment line: the ROS 2 schema's,
+        /// so that it cannot list them other than the enum does.
+        #[macro_export]
+        macro_rules! segment_msg_comment {
+            () => {
+                concat!("# the suit's segment, by its code from 0:", $(" ", stringify!($v),)+ "\n")
+            };
         }
     };
 }
@@ -52,6 +64,9 @@ segments! {
     LeftLowerLeg,
     LeftFoot,
 }
+
+/// One value per segment, indexed by [`Segment::index`] (in [`Segment::EVERY`]'s order).
+pub type PerSegment<T> = [T; Segment::COUNT];
 
 impl Coded for Segment {
     const ALL: &'static [Segment] = &Segment::EVERY;

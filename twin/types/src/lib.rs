@@ -19,7 +19,8 @@ mod stamp;
 pub mod world;
 
 pub use body::{
-    due_at, BodyCapsule, BodyCapsules, Segment, DUE_SLACK_S, MAX_CAPSULES_PER_BODY, MAX_PERSON_ID,
+    due_at, BodyCapsule, BodyCapsules, PerSegment, Segment, DUE_SLACK_S, MAX_CAPSULES_PER_BODY,
+    MAX_PERSON_ID,
 };
 pub use chain::Chain;
 pub use coded::Coded;
