@@ -319,7 +319,7 @@ impl Controller {
             }
             Method::None => self.task_only(&t, &bounds, &mut diag),
             Method::Ogpm | Method::Nsbm => {
-                self.null_space(&t, &t_plain, &bounds, &basis, &eval, &mut diag)
+                Some(self.null_space(&t, &t_plain, &bounds, &basis, &eval, &mut diag))
             }
         };
         match result {

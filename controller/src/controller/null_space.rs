@@ -22,12 +22,12 @@ impl Controller {
         basis: &NullSpaceBasis,
         eval: &CostEval,
         diag: &mut Diagnostics,
-    ) -> Option<(Vector7, Vector7)> {
+    ) -> (Vector7, Vector7) {
         let (directions, objective) = self.directions(basis, eval);
         let null = NullStages {
             d: directions,
             bounds,
-            ogpm: self.config.method == Method::Ogpm,
+            method: self.config.method,
             activation: diag.activation,
             speed: self.config.activation.speed.clamp(0.0, 1.0) * self.null_scale,
             dq_max: &self.config.limits.dq_max,
@@ -45,7 +45,7 @@ impl Controller {
                 } else {
                     SolverKind::None
                 };
-                return Some(null.finish(&sol.x, t, diag));
+                return null.finish(&sol.x, t, diag);
             }
         }
         let t = t_plain;
@@ -56,7 +56,7 @@ impl Controller {
         if sol.status == SolveStatus::Optimal {
             diag.status = CycleStatus::ActivationRelaxed;
             diag.solver = sol.solver;
-            return Some(null.finish(&sol.x, t, diag));
+            return null.finish(&sol.x, t, diag);
         }
         // (C) scale the task down (direction kept): the largest sigma for which some null
         // motion fits the safe bounds, one LP over (sigma, x); pointless without a task
@@ -71,14 +71,14 @@ impl Controller {
                 let vars = null.d.vars;
                 let mut x = [0.0; MAX_VARS];
                 x[..vars].copy_from_slice(&sol.x[1..=vars]);
-                return Some(null.finish(&x, &ts, diag));
+                return null.finish(&x, &ts, diag);
             }
         }
         // (D) the null-space command nearest to the interval, clamped into it
         diag.status = CycleStatus::Projected;
         diag.solver = SolverKind::None;
         let x = nearest_in_null_space(t, &null.d.columns, null.d.vars, bounds);
-        Some(null.finish(&x, t, diag))
+        null.finish(&x, t, diag)
     }
 
     /// The directions the method's variables scale, and its objective (`None` when the cost's
@@ -157,7 +157,8 @@ struct Directions {
 struct NullStages<'a> {
     d: Directions,
     bounds: &'a SafeBounds,
-    ogpm: bool,
+    /// OGPM's one gain or NSBM's coefficients.
+    method: Method,
     /// The activation s (3.21) and the scenario's speed fraction of the bound.
     activation: f64,
     speed: f64,
@@ -184,7 +185,7 @@ impl NullStages<'_> {
                 p.lower[i] = p.lower[i].max(-sv * self.dq_max[i]);
                 p.upper[i] = p.upper[i].min(sv * self.dq_max[i]);
             }
-            if self.ogpm {
+            if self.method == Method::Ogpm {
                 p.x_min[0] = 0.0;
             }
         }
@@ -233,7 +234,7 @@ impl NullStages<'_> {
         let null = (0..vars).fold(Vector7::zeros(), |acc, j| {
             acc + self.d.columns.column(j) * x[j]
         });
-        if self.ogpm {
+        if self.method == Method::Ogpm {
             diag.gain = if self.d.norm > 0.0 {
                 x[0] / self.d.norm
             } else {
