@@ -5,12 +5,12 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use twin_world::arrivals::ClosestPair;
 use twin_world::{Method, Percentiles, Report};
 
 use crate::selection::{resolve, Selection};
+use crate::LabError;
 
 /// The methods compared by default.
 pub const DEFAULT_METHODS: &str = "none,gpm:10,ogpm,nsbm";
@@ -57,14 +57,14 @@ pub struct Comparison {
 }
 
 /// Parses `none,gpm:10,ogpm,nsbm`.
-pub fn parse_methods(text: &str) -> Result<Vec<Method>> {
+pub fn parse_methods(text: &str) -> Result<Vec<Method>, LabError> {
     let methods = text
         .split(',')
         .filter(|m| !m.trim().is_empty())
-        .map(|m| m.parse::<Method>().map_err(anyhow::Error::msg))
-        .collect::<Result<Vec<_>>>()?;
+        .map(|m| m.parse::<Method>().map_err(LabError::Method))
+        .collect::<Result<Vec<_>, _>>()?;
     if methods.is_empty() {
-        anyhow::bail!("--methods names no method (e.g. {DEFAULT_METHODS})");
+        return Err(LabError::NoMethods);
     }
     Ok(methods)
 }
@@ -94,7 +94,7 @@ pub fn compare(
     cycles_per_method: Option<usize>,
     methods: &[Method],
     mut progress: impl FnMut(usize, usize, usize),
-) -> Result<Comparison> {
+) -> Result<Comparison, LabError> {
     let (scenario, people, recordings) = resolve(selection)?;
     let mut rows = Vec::with_capacity(methods.len());
     let mut reports = Vec::with_capacity(methods.len());
@@ -103,7 +103,10 @@ pub fn compare(
         let mut s = scenario.clone();
         s.method = *m;
         s.validate(&s.name.clone())
-            .with_context(|| format!("method {}", m.label()))?;
+            .map_err(|source| LabError::MethodRefused {
+                method: m.label(),
+                source: Box::new(source),
+            })?;
         let mut in_loop = crate::ideal::in_loop_people(&people, &recordings)?;
         let report = crate::ideal::run_with_people(&s, cycles_per_method, &mut in_loop, |c, n| {
             progress(k, c, n)
@@ -177,21 +180,39 @@ pub fn markdown(c: &Comparison) -> String {
 
 /// Writes `compare.md`, `compare.json` and each method's run report (`nsbm.json`, `gpm-10.json`,
 /// with its per-cycle time series) into `dir` (created if missing).
-pub fn write(c: &Comparison, dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+pub fn write(c: &Comparison, dir: &Path) -> Result<(), LabError> {
+    std::fs::create_dir_all(dir).map_err(|source| LabError::Io {
+        path: dir.to_path_buf(),
+        what: "creating",
+        source,
+    })?;
     let md = dir.join("compare.md");
-    std::fs::write(&md, markdown(c)).with_context(|| format!("writing {}", md.display()))?;
+    std::fs::write(&md, markdown(c)).map_err(|source| LabError::Io {
+        path: md.clone(),
+        what: "writing",
+        source,
+    })?;
     let json = dir.join("compare.json");
-    let file =
-        std::fs::File::create(&json).with_context(|| format!("writing {}", json.display()))?;
-    serde_json::to_writer_pretty(std::io::BufWriter::new(file), c)
-        .with_context(|| format!("writing {}", json.display()))?;
+    write_json(&json, |w| serde_json::to_writer_pretty(w, c))?;
     for (row, report) in c.rows.iter().zip(&c.reports) {
         let path = dir.join(format!("{}.json", row.method.file_stem()));
-        let file =
-            std::fs::File::create(&path).with_context(|| format!("writing {}", path.display()))?;
-        serde_json::to_writer(std::io::BufWriter::new(file), report)
-            .with_context(|| format!("writing {}", path.display()))?;
+        write_json(&path, |w| serde_json::to_writer(w, report))?;
     }
     Ok(())
+}
+
+/// Creates `path` and writes JSON into it with `to`; either failure names the file.
+fn write_json(
+    path: &Path,
+    to: impl FnOnce(std::io::BufWriter<std::fs::File>) -> serde_json::Result<()>,
+) -> Result<(), LabError> {
+    let file = std::fs::File::create(path).map_err(|source| LabError::Io {
+        path: path.to_path_buf(),
+        what: "writing",
+        source,
+    })?;
+    to(std::io::BufWriter::new(file)).map_err(|source| LabError::Json {
+        path: path.to_path_buf(),
+        source,
+    })
 }

@@ -17,12 +17,12 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use twin_world::{AdmittanceMode, EeCommand, GuidingScheme, Report, Scenario};
 
 use crate::ideal::InLoopPerson;
 use crate::selection::{load_person, resolve, PersonFile, Placement, Selection};
+use crate::LabError;
 use human_tracker::SuitRecording;
 use twin_world::CostSpec;
 
@@ -62,7 +62,7 @@ impl GuidingPath {
     }
 
     /// The embedded scenario, its handle's compensation resolved.
-    pub fn scenario(self) -> Result<Scenario> {
+    pub fn scenario(self) -> Result<Scenario, LabError> {
         Ok(Scenario::from_toml_str_resolving(
             self.toml(),
             &format!("embedded {}.toml", self.scenario_name()),
@@ -234,7 +234,7 @@ enum Source {
 }
 
 impl Source {
-    fn load(&self) -> Result<(Scenario, Selection)> {
+    fn load(&self) -> Result<(Scenario, Selection), LabError> {
         match self {
             Source::File(path) => Ok((Scenario::from_file(path)?, Selection::file(path))),
             Source::Embedded(path) => Ok((path.scenario()?, Selection::default())),
@@ -248,7 +248,7 @@ pub fn compare(
     scenarios: &[PathBuf],
     rows: Rows,
     mut progress: impl FnMut(usize, usize),
-) -> Result<(GuidingComparison, Vec<Report>)> {
+) -> Result<(GuidingComparison, Vec<Report>), LabError> {
     let list: Vec<Source> = if scenarios.is_empty() {
         GuidingPath::ALL.into_iter().map(Source::Embedded).collect()
     } else {
@@ -258,10 +258,9 @@ pub fn compare(
     for source in &list {
         let (scenario, opts) = source.load()?;
         if scenario.operator.is_none() {
-            anyhow::bail!(
-                "scenario {} has no [operator]: nothing to guide",
-                scenario.name
-            );
+            return Err(LabError::NoOperator {
+                scenario: scenario.name.clone(),
+            });
         }
         // the scenario's people, as `twin compare` replays them (a bystander)
         let people = if matches!(source, Source::File(_)) {
@@ -333,7 +332,7 @@ pub fn compare(
 type Person = (String, SuitRecording, Placement, Option<f64>);
 
 /// One run with its people replayed in the loop.
-fn run(s: &Scenario, people: &[Person]) -> Result<Report> {
+fn run(s: &Scenario, people: &[Person]) -> Result<Report, LabError> {
     run_for(s, people, None, |_| {})
 }
 
@@ -344,12 +343,12 @@ fn run_for(
     people: &[Person],
     cycles: Option<usize>,
     mut observe: impl FnMut(&twin_sim::Twin),
-) -> Result<Report> {
+) -> Result<Report, LabError> {
     let mut in_loop = Vec::new();
     for (id, rec, placement, leave_s) in people {
         in_loop.push(
             InLoopPerson::new(id, rec.clone(), placement)
-                .with_context(|| format!("person `{id}` has no frames"))?
+                .ok_or_else(|| LabError::NoFrames { person: id.clone() })?
                 .leaving_at(*leave_s),
         );
     }
@@ -366,7 +365,7 @@ fn run_for(
 /// it ends in a reflex, the run again up to the cycle before it (the same run, to the bit, cut
 /// where the robot would have stopped), so that the figures are of guiding, not of a stopped
 /// arm.
-fn thesis_terms(s: &Scenario, people: &[Person]) -> Result<ThesisTerms> {
+fn thesis_terms(s: &Scenario, people: &[Person]) -> Result<ThesisTerms, LabError> {
     let mut s = s.clone();
     if let EeCommand::Admittance {
         thesis_terms_only, ..
@@ -563,11 +562,22 @@ fn thesis_terms_markdown(c: &GuidingComparison) -> String {
 
 /// Writes `compare-guiding.json`, `compare-guiding.md` and a bar chart per scenario (PNG and
 /// SVG, the layout of Figures 2.65-2.67) into `out`; returns the files written.
-pub fn write(c: &GuidingComparison, out: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+pub fn write(c: &GuidingComparison, out: &Path) -> Result<Vec<PathBuf>, LabError> {
+    std::fs::create_dir_all(out).map_err(|source| LabError::Io {
+        path: out.to_path_buf(),
+        what: "creating",
+        source,
+    })?;
     let json = out.join("compare-guiding.json");
-    std::fs::write(&json, serde_json::to_string_pretty(c)?)
-        .with_context(|| format!("writing {}", json.display()))?;
+    let text = serde_json::to_string_pretty(c).map_err(|source| LabError::Json {
+        path: json.clone(),
+        source,
+    })?;
+    std::fs::write(&json, text).map_err(|source| LabError::Io {
+        path: json.clone(),
+        what: "writing",
+        source,
+    })?;
     let md = out.join("compare-guiding.md");
     std::fs::write(
         &md,
@@ -576,7 +586,11 @@ pub fn write(c: &GuidingComparison, out: &Path) -> Result<Vec<PathBuf>> {
             markdown(c)
         ),
     )
-    .with_context(|| format!("writing {}", md.display()))?;
+    .map_err(|source| LabError::Io {
+        path: md.clone(),
+        what: "writing",
+        source,
+    })?;
     let mut files = vec![json, md];
     let mut scenarios: Vec<&str> = c.rows.iter().map(|r| r.scenario.as_str()).collect();
     scenarios.dedup();

@@ -8,11 +8,12 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
 use controller::ScenarioController;
 use serde::{Deserialize, Serialize};
 use twin_sim::Twin;
 use twin_world::{Report, Scenario};
+
+use crate::LabError;
 
 /// The six axes' names and units, in the twist's order.
 pub const AXES: [(&str, &str, &str); 6] = [
@@ -122,7 +123,7 @@ pub fn run(
     scenario: &Scenario,
     frame: Frame,
     progress: impl FnMut(usize, usize),
-) -> Result<(ExpectedRun, Report)> {
+) -> Result<(ExpectedRun, Report), LabError> {
     let probe = ScenarioController::new(scenario)?;
     let mut promise = probe.expected_motion();
     let dt = twin_model::CYCLE_S;
@@ -218,17 +219,32 @@ pub fn markdown(r: &ExpectedRun) -> String {
 /// Writes `expected-motion.json` (its series every `series_every` cycles), `expected-motion.md`
 /// and the chart (PNG and SVG, from every cycle: the wrench acted on, the expected against the
 /// measured velocity per axis, and the orientation from the start) into `out`.
-pub fn write(r: &ExpectedRun, out: &Path, series_every: usize) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+pub fn write(r: &ExpectedRun, out: &Path, series_every: usize) -> Result<Vec<PathBuf>, LabError> {
+    std::fs::create_dir_all(out).map_err(|source| LabError::Io {
+        path: out.to_path_buf(),
+        what: "creating",
+        source,
+    })?;
     let json = out.join("expected-motion.json");
-    std::fs::write(&json, serde_json::to_string(&r.every(series_every))?)
-        .with_context(|| format!("writing {}", json.display()))?;
+    let text = serde_json::to_string(&r.every(series_every)).map_err(|source| LabError::Json {
+        path: json.clone(),
+        source,
+    })?;
+    std::fs::write(&json, text).map_err(|source| LabError::Io {
+        path: json.clone(),
+        what: "writing",
+        source,
+    })?;
     let md = out.join("expected-motion.md");
     std::fs::write(
         &md,
         format!("# twin expected-motion: {}\n\n{}", r.scenario, markdown(r)),
     )
-    .with_context(|| format!("writing {}", md.display()))?;
+    .map_err(|source| LabError::Io {
+        path: md.clone(),
+        what: "writing",
+        source,
+    })?;
     let col = |v: &[[f64; 6]], i: usize| v.iter().map(|x| x[i]).collect::<Vec<f64>>();
     let mut panels = Vec::new();
     for (i, (name, _, unit)) in AXES.iter().enumerate() {

@@ -36,14 +36,16 @@ pub struct InLoopPerson {
 pub fn in_loop_people(
     people: &[crate::PersonRun],
     recordings: &[SuitRecording],
-) -> anyhow::Result<Vec<InLoopPerson>> {
+) -> Result<Vec<InLoopPerson>, crate::LabError> {
     people
         .iter()
         .zip(recordings)
         .map(|(p, rec)| {
             InLoopPerson::new(&p.id, rec.clone(), &p.placement)
                 .map(|i| i.leaving_at(p.leave_s))
-                .ok_or_else(|| anyhow::anyhow!("person `{}` has no frames", p.id))
+                .ok_or_else(|| crate::LabError::NoFrames {
+                    person: p.id.clone(),
+                })
         })
         .collect()
 }

@@ -6,11 +6,12 @@
 
 use std::path::Path;
 
-use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use twin_model::{identify, Identified, Link, StaticReading, Vector6, Vector7, CYCLE_S};
 use twin_sim::Twin;
 use twin_world::{CompensationSpec, Scenario};
+
+use crate::LabError;
 
 /// The scenario `twin identify-payload` runs without one: the thesis's drill beyond a sensor
 /// on the flange.
@@ -47,14 +48,20 @@ pub fn spread_poses(start: &[f64; 7], n: usize) -> Vec<[f64; 7]> {
 }
 
 /// Reads a pose set file: TOML `poses = [[q1, ..., q7], ...]` (rad).
-pub fn read_poses(path: &Path) -> Result<Vec<[f64; 7]>> {
+pub fn read_poses(path: &Path) -> Result<Vec<[f64; 7]>, LabError> {
     #[derive(Deserialize)]
     struct Poses {
         poses: Vec<[f64; 7]>,
     }
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let p: Poses = toml::from_str(&text).with_context(|| format!("{}", path.display()))?;
+    let text = std::fs::read_to_string(path).map_err(|source| LabError::Io {
+        path: path.to_path_buf(),
+        what: "reading",
+        source,
+    })?;
+    let p: Poses = toml::from_str(&text).map_err(|source| LabError::Poses {
+        path: path.to_path_buf(),
+        source,
+    })?;
     Ok(p.poses)
 }
 
@@ -98,12 +105,11 @@ pub struct Identification {
 }
 
 /// Moves the twin of `scenario` through `poses` and identifies the load on its sensor.
-pub fn run(scenario: &Scenario, poses: &[[f64; 7]]) -> Result<Identification> {
+pub fn run(scenario: &Scenario, poses: &[[f64; 7]]) -> Result<Identification, LabError> {
     if scenario.sensor.is_none() {
-        bail!(
-            "scenario {} has no [sensor]: there is nothing to identify",
-            scenario.name
-        );
+        return Err(LabError::NoSensor {
+            scenario: scenario.name.clone(),
+        });
     }
     let mut twin = Twin::new(scenario, true, None)?;
     let limits = scenario.limits()?;
@@ -113,14 +119,13 @@ pub fn run(scenario: &Scenario, poses: &[[f64; 7]]) -> Result<Identification> {
         let target = Vector7::from(*target);
         for i in 0..7 {
             if !(limits.q_min[i] + 0.05..=limits.q_max[i] - 0.05).contains(&target[i]) {
-                bail!(
-                    "pose {k}: joint {} at {:.3} rad is not within its limits [{:.3}, {:.3}] \
-                     (with 0.05 rad to spare)",
-                    i + 1,
-                    target[i],
-                    limits.q_min[i],
-                    limits.q_max[i]
-                );
+                return Err(LabError::PoseOutsideLimits {
+                    pose: k,
+                    joint: i + 1,
+                    q: target[i],
+                    min: limits.q_min[i],
+                    max: limits.q_max[i],
+                });
             }
         }
         let from = twin.robot().state().q;
@@ -165,7 +170,7 @@ pub fn run(scenario: &Scenario, poses: &[[f64; 7]]) -> Result<Identification> {
         });
         t = twin.time_s();
     }
-    let truth = twin.sensor_load().context("the twin's sensor")?;
+    let truth = twin.sensor_load().ok_or(LabError::NoSensorLoad)?;
     let identified = identify(&readings)?;
     Ok(Identification {
         identified,
@@ -175,12 +180,12 @@ pub fn run(scenario: &Scenario, poses: &[[f64; 7]]) -> Result<Identification> {
     })
 }
 
-fn check(twin: &Twin, pose: usize) -> Result<()> {
+fn check(twin: &Twin, pose: usize) -> Result<(), LabError> {
     if twin.robot().mode() == twin_protocol::RobotMode::Reflex {
-        bail!(
-            "the move to pose {pose} raised {} (the pose set asks too much of the arm)",
-            twin.robot().error().name()
-        );
+        return Err(LabError::Reflex {
+            pose,
+            reflex: twin.robot().error().name(),
+        });
     }
     Ok(())
 }

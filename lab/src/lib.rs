@@ -10,15 +10,19 @@
 //! - [`expected`]: a guiding run's measured motion against its desired dynamics' promise
 //!   (`twin expected-motion`, Figures 2.7-2.10 and 2.15-2.31).
 //! - [`identify`]: the payload beyond the wrist sensor (`twin identify-payload`).
+//!
+//! Every failure is a [`LabError`].
 
 pub mod compare;
 pub mod compare_guiding;
+mod error;
 pub mod expected;
 pub mod ideal;
 pub mod identify;
 pub mod selection;
 mod table;
 
+pub use error::LabError;
 pub use selection::{
     load_payload, load_person, resolve, PersonFile, PersonRun, Placement, Selection,
     EMBEDDED_PERSON,

@@ -4,13 +4,14 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
 pub use human_tracker::Placement;
-use human_tracker::{load_recording, ImportOptions, SuitRecording};
+use human_tracker::{load_recording, ImportOptions, LoadError, SuitRecording};
 use twin_world::{
     AdmittanceMode, CompensationSpec, Method, PersonSpec, Scenario, DEFAULT_RUN_PERSON,
     DEFAULT_RUN_SCENARIO,
 };
+
+use crate::LabError;
 
 /// The shipped person's suit recording, embedded for the default run (no file needed).
 pub const EMBEDDED_PERSON: &[u8] = include_bytes!("../../data/humans/test_mocapbank.suit.mcap");
@@ -87,7 +88,9 @@ impl Selection {
 
 /// The selected scenario (the file, or the embedded default run), its method replaced when
 /// asked, with its people and their recordings, every recording read and checked.
-pub fn resolve(sel: &Selection) -> Result<(Scenario, Vec<PersonRun>, Vec<SuitRecording>)> {
+pub fn resolve(
+    sel: &Selection,
+) -> Result<(Scenario, Vec<PersonRun>, Vec<SuitRecording>), LabError> {
     let mut scenario = match &sel.scenario_path {
         Some(p) => Scenario::from_file(p)?,
         None => Scenario::from_toml_str(DEFAULT_RUN_SCENARIO, "embedded human-path-nsbm.toml")?,
@@ -102,10 +105,11 @@ pub fn resolve(sel: &Selection) -> Result<(Scenario, Vec<PersonRun>, Vec<SuitRec
     if let Some(m) = sel.admittance {
         match &mut scenario.ee_command {
             twin_world::EeCommand::Admittance { mode, .. } => *mode = m,
-            _ => bail!(
-                "--admittance: scenario {} does not use admittance control",
-                scenario.name
-            ),
+            _ => {
+                return Err(LabError::NoAdmittance {
+                    scenario: scenario.name.clone(),
+                })
+            }
         }
     }
     let mut people = people_of(sel, &mut scenario);
@@ -118,29 +122,36 @@ pub fn resolve(sel: &Selection) -> Result<(Scenario, Vec<PersonRun>, Vec<SuitRec
     }
     let mut recordings = Vec::with_capacity(people.len());
     for p in &people {
-        recordings.push(load_person(&p.file).with_context(|| format!("person `{}`", p.id))?);
+        recordings.push(load_person(&p.file).map_err(|source| LabError::Person {
+            person: p.id.clone(),
+            source: Box::new(source),
+        })?);
     }
     Ok((scenario, people, recordings))
 }
 
 /// A compensation file (`twin identify-payload`'s output).
-pub fn load_payload(path: &Path) -> Result<CompensationSpec> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading the payload file {}", path.display()))?;
+pub fn load_payload(path: &Path) -> Result<CompensationSpec, LabError> {
+    let text = std::fs::read_to_string(path).map_err(|source| LabError::Io {
+        path: path.to_path_buf(),
+        what: "reading the payload file",
+        source,
+    })?;
     Ok(CompensationSpec::from_toml_str(
         &text,
         &path.display().to_string(),
     )?)
 }
 
-/// A person's recording: the embedded one, or a file by its extension.
-pub fn load_person(file: &PersonFile) -> Result<SuitRecording> {
+/// A person's recording: the embedded one, or a file by its extension (the recording's own
+/// error: [`resolve`] names the person with it).
+pub fn load_person(file: &PersonFile) -> Result<SuitRecording, LoadError> {
     match file {
         PersonFile::Embedded => Ok(human_tracker::suit_file::read(
             EMBEDDED_PERSON,
             PersonFile::EMBEDDED_NAME,
         )?),
-        PersonFile::Path(p) => Ok(load_recording(p, &ImportOptions::default())?),
+        PersonFile::Path(p) => load_recording(p, &ImportOptions::default()),
     }
 }
 
@@ -216,7 +227,7 @@ mod tests {
             }]),
             ..Selection::default()
         };
-        let e = format!("{:#}", resolve(&sel).unwrap_err());
+        let e = twin_types::Chain(&resolve(&sel).unwrap_err()).to_string();
         assert!(
             e.contains("visitor") && e.contains("/nonexistent/visitor.bvh"),
             "{e}"

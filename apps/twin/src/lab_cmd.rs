@@ -42,7 +42,7 @@ pub fn identify_payload(
         None => identify::spread_poses(&scenario.start, n),
     };
     let id = identify::run(&scenario, &poses)
-        .map_err(|e| anyhow::anyhow!("{}: {e:#}", scenario.name))?;
+        .map_err(|e| anyhow::anyhow!("{}: {:#}", scenario.name, anyhow::Error::new(e)))?;
     let file = identify::PayloadFile::of(&id.identified, poses.len());
     let text = toml::to_string(&file)?;
     std::fs::write(
