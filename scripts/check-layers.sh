@@ -18,5 +18,18 @@ if cargo tree -p twin-lab -e normal --prefix none | grep -qE '^zenoh '; then
   echo "layers: twin-lab pulls zenoh in with its default features" >&2
   fail=1
 fi
-[ "$fail" = 0 ] && echo "layers: no core depends on a shell ($cores)"
+# the clock passed in: the cores take every stamp and time as an argument (the nodes stamp
+# with twin_bus::stamp_for: the wall clock in real time, the twin's time in lockstep), so a
+# lockstep run's messages repeat byte for byte. Where the wall clock is read: Stamp's own
+# definition, and the shells inside a core crate (its node, command line and live source);
+# twin-fci-server (a 1 kHz server) and twin-lab's solve timing measure time on purpose.
+clock_cores="twin/types/src twin/model/src twin/protocol/src twin/world/src twin/sim/src twin/mcap/src twin/fci/src twin/fci-models/src controller/src human-tracker/src bridges/src/franka"
+clock_shells='^(twin/types/src/stamp\.rs|controller/src/node\.rs|human-tracker/src/(node|live|main|cli)\.rs|human-tracker/src/(cli|node)/[^:]*|human-tracker/src/operator/node\.rs):'
+clock=$(grep -rnE '(Stamp|Instant|SystemTime)::now\(' $clock_cores | grep -vE "$clock_shells" || true)
+if [ -n "$clock" ]; then
+  echo "layers: a core reads the wall clock (pass the stamp in):" >&2
+  echo "$clock" >&2
+  fail=1
+fi
+[ "$fail" = 0 ] && echo "layers: no core depends on a shell ($cores); no core reads the clock ($clock_cores)"
 exit "$fail"

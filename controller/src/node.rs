@@ -17,7 +17,7 @@ use twin_bus::{lock, on_key, on_message, BusError, Latest, Pub};
 use twin_model::{MotionState, Vector6, Vector7};
 use twin_protocol::{
     topics, BodyCapsules, CycleStatus, DecodeError, Diagnostics, JointTorqueCommand,
-    JointVelocityCommand, Obstacles, Prefix, RobotMode, RobotState, Stamp, Stepping, Wrench,
+    JointVelocityCommand, Obstacles, Prefix, RobotMode, RobotState, Stepping, Wrench,
 };
 use twin_world::{Method, Scenario, ScenarioError, WorldFrame};
 
@@ -330,16 +330,17 @@ impl Shell {
             (self.core.step(&q, &world), None)
         };
         let us = started.elapsed().as_secs_f64() * 1e6;
+        let stamp = twin_bus::stamp_for(state.stepping, state.time_s);
         // the command first (it is what the robot waits for), then what it was made of
         self.commands.put(&JointVelocityCommand {
             seq: state.seq,
             controller_id: self.id,
-            stamp: Stamp::now(),
+            stamp,
             dq: cycle.out.dq.into(),
             finished: false,
         })?;
         self.stats.commands += 1;
-        let mut d = wire::to_wire(state.seq, &self.method, &cycle, us);
+        let mut d = wire::to_wire(state.seq, stamp, &self.method, &cycle, us);
         if let Some(s) = status {
             d.status = s;
         }
@@ -365,16 +366,17 @@ impl Shell {
             return Ok(());
         };
         let us = started.elapsed().as_secs_f64() * 1e6;
+        let stamp = twin_bus::stamp_for(state.stepping, state.time_s);
         self.torques.put(&JointTorqueCommand {
             seq: state.seq,
             controller_id: self.id,
-            stamp: Stamp::now(),
+            stamp,
             tau: cycle.tau.into(),
             finished: false,
         })?;
         self.stats.commands += 1;
         let idle = self.core.idle_cycle();
-        let mut d = wire::torque_to_wire(state.seq, &self.method, &idle, &cycle, &dq, us);
+        let mut d = wire::torque_to_wire(state.seq, stamp, &self.method, &idle, &cycle, &dq, us);
         self.people.diagnose(&people, &mut d);
         d.controller_id = self.id;
         self.diagnostics.put(&d)
@@ -382,7 +384,8 @@ impl Shell {
 
     /// The diagnostics of a state left unanswered (`StaleInput`), with the people as they are.
     fn idle_diagnostics(&mut self, state: &RobotState) -> Result<(), BusError> {
-        let mut d = wire::to_wire(state.seq, &self.method, &self.core.idle_cycle(), 0.0);
+        let stamp = twin_bus::stamp_for(state.stepping, state.time_s);
+        let mut d = wire::to_wire(state.seq, stamp, &self.method, &self.core.idle_cycle(), 0.0);
         d.status = CycleStatus::StaleInput;
         let people: PeopleStatus = self.people.status(self.people_max_age, age_at(state));
         self.people.diagnose(&people, &mut d);

@@ -7,9 +7,11 @@ use crate::controller::Method;
 use crate::scenario::ControlCycle;
 use crate::solver::MAX_VARS;
 
-/// The diagnostics message of a cycle answering robot state `seq`.
+/// The diagnostics message of a cycle answering robot state `seq`, stamped `stamp` (the
+/// node's clock: the wall clock in real time, the twin's in lockstep).
 pub fn to_wire(
     seq: u64,
+    stamp: Stamp,
     method: &Method,
     cycle: &ControlCycle,
     solve_time_us: f64,
@@ -17,7 +19,7 @@ pub fn to_wire(
     let d = &cycle.out.diagnostics;
     WireDiagnostics {
         seq,
-        stamp: Stamp::now(),
+        stamp,
         method: method.kind(),
         status: d.status,
         solver: d.solver,
@@ -59,13 +61,14 @@ pub fn to_wire(
 /// space's activation, cost and clearance, status `Optimal`.
 pub fn torque_to_wire(
     seq: u64,
+    stamp: Stamp,
     method: &Method,
     idle: &ControlCycle,
     cycle: &crate::scenario::TorqueCycle,
     dq: &twin_model::Vector7,
     solve_time_us: f64,
 ) -> WireDiagnostics {
-    let mut d = to_wire(seq, method, idle, solve_time_us);
+    let mut d = to_wire(seq, stamp, method, idle, solve_time_us);
     d.dq = (*dq).into();
     d.status = twin_protocol::CycleStatus::Optimal;
     d.activation = cycle.activation;

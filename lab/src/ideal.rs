@@ -13,7 +13,7 @@ use controller::people::MAX_AGE_S;
 use controller::{wire, ScenarioController, TrackedPeople};
 use human_tracker::operator::OperatorLoop;
 use human_tracker::{Placement, Replay, SuitRecording};
-use twin_protocol::{due_at, BodyCapsules};
+use twin_protocol::{due_at, BodyCapsules, Stamp};
 use twin_sim::torque::CollisionThresholds;
 use twin_sim::Twin;
 use twin_world::{Report, Scenario, ScenarioError};
@@ -142,6 +142,8 @@ pub fn run_observed(
         // the measured positions, as the node's state carries them (the dynamic arm's)
         let q = twin.measured().q;
         let t = twin.time_s();
+        // every message of the run stamped by the twin's clock: the run repeats exactly
+        let stamp = Stamp::from_clock_s(t);
         for p in people.iter_mut() {
             if let Some(body) = p.update(t) {
                 tracked.update(body);
@@ -151,9 +153,9 @@ pub fn run_observed(
         // sensor from the next cycle on) and the body when a frame is due
         let hands = operator.as_mut().map(|o| {
             // the flange as the robot state carries it (a quaternion), as the node reads it
-            let state = twin.state_message(k as u64, twin_protocol::Stepping::Lockstep, 0);
+            let state = twin.state_message(k as u64, stamp, twin_protocol::Stepping::Lockstep, 0);
             let flange = human_tracker::operator::flange_of(&state);
-            let answer = o.answer(k as u64, t, &flange);
+            let answer = o.answer(k as u64, state.stamp, t, &flange);
             if let Some(body) = answer.body {
                 tracked.update(body);
             }
@@ -167,7 +169,8 @@ pub fn run_observed(
             let cycle = ctl.torque_step(twin.kinematics(), &q, &dq, twin.world());
             let us = started.elapsed().as_secs_f64() * 1e6;
             let diagnostics = cycle.map(|c| {
-                let mut d = wire::torque_to_wire(k as u64, &method, &ctl.idle_cycle(), &c, &dq, us);
+                let mut d =
+                    wire::torque_to_wire(k as u64, stamp, &method, &ctl.idle_cycle(), &c, &dq, us);
                 tracked.diagnose(&status, &mut d);
                 d
             });
@@ -181,7 +184,7 @@ pub fn run_observed(
         let started = Instant::now();
         let cycle = ctl.step_with(twin.kinematics(), &q, twin.world());
         let us = started.elapsed().as_secs_f64() * 1e6;
-        let mut diagnostics = wire::to_wire(k as u64, &method, &cycle, us);
+        let mut diagnostics = wire::to_wire(k as u64, stamp, &method, &cycle, us);
         tracked.diagnose(&status, &mut diagnostics);
         twin.set_operator(hands.as_ref());
         twin.step(Some(&cycle.out.dq), Some(&diagnostics), us);

@@ -74,10 +74,21 @@ fn pure_loop_with_people(
         let status = people.fill(&mut ctl, 0.1, |b| t - b.time_s);
         let q = twin.robot().state().q;
         let cycle = ctl.step_with(twin.kinematics(), &q, twin.world());
-        let mut d = wire::to_wire(k as u64, &method, &cycle, 1.0);
+        let mut d = wire::to_wire(
+            k as u64,
+            twin_protocol::Stamp::default(),
+            &method,
+            &cycle,
+            1.0,
+        );
         people.diagnose(&status, &mut d);
         twin.step(Some(&cycle.out.dq), Some(&d), 1.0);
-        let _message = twin.state_message(k as u64, twin_protocol::Stepping::Lockstep, k as u64);
+        let _message = twin.state_message(
+            k as u64,
+            twin_protocol::Stamp::from_clock_s(twin.time_s()),
+            twin_protocol::Stepping::Lockstep,
+            k as u64,
+        );
         if k >= warmup {
             counted += ALLOCATIONS.load(Ordering::Relaxed) - before;
         }
@@ -115,7 +126,15 @@ fn torque_loop_with_people(
         let cycle = ctl
             .torque_step(twin.kinematics(), &m.q, &m.dq, twin.world())
             .unwrap();
-        let mut d = wire::torque_to_wire(k as u64, &method, &ctl.idle_cycle(), &cycle, &m.dq, 1.0);
+        let mut d = wire::torque_to_wire(
+            k as u64,
+            twin_protocol::Stamp::default(),
+            &method,
+            &ctl.idle_cycle(),
+            &cycle,
+            &m.dq,
+            1.0,
+        );
         people.diagnose(&status, &mut d);
         twin.step(Some(&cycle.tau), Some(&d), 1.0);
         let _torques = twin.torques();

@@ -92,6 +92,8 @@ pub fn arm_setup(scenario: &twin_world::Scenario) -> Vec<fci::Request> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CycleInfo {
     pub seq: u64,
+    /// The state message's stamp (the bridge's clock: the wall clock in real time).
+    pub stamp: Stamp,
     /// Time since the controller took the arm (s); 0 before.
     pub time_s: f64,
     pub stepping: Stepping,
@@ -119,7 +121,7 @@ pub fn state_message(
     let quat = nalgebra::UnitQuaternion::from_rotation_matrix(&flange.rotation);
     RobotState {
         seq: info.seq,
-        stamp: Stamp::now(),
+        stamp: info.stamp,
         time_s: info.time_s,
         q: s.q,
         dq: s.dq,

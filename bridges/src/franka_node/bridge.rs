@@ -199,6 +199,7 @@ impl<'a> Bridge<'a> {
             .map_or(0.0, |o| s.message_id.saturating_sub(o) as f64 * CYCLE_S);
         let info = CycleInfo {
             seq: self.seq,
+            stamp: twin_bus::stamp_for(self.cfg.stepping, time_s),
             time_s,
             stepping: self.cfg.stepping,
             missed_cycles: self.missed,

@@ -193,9 +193,10 @@ impl OperatorLoop {
         &self.spec.id
     }
 
-    /// Answers the state at time `t` with seq `seq` and the flange at `flange`; the body when
-    /// its next frame is due at `t` (the first at once).
-    pub fn answer(&mut self, seq: u64, t: f64, flange: &Pose) -> OperatorAnswer<'_> {
+    /// Answers the state at time `t` with seq `seq` and the flange at `flange`, its messages
+    /// stamped `stamp` (the node's clock); the body when its next frame is due at `t` (the
+    /// first at once).
+    pub fn answer(&mut self, seq: u64, stamp: Stamp, t: f64, flange: &Pose) -> OperatorAnswer<'_> {
         let grip_local = self.grip_local;
         let spec = &self.spec;
         let op = self
@@ -204,7 +205,7 @@ impl OperatorLoop {
         let out = op.step(t, flange);
         let wrench = OperatorWrench {
             seq,
-            stamp: Stamp::now(),
+            stamp,
             time_s: t,
             force: [out.wrench[0], out.wrench[1], out.wrench[2]],
             torque: [out.wrench[3], out.wrench[4], out.wrench[5]],
@@ -215,7 +216,7 @@ impl OperatorLoop {
         let body = if due_at(t, due) {
             self.body.capsules_into(&out.grip, t, &mut self.msg);
             self.msg.seq = self.frames;
-            self.msg.stamp = Stamp::now();
+            self.msg.stamp = stamp;
             self.msg.time_s = t;
             self.msg.recording_time_s = t;
             self.frames += 1;

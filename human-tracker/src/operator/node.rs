@@ -49,7 +49,8 @@ pub fn run(
         };
         let mut g = lock(&sh);
         let (lp, wrench, bodies, stats, failure) = &mut *g;
-        let answer = lp.answer(state.seq, state.time_s, &flange_of(&state));
+        let stamp = twin_bus::stamp_for(state.stepping, state.time_s);
+        let answer = lp.answer(state.seq, stamp, state.time_s, &flange_of(&state));
         let (w, fresh) = (answer.wrench, answer.body.is_some());
         // the body first: a controller in lockstep waits for it before it answers the state
         let mut r = Ok(());

@@ -26,6 +26,16 @@ mod subscribe;
 pub use service::{query, serve, serve_scenario};
 pub use subscribe::{Latest, Received, Sub};
 
+/// The clock a node stamps a message of a cycle with: the wall clock in real time, the
+/// twin's own time (`time_s`) in lockstep, where a run must give the same messages every time.
+/// The cores take the stamp as an argument; this is the one place a node chooses it.
+pub fn stamp_for(stepping: twin_protocol::Stepping, time_s: f64) -> twin_protocol::Stamp {
+    match stepping {
+        twin_protocol::Stepping::Lockstep => twin_protocol::Stamp::from_clock_s(time_s),
+        twin_protocol::Stepping::RealTime => twin_protocol::Stamp::now(),
+    }
+}
+
 /// Locks `m`, taking the data over from a holder that panicked: the nodes' shared state is
 /// plain values kept consistent between statements, so a poisoned lock must not read as
 /// "nothing there" (a person absent, a command lost).

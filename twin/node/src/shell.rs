@@ -337,7 +337,12 @@ impl Shell {
                 .has_dynamics()
                 .then(|| (twin.torques(), twin.torque_controlled()));
             (
-                twin.state_message(seq, stepping, last_command_seq),
+                twin.state_message(
+                    seq,
+                    twin_bus::stamp_for(stepping, twin.time_s()),
+                    stepping,
+                    last_command_seq,
+                ),
                 (w.planes.clone(), w.wrench),
                 torques,
             )

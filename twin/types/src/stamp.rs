@@ -18,6 +18,17 @@ impl Stamp {
         Self::from_system(SystemTime::now())
     }
 
+    /// A stamp `t` seconds after the epoch of a clock that starts at zero: the twin's own
+    /// time, which lockstep runs and the ideal runner stamp their messages with, so that a
+    /// run's message stream is the same every time (0 for a negative or non-finite `t`).
+    pub fn from_clock_s(t: f64) -> Self {
+        let d = Duration::try_from_secs_f64(t).unwrap_or_default();
+        Stamp {
+            sec: d.as_secs().min(i32::MAX as u64) as i32,
+            nanosec: d.subsec_nanos(),
+        }
+    }
+
     /// From a system time (saturating before the epoch and after 2038).
     pub fn from_system(t: SystemTime) -> Self {
         let d = t.duration_since(UNIX_EPOCH).unwrap_or_default();

@@ -200,15 +200,22 @@ impl Twin {
         self.report.cycles()
     }
 
-    /// The robot state message of the current cycle.
-    pub fn state_message(&self, seq: u64, stepping: Stepping, last_command_seq: u64) -> RobotState {
+    /// The robot state message of the current cycle, stamped `stamp` (the node's wall clock,
+    /// or [`Stamp::from_clock_s`] of the twin's time where a run must repeat exactly).
+    pub fn state_message(
+        &self,
+        seq: u64,
+        stamp: Stamp,
+        stepping: Stepping,
+        last_command_seq: u64,
+    ) -> RobotState {
         let s = self.robot.state();
         let m = self.measured();
         let flange = self.kin.frame(Link::Flange);
         let quat = UnitQuaternion::from_rotation_matrix(&flange.rotation);
         RobotState {
             seq,
-            stamp: Stamp::now(),
+            stamp,
             time_s: self.world.time_s,
             q: m.q.into(),
             dq: m.dq.into(),
