@@ -100,13 +100,13 @@ pub fn compare(
     let mut reports = Vec::with_capacity(methods.len());
     let mut cycles = 0;
     for (k, m) in methods.iter().enumerate() {
-        let mut s = scenario.clone();
-        s.method = *m;
-        s.validate(&s.name.clone())
-            .map_err(|source| LabError::MethodRefused {
-                method: m.label(),
-                source: Box::new(source),
-            })?;
+        let s =
+            scenario
+                .with_change(|s| s.method = *m)
+                .map_err(|source| LabError::MethodRefused {
+                    method: m.label(),
+                    source: Box::new(source),
+                })?;
         let mut in_loop = crate::ideal::in_loop_people(&people, &recordings)?;
         let report = crate::ideal::run_with_people(&s, cycles_per_method, &mut in_loop, |c, n| {
             progress(k, c, n)

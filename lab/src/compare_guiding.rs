@@ -293,9 +293,7 @@ pub fn compare(
     let mut reports = Vec::new();
     for (scenario, bystander, people) in &runs {
         for c in controllers {
-            let mut s = scenario.clone();
-            s.ee_command = c.command();
-            s.validate(&s.name.clone())?;
+            let s = scenario.with_change(|s| s.ee_command = c.command())?;
             let report = run(&s, people)?;
             done += 1;
             progress(done, total);
@@ -308,9 +306,9 @@ pub fn compare(
             if rows == Rows::WithNullSpace {
                 // both without speed and separation monitoring, whose slowing the null space
                 // changes (it moves the arm from the people): the null space's own part
-                s.ssm = None;
+                let s = s.with_change(|s| s.ssm = None)?;
                 let on = run(&s, people)?;
-                s.cost = CostSpec::None;
+                let s = s.with_change(|s| s.cost = CostSpec::None)?;
                 let off = run(&s, people)?;
                 done += 2;
                 progress(done, total);

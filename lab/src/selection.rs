@@ -96,8 +96,7 @@ pub fn resolve(
         None => Scenario::from_toml_str(DEFAULT_RUN_SCENARIO, "embedded human-path-nsbm.toml")?,
     };
     if let Some(m) = sel.method {
-        scenario.method = m;
-        scenario.validate(&scenario.name.clone())?;
+        scenario = scenario.with_change(|s| s.method = m)?;
     }
     if let Some(p) = &sel.payload {
         scenario.compensation = Some(load_payload(p)?);

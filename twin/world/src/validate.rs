@@ -59,6 +59,18 @@ fn valid_id(id: &str) -> bool {
 }
 
 impl Scenario {
+    /// A copy with `change` made, checked as a file is (named by the scenario's name): the
+    /// one way the launcher and the lab vary a scenario, so a changed field never runs unchecked.
+    pub fn with_change(
+        &self,
+        change: impl FnOnce(&mut Scenario),
+    ) -> Result<Scenario, ScenarioError> {
+        let mut s = self.clone();
+        change(&mut s);
+        s.validate(&s.name.clone())?;
+        Ok(s)
+    }
+
     /// Checks every field against its range and the model; `source_name` names the file.
     /// The stages run in a fixed order, so a scenario with several errors always names the
     /// same one first.

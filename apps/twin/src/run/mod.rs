@@ -565,9 +565,9 @@ fn dry_run(
 ) -> bridges::franka_node::Preflight {
     let (sc, people, recordings) = (scenario.clone(), people.to_vec(), recordings.to_vec());
     bridges::franka_node::Preflight(Arc::new(move |q| {
-        let mut s = sc.clone();
-        s.start = (*q).into();
-        s.validate(&s.name.clone()).map_err(|e| e.to_string())?;
+        let s = sc
+            .with_change(|s| s.start = (*q).into())
+            .map_err(|e| e.to_string())?;
         let mut in_loop =
             twin_lab::ideal::in_loop_people(&people, &recordings).map_err(|e| e.to_string())?;
         let r = twin_lab::ideal::run_with_people(&s, cycles, &mut in_loop, |_, _| {})
