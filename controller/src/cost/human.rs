@@ -32,7 +32,7 @@ pub struct PersonNotHeld {
 pub struct BodyPart {
     pub capsule: WorldCapsule,
     /// The person's index (in the order they were added) and the segment
-    /// (`twin_protocol::SEGMENT_NAMES`).
+    /// ([`twin_types::Segment`]).
     pub person: u8,
     pub segment: Segment,
     /// How much of the capsule's radius is the growth of a person not seen for a while (m;
