@@ -60,7 +60,10 @@ class PyLibfranka:
     def velocity(self, profile, duration):
         f = self.f
         ctl = self.robot.start_joint_velocity_control(f.ControllerMode.JointImpedance)
-        return self._loop(ctl, lambda t, q0: (profile(t), f.JointVelocities(profile(t))), duration)
+        def command(t, q0):
+            v = profile(t)  # once a cycle: a profile may count its calls
+            return v, f.JointVelocities(v)
+        return self._loop(ctl, command, duration)
 
     def position(self, path, duration):
         f = self.f
@@ -267,10 +270,17 @@ def main():
         print(json.dumps(out))
         return
     if CASE == "stall":
+        # the profile by the program's own command count, not the robot's time: a loaded
+        # machine's late cycle then asks for no velocity jump (a discontinuity reflex of its
+        # own); the one deliberate stall is the 300th command's 60 ms
+        count = [0]
+
         def stalling(t):
-            if abs(t - 0.3) < T / 2:
+            k = count[0]
+            count[0] += 1
+            if k == 300:
                 time.sleep(0.06)  # the program stops answering for 60 ms
-            return [0, 0, 0, 0, smooth(t, 1.0, 0.3), 0, 0]
+            return [0, 0, 0, 0, smooth(k * T, 1.0, 0.3), 0, 0]
         try:
             robot.velocity(stalling, 1.0)
             out["stall"] = None
