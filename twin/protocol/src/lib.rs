@@ -122,83 +122,79 @@ pub fn decode<M: Message>(schema: Option<&str>, bytes: &[u8]) -> Result<M, Decod
     M::read(&mut r)
 }
 
-/// Any message of the contract, decoded by its schema (for `twin echo` and recorders).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-#[serde(tag = "type")]
-pub enum AnyMessage {
-    RobotState(RobotState),
-    JointVelocityCommand(JointVelocityCommand),
-    Wrench(Wrench),
-    Diagnostics(Diagnostics),
-    Obstacles(Obstacles),
-    BodyCapsules(BodyCapsules),
-    OperatorWrench(OperatorWrench),
-    JointTorqueCommand(JointTorqueCommand),
-    JointTorques(JointTorques),
-    RecoveryReply(RecoveryReply),
-    ScenarioReply(ScenarioReply),
-    LiveStatus(LiveStatus),
-}
-
-impl AnyMessage {
-    /// The message's sequence number (per publisher and key), `None` for service replies.
-    pub fn seq(&self) -> Option<u64> {
-        match self {
-            AnyMessage::RobotState(m) => Some(m.seq),
-            AnyMessage::JointVelocityCommand(m) => Some(m.seq),
-            AnyMessage::Wrench(m) => Some(m.seq),
-            AnyMessage::Diagnostics(m) => Some(m.seq),
-            AnyMessage::Obstacles(m) => Some(m.seq),
-            AnyMessage::BodyCapsules(m) => Some(m.seq),
-            AnyMessage::OperatorWrench(m) => Some(m.seq),
-            AnyMessage::JointTorqueCommand(m) => Some(m.seq),
-            AnyMessage::JointTorques(m) => Some(m.seq),
-            AnyMessage::LiveStatus(m) => Some(m.seq),
-            AnyMessage::RecoveryReply(_) | AnyMessage::ScenarioReply(_) => None,
+/// The contract's messages, listed once: [`AnyMessage`], its [`AnyMessage::seq`],
+/// [`AnyMessage::stamp`] and [`AnyMessage::decode`], and the ROS 2 schema list
+/// ([`ros2::schema_of`], [`ros2::ALL`]) all follow from this table. A row is the message's
+/// type, its ROS 2 schema in [`ros2`], and `seq` where it carries a sequence number (service
+/// replies do not).
+macro_rules! contract {
+    ($( $name:ident => $ros2:ident [$($seq:ident)?] ),* $(,)?) => {
+        /// Any message of the contract, decoded by its schema (for `twin echo` and recorders).
+        #[derive(Debug, Clone, PartialEq, Serialize)]
+        #[serde(tag = "type")]
+        pub enum AnyMessage {
+            $( $name($name), )*
         }
-    }
 
-    /// The source timestamp.
-    pub fn stamp(&self) -> Stamp {
-        match self {
-            AnyMessage::RobotState(m) => m.stamp,
-            AnyMessage::JointVelocityCommand(m) => m.stamp,
-            AnyMessage::Wrench(m) => m.stamp,
-            AnyMessage::Diagnostics(m) => m.stamp,
-            AnyMessage::Obstacles(m) => m.stamp,
-            AnyMessage::BodyCapsules(m) => m.stamp,
-            AnyMessage::OperatorWrench(m) => m.stamp,
-            AnyMessage::JointTorqueCommand(m) => m.stamp,
-            AnyMessage::JointTorques(m) => m.stamp,
-            AnyMessage::RecoveryReply(m) => m.stamp,
-            AnyMessage::ScenarioReply(m) => m.stamp,
-            AnyMessage::LiveStatus(m) => m.stamp,
-        }
-    }
+        impl AnyMessage {
+            /// The message's sequence number (per publisher and key), `None` for service
+            /// replies.
+            pub fn seq(&self) -> Option<u64> {
+                match self {
+                    $( AnyMessage::$name(_m) => contract!(@seq _m $($seq)?), )*
+                }
+            }
 
-    /// Decodes by the schema named in the sample's encoding.
-    pub fn decode(schema: &str, bytes: &[u8]) -> Result<Self, DecodeError> {
-        let (name, _) = parse_schema(schema)?;
-        let s = Some(schema);
-        Ok(match name {
-            RobotState::TYPE => AnyMessage::RobotState(decode(s, bytes)?),
-            JointVelocityCommand::TYPE => AnyMessage::JointVelocityCommand(decode(s, bytes)?),
-            Wrench::TYPE => AnyMessage::Wrench(decode(s, bytes)?),
-            Diagnostics::TYPE => AnyMessage::Diagnostics(decode(s, bytes)?),
-            Obstacles::TYPE => AnyMessage::Obstacles(decode(s, bytes)?),
-            BodyCapsules::TYPE => AnyMessage::BodyCapsules(decode(s, bytes)?),
-            OperatorWrench::TYPE => AnyMessage::OperatorWrench(decode(s, bytes)?),
-            JointTorqueCommand::TYPE => AnyMessage::JointTorqueCommand(decode(s, bytes)?),
-            JointTorques::TYPE => AnyMessage::JointTorques(decode(s, bytes)?),
-            RecoveryReply::TYPE => AnyMessage::RecoveryReply(decode(s, bytes)?),
-            ScenarioReply::TYPE => AnyMessage::ScenarioReply(decode(s, bytes)?),
-            LiveStatus::TYPE => AnyMessage::LiveStatus(decode(s, bytes)?),
-            other => {
-                return Err(DecodeError::WrongType {
-                    expected: "a twin message",
-                    got: other.to_string(),
+            /// The source timestamp.
+            pub fn stamp(&self) -> Stamp {
+                match self {
+                    $( AnyMessage::$name(m) => m.stamp, )*
+                }
+            }
+
+            /// Decodes by the schema named in the sample's encoding.
+            pub fn decode(schema: &str, bytes: &[u8]) -> Result<Self, DecodeError> {
+                let (name, _) = parse_schema(schema)?;
+                let s = Some(schema);
+                Ok(match name {
+                    $( $name::TYPE => AnyMessage::$name(decode(s, bytes)?), )*
+                    other => {
+                        return Err(DecodeError::WrongType {
+                            expected: "a twin message",
+                            got: other.to_string(),
+                        })
+                    }
                 })
             }
-        })
-    }
+        }
+
+        /// The ROS 2 schema of each message, in the table's order.
+        const ROS2_SCHEMAS: [ros2::Ros2Schema; [$(stringify!($name)),*].len()] =
+            [$( ros2::$ros2 ),*];
+
+        /// The ROS 2 schema of a contract type (`twin.RobotState`, without the version).
+        fn ros2_schema_of(twin_type: &str) -> Option<ros2::Ros2Schema> {
+            match twin_type {
+                $( $name::TYPE => Some(ros2::$ros2), )*
+                _ => None,
+            }
+        }
+    };
+    (@seq $m:ident seq) => { Some($m.seq) };
+    (@seq $m:ident) => { None };
+}
+
+contract! {
+    RobotState => ROBOT_STATE [seq],
+    JointVelocityCommand => JOINT_VELOCITY_COMMAND [seq],
+    JointTorqueCommand => JOINT_TORQUE_COMMAND [seq],
+    JointTorques => JOINT_TORQUES [seq],
+    Wrench => WRENCH [seq],
+    Diagnostics => DIAGNOSTICS [seq],
+    Obstacles => OBSTACLES [seq],
+    BodyCapsules => BODY_CAPSULES [seq],
+    OperatorWrench => OPERATOR_WRENCH [seq],
+    RecoveryReply => RECOVERY_REPLY [],
+    ScenarioReply => SCENARIO_REPLY [],
+    LiveStatus => LIVE_STATUS [seq],
 }

@@ -10,10 +10,6 @@
 //! follow the main definition, each after a line of 80 `=` and `MSG: package/Type`, as MCAP's
 //! `ros2msg` encoding asks.
 
-use crate::messages::*;
-use crate::torque::{JointTorqueCommand, JointTorques};
-use crate::Message;
-
 /// A message's ROS 2 type name and its definition with every nested type.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Ros2Schema {
@@ -295,35 +291,8 @@ pub const LIVE_STATUS: Ros2Schema = Ros2Schema {
 
 /// The ROS 2 schema of a contract type (`twin.RobotState`, without the version).
 pub fn schema_of(twin_type: &str) -> Option<Ros2Schema> {
-    Some(match twin_type {
-        RobotState::TYPE => ROBOT_STATE,
-        JointVelocityCommand::TYPE => JOINT_VELOCITY_COMMAND,
-        JointTorqueCommand::TYPE => JOINT_TORQUE_COMMAND,
-        JointTorques::TYPE => JOINT_TORQUES,
-        Wrench::TYPE => WRENCH,
-        Diagnostics::TYPE => DIAGNOSTICS,
-        Obstacles::TYPE => OBSTACLES,
-        BodyCapsules::TYPE => BODY_CAPSULES,
-        OperatorWrench::TYPE => OPERATOR_WRENCH,
-        RecoveryReply::TYPE => RECOVERY_REPLY,
-        ScenarioReply::TYPE => SCENARIO_REPLY,
-        crate::LiveStatus::TYPE => LIVE_STATUS,
-        _ => return None,
-    })
+    crate::ros2_schema_of(twin_type)
 }
 
-/// Every schema, for tests and documentation.
-pub const ALL: [Ros2Schema; 12] = [
-    ROBOT_STATE,
-    JOINT_VELOCITY_COMMAND,
-    JOINT_TORQUE_COMMAND,
-    JOINT_TORQUES,
-    WRENCH,
-    DIAGNOSTICS,
-    OBSTACLES,
-    BODY_CAPSULES,
-    OPERATOR_WRENCH,
-    RECOVERY_REPLY,
-    SCENARIO_REPLY,
-    LIVE_STATUS,
-];
+/// Every schema, in the contract's order, for tests and documentation.
+pub const ALL: [Ros2Schema; crate::ROS2_SCHEMAS.len()] = crate::ROS2_SCHEMAS;

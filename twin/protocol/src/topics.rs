@@ -102,50 +102,50 @@ impl<R> Service<R> {
     }
 }
 
-/// Robot state, every cycle, from the twin (or a robot driver).
-pub const ROBOT_STATE: Topic<RobotState> = Topic::new("robot/state");
-/// Joint-velocity commands, from the controller.
-pub const ROBOT_COMMAND: Topic<JointVelocityCommand> = Topic::new("robot/command");
-/// Joint-torque commands, from a torque controller: below the command key, so that the robot
-/// follows one controller at a time whichever interface it uses (a motion's first command
-/// chooses it, as libfranka's `Move` does).
-pub const ROBOT_TORQUE_COMMAND: Topic<JointTorqueCommand> = Topic::new("robot/command/torque");
-/// The sensed and estimated joint torques of each state, beside it (the dynamic twin, and any
-/// torque motion).
-pub const ROBOT_TORQUES: Topic<JointTorques> = Topic::new("robot/torques");
-/// The wrist force/torque sensor, sensor frame.
-pub const ROBOT_WRENCH: Topic<Wrench> = Topic::new("robot/wrench");
-/// What the controller did each cycle.
-pub const CONTROLLER_DIAGNOSTICS: Topic<Diagnostics> = Topic::new("controller/diagnostics");
-/// Obstacles of the simulated world.
-pub const WORLD_OBSTACLES: Topic<Obstacles> = Topic::new("world/obstacles");
-/// The tracked human bodies, one key per person below it (`human/capsules/<person>`, see
-/// [`Prefix::person_key`]).
-pub const HUMAN_CAPSULES: Topic<BodyCapsules> = Topic::new("human/capsules");
-/// What a live tracker did with its stream, once a second.
-pub const LIVE_STATUS: Topic<LiveStatus> = Topic::new("human/live/status");
-/// What the simulated operator's hands do to the handle, each robot state answered.
-pub const OPERATOR_WRENCH: Topic<OperatorWrench> = Topic::new("operator/wrench");
+/// The topics, listed once: each a typed key (`pub const NAME: Topic<Type>`) and a row of
+/// [`all`].
+macro_rules! topics {
+    ($( $(#[$doc:meta])* $name:ident: $ty:ident = $key:literal; )*) => {
+        $( $(#[$doc])* pub const $name: Topic<$ty> = Topic::new($key); )*
+
+        /// Every topic's name and the schema it carries, for help texts and recorders.
+        pub fn all() -> [(&'static str, &'static str); [$(stringify!($name)),*].len()] {
+            [$( ($name.name, $ty::TYPE) ),*]
+        }
+    };
+}
+
+topics! {
+    /// Robot state, every cycle, from the twin (or a robot driver).
+    ROBOT_STATE: RobotState = "robot/state";
+    /// Joint-velocity commands, from the controller.
+    ROBOT_COMMAND: JointVelocityCommand = "robot/command";
+    /// Joint-torque commands, from a torque controller: below the command key, so that the robot
+    /// follows one controller at a time whichever interface it uses (a motion's first command
+    /// chooses it, as libfranka's `Move` does).
+    ROBOT_TORQUE_COMMAND: JointTorqueCommand = "robot/command/torque";
+    /// The sensed and estimated joint torques of each state, beside it (the dynamic twin, and any
+    /// torque motion).
+    ROBOT_TORQUES: JointTorques = "robot/torques";
+    /// The wrist force/torque sensor, sensor frame.
+    ROBOT_WRENCH: Wrench = "robot/wrench";
+    /// What the controller did each cycle.
+    CONTROLLER_DIAGNOSTICS: Diagnostics = "controller/diagnostics";
+    /// Obstacles of the simulated world.
+    WORLD_OBSTACLES: Obstacles = "world/obstacles";
+    /// The tracked human bodies, one key per person below it (`human/capsules/<person>`, see
+    /// [`Prefix::person_key`]).
+    HUMAN_CAPSULES: BodyCapsules = "human/capsules";
+    /// What the simulated operator's hands do to the handle, each robot state answered.
+    OPERATOR_WRENCH: OperatorWrench = "operator/wrench";
+    /// What a live tracker did with its stream, once a second.
+    LIVE_STATUS: LiveStatus = "human/live/status";
+}
+
 /// Clears a reflex error once the robot has stopped (libfranka's `automaticErrorRecovery`).
 pub const ROBOT_RECOVER: Service<RecoveryReply> = Service::new("robot/recover");
 /// The scenario the twin simulates: nodes started without one fetch it here.
 pub const SCENARIO: Service<ScenarioReply> = Service::new("scenario");
-
-/// Every topic's name and the schema it carries, for help texts and recorders.
-pub fn all() -> [(&'static str, &'static str); 10] {
-    [
-        (ROBOT_STATE.name, RobotState::TYPE),
-        (ROBOT_COMMAND.name, JointVelocityCommand::TYPE),
-        (ROBOT_TORQUE_COMMAND.name, JointTorqueCommand::TYPE),
-        (ROBOT_TORQUES.name, JointTorques::TYPE),
-        (ROBOT_WRENCH.name, Wrench::TYPE),
-        (CONTROLLER_DIAGNOSTICS.name, Diagnostics::TYPE),
-        (WORLD_OBSTACLES.name, Obstacles::TYPE),
-        (HUMAN_CAPSULES.name, BodyCapsules::TYPE),
-        (OPERATOR_WRENCH.name, OperatorWrench::TYPE),
-        (LIVE_STATUS.name, LiveStatus::TYPE),
-    ]
-}
 
 #[cfg(test)]
 mod tests {
