@@ -11,12 +11,12 @@
 //! ([`twin_model::stop_command`]) to rest. Nothing non-finite or out of bounds ever leaves it.
 
 use franka_fci as fci;
+use twin_model::CollisionThresholds;
 use twin_model::{
     safe_bounds, stop_command, JointLimits, LimitViolation, Link, MotionCheck, MotionState, Panda,
     SafeBoundsConfig, Vector7, CYCLE_S, DTAU_MAX, TAU_MAX,
 };
 use twin_protocol::{FrankaError, RobotMode, RobotState, Stamp, Stepping};
-use twin_sim::torque::CollisionThresholds;
 
 /// Cycles in a row without a fresh command after which the bridge brings the arm to rest: half
 /// of the robot's own 20 (libfranka's communication reflex), so the stop is the bridge's,

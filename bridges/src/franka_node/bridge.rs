@@ -4,12 +4,12 @@
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
+use franka_fci::client::ClientError;
+use franka_fci::FciClient;
 use franka_fci::{
     Command, MoveControllerMode, MoveMotionGenerator, MoveRequest, Request, RobotCommand, Status,
     Version,
 };
-use twin_fci_server::client::ClientError;
-use twin_fci_server::FciClient;
 use twin_model::{JointLimits, Panda, Vector7, CYCLE_S};
 use twin_protocol::{FrankaError, RecoveryReply, Stamp, Stepping};
 use twin_world::Histogram;

@@ -17,14 +17,14 @@ use std::net::SocketAddr;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
+use franka_fci::client::ClientError;
+use franka_fci::FciClient;
 use franka_fci::{ControllerMode, MotionGeneratorMode, RobotCommand, Status, Version};
 use thiserror::Error;
 use twin_bus::zenoh::Session;
 use twin_bus::BusError;
-use twin_fci_server::client::ClientError;
-use twin_fci_server::FciClient;
 use twin_model::{MotionState, Vector7};
-use twin_protocol::{Prefix, Stepping};
+use twin_protocol::{FrankaError, Prefix, Stepping};
 use twin_world::{Percentiles, Scenario};
 
 use crate::franka::{Gate, GateCounts, StopReason, TorqueGate, Verdict};
@@ -48,15 +48,51 @@ pub enum WrenchSource {
     Arm,
 }
 
-/// A dry run of the controller from the arm's measured pose, before the arm may move: `Ok`
-/// with a line saying what it ran, or `Err` saying which bound it broke (`twin run --robot`
-/// runs the project's controller on the scenario in the ideal runner, the robot's own stream
-/// check on every command).
+/// A dry run of the controller from the arm's measured pose, before the arm may move: what it
+/// ran, or why the arm must not move (`twin run --robot` runs the project's controller on the
+/// scenario in the ideal runner, the robot's own stream check on every command).
 #[derive(Clone)]
 pub struct Preflight(pub std::sync::Arc<PreflightFn>);
 
 /// What a [`Preflight`] runs: the arm's joints in, the verdict out.
-pub type PreflightFn = dyn Fn(&Vector7) -> Result<String, String> + Send + Sync;
+pub type PreflightFn = dyn Fn(&Vector7) -> Result<PreflightPass, PreflightRefusal> + Send + Sync;
+
+/// A pre-flight that broke no bound: the cycles it ran of which scenario.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PreflightPass {
+    pub scenario: String,
+    pub cycles: usize,
+}
+
+impl std::fmt::Display for PreflightPass {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the controller's {} cycles of {} from the arm's pose, dry, broke no bound",
+            self.cycles, self.scenario
+        )
+    }
+}
+
+/// Why a pre-flight keeps the arm still.
+#[derive(Debug, thiserror::Error)]
+pub enum PreflightRefusal {
+    /// Commands of the dry run broke the robot's bounds: how many, and by libfranka's error.
+    #[error(
+        "{broken} of the controller's {cycles} cycles of {scenario} from the arm's pose break a \
+         bound ({})",
+        by.iter().map(|(e, k)| format!("{} {k}", e.name())).collect::<Vec<_>>().join(", ")
+    )]
+    BreaksBounds {
+        scenario: String,
+        cycles: usize,
+        broken: usize,
+        by: Vec<(FrankaError, usize)>,
+    },
+    /// The dry run could not run: the scenario from the arm's pose, or its people, refused.
+    #[error(transparent)]
+    CannotRun(Box<dyn std::error::Error + Send + Sync>),
+}
 
 impl std::fmt::Debug for Preflight {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -144,7 +180,7 @@ pub enum FrankaNodeError {
     #[error("the arm refused {0:?}: {1:?}")]
     SetupRefused(franka_fci::Command, Status),
     #[error("the pre-flight from the arm's pose failed, the arm was not moved: {0}")]
-    Preflight(String),
+    Preflight(#[source] PreflightRefusal),
     #[error(transparent)]
     Realtime(#[from] twin_bus::realtime::Refused),
 }

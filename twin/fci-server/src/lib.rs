@@ -2,18 +2,19 @@
 //! connection on TCP port 1337 and the 1 kHz state and command exchange over UDP, in robot
 //! server version 5 (the Panda's, libfranka 0.9) or 10 (libfranka 0.18 and newer) as the
 //! client's `Connect` asks. Pure session logic in [`session`], sockets in [`server`], faults
-//! injected on the link in [`faults`], and a Rust client ([`client`]) for what libfranka's
-//! clients cannot be made to send. It drives the pure twin core (`twin-sim`) and knows nothing
+//! injected on the link in [`faults`], and (re-exported from `franka-fci`) a Rust client
+//! ([`client`]) for what libfranka's clients cannot be made to send. It drives the pure twin core (`twin-sim`) and knows nothing
 //! of zenoh.
 
-pub mod client;
 pub mod faults;
 pub mod model_library;
 pub mod server;
 pub mod session;
 
-pub use client::FciClient;
 pub use faults::LinkFaults;
+/// The FCI client moved next to the wire types (`franka_fci::client`); kept here for the
+/// server's tests and benchmarks.
+pub use franka_fci::{client, FciClient};
 pub use server::{FciServer, FciStats};
 pub use session::{FciSession, Handled, PANDA_FCI_URDF};
 

@@ -6,8 +6,8 @@ use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream, UdpSocket};
 use std::time::Duration;
 
-use franka_fci::service::Response;
-use franka_fci::{
+use crate::service::Response;
+use crate::{
     Command, CommandHeader, Request, RobotCommand, RobotState, Status, Version, HEADER_SIZE,
 };
 
@@ -17,7 +17,7 @@ pub enum ClientError {
     #[error("{0}")]
     Io(#[from] std::io::Error),
     #[error("{0}")]
-    Decode(#[from] franka_fci::DecodeError),
+    Decode(#[from] crate::DecodeError),
     #[error("the robot speaks robot server version {server}; this client asked for {asked}")]
     Incompatible { server: u16, asked: u16 },
 }

@@ -10,10 +10,14 @@
 //! No I/O and no allocation on the 1 kHz path: states and commands encode into and decode from
 //! caller-owned buffers.
 
+#[cfg(feature = "client")]
+pub mod client;
 pub mod rbk;
 pub mod service;
 mod wire;
 
+#[cfg(feature = "client")]
+pub use client::{ClientError, FciClient};
 pub use rbk::{ControllerMode, ErrorSet, MotionGeneratorMode, RobotCommand, RobotMode, RobotState};
 pub use service::{
     Command, CommandHeader, ConnectStatus, Deviation, MoveControllerMode, MoveMotionGenerator,

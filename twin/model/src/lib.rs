@@ -40,7 +40,10 @@ pub use dynamics::{
 pub use error::{ModelError, SharedError};
 pub use friction::{Friction, FrictionModel};
 pub use kinematics::{Kinematics, Link, Panda, DH, FLANGE_D};
-pub use limits::{Bound, JointLimits, LimitViolation, MotionCheck, MotionState, DTAU_MAX, TAU_MAX};
+pub use limits::{
+    Bound, CollisionThresholds, JointLimits, LimitViolation, MotionCheck, MotionState, DTAU_MAX,
+    TAU_MAX,
+};
 pub use nullspace::{NullSpaceBasis, TaskFrame, TaskJacobian, TaskSelection};
 pub use payload::{
     identify, EndEffector, Identified, IdentifyError, Payload, SensorLoad, StaticReading, GRAVITY,

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::{ModelError, Vector7, CYCLE_S};
+use crate::{ModelError, Vector7, CYCLE_S, N_JOINTS};
 
 /// The torque each joint's motor can give (N m; libfranka's "Limits for Panda", `tau_j_max`).
 pub const TAU_MAX: [f64; 7] = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
@@ -207,6 +207,53 @@ impl MotionCheck {
         }
         l.check_position(&next.q)?;
         Ok(next)
+    }
+}
+
+/// `SetCollisionBehavior`'s thresholds: above a *lower* one the robot reports contact, above an
+/// *upper* one it stops with a reflex.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CollisionThresholds {
+    pub lower_torque: [f64; N_JOINTS],
+    pub upper_torque: [f64; N_JOINTS],
+    pub lower_force: [f64; 6],
+    pub upper_force: [f64; 6],
+}
+
+impl CollisionThresholds {
+    /// For motions a person pushes (hand guiding): 100 N m and 100 N (N m) on every joint and
+    /// axis, as libfranka's examples set them for guided motions (the defaults, at 20 N, would
+    /// stop a firm push of the handle).
+    pub const GUIDING: CollisionThresholds = CollisionThresholds {
+        lower_torque: [100.0; N_JOINTS],
+        upper_torque: [100.0; N_JOINTS],
+        lower_force: [100.0; 6],
+        upper_force: [100.0; 6],
+    };
+
+    /// The thresholds a torque motion of a scenario starts with: [`Self::GUIDING`] when a
+    /// person guides the arm (the scenario has an operator), libfranka's defaults otherwise.
+    pub fn for_guided(guided: bool) -> Self {
+        if guided {
+            Self::GUIDING
+        } else {
+            Self::default()
+        }
+    }
+}
+
+impl Default for CollisionThresholds {
+    /// The values libfranka's examples set (`setDefaultBehavior`); the robot's own defaults
+    /// before any `SetCollisionBehavior` are not documented, so the twin takes the same.
+    fn default() -> Self {
+        let torque = [20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0];
+        let force = [20.0, 20.0, 20.0, 25.0, 25.0, 25.0];
+        CollisionThresholds {
+            lower_torque: torque,
+            upper_torque: torque,
+            lower_force: force,
+            upper_force: force,
+        }
     }
 }
 
