@@ -18,6 +18,12 @@ if cargo tree -p twin-lab -e normal --prefix none | grep -qE '^zenoh '; then
   echo "layers: twin-lab pulls zenoh in with its default features" >&2
   fail=1
 fi
+# the code that drives a real arm (bridges: `twin franka`'s bridge, its FCI client from
+# franka-fci, the Panda's limits and thresholds from twin-model) links no simulator
+if cargo tree -p bridges -e normal --prefix none | grep -qE '^(twin-sim|twin-fci-server) '; then
+  echo "layers: bridges (the bridge to a real arm) links the simulator: $(cargo tree -p bridges -e normal --prefix none | grep -E '^(twin-sim|twin-fci-server) ' | sort -u | tr '\n' ' ')" >&2
+  fail=1
+fi
 # the clock passed in: the cores take every stamp and time as an argument (the nodes stamp
 # with twin_bus::stamp_for: the wall clock in real time, the twin's time in lockstep), so a
 # lockstep run's messages repeat byte for byte. Where the wall clock is read: Stamp's own
@@ -31,5 +37,5 @@ if [ -n "$clock" ]; then
   echo "$clock" >&2
   fail=1
 fi
-[ "$fail" = 0 ] && echo "layers: no core depends on a shell ($cores); no core reads the clock ($clock_cores)"
+[ "$fail" = 0 ] && echo "layers: no core depends on a shell ($cores); bridges links no simulator; no core reads the clock ($clock_cores)"
 exit "$fail"

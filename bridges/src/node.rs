@@ -45,6 +45,12 @@ pub struct RecordConfig {
     /// Foxglove's own channels (arm, people, obstacles, path, URDF) at this rate of the
     /// twin's clock (Hz); `None`: the contract's messages only.
     pub foxglove_hz: Option<f64>,
+    /// A repeatable recording (a lockstep run's, `twin run --repeatable`): each message logged
+    /// at its own stamp (the twin's time) instead of its arrival, written in one canonical
+    /// order (log time, key, bytes) whatever order the publishers' threads delivered in, chunks
+    /// cut by size and by log time, no wall-clock figure in the metadata: the same run gives
+    /// the same file byte for byte.
+    pub repeatable: bool,
 }
 
 impl RecordConfig {
@@ -58,6 +64,7 @@ impl RecordConfig {
             scenario: None,
             flush_every: Duration::from_secs(1),
             foxglove_hz: Some(crate::scene::DEFAULT_HZ),
+            repeatable: false,
         }
     }
 
@@ -148,6 +155,99 @@ fn draw<W: std::io::Write + std::io::Seek>(
     Ok(())
 }
 
+/// How far (ns of log time) a repeatable recording waits for a message stamped before the
+/// newest: a lockstep run's late messages (a cycle's diagnostics after the next state) are a
+/// few cycles behind; 100 ms of twin time is far more.
+const REORDER_WINDOW_NS: u64 = 100_000_000;
+
+/// A repeatable recording's order: the samples held until nothing stamped before them can
+/// still come, then written by (stamp, key, bytes). A sample equal byte for byte to the last
+/// one written on its key is a node's repeat (an idle twin's person frame sent again for a
+/// controller that joined late): how many repeats there are depends on when the nodes joined,
+/// and each carries nothing new, so a repeatable recording keeps it once.
+#[derive(Default)]
+struct Reorder {
+    pending: Vec<Received>,
+    last: std::collections::HashMap<String, Vec<u8>>,
+    newest: u64,
+    /// The log time written up to (a later sample stamped before it is written at once).
+    written: u64,
+    /// The log time of the last chunk cut.
+    chunk_at: u64,
+}
+
+impl Reorder {
+    /// Takes `s`, logged at its own stamp, and writes what no later sample can precede.
+    fn push<W: std::io::Write + std::io::Seek>(
+        &mut self,
+        mut s: Received,
+        recorder: &mut Recorder<W>,
+        scene: Option<&mut Scene>,
+        chunk_ns: u64,
+    ) -> Result<(), RecordError> {
+        let stamp = twin_protocol::AnyMessage::decode(&s.encoding(), &s.payload())
+            .map_or(self.newest, |m| m.stamp().as_nanos());
+        s.log_time_ns = stamp.max(self.written);
+        self.newest = self.newest.max(s.log_time_ns);
+        self.pending.push(s);
+        self.write_before(
+            self.newest.saturating_sub(REORDER_WINDOW_NS),
+            recorder,
+            scene,
+            chunk_ns,
+        )
+    }
+
+    /// Writes every held sample logged before `until` (all: `u64::MAX`), in order.
+    fn write_before<W: std::io::Write + std::io::Seek>(
+        &mut self,
+        until: u64,
+        recorder: &mut Recorder<W>,
+        mut scene: Option<&mut Scene>,
+        chunk_ns: u64,
+    ) -> Result<(), RecordError> {
+        if !self.pending.iter().any(|s| s.log_time_ns < until) {
+            return Ok(());
+        }
+        self.pending.sort_by(|a, b| {
+            (a.log_time_ns, a.key(), a.payload()).cmp(&(b.log_time_ns, b.key(), b.payload()))
+        });
+        let n = self.pending.partition_point(|s| s.log_time_ns < until);
+        for s in self.pending.drain(..n) {
+            let payload = s.payload();
+            if self.last.get(s.key()).is_some_and(|l| *l == *payload) {
+                continue;
+            }
+            self.last.insert(s.key().to_string(), payload.into_owned());
+            if s.log_time_ns >= self.chunk_at.saturating_add(chunk_ns) {
+                recorder.flush()?;
+                self.chunk_at = s.log_time_ns;
+            }
+            self.written = s.log_time_ns;
+            let m = s.write_to(recorder)?;
+            draw(recorder, scene.as_deref_mut(), m)?;
+        }
+        Ok(())
+    }
+}
+
+/// Writes `s` now, or through the repeatable order when there is one.
+fn take<W: std::io::Write + std::io::Seek>(
+    s: Received,
+    recorder: &mut Recorder<W>,
+    scene: Option<&mut Scene>,
+    reorder: Option<&mut Reorder>,
+    chunk_ns: u64,
+) -> Result<(), RecordError> {
+    match reorder {
+        Some(r) => r.push(s, recorder, scene, chunk_ns),
+        None => {
+            let m = s.write_to(recorder)?;
+            draw(recorder, scene, m)
+        }
+    }
+}
+
 /// A recorder running on its own thread until [`Recording::stop`].
 pub struct Recording {
     stop: Arc<AtomicBool>,
@@ -210,12 +310,16 @@ impl Recording {
             .spawn(move || {
                 let mut recorder = recorder;
                 let mut scene = cfg.foxglove_hz.map(Scene::new);
+                let mut reorder = cfg.repeatable.then(Reorder::default);
+                let chunk_ns = cfg.flush_every.as_nanos().min(u64::MAX as u128) as u64;
+                // what belongs to the whole run: at its start, log time 0 when repeatable
+                let at_start = || if cfg.repeatable { 0 } else { now_ns() };
                 if scene.is_some() {
-                    recorder.write_robot_description(now_ns())?;
+                    recorder.write_robot_description(at_start())?;
                 }
                 let mut asked = false;
                 if let Some(sc) = &cfg.scenario {
-                    recorder.attach_scenario(&sc.toml, now_ns())?;
+                    recorder.attach_scenario(&sc.toml, at_start())?;
                     asked = true;
                 }
                 let mut last_flush = Instant::now();
@@ -233,16 +337,15 @@ impl Recording {
                                 .ok()
                                 .flatten();
                                 if let Some(sc) = &scenario {
-                                    recorder.attach_scenario(&sc.toml, now_ns())?;
+                                    recorder.attach_scenario(&sc.toml, at_start())?;
                                 }
                             }
-                            let m = s.write_to(&mut recorder)?;
-                            draw(&mut recorder, scene.as_mut(), m)?;
+                            take(s, &mut recorder, scene.as_mut(), reorder.as_mut(), chunk_ns)?;
                         }
                         Err(RecvTimeoutError::Timeout) => {}
                         Err(RecvTimeoutError::Disconnected) => break,
                     }
-                    if last_flush.elapsed() >= cfg.flush_every {
+                    if reorder.is_none() && last_flush.elapsed() >= cfg.flush_every {
                         recorder.flush()?;
                         last_flush = Instant::now();
                     }
@@ -256,17 +359,18 @@ impl Recording {
                             .map_err(|e| RecordError::Io(cfg.out.clone(), e))?;
                         while !undeclare.is_finished() {
                             if let Ok(s) = rx.recv_timeout(Duration::from_millis(5)) {
-                                let m = s.write_to(&mut recorder)?;
-                                draw(&mut recorder, scene.as_mut(), m)?;
+                                take(s, &mut recorder, scene.as_mut(), reorder.as_mut(), chunk_ns)?;
                             }
                         }
                         let _ = undeclare.join();
                         while let Ok(s) = rx.try_recv() {
-                            let m = s.write_to(&mut recorder)?;
-                            draw(&mut recorder, scene.as_mut(), m)?;
+                            take(s, &mut recorder, scene.as_mut(), reorder.as_mut(), chunk_ns)?;
                         }
                         break;
                     }
+                }
+                if let Some(r) = reorder.as_mut() {
+                    r.write_before(u64::MAX, &mut recorder, scene.as_mut(), chunk_ns)?;
                 }
                 recorder.add_dropped(dropped.load(Ordering::Relaxed));
                 let book =
@@ -275,7 +379,9 @@ impl Recording {
                 let mut extra = BTreeMap::new();
                 // what the recording cost this thread (the callbacks' copies are the
                 // publishers' threads' and not in it)
-                extra.insert("recorder_cpu_s".into(), format!("{:.6}", thread_cpu_s()));
+                if !cfg.repeatable {
+                    extra.insert("recorder_cpu_s".into(), format!("{:.6}", thread_cpu_s()));
+                }
                 extra.insert("prefix".into(), cfg.prefix.as_str().to_string());
                 extra.insert("key_exprs".into(), cfg.key_exprs().join(","));
                 recorder.finish(&extra)

@@ -78,7 +78,14 @@ pub struct NodeConfig {
     /// controller takes it over without them (trackers that start late cost nothing while the
     /// robot stands; one never started is then stale).
     pub people_start_wait: Duration,
+    /// A repeatable lockstep run: the id fixed ([`REPEATABLE_ID`]) and every solve time read
+    /// on the twin's clock, which stands during a cycle (0), so that the run's messages repeat
+    /// byte for byte (`twin run --repeatable`); the wall-clock solve times are then not sent.
+    pub repeatable: bool,
 }
+
+/// The controller id of a repeatable run (one controller: nothing to tell apart).
+pub const REPEATABLE_ID: u64 = 1;
 
 impl NodeConfig {
     pub fn new(scenario: Scenario, prefix: Prefix) -> Self {
@@ -91,6 +98,7 @@ impl NodeConfig {
             people_max_age: Duration::from_secs_f64(crate::people::MAX_AGE_S),
             people_wait: Duration::from_secs(1),
             people_start_wait: Duration::from_secs(10),
+            repeatable: false,
         }
     }
 }
@@ -144,8 +152,15 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
     let p = &cfg.prefix;
     let core = ScenarioController::new(&cfg.scenario)?;
     let shell = Arc::new(Mutex::new(Shell {
-        id: controller_id(),
+        id: if cfg.repeatable {
+            REPEATABLE_ID
+        } else {
+            controller_id()
+        },
+        repeatable: cfg.repeatable,
+        answered: None,
         needs_plane: core.needs_plane(),
+        needs_wrench: core.needs_wrench(),
         core,
         commands: Pub::new(session, p, &topics::ROBOT_COMMAND)?,
         torques: Pub::new(session, p, &topics::ROBOT_TORQUE_COMMAND)?,
@@ -224,6 +239,10 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
 struct Shell {
     /// This node's id on its commands.
     id: u64,
+    /// Solve times on the twin's clock (0): see [`NodeConfig::repeatable`].
+    repeatable: bool,
+    /// The seq of the last state answered with a command.
+    answered: Option<u64>,
     core: ScenarioController,
     commands: Pub<JointVelocityCommand>,
     /// The torque schemes' commands (impedance, helping).
@@ -236,6 +255,8 @@ struct Shell {
     last_people_error: Option<DecodeError>,
     people_max_age: f64,
     needs_plane: bool,
+    /// The scenario guides by the wrist sensor (an idle robot waits for its first reading).
+    needs_wrench: bool,
     method: Method,
     deadline: Duration,
     lag: u64,
@@ -247,9 +268,22 @@ struct Shell {
 }
 
 impl Shell {
+    /// A cycle's solve time (us) from `started`: the wall clock's, or 0 in a repeatable run.
+    fn solve_time_us(&self, started: Instant) -> f64 {
+        if self.repeatable {
+            0.0
+        } else {
+            started.elapsed().as_secs_f64() * 1e6
+        }
+    }
+
     /// Takes one robot state: answers it, refuses it, or (lockstep, a person's frame due at
     /// its time not here yet) keeps it until that frame arrives.
     fn on_state(&mut self, state: RobotState) -> Result<(), BusError> {
+        if self.repeatable && self.answered == Some(state.seq) {
+            // a repeatable run's idle twin sending its state again: answered once
+            return Ok(());
+        }
         if state.stepping == Stepping::Lockstep
             && state.mode != RobotMode::Reflex
             && self.people.readiness(state.time_s) == Readiness::Waiting
@@ -305,12 +339,18 @@ impl Shell {
             return self.idle_diagnostics(state);
         }
         let world = self.world(state);
-        if self.needs_plane && world.planes.is_empty() && self.would_take_over(state) {
-            // an idle robot is not taken over before the world its cost needs has arrived: a
-            // state can reach this node before the obstacle it follows did (a subscriber
-            // declared between the two), and taking over with a stop would put a cycle into
-            // the run that the world did not cause
+        let unseen = (self.needs_plane && world.planes.is_empty())
+            || (self.needs_wrench && world.wrench.is_none());
+        if unseen && self.would_take_over(state) {
+            // an idle robot is not taken over before the world its cost needs (or the sensor
+            // reading its guiding needs) has arrived: a state can reach this node before the
+            // message it follows did (a subscriber declared between the two), and taking over
+            // then would put a cycle into the run that the world did not cause
             self.stats.waiting_for_world += 1;
+            if self.repeatable {
+                // the state comes again unchanged: nothing to say that depends on the race
+                return Ok(());
+            }
             return self.idle_diagnostics(state);
         }
         if self.core.torque().is_some() {
@@ -329,7 +369,7 @@ impl Shell {
         } else {
             (self.core.step(&q, &world), None)
         };
-        let us = started.elapsed().as_secs_f64() * 1e6;
+        let us = self.solve_time_us(started);
         let stamp = twin_bus::stamp_for(state.stepping, state.time_s);
         // the command first (it is what the robot waits for), then what it was made of
         self.commands.put(&JointVelocityCommand {
@@ -340,6 +380,7 @@ impl Shell {
             finished: false,
         })?;
         self.stats.commands += 1;
+        self.answered = Some(state.seq);
         let mut d = wire::to_wire(state.seq, stamp, &self.method, &cycle, us);
         if let Some(s) = status {
             d.status = s;
@@ -365,7 +406,7 @@ impl Shell {
         let Some(cycle) = self.core.torque_step(&kin, &q, &dq, world) else {
             return Ok(());
         };
-        let us = started.elapsed().as_secs_f64() * 1e6;
+        let us = self.solve_time_us(started);
         let stamp = twin_bus::stamp_for(state.stepping, state.time_s);
         self.torques.put(&JointTorqueCommand {
             seq: state.seq,
@@ -375,6 +416,7 @@ impl Shell {
             finished: false,
         })?;
         self.stats.commands += 1;
+        self.answered = Some(state.seq);
         let idle = self.core.idle_cycle();
         let mut d = wire::torque_to_wire(state.seq, stamp, &self.method, &idle, &cycle, &dq, us);
         self.people.diagnose(&people, &mut d);

@@ -396,6 +396,14 @@ impl ScenarioController {
         matches!(self.scenario.cost, CostSpec::PlaneDistance { .. })
     }
 
+    /// Whether the scenario guides by the wrist sensor's reading: without one the controller
+    /// would take the tool's weight as let go, so an idle robot waits for the first reading.
+    pub fn needs_wrench(&self) -> bool {
+        self.scenario.sensor.is_some()
+            && (matches!(self.scenario.ee_command, EeCommand::Admittance { .. })
+                || self.torque.is_some())
+    }
+
     /// A jerk-limited stop cycle from the last command (inputs stale).
     pub fn stop_cycle(&mut self, q: &Vector7) -> ControlCycle {
         let dq = self.controller.stop(q);

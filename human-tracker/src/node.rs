@@ -106,13 +106,14 @@ struct Shell {
 }
 
 impl Shell {
-    /// Publishes the frame due at `t` (s on the driving clock) unless it was the last one sent.
-    fn at(&mut self, t: f64) -> Result<(), BusError> {
+    /// Publishes the frame due at `t` (s on the driving clock) unless it was the last one sent,
+    /// stamped `stamp` (the wall clock, or the twin's time in lockstep).
+    fn at(&mut self, t: f64, stamp: Stamp) -> Result<(), BusError> {
         if self.done {
             return Ok(());
         }
         if due_at(t, self.leave_at) {
-            return self.leave(t);
+            return self.leave(t, stamp);
         }
         if self.pause.is_some_and(|(from, to)| t >= from && t < to) {
             return Ok(());
@@ -125,7 +126,7 @@ impl Shell {
         if self.last == Some((due.frame, due.lap)) {
             return Ok(());
         }
-        self.publish(&due, t)
+        self.publish(&due, t, stamp)
     }
 
     /// Publishes the last frame again (unchanged) when `repeat` and one was published.
@@ -137,10 +138,10 @@ impl Shell {
     }
 
     /// Says the person has left (a body without capsules), and publishes no more.
-    fn leave(&mut self, t: f64) -> Result<(), BusError> {
+    fn leave(&mut self, t: f64, stamp: Stamp) -> Result<(), BusError> {
         self.msg.capsules.clear();
         self.msg.seq = self.stats.frames;
-        self.msg.stamp = Stamp::now();
+        self.msg.stamp = stamp;
         self.msg.time_s = t;
         self.msg.next_time_s = f64::INFINITY;
         self.publisher.put(&self.msg)?;
@@ -149,10 +150,10 @@ impl Shell {
         Ok(())
     }
 
-    fn publish(&mut self, due: &Due, t: f64) -> Result<(), BusError> {
+    fn publish(&mut self, due: &Due, t: f64, stamp: Stamp) -> Result<(), BusError> {
         self.replay.body_into(due, &mut self.msg);
         self.msg.seq = self.stats.frames;
-        self.msg.stamp = Stamp::now();
+        self.msg.stamp = stamp;
         self.msg.time_s = t;
         // the departure is the next message due when it comes first
         self.msg.next_time_s = due.next_time_s.min(self.leave_at);
@@ -220,7 +221,7 @@ pub fn run(
                 let wait = {
                     let mut g = shell.lock().map_err(poisoned)?;
                     let t = start.elapsed().as_secs_f64();
-                    g.at(t)?;
+                    g.at(t, Stamp::now())?;
                     if g.done {
                         break;
                     }
@@ -241,7 +242,8 @@ pub fn run(
                 // joined after it went out (the same message: nothing new to its inbox)
                 let idle = state.mode == twin_protocol::RobotMode::Idle;
                 let frames = g.stats.frames;
-                let r = g.at(state.time_s).and_then(|()| {
+                let stamp = twin_bus::stamp_for(state.stepping, state.time_s);
+                let r = g.at(state.time_s, stamp).and_then(|()| {
                     let repeat = idle && g.stats.frames == frames;
                     g.repeat_if(repeat)
                 });

@@ -622,3 +622,52 @@ fn the_recorder_names_a_message_lost_on_the_way_apart_from_a_state_nobody_answer
     let meta = summary_metadata(&std::fs::read(&out).unwrap());
     assert_eq!(meta[&format!("{key}.lost")], "1");
 }
+
+/// What copper-rs promises of a deterministic run (A == A): the same lockstep run with
+/// `--repeatable`, recorded twice, gives two MCAP files equal byte for byte. A person, the
+/// simulated operator and the Foxglove scene all in it; a difference is named by the first
+/// message it is in.
+#[test]
+fn a_repeatable_lockstep_run_records_the_same_file_twice() {
+    for (name, cycles) in [
+        ("human-path-nsbm.toml", 2500),
+        ("guide-triangle-xy.toml", 1500),
+    ] {
+        let record = |out: &Path| {
+            let run = RunArgs {
+                quiet: true,
+                cycles: Some(cycles),
+                record: Some(out.into()),
+                repeatable: true,
+                ..lockstep_run(&scenario(name))
+            };
+            let o = Command::new(TWIN).args(run.argv()).output().unwrap();
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            std::fs::read(out).unwrap()
+        };
+        let a = record(&tmp(&format!("repeat-a-{name}.mcap")));
+        let b = record(&tmp(&format!("repeat-b-{name}.mcap")));
+        if a != b {
+            let (ma, _) = read_all(&a).unwrap();
+            let (mb, _) = read_all(&b).unwrap();
+            let first = ma
+                .iter()
+                .zip(&mb)
+                .position(|(x, y)| x.0 != y.0 || format!("{:?}", x.1) != format!("{:?}", y.1));
+            panic!(
+                "{name}: {} and {} bytes, {} and {} messages; the first that differs: {:?}",
+                a.len(),
+                b.len(),
+                ma.len(),
+                mb.len(),
+                first.map(|i| (i, &ma[i], mb.get(i)))
+            );
+        }
+        // a run, not an empty file: the states, their commands and the people in it
+        let (keys, cut) = by_key(&a);
+        assert_eq!(cut, None);
+        assert!(keys["twin/robot/state"].len() >= cycles, "{name}");
+        assert!(keys["twin/robot/command"].len() >= cycles - 10, "{name}");
+        assert!(keys.keys().any(|k| k.contains("human/capsules/")), "{name}");
+    }
+}

@@ -160,6 +160,8 @@ pub struct OperatorLoop {
     body: OperatorBody,
     msg: BodyCapsules,
     frames: u64,
+    /// The last state's answer, for a state sent again.
+    wrench: Option<OperatorWrench>,
 }
 
 /// What the operator answers one state with.
@@ -185,6 +187,7 @@ impl OperatorLoop {
             body: OperatorBody::new(spec)?,
             msg,
             frames: 0,
+            wrench: None,
         }))
     }
 
@@ -212,6 +215,7 @@ impl OperatorLoop {
             target: out.target.into(),
             grip: out.grip.into(),
         };
+        self.wrench = Some(wrench);
         let due = self.frames as f64 / BODY_RATE_HZ;
         let body = if due_at(t, due) {
             self.body.capsules_into(&out.grip, t, &mut self.msg);
@@ -226,6 +230,11 @@ impl OperatorLoop {
             None
         };
         OperatorAnswer { wrench, body }
+    }
+
+    /// The wrench of the last state answered, if any (for the same state sent again).
+    pub fn last_wrench(&self) -> Option<&OperatorWrench> {
+        self.wrench.as_ref()
     }
 
     /// The last body published (for repeats to a late subscriber), if any.

@@ -43,12 +43,28 @@ pub fn run(
         None,
     )));
     let sh = shared.clone();
+    // the last state answered: an idle twin of a repeatable run sends its state again, and the
+    // hands, a simulation of their own, answer it once (the body and the wrench sent again)
+    let answered = std::sync::atomic::AtomicU64::new(u64::MAX);
     let _states = on_message(session, prefix, &topics::ROBOT_STATE, move |m, _| {
         let Ok(state): Result<RobotState, _> = m else {
             return;
         };
         let mut g = lock(&sh);
         let (lp, wrench, bodies, stats, failure) = &mut *g;
+        if answered.swap(state.seq, Ordering::Relaxed) == state.seq {
+            let mut r = Ok(());
+            if let Some(b) = lp.last_body() {
+                r = bodies.put(b);
+            }
+            if let (Ok(()), Some(w)) = (&r, lp.last_wrench()) {
+                r = wrench.put(w);
+            }
+            if let Err(e) = r {
+                *failure = Some(e);
+            }
+            return;
+        }
         let stamp = twin_bus::stamp_for(state.stepping, state.time_s);
         let answer = lp.answer(state.seq, stamp, state.time_s, &flange_of(&state));
         let (w, fresh) = (answer.wrench, answer.body.is_some());

@@ -65,6 +65,11 @@ pub struct SimNodeConfig {
     /// Every this many driven cycles, a line on stderr with the window's missed cycles and
     /// loop-latency percentiles (a soak's figures over time; `None`: no lines).
     pub stats_every: Option<usize>,
+    /// Lockstep, repeatable (`twin run --repeatable`): until a controller takes the idle robot,
+    /// its one state goes out again unchanged (the same seq, nothing stepped) instead of a new
+    /// idle cycle every [`policy::LOCKSTEP_BEFORE_START`], so that how long the nodes took to
+    /// come up changes nothing in the run.
+    pub repeatable: bool,
 }
 
 impl SimNodeConfig {
@@ -80,6 +85,7 @@ impl SimNodeConfig {
             fci: None,
             fci_faults: LinkFaults::default(),
             stats_every: None,
+            repeatable: false,
         }
     }
 }
@@ -278,6 +284,17 @@ impl<'a> Node<'a> {
         if policy::holds(&plan, fci_command.is_some()) {
             self.missed_last = false;
             self.seq += 1;
+            return Ok(true);
+        }
+        if self.cfg.repeatable
+            && !view.started
+            && arrival.command.is_none()
+            && fci_command.is_none()
+        {
+            // the same state again, for a node that subscribed after it went out
+            if self.fci.is_none() && self.waiting_since.elapsed() > self.cfg.start_timeout {
+                return Err(SimError::NoController(self.cfg.start_timeout));
+            }
             return Ok(true);
         }
         if let (Some(l), Some(d)) = (arrival.latency, arrival.diagnostics) {

@@ -16,6 +16,12 @@ pub struct RunArgs {
     /// Step as fast as the CPU allows, the twin waiting for each cycle's command.
     #[arg(long)]
     pub lockstep: bool,
+    /// With --lockstep: a run that repeats byte for byte. The controller's solve times read
+    /// the twin's clock (0: they are not measured) and its id is fixed, and --record logs each
+    /// message at its own stamp in one canonical order (a node's exact repeat of its last
+    /// message kept once), so that the same run gives the same MCAP file.
+    #[arg(long, requires = "lockstep", conflicts_with = "split")]
+    pub repeatable: bool,
     /// One zenoh session per node, joined on this host (--link).
     #[arg(long, conflicts_with = "split")]
     pub isolated: bool,
@@ -180,6 +186,7 @@ impl RunArgs {
                 realtime: self.realtime.unwrap_or_default().realtime(),
             }),
             live,
+            repeatable: self.repeatable,
         })
     }
 
@@ -225,6 +232,7 @@ impl RunArgs {
         let mut a: Vec<OsString> = self.file.iter().map(Into::into).collect();
         for (on, flag) in [
             (self.lockstep, "--lockstep"),
+            (self.repeatable, "--repeatable"),
             (self.isolated, "--isolated"),
             (self.split, "--split"),
             (self.quiet, "--quiet"),

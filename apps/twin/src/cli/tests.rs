@@ -116,6 +116,7 @@ fn run_and_compare_command_lines_parse_back_into_the_same_options() {
     let split = RunArgs {
         file: Some("/tmp/a scenario.toml".into()),
         lockstep: true,
+        repeatable: false,
         isolated: false,
         split: true,
         listen: vec![],
@@ -155,6 +156,7 @@ fn run_and_compare_command_lines_parse_back_into_the_same_options() {
     let isolated = RunArgs {
         isolated: true,
         split: false,
+        repeatable: true,
         listen: vec!["tcp/127.0.0.1:1".into(), "tcp/127.0.0.1:2".into()],
         zenoh_config_dir: None,
         method: Some(twin_world::Method::None),

@@ -57,6 +57,9 @@ pub struct RunOptions {
     pub robot: Option<RobotBridge>,
     /// Live people from a suit's stream, tracked by a live node in the run's process.
     pub live: Option<human_tracker::cli::LiveArgs>,
+    /// Lockstep: a run whose messages and recording repeat byte for byte (the controller's
+    /// solve times on the twin's clock, its id fixed; the recording by the messages' stamps).
+    pub repeatable: bool,
 }
 
 /// `twin run --robot`: the arm the bridge connects to, and how.
@@ -87,6 +90,7 @@ impl Default for RunOptions {
             fci: None,
             robot: None,
             live: None,
+            repeatable: false,
         }
     }
 }
@@ -133,6 +137,7 @@ pub fn run(
         );
     }
     let mut sim_cfg = SimNodeConfig::new(scenario.clone(), opts.prefix.clone(), opts.stepping);
+    sim_cfg.repeatable = opts.repeatable;
     if let Some(a) = opts.fci {
         // the program drives: the twin runs until stopped, as a robot does
         sim_cfg.fci = Some(a);
@@ -222,6 +227,7 @@ fn start_recording(
         Stepping::Lockstep => bridges::Overflow::Block,
         Stepping::RealTime => bridges::Overflow::Drop,
     };
+    cfg.repeatable = opts.repeatable;
     cfg.scenario = Some(twin_protocol::ScenarioReply {
         stamp: twin_protocol::Stamp::now(),
         name: scenario.name.clone(),
@@ -384,6 +390,7 @@ fn around_robot<R>(
     };
     let mut node_cfg = NodeConfig::new(scenario, opts.prefix.clone());
     node_cfg.allow_unbounded_gpm = true; // the twin is where raw GPM may be tried
+    node_cfg.repeatable = opts.repeatable;
     let (session, s2) = (ctl.clone(), stop.clone());
     // with FCI, the libfranka program is the controller
     let controller = match opts.fci {
@@ -564,33 +571,27 @@ fn dry_run(
     cycles: Option<usize>,
 ) -> bridges::franka_node::Preflight {
     let (sc, people, recordings) = (scenario.clone(), people.to_vec(), recordings.to_vec());
-    bridges::franka_node::Preflight(Arc::new(move |q| {
+    use bridges::franka_node::{Preflight, PreflightPass, PreflightRefusal};
+    let cannot = |e: Box<dyn std::error::Error + Send + Sync>| PreflightRefusal::CannotRun(e);
+    Preflight(Arc::new(move |q| {
         let s = sc
             .with_change(|s| s.start = (*q).into())
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| cannot(e.into()))?;
         let mut in_loop =
-            twin_lab::ideal::in_loop_people(&people, &recordings).map_err(|e| e.to_string())?;
+            twin_lab::ideal::in_loop_people(&people, &recordings).map_err(|e| cannot(e.into()))?;
         let r = twin_lab::ideal::run_with_people(&s, cycles, &mut in_loop, |_, _| {})
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| cannot(e.into()))?;
         match r.limit_violations {
-            0 => Ok(format!(
-                "the controller's {} cycles of {} from the arm's pose, dry, broke no bound",
-                r.cycles, s.name
-            )),
-            n => {
-                let by: Vec<String> = r
-                    .violations_by_error
-                    .iter()
-                    .map(|(e, k)| format!("{} {k}", e.name()))
-                    .collect();
-                Err(format!(
-                    "{n} of the controller's {} cycles of {} from the arm's pose break a bound \
-                     ({})",
-                    r.cycles,
-                    s.name,
-                    by.join(", ")
-                ))
-            }
+            0 => Ok(PreflightPass {
+                scenario: s.name.clone(),
+                cycles: r.cycles,
+            }),
+            broken => Err(PreflightRefusal::BreaksBounds {
+                scenario: s.name.clone(),
+                cycles: r.cycles,
+                broken,
+                by: r.violations_by_error.iter().collect(),
+            }),
         }
     }))
 }
