@@ -623,6 +623,41 @@ fn the_recorder_names_a_message_lost_on_the_way_apart_from_a_state_nobody_answer
     assert_eq!(meta[&format!("{key}.lost")], "1");
 }
 
+/// `twin run SCENARIO --lockstep --repeatable --cycles N --record OUT`, to its end; the file.
+fn repeatable_run(name: &str, cycles: usize, out: &Path) -> Vec<u8> {
+    let run = RunArgs {
+        quiet: true,
+        cycles: Some(cycles),
+        record: Some(out.into()),
+        repeatable: true,
+        ..lockstep_run(&scenario(name))
+    };
+    let o = Command::new(TWIN).args(run.argv()).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::read(out).unwrap()
+}
+
+/// Two recordings equal byte for byte, or a failure naming the first message that differs.
+fn assert_same_file(what: &str, a: &[u8], b: &[u8]) {
+    if a == b {
+        return;
+    }
+    let (ma, _) = read_all(a).unwrap();
+    let (mb, _) = read_all(b).unwrap();
+    let first = ma
+        .iter()
+        .zip(&mb)
+        .position(|(x, y)| x.0 != y.0 || format!("{:?}", x.1) != format!("{:?}", y.1));
+    panic!(
+        "{what}: {} and {} bytes, {} and {} messages; the first that differs: {:?}",
+        a.len(),
+        b.len(),
+        ma.len(),
+        mb.len(),
+        first.map(|i| (i, &ma[i], mb.get(i)))
+    );
+}
+
 /// What copper-rs promises of a deterministic run (A == A): the same lockstep run with
 /// `--repeatable`, recorded twice, gives two MCAP files equal byte for byte. A person, the
 /// simulated operator and the Foxglove scene all in it; a difference is named by the first
@@ -633,36 +668,9 @@ fn a_repeatable_lockstep_run_records_the_same_file_twice() {
         ("human-path-nsbm.toml", 2500),
         ("guide-triangle-xy.toml", 1500),
     ] {
-        let record = |out: &Path| {
-            let run = RunArgs {
-                quiet: true,
-                cycles: Some(cycles),
-                record: Some(out.into()),
-                repeatable: true,
-                ..lockstep_run(&scenario(name))
-            };
-            let o = Command::new(TWIN).args(run.argv()).output().unwrap();
-            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-            std::fs::read(out).unwrap()
-        };
-        let a = record(&tmp(&format!("repeat-a-{name}.mcap")));
-        let b = record(&tmp(&format!("repeat-b-{name}.mcap")));
-        if a != b {
-            let (ma, _) = read_all(&a).unwrap();
-            let (mb, _) = read_all(&b).unwrap();
-            let first = ma
-                .iter()
-                .zip(&mb)
-                .position(|(x, y)| x.0 != y.0 || format!("{:?}", x.1) != format!("{:?}", y.1));
-            panic!(
-                "{name}: {} and {} bytes, {} and {} messages; the first that differs: {:?}",
-                a.len(),
-                b.len(),
-                ma.len(),
-                mb.len(),
-                first.map(|i| (i, &ma[i], mb.get(i)))
-            );
-        }
+        let a = repeatable_run(name, cycles, &tmp(&format!("repeat-a-{name}.mcap")));
+        let b = repeatable_run(name, cycles, &tmp(&format!("repeat-b-{name}.mcap")));
+        assert_same_file(name, &a, &b);
         // a run, not an empty file: the states, their commands and the people in it
         let (keys, cut) = by_key(&a);
         assert_eq!(cut, None);
@@ -670,4 +678,60 @@ fn a_repeatable_lockstep_run_records_the_same_file_twice() {
         assert!(keys["twin/robot/command"].len() >= cycles - 10, "{name}");
         assert!(keys.keys().any(|k| k.contains("human/capsules/")), "{name}");
     }
+}
+
+/// And A == replay(A): the repeatable recording replayed with `--step` into a repeatable
+/// controller and recorded again by a repeatable recorder gives the same file: the same
+/// commands and diagnostics, the same people and scene, byte for byte. The three share one
+/// session in this process, each subscribed before the replay's first message (the
+/// controller's subscription seen before the recorder's, which matches everything, exists).
+#[test]
+fn a_repeatable_recording_replayed_through_the_controller_records_the_same_file() {
+    use std::sync::Arc;
+    use twin_bus::zenoh::Wait;
+    let name = "human-path-nsbm.toml";
+    let a_path = tmp("replay-a.mcap");
+    let a = repeatable_run(name, 2000, &a_path);
+    let session = open(config_with(&[], &[]).unwrap()).unwrap();
+    let prefix = Prefix::default();
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut node = controller::node::NodeConfig::new(
+        twin_world::Scenario::from_file(std::path::Path::new(&scenario(name))).unwrap(),
+        prefix.clone(),
+    );
+    node.repeatable = true;
+    let (s2, stop2) = (session.clone(), stop.clone());
+    let ctl = std::thread::spawn(move || controller::node::run(&s2, &node, &stop2));
+    // the controller has subscribed once the state key has a subscriber (nothing else here
+    // subscribes to it yet)
+    let probe = session
+        .declare_publisher(prefix.key(&topics::ROBOT_STATE))
+        .wait()
+        .unwrap();
+    let until = Instant::now() + Duration::from_secs(60);
+    while !probe.matching_status().wait().unwrap().matching() {
+        assert!(Instant::now() < until, "the controller did not subscribe");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    drop(probe);
+    let b_path = tmp("replay-b.mcap");
+    let mut cfg = bridges::RecordConfig::new(&b_path, prefix.clone());
+    cfg.overflow = bridges::Overflow::Block;
+    cfg.repeatable = true;
+    let rec = bridges::Recording::start(&session, cfg).unwrap();
+    let replayed = ReplayConfig {
+        file: a_path.clone(),
+        keys: vec![],
+        pace: Pace::Step {
+            timeout: Duration::from_secs(20),
+        },
+        prefix: None,
+        serve_scenario: true,
+    };
+    let stats = replay(&session, &replayed, &AtomicBool::new(false)).unwrap();
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    ctl.join().unwrap().unwrap();
+    rec.stop().unwrap();
+    assert!(stats.commands.len() >= 1990, "{}", stats.commands.len());
+    assert_same_file("replayed", &a, &std::fs::read(&b_path).unwrap());
 }

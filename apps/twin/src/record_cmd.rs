@@ -27,6 +27,7 @@ pub fn record(args: &RecordArgs, stop: &AtomicBool) -> Result<()> {
     let mut cfg = RecordConfig::new(&args.out, args.zenoh.prefix()?);
     cfg.keys = args.key_exprs.clone();
     cfg.queue = args.queue;
+    cfg.repeatable = args.repeatable;
     cfg.overflow = if args.block_when_full {
         Overflow::Block
     } else {

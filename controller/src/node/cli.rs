@@ -37,6 +37,11 @@ pub struct ControllerArgs {
     /// enforce (or not start) or ignore.
     #[arg(long, value_enum, default_value_t = twin_bus::realtime::Realtime::Try)]
     pub realtime: twin_bus::realtime::Realtime,
+    /// For a repeatable lockstep run (`twin run --repeatable`, or its recording replayed with
+    /// `twin replay --step`): the id fixed and the solve times on the twin's clock (0), so that
+    /// the same states give the same messages byte for byte.
+    #[arg(long)]
+    pub repeatable: bool,
 }
 
 impl ControllerArgs {
@@ -59,6 +64,9 @@ impl ControllerArgs {
             a.extend(["--payload".into(), p.into()]);
         }
         a.extend(["--realtime".into(), self.realtime.name().into()]);
+        if self.repeatable {
+            a.push("--repeatable".into());
+        }
         a
     }
 }
@@ -102,6 +110,7 @@ pub fn main_with(args: &ControllerArgs, stop: &AtomicBool) -> Result<NodeStats, 
     let mut cfg = NodeConfig::new(scenario, prefix);
     cfg.deadline = Duration::from_secs_f64((args.deadline_ms / 1e3).clamp(1e-4, 60.0));
     cfg.allow_unbounded_gpm = args.allow_unbounded_gpm;
+    cfg.repeatable = args.repeatable;
     // the robot stops itself within 20 cycles once this node is gone
     run(&session, &cfg, stop)
 }

@@ -89,6 +89,7 @@ fn child_command_lines_parse_back_into_the_same_options() {
         wait_s: 3.0,
         payload: Some("/tmp/drill payload.toml".into()),
         realtime: twin_bus::realtime::Realtime::Ignore,
+        repeatable: true,
     };
     let argv = std::iter::once(OsString::from("controller")).chain(ctl.to_args());
     assert_eq!(Ctl::parse_from(argv).args, ctl);
@@ -262,6 +263,7 @@ fn record_lines_parse_back_into_the_same_options() {
         queue: 1,
         block_when_full: true,
         repair: Some("/tmp/cut file.mcap".into()),
+        repeatable: false,
     };
     round_trip(RecordArgs::NAME, &record, RecordArgs::to_args);
     typed(

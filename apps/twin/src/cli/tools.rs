@@ -65,6 +65,11 @@ pub struct RecordArgs {
     /// Rewrite this cut recording (killed mid-run) complete into --out, instead of recording.
     #[arg(long, value_name = "CUT.mcap")]
     pub repair: Option<PathBuf>,
+    /// A repeatable lockstep run's recording (as `twin run --repeatable --record` writes):
+    /// each message logged at its own stamp, in one canonical order, a node's exact repeat
+    /// kept once, no wall-clock figure in the metadata.
+    #[arg(long, conflicts_with = "repair")]
+    pub repeatable: bool,
 }
 
 impl RecordArgs {
@@ -82,6 +87,9 @@ impl RecordArgs {
         a.extend(["--queue".into(), self.queue.to_string().into()]);
         if self.block_when_full {
             a.push("--block-when-full".into());
+        }
+        if self.repeatable {
+            a.push("--repeatable".into());
         }
         if let Some(p) = &self.repair {
             a.extend(["--repair".into(), p.into()]);

@@ -153,6 +153,7 @@ impl Launch<'_> {
             wait_s: 60.0,
             payload: None,
             realtime: realtime_of(self.opts.stepping),
+            repeatable: false, // --repeatable is refused with --split
         };
         let mut line: Vec<OsString> = vec!["controller".into()];
         line.extend(args.to_args());
