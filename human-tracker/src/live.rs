@@ -195,9 +195,9 @@ impl Shell {
         session: &Session,
         bytes: &[u8],
         arrived: Instant,
+        stamp: Stamp,
     ) -> Result<(), LiveError> {
         let received_s = arrived.duration_since(self.start).as_secs_f64();
-        let stamp = Stamp::now();
         self.frames.clear();
         self.source.datagram(bytes, received_s, &mut self.frames);
         for i in 0..self.frames.len() {
@@ -248,14 +248,14 @@ impl Shell {
         }
     }
 
-    /// The counters on `human/live/status`.
-    fn publish_status(&mut self) -> Result<(), LiveError> {
+    /// The counters on `human/live/status`, stamped `stamp`.
+    fn publish_status(&mut self, stamp: Stamp) -> Result<(), LiveError> {
         let c = self.source.counters();
         let now = self.start.elapsed().as_secs_f64();
         let l = self.latency.percentiles();
         let status = LiveStatus {
             seq: self.status_seq,
-            stamp: Stamp::now(),
+            stamp,
             source: format!("mvn {}", self.cfg.endpoint),
             datagrams: c.datagrams,
             samples_applied: c.samples_applied,
@@ -324,7 +324,7 @@ pub fn run(session: &Session, cfg: &LiveConfig, stop: &AtomicBool) -> Result<Liv
     };
     let mut tick = |shell: &mut Shell| -> Result<(), LiveError> {
         if last_status.elapsed() >= Duration::from_secs(1) {
-            shell.publish_status()?;
+            shell.publish_status(Stamp::now())?;
             last_status = Instant::now();
             let now = shell.start.elapsed().as_secs_f64();
             let stale = shell.source.stale(now, cfg.stale_s);
@@ -369,7 +369,7 @@ pub fn run(session: &Session, cfg: &LiveConfig, stop: &AtomicBool) -> Result<Liv
                 match socket.recv_from(&mut buf) {
                     Ok((n, _)) => {
                         let arrived = Instant::now();
-                        shell.datagram(session, &buf[..n], arrived)?;
+                        shell.datagram(session, &buf[..n], arrived, Stamp::now())?;
                     }
                     Err(e)
                         if matches!(
@@ -409,7 +409,7 @@ pub fn run(session: &Session, cfg: &LiveConfig, stop: &AtomicBool) -> Result<Liv
                             let arrived = Instant::now();
                             framer.push(&buf[..n]);
                             while let Some(m) = framer.next_message() {
-                                shell.datagram(session, &m, arrived)?;
+                                shell.datagram(session, &m, arrived, Stamp::now())?;
                             }
                         }
                         Err(e)
@@ -426,7 +426,7 @@ pub fn run(session: &Session, cfg: &LiveConfig, stop: &AtomicBool) -> Result<Liv
             }
         }
     }
-    shell.publish_status()?;
+    shell.publish_status(Stamp::now())?;
     Ok(shell.stats())
 }
 

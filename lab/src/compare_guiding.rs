@@ -567,15 +567,7 @@ pub fn write(c: &GuidingComparison, out: &Path) -> Result<Vec<PathBuf>, LabError
         source,
     })?;
     let json = out.join("compare-guiding.json");
-    let text = serde_json::to_string_pretty(c).map_err(|source| LabError::Json {
-        path: json.clone(),
-        source,
-    })?;
-    std::fs::write(&json, text).map_err(|source| LabError::Io {
-        path: json.clone(),
-        what: "writing",
-        source,
-    })?;
+    crate::error::write_json(&json, c, true)?;
     let md = out.join("compare-guiding.md");
     std::fs::write(
         &md,

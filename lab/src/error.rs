@@ -110,3 +110,25 @@ impl From<LoadError> for LabError {
         LabError::Recording(Box::new(e))
     }
 }
+
+/// Writes `value` as JSON (indented when `pretty`) into `path`, naming the file in the error.
+pub(crate) fn write_json(
+    path: &std::path::Path,
+    value: &impl serde::Serialize,
+    pretty: bool,
+) -> Result<(), LabError> {
+    let text = if pretty {
+        serde_json::to_string_pretty(value)
+    } else {
+        serde_json::to_string(value)
+    }
+    .map_err(|source| LabError::Json {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    std::fs::write(path, text).map_err(|source| LabError::Io {
+        path: path.to_path_buf(),
+        what: "writing",
+        source,
+    })
+}

@@ -226,15 +226,7 @@ pub fn write(r: &ExpectedRun, out: &Path, series_every: usize) -> Result<Vec<Pat
         source,
     })?;
     let json = out.join("expected-motion.json");
-    let text = serde_json::to_string(&r.every(series_every)).map_err(|source| LabError::Json {
-        path: json.clone(),
-        source,
-    })?;
-    std::fs::write(&json, text).map_err(|source| LabError::Io {
-        path: json.clone(),
-        what: "writing",
-        source,
-    })?;
+    crate::error::write_json(&json, &r.every(series_every), false)?;
     let md = out.join("expected-motion.md");
     std::fs::write(
         &md,
