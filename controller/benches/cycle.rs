@@ -6,7 +6,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use controller::{Method, ScenarioController, SolverChoice};
+use controller::{CycleInput, Method, ScenarioController, SolverChoice};
 use criterion::{criterion_group, Criterion};
 use twin_world::{Percentiles, Scenario};
 
@@ -14,12 +14,21 @@ use twin_world::{Percentiles, Scenario};
 /// cycle (us) and the cycles run.
 fn run(s: &Scenario) -> (Percentiles, usize) {
     let mut ctl = ScenarioController::new(s).unwrap();
+    let people = ctl.people_frame();
     let mut q = twin_model::Vector7::from(s.start);
+    let dq = twin_model::Vector7::zeros();
     let mut times = Vec::with_capacity(3000);
     for k in 0..3000 {
         let world = s.world_at(k as f64 * 1e-3);
         let started = Instant::now();
-        let cycle = ctl.step(&q, &world);
+        let kin = ctl.controller().panda().forward_kinematics(&q);
+        let cycle = ctl.step(&CycleInput {
+            kin: &kin,
+            q: &q,
+            dq: &dq,
+            world: &world,
+            people: &people,
+        });
         times.push(started.elapsed().as_secs_f64() * 1e6);
         q += cycle.out.dq * 1e-3;
     }

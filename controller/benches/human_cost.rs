@@ -147,7 +147,11 @@ fn main() {
         let mut ctl = Controller::new(config.clone(), panda.clone(), q0).unwrap();
         let mut q = q0;
         time(5000, |_| {
-            let out = ctl.step(&q, &Vector6::zeros(), cost);
+            let kin = panda.forward_kinematics(&q);
+            let out = ctl.step(
+                &controller::TaskInput::new(&kin, &q, Vector6::zeros()),
+                cost,
+            );
             q += out.dq * 1e-3;
         })
     };
@@ -164,16 +168,26 @@ fn main() {
     .unwrap();
     let whole = |people: usize, crowded: bool| {
         let mut ctl = controller::ScenarioController::new(&path).unwrap();
+        let mut frame = ctl.people_frame();
         for k in 0..people {
-            ctl.people_mut()
+            frame
+                .cost_mut()
                 .push_person(&person(k, crowded))
                 .expect("the person fits");
         }
-        ctl.set_human_speed(0.5);
+        frame.set_speed(0.5);
         let mut q = Vector7::from(path.start);
+        let dq = Vector7::zeros();
         time(5000, |k| {
             let world = twin_world::WorldFrame::empty(k as f64 * 1e-3);
-            let c = ctl.step(&q, &world);
+            let kin = ctl.controller().panda().forward_kinematics(&q);
+            let c = ctl.step(&controller::CycleInput {
+                kin: &kin,
+                q: &q,
+                dq: &dq,
+                world: &world,
+                people: &frame,
+            });
             q += c.out.dq * 1e-3;
         })
     };

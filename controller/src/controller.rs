@@ -67,6 +67,38 @@ pub struct Diagnostics {
     pub input_error: Option<InputError>,
 }
 
+/// What one cycle's task asks of [`Controller::step`]: the measured positions `q` and their
+/// kinematics (computed once by the caller for the controller, its costs and the report),
+/// the desired TCP twist (base frame, linear first; rows outside the task are ignored) and
+/// a `correction` twist added to it (the tracking feedback towards the reference pose):
+/// where the full task and the null motion fit the bounds the correction is part of the
+/// task; where they do not, it is dropped before the task is scaled down or the null motion
+/// projected.
+#[derive(Debug, Clone, Copy)]
+pub struct TaskInput<'a> {
+    pub kin: &'a Kinematics,
+    pub q: &'a Vector7,
+    pub twist: Vector6,
+    pub correction: Vector6,
+}
+
+impl<'a> TaskInput<'a> {
+    /// The task `twist` at `q` (whose kinematics `kin` are), without a correction.
+    pub fn new(kin: &'a Kinematics, q: &'a Vector7, twist: Vector6) -> Self {
+        TaskInput {
+            kin,
+            q,
+            twist,
+            correction: Vector6::zeros(),
+        }
+    }
+
+    /// This task with `correction` added where it fits.
+    pub fn corrected(self, correction: Vector6) -> Self {
+        TaskInput { correction, ..self }
+    }
+}
+
 /// The command of one cycle and how it was obtained.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepOutput {
@@ -209,38 +241,16 @@ impl Controller {
         }
     }
 
-    /// One cycle: measured positions `q`, desired TCP twist `twist` (base frame, linear first;
-    /// rows outside the task are ignored) and the null-space cost.
-    pub fn step(&mut self, q: &Vector7, twist: &Vector6, cost: &dyn Cost) -> StepOutput {
-        let kin = self.panda.forward_kinematics(q);
-        self.step_with(&kin, q, twist, cost)
-    }
-
-    /// [`Controller::step`] with the kinematics of `q` computed by the caller (once per cycle
-    /// for the controller, its costs and the report). A non-finite `q` is refused whatever
-    /// `kin` says.
-    pub fn step_with(
-        &mut self,
-        kin: &Kinematics,
-        q: &Vector7,
-        twist: &Vector6,
-        cost: &dyn Cost,
-    ) -> StepOutput {
-        self.step_corrected(kin, q, twist, &Vector6::zeros(), cost)
-    }
-
-    /// [`Controller::step_with`] with a `correction` twist added to the task (the tracking
-    /// feedback towards the reference pose): where the full task and the null motion fit the
-    /// bounds it is part of the task; where they do not, it is dropped before the task is
-    /// scaled down or the null motion projected.
-    pub fn step_corrected(
-        &mut self,
-        kin: &Kinematics,
-        q: &Vector7,
-        twist: &Vector6,
-        correction: &Vector6,
-        cost: &dyn Cost,
-    ) -> StepOutput {
+    /// One cycle: the command for the task `task` asks for at its measured positions, with the
+    /// null space minimising `cost`. A non-finite position, twist or correction is refused
+    /// (a stop cycle) whatever the kinematics say.
+    pub fn step(&mut self, task: &TaskInput, cost: &dyn Cost) -> StepOutput {
+        let TaskInput {
+            kin,
+            q,
+            ref twist,
+            ref correction,
+        } = *task;
         let mut diag = Diagnostics {
             status: CycleStatus::Optimal,
             solver: SolverKind::None,

@@ -7,12 +7,13 @@
 //! and sends the returned joint velocities.
 //!
 //! ```
-//! use controller::{Controller, ControllerConfig, PlaneDistance};
+//! use controller::{Controller, ControllerConfig, PlaneDistance, TaskInput};
 //! use twin_model::{Panda, Vector6, Vector7};
 //! let q0 = Vector7::from([0.1, -0.7854, 0.0, -2.3562, 0.0, 2.0071, 0.0]);
 //! let mut c = Controller::new(ControllerConfig::default(), Panda::default(), q0).unwrap();
 //! let bounds = c.safe_bounds(&q0);
-//! let out = c.step(&q0, &Vector6::zeros(), &PlaneDistance::thesis(-0.3));
+//! let kin = c.panda().forward_kinematics(&q0);
+//! let out = c.step(&TaskInput::new(&kin, &q0, Vector6::zeros()), &PlaneDistance::thesis(-0.3));
 //! assert!(bounds.contains(&out.dq, 1e-12));
 //! ```
 
@@ -41,14 +42,14 @@ pub use admittance::{
 };
 pub use controller::{
     Activation, ConfigError, Controller, ControllerConfig, CycleStatus, Diagnostics, InputError,
-    Method, StepOutput,
+    Method, StepOutput, TaskInput,
 };
 pub use cost::{
     Cost, CostEval, HumanDistance, JointLimitDistance, Manipulability, NoCost, PersonNotHeld,
     PlaneDistance, MAX_PEOPLE, MAX_TRACKED_CAPSULES,
 };
-pub use people::{PeopleStatus, Readiness, TrackedPeople};
-pub use scenario::{controller_config, ControlCycle, ScenarioController};
+pub use people::{PeopleFrame, PeopleStatus, Readiness, TrackedPeople};
+pub use scenario::{controller_config, ControlCycle, CycleInput, ScenarioController};
 pub use solver::{SolveStatus, SolverChoice, SolverKind};
 pub use twin_model::{safe_bounds, stop_command, SafeBounds, SafeBoundsConfig};
 pub use twin_world::{Scenario, ScenarioError};

@@ -21,8 +21,8 @@ use twin_protocol::{
 };
 use twin_world::{Method, Scenario, ScenarioError, WorldFrame};
 
-use crate::people::{PeopleStatus, Readiness, TrackedPeople};
-use crate::scenario::ScenarioController;
+use crate::people::{PeopleFrame, PeopleStatus, Readiness, TrackedPeople};
+use crate::scenario::{CycleInput, ScenarioController};
 use crate::wire;
 
 /// Why the node could not run.
@@ -168,6 +168,7 @@ pub fn run(session: &Session, cfg: &NodeConfig, stop: &AtomicBool) -> Result<Nod
         obstacles: Latest::new(session, p, &topics::WORLD_OBSTACLES)?,
         wrench: Latest::new(session, p, &topics::ROBOT_WRENCH)?,
         people: TrackedPeople::of_scenario(&cfg.scenario),
+        frame: PeopleFrame::of_scenario(&cfg.scenario),
         people_invalid: 0,
         last_people_error: None,
         people_max_age: cfg.people_max_age.as_secs_f64(),
@@ -251,6 +252,8 @@ struct Shell {
     obstacles: Latest<Obstacles>,
     wrench: Latest<Wrench>,
     people: TrackedPeople,
+    /// The people as the next cycle takes them, refilled from `people` each cycle.
+    frame: PeopleFrame,
     people_invalid: u64,
     last_people_error: Option<DecodeError>,
     people_max_age: f64,
@@ -361,13 +364,22 @@ impl Shell {
         let started = Instant::now();
         let people = self
             .people
-            .fill(&mut self.core, self.people_max_age, age_at(state));
+            .fill(&mut self.frame, self.people_max_age, age_at(state));
         let (cycle, status) = if self.needs_plane && world.planes.is_empty() {
             // the obstacle is stale or missing: slow to a stop within the jerk bounds
             self.stats.stale_obstacles += 1;
             (self.core.stop_cycle(&q), Some(CycleStatus::SafeStop))
         } else {
-            (self.core.step(&q, &world), None)
+            let dq = Vector7::from(state.dq);
+            let kin = self.core.controller().panda().forward_kinematics(&q);
+            let input = CycleInput {
+                kin: &kin,
+                q: &q,
+                dq: &dq,
+                world: &world,
+                people: &self.frame,
+            };
+            (self.core.step(&input), None)
         };
         let us = self.solve_time_us(started);
         let stamp = twin_bus::stamp_for(state.stepping, state.time_s);
@@ -402,8 +414,15 @@ impl Shell {
         let kin = self.core.controller().panda().forward_kinematics(&q);
         let people = self
             .people
-            .fill(&mut self.core, self.people_max_age, age_at(state));
-        let Some(cycle) = self.core.torque_step(&kin, &q, &dq, world) else {
+            .fill(&mut self.frame, self.people_max_age, age_at(state));
+        let input = CycleInput {
+            kin: &kin,
+            q: &q,
+            dq: &dq,
+            world,
+            people: &self.frame,
+        };
+        let Some(cycle) = self.core.torque_step(&input) else {
             return Ok(());
         };
         let us = self.solve_time_us(started);

@@ -7,13 +7,17 @@
 //! People are kept in the order of their ids, so the cost sums their distances in the same
 //! order whichever tracker's message arrived first. A person the cost cannot hold (more than
 //! [`MAX_PEOPLE`], or their capsules past its room) is never dropped: they are counted, and
-//! the controller stops the arm while anyone is not held ([`ScenarioController::set_unheld`]).
+//! the controller stops the arm while anyone is not held ([`PeopleFrame::unheld`]).
+//!
+//! What a cycle takes of them is one value, a [`PeopleFrame`]: the inbox fills it, the
+//! controller's cycle reads it ([`crate::scenario::CycleInput`]); neither calls the other.
 
+use arrayvec::ArrayVec;
 use twin_protocol::Diagnostics;
 use twin_types::{BodyCapsule, BodyCapsules, Segment};
+use twin_world::{CostSpec, Scenario};
 
-use crate::cost::{MAX_PEOPLE, MAX_TRACKED_CAPSULES};
-use crate::scenario::ScenarioController;
+use crate::cost::{HumanDistance, MAX_PEOPLE, MAX_TRACKED_CAPSULES};
 use crate::ssm::body_speed;
 
 /// A person whose newest capsules are older than this (s) is stale: the controller acts as
@@ -73,6 +77,107 @@ pub struct PeopleStatus {
     pub oldest_age_s: f64,
     /// The fastest person's speed (m/s).
     pub speed_m_s: f64,
+}
+
+/// The people as one cycle sees them: whom the cost keeps away from (each grown by where they
+/// may be since last seen), whether anyone is stale or not held, and how fast they move.
+/// Filled by [`TrackedPeople::fill`] (or by hand), read by the controller's cycle; built
+/// once per run and refilled each cycle without allocating.
+#[derive(Debug, Clone)]
+pub struct PeopleFrame {
+    cost: Box<HumanDistance>,
+    /// Someone tracked is stale, or a person of the scenario is missing: the controller acts
+    /// as if each stood at the last seen place with the activation full on, and runs the task
+    /// at [`crate::scenario::CAUTION_TASK_SCALE`] of its speed.
+    pub caution: bool,
+    /// Someone tracked could not be held by the cost: such a person may be anywhere, so the
+    /// task and the null-space motion ramp down to a protective stop as SSM's does (by
+    /// [`crate::ssm::SCALE_DECREASE_PER_CYCLE`] a cycle), and come back at
+    /// [`crate::ssm::SCALE_RECOVERY_PER_CYCLE`] once everyone is held.
+    pub unheld: bool,
+    speed_m_s: f64,
+    speeds: ArrayVec<(u64, f64), MAX_PEOPLE>,
+    unseen_speed_m_s: f64,
+}
+
+impl Default for PeopleFrame {
+    /// Nobody, with the default cost and ISO 13855's unseen speed.
+    fn default() -> Self {
+        PeopleFrame {
+            cost: Box::default(),
+            caution: false,
+            unheld: false,
+            speed_m_s: 0.0,
+            speeds: ArrayVec::new(),
+            unseen_speed_m_s: UNSEEN_SPEED_M_S,
+        }
+    }
+}
+
+impl PeopleFrame {
+    /// Nobody yet, for a scenario's cycles: its human-distance cost's sharpness and cut-off,
+    /// and how fast a person not seen may have moved (its speed and separation monitoring's
+    /// fixed `human_speed_m_s`, else ISO 13855's [`UNSEEN_SPEED_M_S`]).
+    pub fn of_scenario(scenario: &Scenario) -> Self {
+        let mut f = PeopleFrame::default();
+        if let CostSpec::HumanDistance { sharpness, cutoff } = scenario.cost {
+            f.cost.sharpness = sharpness;
+            f.cost.cutoff = cutoff;
+        }
+        f.unseen_speed_m_s = scenario
+            .ssm
+            .and_then(|s| s.human_speed_m_s)
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .unwrap_or(UNSEEN_SPEED_M_S);
+        f
+    }
+
+    /// The people of the human-distance cost.
+    pub fn cost(&self) -> &HumanDistance {
+        &self.cost
+    }
+
+    /// The people of the cost, to clear and refill (no allocation).
+    pub fn cost_mut(&mut self) -> &mut HumanDistance {
+        &mut self.cost
+    }
+
+    /// The tracked people's speed (m/s; the fastest), measured from consecutive capsule
+    /// frames (or by the tracker): speed and separation monitoring's v_h unless the scenario
+    /// fixes it. A speed that is not finite is none. Clears each person's speed.
+    pub fn set_speed(&mut self, v: f64) {
+        self.speed_m_s = if v.is_finite() { v.max(0.0) } else { 0.0 };
+        self.speeds.clear();
+    }
+
+    /// The fastest person's speed (m/s).
+    pub fn speed_m_s(&self) -> f64 {
+        self.speed_m_s
+    }
+
+    /// Each held person's speed (m/s), in the order the cost holds them, with a key naming
+    /// the person across cycles ([`key_of`]): speed and separation monitoring then weighs each
+    /// person at their own speed (and holds each one's peak). Cleared by
+    /// [`PeopleFrame::set_speed`].
+    pub fn set_people_speeds(&mut self, speeds: impl IntoIterator<Item = (u64, f64)>) {
+        self.speeds.clear();
+        for (key, v) in speeds {
+            let v = if v.is_finite() { v.max(0.0) } else { 0.0 };
+            if self.speeds.try_push((key, v)).is_err() {
+                break;
+            }
+        }
+    }
+
+    /// Each held person's key and speed, as last set.
+    pub fn speeds(&self) -> &[(u64, f64)] {
+        &self.speeds
+    }
+
+    /// How fast a person not seen may have moved (m/s), for [`unseen_growth_m`].
+    pub fn unseen_speed_m_s(&self) -> f64 {
+        self.unseen_speed_m_s
+    }
 }
 
 /// The inbox of tracked people, in id order.
@@ -322,19 +427,18 @@ impl TrackedPeople {
         s
     }
 
-    /// Fills `ctl`'s people for the next cycle, in id order, each grown by where they may be
-    /// since last seen ([`unseen_growth_m`]), and sets its caution (someone stale or missing),
-    /// the people's speed and the protective stop (someone not held) from them; returns what
-    /// [`TrackedPeople::status`] says.
+    /// Fills `frame` for the next cycle: the people in id order, each grown by where they may
+    /// be since last seen ([`unseen_growth_m`]), the caution (someone stale or missing), the
+    /// people's speeds and who is not held; returns what [`TrackedPeople::status`] says.
     pub fn fill(
         &self,
-        ctl: &mut ScenarioController,
+        frame: &mut PeopleFrame,
         max_age_s: f64,
         age_of: impl Fn(&BodyCapsules) -> f64,
     ) -> PeopleStatus {
         let s = self.status(max_age_s, &age_of);
-        let v_h = ctl.unseen_speed_m_s();
-        let cost = ctl.people_mut();
+        let v_h = frame.unseen_speed_m_s;
+        let cost = &mut *frame.cost;
         cost.clear();
         let mut not_held = 0;
         let mut held = [false; ROOM];
@@ -356,17 +460,17 @@ impl TrackedPeople {
             not_held, s.over_capacity,
             "status and the cost agree on who is held"
         );
-        ctl.set_human_speed(s.speed_m_s);
+        frame.set_speed(s.speed_m_s);
         // each held person's own speed, for separation monitoring person by person
-        ctl.set_people_speeds(
+        frame.set_people_speeds(
             self.people
                 .iter()
                 .enumerate()
                 .filter(|(k, _)| held.get(*k).copied().unwrap_or(false))
                 .map(|(_, p)| (key_of(&p.body.person), p.speed_m_s)),
         );
-        ctl.set_caution(s.stale > 0);
-        ctl.set_unheld(not_held > 0);
+        frame.caution = s.stale > 0;
+        frame.unheld = not_held > 0;
         s
     }
 

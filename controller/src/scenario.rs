@@ -9,11 +9,14 @@ use twin_model::{
 use twin_world::{AdmittanceMode, CostSpec, EeCommand, Scenario, ScenarioError, WorldFrame};
 
 use crate::admittance::{admittance_step, wrench_to_base, AdmittanceParams, AdmittanceState};
-use crate::controller::{Controller, ControllerConfig, CycleStatus, Diagnostics, StepOutput};
+use crate::controller::{
+    Controller, ControllerConfig, CycleStatus, Diagnostics, StepOutput, TaskInput,
+};
 use crate::cost::{
     ClosestPair, Cost, CostEval, HumanDistance, JointLimitDistance, Manipulability, NoCost,
-    PlaneDistance, MAX_PEOPLE,
+    PlaneDistance,
 };
+use crate::people::PeopleFrame;
 use crate::solver::{SolverKind, MAX_VARS};
 use crate::ssm::{
     stop_estimate, Approach, Ssm, SsmCycle, SsmTarget, SCALE_DECREASE_PER_CYCLE,
@@ -80,24 +83,17 @@ pub struct ScenarioController {
     admittance: AdmittanceState,
     params: AdmittanceParams,
     period: f64,
-    /// The people of the human-distance cost, filled by whoever feeds the cycle.
-    human: Box<HumanDistance>,
-    /// Someone's capsules are stale: activation full on, task slowed.
-    caution: bool,
     /// Where the end effector should be: the start pose moved by the executed feedforward.
     reference: Reference,
     /// Speed and separation monitoring, when the scenario asks for it.
     ssm: Option<Ssm>,
-    /// The tracked people's speed (m/s), as the shell measured it from their capsules: the
-    /// fastest, and each held person's with their key.
-    human_speed: f64,
-    speeds: ArrayVec<(u64, f64), MAX_PEOPLE>,
     /// The task part of the last command (for the approach speed SSM attributes to the task).
     last_dq_task: Vector7,
     /// The wrist sensor as the controller knows it: where it sits, what to subtract from its
     /// reading, its dead band (`None`: the reading is taken as it comes, at the flange).
     sensing: Option<Sensing>,
-    /// Someone is tracked whom the cost cannot hold: they may be anywhere, so the arm stops.
+    /// The last cycle ran with someone tracked whom the cost cannot hold: they may be
+    /// anywhere, so the arm stops (and a reset keeps it stopped).
     unheld: bool,
     /// The factor that stop puts on the task and the null-space motion (1: not stopping).
     protective: f64,
@@ -173,6 +169,23 @@ impl Sensing {
 /// controller knows): a quarter.
 pub const CAUTION_TASK_SCALE: f64 = 0.25;
 
+/// Everything one cycle of [`ScenarioController`] takes, as one value: the measured motion and
+/// its kinematics, the world as the wire delivered it and the people as the shell's inbox
+/// made them ([`crate::TrackedPeople::fill`]). The node and the ideal-arm runner build the
+/// same value; the controller keeps nothing of it past the cycle but what its own state
+/// integrates.
+#[derive(Debug, Clone, Copy)]
+pub struct CycleInput<'a> {
+    /// The kinematics of `q`.
+    pub kin: &'a Kinematics,
+    /// Measured joint positions (rad).
+    pub q: &'a Vector7,
+    /// Measured joint velocities (rad/s): the torque schemes' damping reads them.
+    pub dq: &'a Vector7,
+    pub world: &'a WorldFrame,
+    pub people: &'a PeopleFrame,
+}
+
 /// One cycle of [`ScenarioController`]: the command and the task twist it was asked for.
 #[derive(Debug, Clone, Copy)]
 pub struct ControlCycle {
@@ -229,20 +242,8 @@ impl ScenarioController {
             admittance: AdmittanceState::new(kin0.tcp.rotation),
             params,
             period,
-            human: Box::new(match scenario.cost {
-                CostSpec::HumanDistance { sharpness, cutoff } => {
-                    let mut h = HumanDistance::default();
-                    h.sharpness = sharpness;
-                    h.cutoff = cutoff;
-                    h
-                }
-                _ => HumanDistance::default(),
-            }),
-            caution: false,
             reference: Reference::at(&kin0.tcp),
             ssm: scenario.ssm.map(Ssm::new),
-            human_speed: 0.0,
-            speeds: ArrayVec::new(),
             last_dq_task: Vector7::zeros(),
             sensing: Sensing::of(scenario),
             unheld: false,
@@ -291,20 +292,7 @@ impl ScenarioController {
         wrench_to_base(&w, &sensor, &kin.tcp)
     }
 
-    /// Marks that a tracked person could not be held by the cost (or that all are held
-    /// again): such a person may be anywhere, so the task and the null-space motion ramp down
-    /// to a protective stop as SSM's does (by [`SCALE_DECREASE_PER_CYCLE`] a cycle), and come
-    /// back at [`SCALE_RECOVERY_PER_CYCLE`] once everyone is held.
-    pub fn set_unheld(&mut self, unheld: bool) {
-        self.unheld = unheld;
-        let last = self.controller.last_command();
-        if unheld && last.dq.amax() == 0.0 && last.ddq.amax() == 0.0 {
-            // an arm at rest stops without a ramp
-            self.protective = 0.0;
-        }
-    }
-
-    /// Whether the last cycles ran with someone not held.
+    /// Whether the last cycle ran with someone not held ([`PeopleFrame::unheld`]).
     pub fn unheld(&self) -> bool {
         self.unheld
     }
@@ -318,48 +306,15 @@ impl ScenarioController {
         (mass > 0.0 && self.scenario.compensation.is_none()).then_some(mass)
     }
 
-    /// Marks the people as stale (or fresh again): while stale, the controller acts as if each
-    /// stood at the last seen place with the activation full on, and runs the task at
-    /// [`CAUTION_TASK_SCALE`] of its speed.
-    pub fn set_caution(&mut self, stale: bool) {
-        self.caution = stale;
-    }
-
-    /// The tracked people's speed (m/s; the fastest), measured by the shell from consecutive
-    /// capsule frames: speed and separation monitoring's v_h unless the scenario fixes it.
-    pub fn set_human_speed(&mut self, v: f64) {
-        self.human_speed = if v.is_finite() { v.max(0.0) } else { 0.0 };
-        self.speeds.clear();
-    }
-
-    /// How fast a person not seen may have moved (m/s): the scenario's fixed
-    /// `human_speed_m_s` of speed and separation monitoring, else ISO 13855's 1.6 m/s.
-    pub fn unseen_speed_m_s(&self) -> f64 {
-        self.scenario
-            .ssm
-            .and_then(|s| s.human_speed_m_s)
-            .filter(|v| v.is_finite() && *v >= 0.0)
-            .unwrap_or(crate::people::UNSEEN_SPEED_M_S)
-    }
-
-    /// Whether the last cycles ran with stale people.
-    pub fn caution(&self) -> bool {
-        self.caution
-    }
-
     /// Whether the scenario's cost keeps the arm away from tracked people.
     pub fn needs_people(&self) -> bool {
         matches!(self.scenario.cost, CostSpec::HumanDistance { .. })
     }
 
-    /// The people the next cycles keep away from (clear and refill each cycle; no allocation).
-    pub fn people_mut(&mut self) -> &mut HumanDistance {
-        &mut self.human
-    }
-
-    /// The people as last given.
-    pub fn people(&self) -> &HumanDistance {
-        &self.human
+    /// An empty frame of people for this controller's cycles: its cost's sharpness and
+    /// cut-off and its unseen speed from the scenario ([`PeopleFrame::of_scenario`]).
+    pub fn people_frame(&self) -> PeopleFrame {
+        PeopleFrame::of_scenario(&self.scenario)
     }
 
     pub fn scenario(&self) -> &Scenario {
@@ -439,31 +394,41 @@ impl ScenarioController {
         }
     }
 
-    /// One cycle at the world's time: `q` measured, `world` as the wire delivered it (its
-    /// wrench ignored unless the scenario uses admittance). Computes the kinematics once.
-    pub fn step(&mut self, q: &Vector7, world: &WorldFrame) -> ControlCycle {
-        let kin = self.controller.panda().forward_kinematics(q);
-        self.step_with(&kin, q, world)
-    }
-
-    /// [`ScenarioController::step`] with the kinematics of `q` already computed (the twin's,
-    /// in the ideal-arm runner): nothing is computed twice.
-    pub fn step_with(&mut self, kin: &Kinematics, q: &Vector7, world: &WorldFrame) -> ControlCycle {
+    /// One cycle: the command for the measured `q` at the world's time, the people kept away
+    /// from as `input.people` says (its wrench ignored unless the scenario uses admittance).
+    /// The kinematics are the caller's, computed once per cycle for everything that reads
+    /// them.
+    pub fn step(&mut self, input: &CycleInput) -> ControlCycle {
+        let CycleInput {
+            kin,
+            q,
+            world,
+            people,
+            ..
+        } = *input;
+        let human = people.cost();
+        self.unheld = people.unheld;
+        let last = self.controller.last_command();
+        if people.unheld && last.dq.amax() == 0.0 && last.ddq.amax() == 0.0 {
+            // someone not held may be anywhere: the task and the null-space motion ramp down
+            // to a protective stop as SSM's does, and an arm at rest stops without a ramp
+            self.protective = 0.0;
+        }
         // the cost and the closest pair from one pass over the distances
-        let (human_eval, closest) = if self.human.parts().is_empty() {
+        let (human_eval, closest) = if human.parts().is_empty() {
             (None, None)
         } else if self.needs_people() {
-            let (e, c) = self.human.evaluate_with_closest(kin);
+            let (e, c) = human.evaluate_with_closest(kin);
             (Some(e), c)
         } else {
-            (None, self.human.closest(kin))
+            (None, human.closest(kin))
         };
         // the closest robot point's positional Jacobian, computed once: SSM's approach and the
         // null space's distance rate both read it
         let jac = closest
             .as_ref()
             .map(|c| kin.point_jacobian_world(c.link, &c.robot_point));
-        let ssm = self.ssm_cycle(kin, closest.as_ref(), jac.as_ref());
+        let ssm = self.ssm_cycle(kin, people, closest.as_ref(), jac.as_ref());
         self.protective = if self.unheld {
             (self.protective - SCALE_DECREASE_PER_CYCLE).max(0.0)
         } else {
@@ -481,7 +446,7 @@ impl ScenarioController {
             (CostSpec::JointLimits, _) => ScenarioCost::JointLimits(JointLimitDistance),
             (CostSpec::Manipulability, _) => ScenarioCost::Manipulability(Manipulability),
             (CostSpec::HumanDistance { .. }, _) => {
-                ScenarioCost::Human(&self.human, human_eval, self.caution)
+                ScenarioCost::Human(human, human_eval, people.caution)
             }
             _ => ScenarioCost::None(NoCost),
         };
@@ -500,7 +465,7 @@ impl ScenarioController {
             }
             _ => self.scenario.twist_at(world.time_s),
         };
-        let twist = if self.caution && self.needs_people() {
+        let twist = if people.caution && self.needs_people() {
             twist * CAUTION_TASK_SCALE
         } else {
             twist
@@ -511,9 +476,9 @@ impl ScenarioController {
             let task = &self.controller.config().task;
             let correction = self.reference.feedback(&kin.tcp, gain, task) * scale;
             self.controller
-                .step_corrected(kin, q, &twist, &correction, &cost)
+                .step(&TaskInput::new(kin, q, twist).corrected(correction), &cost)
         } else {
-            self.controller.step_with(kin, q, &twist, &cost)
+            self.controller.step(&TaskInput::new(kin, q, twist), &cost)
         };
         self.admittance.scale(out.diagnostics.task_scale * scale);
         self.reference
@@ -540,25 +505,27 @@ impl ScenarioController {
     fn ssm_cycle(
         &mut self,
         kin: &Kinematics,
+        people: &PeopleFrame,
         closest: Option<&ClosestPair>,
         jac: Option<&Matrix3x7>,
     ) -> Option<SsmCycle> {
         let (ssm, c, jac) = (self.ssm.as_mut()?, closest?, jac?);
         let last = self.controller.last_command();
         let stop = stop_estimate(&self.controller.config().limits, &last.dq, &last.ddq);
-        if self.human.people_held() <= 1 || self.speeds.len() != self.human.people_held() {
+        let (human, speeds) = (people.cost(), people.speeds());
+        if human.people_held() <= 1 || speeds.len() != human.people_held() {
             // one person (or one speed for all): the closest pair at the fastest speed
             // the distance shrinks at the point's velocity against the normal (body -> robot)
             let approach = Approach::at_point(jac, &c.normal, &last.dq, &self.last_dq_task);
-            let v_h = ssm.track_human_speed(self.human_speed);
+            let v_h = ssm.track_human_speed(people.speed_m_s());
             return Some(ssm.step(c.distance, &approach, v_h, &stop));
         }
         // several: each person's own closest pair at their own speed, the tightest applied
         // (a fast bystander does not shrink the room a slow operator's body leaves)
         let mut each = ArrayVec::new();
-        self.human.closest_of_each(kin, &mut each);
+        human.closest_of_each(kin, &mut each);
         let mut tightest: Option<SsmTarget> = None;
-        for (c, (key, speed)) in each.iter().zip(&self.speeds) {
+        for (c, (key, speed)) in each.iter().zip(speeds) {
             let jac = kin.point_jacobian_world(c.link, &c.robot_point);
             let approach = Approach::at_point(&jac, &c.normal, &last.dq, &self.last_dq_task);
             let v_h = ssm.track_speed_of(*key, *speed);
@@ -567,19 +534,5 @@ impl ScenarioController {
         }
         ssm.forget_unseen();
         tightest.map(|t| ssm.apply(&t))
-    }
-
-    /// Each held person's speed (m/s), in the order the cost holds them, with a key naming
-    /// the person across cycles: speed and separation monitoring then weighs each person at
-    /// their own speed (and holds each one's peak). Cleared by
-    /// [`ScenarioController::set_human_speed`].
-    pub fn set_people_speeds(&mut self, speeds: impl IntoIterator<Item = (u64, f64)>) {
-        self.speeds.clear();
-        for (key, v) in speeds {
-            let v = if v.is_finite() { v.max(0.0) } else { 0.0 };
-            if self.speeds.try_push((key, v)).is_err() {
-                break;
-            }
-        }
     }
 }

@@ -2,7 +2,7 @@
 
 use controller::{
     Controller, ControllerConfig, Cost, CycleStatus, InputError, JointLimitDistance,
-    Manipulability, PlaneDistance,
+    Manipulability, PlaneDistance, TaskInput,
 };
 use proptest::prelude::*;
 use twin_model::{JointLimits, Panda, Vector6, Vector7, Q_START};
@@ -56,7 +56,11 @@ fn non_finite_inputs_are_refused_with_their_name_and_a_safe_stop() {
     let mut c = Controller::new(ControllerConfig::default(), Panda::default(), q).unwrap();
     let mut twist = Vector6::zeros();
     twist[4] = f64::NAN;
-    let out = c.step(&q, &twist, &PlaneDistance::thesis(-0.3));
+    let kin = c.panda().forward_kinematics(&q);
+    let out = c.step(
+        &TaskInput::new(&kin, &q, twist),
+        &PlaneDistance::thesis(-0.3),
+    );
     assert_eq!(out.diagnostics.status, CycleStatus::RejectedInput);
     assert_eq!(
         out.diagnostics.input_error,
@@ -66,12 +70,8 @@ fn non_finite_inputs_are_refused_with_their_name_and_a_safe_stop() {
     // a non-finite tracking correction is named as such, not as the twist
     let mut correction = Vector6::zeros();
     correction[1] = f64::INFINITY;
-    let kin = c.panda().forward_kinematics(&q);
-    let out = c.step_corrected(
-        &kin,
-        &q,
-        &Vector6::zeros(),
-        &correction,
+    let out = c.step(
+        &TaskInput::new(&kin, &q, Vector6::zeros()).corrected(correction),
         &PlaneDistance::thesis(-0.3),
     );
     assert_eq!(
@@ -81,7 +81,11 @@ fn non_finite_inputs_are_refused_with_their_name_and_a_safe_stop() {
     assert!(out.dq.iter().all(|v| v.is_finite() && *v == 0.0));
     let mut bad_q = q;
     bad_q[2] = f64::INFINITY;
-    let out = c.step(&bad_q, &Vector6::zeros(), &PlaneDistance::thesis(-0.3));
+    let bad_kin = c.panda().forward_kinematics(&bad_q);
+    let out = c.step(
+        &TaskInput::new(&bad_kin, &bad_q, Vector6::zeros()),
+        &PlaneDistance::thesis(-0.3),
+    );
     assert_eq!(
         out.diagnostics.input_error,
         Some(InputError::NonFinitePosition { joint: 3 })
@@ -109,7 +113,8 @@ fn a_task_velocity_jump_is_scaled_not_sent() {
     };
     let mut c = Controller::new(cfg, Panda::default(), q).unwrap();
     let twist = Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    let out = c.step(&q, &twist, &controller::NoCost);
+    let kin = c.panda().forward_kinematics(&q);
+    let out = c.step(&TaskInput::new(&kin, &q, twist), &controller::NoCost);
     assert_eq!(out.diagnostics.status, CycleStatus::TaskScaled);
     let sigma = out.diagnostics.task_scale;
     assert!(sigma > 0.0 && sigma < 0.01, "{sigma}");

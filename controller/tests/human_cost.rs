@@ -2,7 +2,10 @@
 //! poses and people, its clearance the exact smallest distance, and NSBM with it moving the
 //! arm away from a person while the end effector holds still.
 
-use controller::{Controller, ControllerConfig, Cost, HumanDistance, Method};
+use controller::{
+    ControlCycle, Controller, ControllerConfig, Cost, CycleInput, HumanDistance, Method,
+    PeopleFrame, ScenarioController, TaskInput,
+};
 use nalgebra::Vector3;
 use proptest::prelude::*;
 use twin_model::{Panda, Vector6, Vector7, Q_START};
@@ -172,7 +175,8 @@ fn nsbm_moves_the_arm_away_from_a_person_while_the_end_effector_holds() {
     let d0 = cost.evaluate(&panda, &kin0, &q0).clearance;
     let mut q = q0;
     for _ in 0..1500 {
-        let out = ctl.step(&q, &Vector6::zeros(), &cost);
+        let kin = panda.forward_kinematics(&q);
+        let out = ctl.step(&TaskInput::new(&kin, &q, Vector6::zeros()), &cost);
         q += out.dq * twin_model::CYCLE_S;
     }
     let kin = panda.forward_kinematics(&q);
@@ -191,25 +195,40 @@ fn nsbm_moves_the_arm_away_from_a_person_while_the_end_effector_holds() {
 #[test]
 fn a_stale_person_turns_the_activation_full_on_and_slows_the_task() {
     use controller::scenario::CAUTION_TASK_SCALE;
-    use controller::ScenarioController;
     let scenario = drill_scenario(0.15, 0.25);
     let mut ctl = ScenarioController::new(&scenario).unwrap();
+    let mut people = ctl.people_frame();
     // a person well beyond the activation distance
-    ctl.people_mut()
+    people
+        .cost_mut()
         .push_person(&person(Vector3::new(1.2, 0.0, 0.6), Vector3::zeros()))
         .expect("the person fits");
     let q = Vector7::from(scenario.start);
-    let world = twin_world::WorldFrame::empty(0.5);
-    let fresh = ctl.step(&q, &world);
+    let fresh = cycle(&mut ctl, &q, 0.5, &people);
     assert_eq!(fresh.out.diagnostics.activation, 0.0);
     assert!((fresh.twist[1] - 0.05).abs() < 1e-15);
     // the same person, stale: as if close, and the task at a quarter of its speed
-    ctl.set_caution(true);
-    let stale = ctl.step(&q, &world);
+    people.caution = true;
+    let stale = cycle(&mut ctl, &q, 0.5, &people);
     assert_eq!(stale.out.diagnostics.activation, 1.0);
     assert!((stale.twist[1] - 0.05 * CAUTION_TASK_SCALE).abs() < 1e-15);
-    ctl.set_caution(false);
-    assert_eq!(ctl.step(&q, &world).out.diagnostics.activation, 0.0);
+    people.caution = false;
+    assert_eq!(
+        cycle(&mut ctl, &q, 0.5, &people).out.diagnostics.activation,
+        0.0
+    );
+}
+
+/// One cycle of `ctl` at `q` (at rest) and time `t`, with `people`.
+fn cycle(ctl: &mut ScenarioController, q: &Vector7, t: f64, people: &PeopleFrame) -> ControlCycle {
+    let kin = ctl.controller().panda().forward_kinematics(q);
+    ctl.step(&CycleInput {
+        kin: &kin,
+        q,
+        dq: &Vector7::zeros(),
+        world: &twin_world::WorldFrame::empty(t),
+        people,
+    })
 }
 
 /// The null-space part of a cycle's command moves the closest robot point away from the person
@@ -217,9 +236,9 @@ fn a_stale_person_turns_the_activation_full_on_and_slows_the_task() {
 /// the closest distance's central difference along that motion.
 #[test]
 fn the_reported_null_distance_rate_is_the_closest_distances_derivative() {
-    use controller::ScenarioController;
     let scenario = drill_scenario(0.2, 0.4);
     let mut ctl = ScenarioController::new(&scenario).unwrap();
+    let mut people = ctl.people_frame();
     let panda = Panda::default();
     let mut q = Vector7::from(scenario.start);
     let elbow = panda
@@ -227,7 +246,8 @@ fn the_reported_null_distance_rate_is_the_closest_distances_derivative() {
         .frame(twin_model::Link::Link4)
         .translation
         .vector;
-    ctl.people_mut()
+    people
+        .cost_mut()
         .push_person(&person(
             elbow + Vector3::new(0.0, -0.35, 0.0),
             Vector3::zeros(),
@@ -235,15 +255,15 @@ fn the_reported_null_distance_rate_is_the_closest_distances_derivative() {
         .expect("the person fits");
     let mut moving = 0;
     for k in 0..400 {
-        let world = twin_world::WorldFrame::empty(k as f64 * twin_model::CYCLE_S);
-        let c = ctl.step(&q, &world);
+        let c = cycle(&mut ctl, &q, k as f64 * twin_model::CYCLE_S, &people);
         let null = c.out.dq - c.out.dq_task;
         if null.norm() > 1e-3 {
             moving += 1;
             let h = 1e-6;
             let d = |s: f64| {
                 let qs = q + null * s;
-                ctl.people()
+                people
+                    .cost()
                     .closest(&panda.forward_kinematics(&qs))
                     .unwrap()
                     .distance
@@ -259,7 +279,7 @@ fn the_reported_null_distance_rate_is_the_closest_distances_derivative() {
     }
     assert!(moving > 100, "the null space moved in {moving} cycles");
     // and moving away is what it did
-    let last = ctl.step(&q, &twin_world::WorldFrame::empty(0.4));
+    let last = cycle(&mut ctl, &q, 0.4, &people);
     assert!(last.null_distance_rate_m_s > 0.0, "{last:?}");
 }
 
@@ -307,7 +327,8 @@ proptest! {
             let mut ctl = Controller::new(config(method), panda.clone(), q).unwrap();
             // both arms already moving, the same way
             ctl.reset(twin_model::MotionState { q, dq, ddq });
-            let out = ctl.step(&q, &Vector6::zeros(), &cost);
+            let kin = panda.forward_kinematics(&q);
+        let out = ctl.step(&TaskInput::new(&kin, &q, Vector6::zeros()), &cost);
             // -grad w . dq_null: how fast the null motion lowers the cost
             (out.diagnostics.status, -eval.gradient.dot(&(out.dq - out.dq_task)))
         };

@@ -3,7 +3,7 @@
 
 use controller::{
     admittance_step, AdmittanceParams, AdmittanceState, Controller, ControllerConfig, CycleStatus,
-    Method, PlaneDistance, SolverChoice,
+    Method, PlaneDistance, SolverChoice, TaskInput,
 };
 use proptest::prelude::*;
 use twin_model::{
@@ -136,7 +136,8 @@ fn run(c: &Case, cycles: usize) -> Result<(), String> {
         if k % 97 == 0 {
             cost.plane.normal = [f64::NAN, 0.0, 0.0];
         }
-        let out = ctl.step(&q, &twist, &cost);
+        let kin = ctl.panda().forward_kinematics(&q);
+        let out = ctl.step(&TaskInput::new(&kin, &q, twist), &cost);
         adm.scale(out.diagnostics.task_scale);
         if !q.iter().all(|v| v.is_finite()) {
             assert_eq!(out.diagnostics.status, CycleStatus::RejectedInput);

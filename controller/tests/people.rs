@@ -4,10 +4,23 @@
 //! everyone is held.
 
 use controller::{
-    HumanDistance, Readiness, ScenarioController, TrackedPeople, MAX_PEOPLE, MAX_TRACKED_CAPSULES,
+    ControlCycle, CycleInput, HumanDistance, PeopleFrame, Readiness, ScenarioController,
+    TrackedPeople, MAX_PEOPLE, MAX_TRACKED_CAPSULES,
 };
 use twin_model::Vector7;
 use twin_types::{BodyCapsule, BodyCapsules, Segment, Stamp};
+
+/// One cycle of `ctl` at rest at `q` and time `t`, with `people`.
+fn cycle(ctl: &mut ScenarioController, q: &Vector7, t: f64, people: &PeopleFrame) -> ControlCycle {
+    let kin = ctl.controller().panda().forward_kinematics(q);
+    ctl.step(&CycleInput {
+        kin: &kin,
+        q,
+        dq: &Vector7::zeros(),
+        world: &twin_world::WorldFrame::empty(t),
+        people,
+    })
+}
 
 /// Person `id` at `x` m in front of the base, frame `seq` of a 30 Hz tracker.
 fn body(id: &str, x: f64, seq: u64) -> BodyCapsules {
@@ -84,13 +97,13 @@ fn people_are_held_in_id_order_whatever_order_they_arrive_in() {
     };
     assert_eq!(ids(&a), ["alice", "bob", "carol"]);
     assert_eq!(ids(&a), ids(&b));
-    let (mut ca, mut cb) = (
-        ScenarioController::new(&drill()).unwrap(),
-        ScenarioController::new(&drill()).unwrap(),
+    let (mut fa, mut fb) = (
+        PeopleFrame::of_scenario(&drill()),
+        PeopleFrame::of_scenario(&drill()),
     );
-    a.fill(&mut ca, 0.1, |_| 0.0);
-    b.fill(&mut cb, 0.1, |_| 0.0);
-    assert_eq!(ca.people().parts(), cb.people().parts());
+    a.fill(&mut fa, 0.1, |_| 0.0);
+    b.fill(&mut fb, 0.1, |_| 0.0);
+    assert_eq!(fa.cost().parts(), fb.cost().parts());
     // a repeated frame (a tracker repeating itself for a late controller) changes nothing
     let frames = a.frames();
     a.update(&body("bob", 0.8, 0));
@@ -110,9 +123,9 @@ fn a_frame_due_is_waited_for_and_a_scenario_person_before_they_first_publish() {
     let mut p = TrackedPeople::new(&["alice".to_string()]);
     // nobody seen: alice may be anywhere
     assert_eq!(p.readiness(0.0), Readiness::Waiting);
-    let mut ctl = ScenarioController::new(&drill()).unwrap();
+    let mut frame = PeopleFrame::of_scenario(&drill());
     assert_eq!(
-        p.fill(&mut ctl, 0.1, |_| 0.0).stale,
+        p.fill(&mut frame, 0.1, |_| 0.0).stale,
         1,
         "the unseen count as stale"
     );
@@ -127,7 +140,7 @@ fn a_frame_due_is_waited_for_and_a_scenario_person_before_they_first_publish() {
     assert_eq!(p.readiness(0.07), Readiness::Waiting);
     assert_eq!(p.give_up(0.07), 1);
     assert_eq!(p.readiness(0.5), Readiness::Ready);
-    let s = p.fill(&mut ctl, 0.1, |b| 0.5 - b.time_s);
+    let s = p.fill(&mut frame, 0.1, |b| 0.5 - b.time_s);
     assert_eq!((s.tracked, s.stale), (1, 1));
     // until they publish again, when the wait holds again
     p.update(&body("alice", 1.0, 15));
@@ -146,17 +159,19 @@ fn a_person_the_cost_cannot_hold_stops_the_arm_until_everyone_is_held() {
     let scenario = drill();
     let mut ctl = ScenarioController::new(&scenario).unwrap();
     let mut people = TrackedPeople::default();
+    let mut frame = ctl.people_frame();
     // seventeen people, far from the arm (2 m and more): nothing to avoid but the count
     for k in 0..17 {
         people.update(&body(&format!("p{k:02}"), 2.0 + 0.1 * k as f64, 0));
     }
     let q = Vector7::from(scenario.start);
-    let world = |k: usize| twin_world::WorldFrame::empty(k as f64 * twin_model::CYCLE_S);
+    let t = |k: usize| k as f64 * twin_model::CYCLE_S;
     let mut dq_max: f64 = 0.0;
     for k in 0..500 {
-        let s = people.fill(&mut ctl, 0.1, |_| 0.0);
+        let s = people.fill(&mut frame, 0.1, |_| 0.0);
         assert_eq!((s.tracked, s.over_capacity), (17, 1));
-        let c = ctl.step(&q, &world(k));
+        assert!(frame.unheld);
+        let c = cycle(&mut ctl, &q, t(k), &frame);
         dq_max = dq_max.max(c.out.dq.amax());
     }
     assert!(ctl.unheld());
@@ -170,9 +185,9 @@ fn a_person_the_cost_cannot_hold_stops_the_arm_until_everyone_is_held() {
     people.update(&left);
     let mut last = 0.0;
     for k in 500..1500 {
-        let s = people.fill(&mut ctl, 0.1, |_| 0.0);
+        let s = people.fill(&mut frame, 0.1, |_| 0.0);
         assert_eq!(s.over_capacity, 0);
-        last = ctl.step(&q, &world(k)).twist[1];
+        last = cycle(&mut ctl, &q, t(k), &frame).twist[1];
     }
     assert!(!ctl.unheld());
     assert!(
@@ -192,29 +207,29 @@ fn a_person_unseen_grows_by_where_they_may_have_walked() {
     assert_eq!(unseen_growth_m(f64::NAN, 0.1, 1.6), 0.0);
     let mut people = TrackedPeople::default();
     people.update(&body("bob", 0.8, 0));
-    let mut ctl = ScenarioController::new(&drill()).unwrap();
-    assert_eq!(ctl.unseen_speed_m_s(), UNSEEN_SPEED_M_S);
-    let radii = |c: &ScenarioController| {
-        c.people()
+    let mut frame = PeopleFrame::of_scenario(&drill());
+    assert_eq!(frame.unseen_speed_m_s(), UNSEEN_SPEED_M_S);
+    let radii = |f: &PeopleFrame| {
+        f.cost()
             .parts()
             .iter()
             .map(|p| p.capsule.radius)
             .collect::<Vec<_>>()
     };
-    people.fill(&mut ctl, 0.1, |_| 0.02);
+    people.fill(&mut frame, 0.1, |_| 0.02);
     assert!(
-        radii(&ctl).iter().all(|r| *r == 0.05),
+        radii(&frame).iter().all(|r| *r == 0.05),
         "tracked: as measured"
     );
-    let status = people.fill(&mut ctl, 0.1, |_| 0.6);
+    let status = people.fill(&mut frame, 0.1, |_| 0.6);
     assert_eq!(status.stale, 1);
     assert!(
-        radii(&ctl).iter().all(|r| (r - 0.85).abs() < 1e-12),
+        radii(&frame).iter().all(|r| (r - 0.85).abs() < 1e-12),
         "{:?}",
-        radii(&ctl)
+        radii(&frame)
     );
-    assert!(ctl
-        .people()
+    assert!(frame
+        .cost()
         .parts()
         .iter()
         .all(|p| (p.grown_m - 0.8).abs() < 1e-12));
@@ -224,14 +239,14 @@ fn a_person_unseen_grows_by_where_they_may_have_walked() {
         human_speed_m_s: Some(0.5),
         ..twin_world::SsmSpec::default()
     });
-    let mut slow = ScenarioController::new(&sc).unwrap();
+    let mut slow = PeopleFrame::of_scenario(&sc);
     assert_eq!(slow.unseen_speed_m_s(), 0.5);
     people.fill(&mut slow, 0.1, |_| 0.6);
     assert!(radii(&slow).iter().all(|r| (r - 0.3).abs() < 1e-12));
     // seen again: back to size
     people.update(&body("bob", 0.8, 1));
-    people.fill(&mut ctl, 0.1, |_| 0.0);
-    assert!(radii(&ctl).iter().all(|r| *r == 0.05));
+    people.fill(&mut frame, 0.1, |_| 0.0);
+    assert!(radii(&frame).iter().all(|r| *r == 0.05));
 }
 
 /// A tracker that measures its person's speed (a live suit's segment velocities) is taken at

@@ -355,7 +355,7 @@ fn run_for(
         cycles,
         &mut in_loop,
         |_, _| {},
-        |twin, _| observe(twin),
+        |twin, _, _| observe(twin),
     )?)
 }
 

@@ -139,7 +139,7 @@ pub fn run(
         orientation_deg: Vec::new(),
     };
     let mut start = None;
-    let observe = |twin: &Twin, ctl: &ScenarioController| {
+    let observe = |twin: &Twin, ctl: &ScenarioController, _: &controller::PeopleFrame| {
         let kin = twin.kinematics();
         let w = ctl.operator_wrench(kin, twin.world());
         let measured = kin.jacobian() * twin.measured().dq;

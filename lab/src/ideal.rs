@@ -10,7 +10,7 @@
 use std::time::Instant;
 
 use controller::people::MAX_AGE_S;
-use controller::{wire, ScenarioController, TrackedPeople};
+use controller::{wire, CycleInput, PeopleFrame, ScenarioController, TrackedPeople};
 use human_tracker::operator::OperatorLoop;
 use human_tracker::{Placement, Replay, SuitRecording};
 use twin_protocol::{due_at, BodyCapsules, Stamp};
@@ -110,17 +110,18 @@ pub fn run_with_people(
     people: &mut [InLoopPerson],
     progress: impl FnMut(usize, usize),
 ) -> Result<Report, ScenarioError> {
-    run_observed(scenario, cycles, people, progress, |_, _| {})
+    run_observed(scenario, cycles, people, progress, |_, _, _| {})
 }
 
-/// [`run_with_people`], with `observe` shown the twin and the controller each cycle just
-/// before the controller acts (the twin's measured state, the sensor's reading it will read).
+/// [`run_with_people`], with `observe` shown the twin, the controller and the people each
+/// cycle just before the controller acts (the twin's measured state, the sensor's reading and
+/// the people it will read).
 pub fn run_observed(
     scenario: &Scenario,
     cycles: Option<usize>,
     people: &mut [InLoopPerson],
     mut progress: impl FnMut(usize, usize),
-    mut observe: impl FnMut(&Twin, &ScenarioController),
+    mut observe: impl FnMut(&Twin, &ScenarioController, &PeopleFrame),
 ) -> Result<Report, ScenarioError> {
     let mut ctl = ScenarioController::new(scenario)?;
     let total = cycles.unwrap_or((scenario.duration_s / twin_model::CYCLE_S).round() as usize);
@@ -131,6 +132,7 @@ pub fn run_observed(
     let mut ids: Vec<String> = people.iter().map(|p| p.body.person.clone()).collect();
     ids.extend(operator.as_ref().map(|o| o.id().to_string()));
     let mut tracked = TrackedPeople::new(&ids).with_operator_of(scenario);
+    let mut frame = ctl.people_frame();
     // a torque scheme drives a torque motion on the dynamic plant: the robot models the tool
     // the controller knows, its collision thresholds those the zenoh twin chooses
     if let Some(g) = ctl.torque() {
@@ -161,12 +163,19 @@ pub fn run_observed(
             }
             answer.wrench
         });
-        let status = tracked.fill(&mut ctl, MAX_AGE_S, |b| (t - b.time_s).max(0.0));
-        observe(&twin, &ctl);
+        let status = tracked.fill(&mut frame, MAX_AGE_S, |b| (t - b.time_s).max(0.0));
+        observe(&twin, &ctl, &frame);
+        let dq = twin.measured().dq;
+        let input = CycleInput {
+            kin: twin.kinematics(),
+            q: &q,
+            dq: &dq,
+            world: twin.world(),
+            people: &frame,
+        };
         if ctl.torque().is_some() {
             let started = Instant::now();
-            let dq = twin.measured().dq;
-            let cycle = ctl.torque_step(twin.kinematics(), &q, &dq, twin.world());
+            let cycle = ctl.torque_step(&input);
             let us = started.elapsed().as_secs_f64() * 1e6;
             let diagnostics = cycle.map(|c| {
                 let mut d =
@@ -182,7 +191,7 @@ pub fn run_observed(
             continue;
         }
         let started = Instant::now();
-        let cycle = ctl.step_with(twin.kinematics(), &q, twin.world());
+        let cycle = ctl.step(&input);
         let us = started.elapsed().as_secs_f64() * 1e6;
         let mut diagnostics = wire::to_wire(k as u64, stamp, &method, &cycle, us);
         tracked.diagnose(&status, &mut diagnostics);

@@ -61,6 +61,7 @@ fn pure_loop_with_people(
     let mut ctl = ScenarioController::new(scenario).unwrap();
     let mut twin = Twin::new(scenario, true, Some(warmup + cycles)).unwrap();
     let mut people = controller::TrackedPeople::new(&[]);
+    let mut frame = ctl.people_frame();
     let method = scenario.method;
     let mut counted = 0;
     for k in 0..warmup + cycles {
@@ -71,9 +72,15 @@ fn pure_loop_with_people(
                 people.update(b);
             }
         }
-        let status = people.fill(&mut ctl, 0.1, |b| t - b.time_s);
-        let q = twin.robot().state().q;
-        let cycle = ctl.step_with(twin.kinematics(), &q, twin.world());
+        let status = people.fill(&mut frame, 0.1, |b| t - b.time_s);
+        let s = *twin.robot().state();
+        let cycle = ctl.step(&controller::CycleInput {
+            kin: twin.kinematics(),
+            q: &s.q,
+            dq: &s.dq,
+            world: twin.world(),
+            people: &frame,
+        });
         let mut d = wire::to_wire(
             k as u64,
             twin_protocol::Stamp::default(),
@@ -111,6 +118,7 @@ fn torque_loop_with_people(
     twin.start_torque(load, twin_sim::torque::CollisionThresholds::GUIDING)
         .unwrap();
     let mut people = controller::TrackedPeople::new(&[]);
+    let mut frame = ctl.people_frame();
     let method = scenario.method;
     let mut counted = 0;
     for k in 0..warmup + cycles {
@@ -121,10 +129,16 @@ fn torque_loop_with_people(
                 people.update(b);
             }
         }
-        let status = people.fill(&mut ctl, 0.1, |b| t - b.time_s);
+        let status = people.fill(&mut frame, 0.1, |b| t - b.time_s);
         let m = twin.measured();
         let cycle = ctl
-            .torque_step(twin.kinematics(), &m.q, &m.dq, twin.world())
+            .torque_step(&controller::CycleInput {
+                kin: twin.kinematics(),
+                q: &m.q,
+                dq: &m.dq,
+                world: twin.world(),
+                people: &frame,
+            })
             .unwrap();
         let mut d = wire::torque_to_wire(
             k as u64,

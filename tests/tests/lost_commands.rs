@@ -3,7 +3,7 @@
 //! acceleration and never faults; with no tolerance the same bursts break the velocity bound
 //! where joint 1 rides it.
 
-use controller::ScenarioController;
+use controller::{CycleInput, ScenarioController};
 use twin_protocol::FrankaError;
 use twin_sim::{SimConfig, SimRobot, TickEvent};
 use twin_world::{Scenario, DEFAULT_SCENARIO};
@@ -12,6 +12,7 @@ fn errors_with_bursts(lost_cycles: f64) -> Vec<FrankaError> {
     let mut sc = Scenario::from_toml_str(DEFAULT_SCENARIO, "default").unwrap();
     sc.lost_cycles = Some(lost_cycles);
     let mut ctl = ScenarioController::new(&sc).unwrap();
+    let people = ctl.people_frame();
     let mut robot = SimRobot::new(twin_model::Vector7::from(sc.start), SimConfig::default());
     let mut errors = Vec::new();
     for k in 0..3000 {
@@ -20,7 +21,14 @@ fn errors_with_bursts(lost_cycles: f64) -> Vec<FrankaError> {
         if (last.dq - s.dq).amax() > 1e-12 || (last.ddq - s.ddq).amax() > 1e-9 {
             ctl.resync(s);
         }
-        let cycle = ctl.step(&s.q, &sc.world_at(k as f64 * 1e-3));
+        let kin = ctl.controller().panda().forward_kinematics(&s.q);
+        let cycle = ctl.step(&CycleInput {
+            kin: &kin,
+            q: &s.q,
+            dq: &s.dq,
+            world: &sc.world_at(k as f64 * 1e-3),
+            people: &people,
+        });
         let lost = k % 41 >= 38;
         if let TickEvent::Raised(e) = robot.tick((!lost).then_some(&cycle.out.dq)) {
             errors.push(e);

@@ -138,9 +138,9 @@ fn ideal(reps: usize) -> Result<(f64, f64, String)> {
             None,
             &mut p,
             |_, _| {},
-            |twin, ctl| {
+            |twin, _, people| {
                 let started = Instant::now();
-                std::hint::black_box(ctl.people().evaluate_with_closest(twin.kinematics()));
+                std::hint::black_box(people.cost().evaluate_with_closest(twin.kinematics()));
                 cost_s += started.elapsed().as_secs_f64();
             },
         )?;

@@ -2,10 +2,10 @@
 //! measured motion in, the joint torques and what the null space saw out.
 
 use twin_model::{Kinematics, Vector7};
-use twin_world::WorldFrame;
 
-use super::ScenarioController;
+use super::{CycleInput, ScenarioController};
 use crate::cost::CostEval;
+use crate::people::PeopleFrame;
 
 /// One cycle of a torque scheme: its command and its null space's figures.
 #[derive(Debug, Clone, Copy)]
@@ -22,15 +22,17 @@ impl ScenarioController {
     /// A torque scheme's cycle: the joint torques (without gravity) for the measured motion
     /// and the sensor's reading, and what its null space saw; `None` when the scenario guides
     /// by admittance.
-    pub fn torque_step(
-        &mut self,
-        kin: &Kinematics,
-        q: &Vector7,
-        dq: &Vector7,
-        world: &WorldFrame,
-    ) -> Option<TorqueCycle> {
+    pub fn torque_step(&mut self, input: &CycleInput) -> Option<TorqueCycle> {
+        let CycleInput {
+            kin,
+            q,
+            dq,
+            world,
+            people,
+        } = *input;
+        self.unheld = people.unheld;
         let f = self.operator_wrench(kin, world);
-        let (away, eval, activation) = self.null_torque_direction(kin);
+        let (away, eval, activation) = self.null_torque_direction(kin, people);
         let tau = self.torque.as_mut()?.command(kin, q, dq, &f, &away);
         Some(TorqueCycle {
             tau,
@@ -44,12 +46,16 @@ impl ScenarioController {
     /// direction at [`crate::guiding::NULL_TORQUE_NM`], times the activation at the people's
     /// clearance (zero without that cost or without people; with someone stale, fully on);
     /// with the cost's evaluation and the activation.
-    pub fn null_torque_direction(&self, kin: &Kinematics) -> (Vector7, Option<CostEval>, f64) {
-        if !self.needs_people() || self.human.parts().is_empty() {
+    pub fn null_torque_direction(
+        &self,
+        kin: &Kinematics,
+        people: &PeopleFrame,
+    ) -> (Vector7, Option<CostEval>, f64) {
+        if !self.needs_people() || people.cost().parts().is_empty() {
             return (Vector7::zeros(), None, 0.0);
         }
-        let (eval, _) = self.human.evaluate_with_closest(kin);
-        let clearance = if self.caution {
+        let (eval, _) = people.cost().evaluate_with_closest(kin);
+        let clearance = if people.caution {
             eval.clearance.min(0.0)
         } else {
             eval.clearance
