@@ -10,16 +10,13 @@
 //! - [`replay`]: a recording published back.
 //! - [`scene`]: the twin as Foxglove draws it (pure), for recordings and the live view.
 //! - [`viz`]: the live view, the Foxglove SDK's WebSocket server.
-//! - [`franka`]: the bridge to a real arm's core (pure): its state on the contract, and the
-//!   gate every command passes before it reaches the arm; [`franka_node`] its node.
+//!
+//! The figures are their own crate, `twin-plot` (`bridges/plot`), on this one's pure core.
+//! The bridge to a real arm is its own crate, `twin-franka` (`bridges/franka`): it shares
+//! nothing with the recording but the contract, and its tree holds no simulator.
 
-pub mod franka;
-#[cfg(feature = "node")]
-pub mod franka_node;
 #[cfg(feature = "node")]
 pub mod node;
-#[cfg(feature = "plot")]
-pub mod plot;
 pub mod record;
 pub mod repair;
 #[cfg(feature = "node")]

@@ -612,7 +612,7 @@ pub fn write(c: &GuidingComparison, out: &Path) -> Result<Vec<PathBuf>, LabError
                 (cap.to_string(), v)
             })
             .collect();
-        files.extend(bridges::plot::plot_bars(
+        files.extend(twin_plot::plot_bars(
             &format!("{name}: the evaluation parameters (thesis Figures 2.65-2.67)"),
             &labels,
             &panels,

@@ -3,9 +3,9 @@
 
 use std::path::PathBuf;
 
-use bridges::plot::PlotError;
 use human_tracker::LoadError;
 use twin_model::IdentifyError;
+use twin_plot::PlotError;
 use twin_world::ScenarioError;
 
 /// Why an experiment of the lab failed; the cause, when there is one, is its `source()`.

@@ -263,7 +263,7 @@ pub fn write(r: &ExpectedRun, out: &Path, series_every: usize) -> Result<Vec<Pat
     let order = [0, 1, 2, 6, 7, 8, 3, 4, 5, 9, 10, 11, 12, 13, 14];
     let panels: Vec<_> = order.iter().map(|&k| panels[k].clone()).collect();
     let mut files = vec![json, md];
-    files.extend(bridges::plot::plot_lines(
+    files.extend(twin_plot::plot_lines(
         &format!(
             "{}: the expected against the measured motion, {} frame (thesis Figures 2.7-2.10, 2.15-2.31)",
             r.scenario,

@@ -111,7 +111,7 @@ fn rust_client(address: std::net::SocketAddr, seconds: f64) -> Result<()> {
 /// `seconds` of motion: in this process on one shared session, or as two processes over
 /// loopback TCP.
 fn bridge_client(address: std::net::SocketAddr, seconds: f64, split: bool) -> Result<()> {
-    use bridges::franka_node::{FrankaConfig, Realtime};
+    use twin_franka::node::{FrankaConfig, Realtime};
     let prefix = Prefix::new("bench-arm")?;
     let cycles = (seconds * 1000.0) as usize;
     let scenario = twin_world::load_or_default(None)?;
@@ -150,11 +150,11 @@ fn bridge_client(address: std::net::SocketAddr, seconds: f64, split: bool) -> Re
     std::thread::scope(|scope| -> Result<()> {
         let ctl = scope.spawn(|| controller::node::run(&session, &node_cfg, &stop_ctl));
         let halt = AtomicBool::new(false);
-        let stops = bridges::franka_node::Stops {
+        let stops = twin_franka::node::Stops {
             stop: &stop,
             halt: &halt,
         };
-        let r = bridges::franka_node::run(&session, &cfg, stops);
+        let r = twin_franka::node::run(&session, &cfg, stops);
         stop_ctl.store(true, Ordering::Relaxed);
         ctl.join()
             .map_err(|_| anyhow::anyhow!("the controller panicked"))??;

@@ -94,8 +94,8 @@ pub fn sim(args: &SimArgs) -> Result<()> {
 
 /// `twin franka`: the bridge to a real arm until its cycles are run or Ctrl-C.
 pub fn franka(args: &FrankaArgs, halt: &std::sync::atomic::AtomicBool) -> Result<()> {
-    use bridges::franka_node::{FrankaConfig, WrenchSource};
     use twin::cli::WrenchArg;
+    use twin_franka::node::{FrankaConfig, WrenchSource};
     let sc = twin_world::load_or_default(args.scenario.as_deref())?;
     let mut cfg = FrankaConfig::new(args.robot, sc);
     cfg.prefix = args.zenoh.prefix()?;
@@ -119,8 +119,8 @@ pub fn franka(args: &FrankaArgs, halt: &std::sync::atomic::AtomicBool) -> Result
         cfg.prefix.key(&twin_protocol::topics::ROBOT_STATE),
         cfg.scenario.name
     );
-    let stops = bridges::franka_node::Stops { stop: &STOP, halt };
-    let stats = bridges::franka_node::run(&session, &cfg, stops)?;
+    let stops = twin_franka::node::Stops { stop: &STOP, halt };
+    let stats = twin_franka::node::run(&session, &cfg, stops)?;
     eprintln!("{stats}");
     Ok(())
 }

@@ -146,7 +146,7 @@ pub fn viz(args: &VizArgs, stop: &AtomicBool) -> Result<()> {
 
 /// `twin plot`: the figures of a run report, a recording or a `compare.json`.
 pub fn plot(args: &PlotArgs) -> Result<()> {
-    let files = bridges::plot::plot_file(&args.input, &args.out)?;
+    let files = twin_plot::plot_file(&args.input, &args.out)?;
     for f in files {
         println!("{}", f.display());
     }

@@ -154,7 +154,7 @@ pub(super) fn write(
     let mut files = vec![json, md];
     if !states.is_empty() {
         let t0 = states[0].time_s;
-        let series = bridges::plot::Series {
+        let series = twin_plot::Series {
             title: format!("twin check: {}", c.program.join(" ")),
             t: states.iter().map(|s| s.time_s - t0).collect(),
             q: states.iter().map(|s| s.q).collect(),
@@ -162,13 +162,9 @@ pub(super) fn write(
             distance: vec![f64::NAN; states.len()],
             human_distance: vec![f64::NAN; states.len()],
             s: vec![f64::NAN; states.len()],
-            ..bridges::plot::Series::default()
+            ..twin_plot::Series::default()
         };
-        files.extend(bridges::plot::plot_run(
-            &series,
-            limits,
-            &dir.join("margins"),
-        )?);
+        files.extend(twin_plot::plot_run(&series, limits, &dir.join("margins"))?);
     }
     Ok(files)
 }

@@ -45,11 +45,11 @@ pub enum RealtimeArg {
 }
 
 impl RealtimeArg {
-    pub fn realtime(self) -> bridges::franka_node::Realtime {
+    pub fn realtime(self) -> twin_franka::node::Realtime {
         match self {
-            RealtimeArg::Enforce => bridges::franka_node::Realtime::Enforce,
-            RealtimeArg::Try => bridges::franka_node::Realtime::Try,
-            RealtimeArg::Ignore => bridges::franka_node::Realtime::Ignore,
+            RealtimeArg::Enforce => twin_franka::node::Realtime::Enforce,
+            RealtimeArg::Try => twin_franka::node::Realtime::Try,
+            RealtimeArg::Ignore => twin_franka::node::Realtime::Ignore,
         }
     }
 }

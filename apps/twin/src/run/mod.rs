@@ -67,7 +67,7 @@ pub struct RunOptions {
 pub struct RobotBridge {
     pub address: std::net::SocketAddr,
     pub version: Option<franka_fci::Version>,
-    pub realtime: bridges::franka_node::Realtime,
+    pub realtime: twin_franka::node::Realtime,
 }
 
 impl Default for RunOptions {
@@ -450,8 +450,8 @@ pub fn run_on_arm(
     halt: &AtomicBool,
     report: bool,
 ) -> Result<(
-    bridges::franka_node::FrankaStats,
-    Option<bridges::franka::report::ArmRun>,
+    twin_franka::node::FrankaStats,
+    Option<twin_franka::report::ArmRun>,
 )> {
     if opts.setting != Setting::Shared || opts.fci.is_some() {
         bail!(
@@ -465,7 +465,7 @@ pub fn run_on_arm(
     let recording = start_recording(&session, opts, &scenario)?;
     let viz = start_viz(&session, opts)?;
     let ros2 = start_ros2(&session, opts)?;
-    let mut cfg = bridges::franka_node::FrankaConfig::new(arm.address, scenario.clone());
+    let mut cfg = twin_franka::node::FrankaConfig::new(arm.address, scenario.clone());
     cfg.version = arm.version;
     cfg.realtime = arm.realtime;
     cfg.prefix = opts.prefix.clone();
@@ -480,8 +480,8 @@ pub fn run_on_arm(
         .transpose()?;
     let trackers = Trackers::new(&people, recordings, sessions);
     let robot = |stop: &AtomicBool| -> Result<_> {
-        let stops = bridges::franka_node::Stops { stop, halt };
-        Ok(bridges::franka_node::run(&session, &cfg, stops)?)
+        let stops = twin_franka::node::Stops { stop, halt };
+        Ok(twin_franka::node::run(&session, &cfg, stops)?)
     };
     let r = around_robot(&session, scenario, opts, trackers, stop, robot);
     finish_recording(recording)?;
@@ -490,11 +490,11 @@ pub fn run_on_arm(
     Ok((stats, measuring.and_then(ArmMeasure::finish)))
 }
 
-/// What the bus carried of the arm's run, into an [`bridges::franka::report::ArmReport`] on a
+/// What the bus carried of the arm's run, into an [`twin_franka::report::ArmReport`] on a
 /// thread of its own (the bridge's cycle only hands each sample over).
 struct ArmMeasure {
     _subscribers: Vec<twin_bus::zenoh::pubsub::Subscriber<()>>,
-    thread: std::thread::JoinHandle<Option<bridges::franka::report::ArmRun>>,
+    thread: std::thread::JoinHandle<Option<twin_franka::report::ArmRun>>,
     tx: std::sync::mpsc::SyncSender<ArmSample>,
 }
 
@@ -534,7 +534,7 @@ impl ArmMeasure {
                 }
             },
         )?;
-        let mut report = bridges::franka::report::ArmReport::new(scenario, expected);
+        let mut report = twin_franka::report::ArmReport::new(scenario, expected);
         let thread = std::thread::Builder::new()
             .name("twin-arm-report".into())
             .spawn(move || {
@@ -554,7 +554,7 @@ impl ArmMeasure {
         })
     }
 
-    fn finish(self) -> Option<bridges::franka::report::ArmRun> {
+    fn finish(self) -> Option<twin_franka::report::ArmRun> {
         let _ = self.tx.send(ArmSample::End);
         drop(self._subscribers);
         self.thread.join().ok().flatten()
@@ -569,9 +569,9 @@ fn dry_run(
     people: &[PersonRun],
     recordings: &[SuitRecording],
     cycles: Option<usize>,
-) -> bridges::franka_node::Preflight {
+) -> twin_franka::node::Preflight {
     let (sc, people, recordings) = (scenario.clone(), people.to_vec(), recordings.to_vec());
-    use bridges::franka_node::{Preflight, PreflightPass, PreflightRefusal};
+    use twin_franka::node::{Preflight, PreflightPass, PreflightRefusal};
     let cannot = |e: Box<dyn std::error::Error + Send + Sync>| PreflightRefusal::CannotRun(e);
     Preflight(Arc::new(move |q| {
         let s = sc

@@ -474,3 +474,7 @@ impl TorqueGate {
 pub mod report;
 #[cfg(test)]
 mod tests;
+
+// the zenoh node (feature `node`, on by default): `twin franka`
+#[cfg(feature = "node")]
+pub mod node;

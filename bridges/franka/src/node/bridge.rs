@@ -19,7 +19,7 @@ use super::{
     FrankaConfig, FrankaNodeError, FrankaStats, Gates, Motion, Stops, APPLIED_WAIT,
     LOCKSTEP_AFTER_MISS, LOCKSTEP_BEFORE_START, LOCKSTEP_GLANCE,
 };
-use crate::franka::{CycleInfo, Gate, StopReason, TorqueGate, Verdict};
+use crate::{CycleInfo, Gate, StopReason, TorqueGate, Verdict};
 
 pub(super) struct Bridge<'a> {
     cfg: &'a FrankaConfig,
@@ -171,7 +171,7 @@ impl<'a> Bridge<'a> {
             let r = RecoveryReply {
                 stamp: Stamp::now(),
                 cleared: if status == Status::Success {
-                    crate::franka::error_of(s)
+                    crate::error_of(s)
                 } else {
                     FrankaError::None
                 },

@@ -15,7 +15,7 @@ use twin_protocol::{
 };
 
 use super::{FrankaConfig, WrenchSource};
-use crate::franka::{state_message, CycleInfo};
+use crate::{state_message, CycleInfo};
 
 /// A command of the controller, of either interface.
 #[derive(Debug, Clone, Copy, PartialEq)]

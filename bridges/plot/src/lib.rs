@@ -38,7 +38,7 @@ pub enum PlotError {
     Input(PathBuf, String),
     /// A recording whose messages could not be read.
     #[error("{0}")]
-    Recording(PathBuf, #[source] crate::RecordError),
+    Recording(PathBuf, #[source] bridges::RecordError),
     /// A file that is neither MCAP nor JSON.
     #[error("{0}: neither MCAP nor JSON")]
     NotJson(PathBuf, #[source] serde_json::Error),
@@ -106,8 +106,8 @@ impl Series {
     }
 
     /// From a recording: each robot state with the diagnostics that answered it.
-    pub fn from_mcap(bytes: &[u8], name: &str) -> Result<Self, crate::RecordError> {
-        let (messages, _cut) = crate::record::read_all(bytes)?;
+    pub fn from_mcap(bytes: &[u8], name: &str) -> Result<Self, bridges::RecordError> {
+        let (messages, _cut) = bridges::record::read_all(bytes)?;
         let mut diag = BTreeMap::new();
         let mut states = Vec::new();
         for (_, m) in messages {
@@ -447,7 +447,7 @@ pub fn plot_run(s: &Series, limits: &JointLimits, out: &Path) -> Result<Vec<Path
 /// Draws whatever `input` is (a run report, a `compare.json`, an MCAP recording) into `out`.
 pub fn plot_file(input: &Path, out: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let limits = JointLimits::panda();
-    if let Ok(mapped) = crate::record::read_mcap(input) {
+    if let Ok(mapped) = bridges::record::read_mcap(input) {
         let name = input
             .file_stem()
             .map_or("recording".into(), |s| s.to_string_lossy().into_owned());

@@ -195,7 +195,7 @@ fn the_arm_s_errors_and_modes_reach_the_contract_by_libfranka_s_names() {
 
 #[test]
 fn the_arm_is_told_of_the_scenario_s_tool_and_of_a_guiding_person() {
-    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/scenarios");
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/scenarios");
     let guide = twin_world::Scenario::from_file(data.join("guide-circle-yz.toml")).unwrap();
     let r = arm_setup(&guide);
     assert_eq!(r.len(), 2);

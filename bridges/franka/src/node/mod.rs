@@ -27,7 +27,7 @@ use twin_model::{MotionState, Vector7};
 use twin_protocol::{FrankaError, Prefix, Stepping};
 use twin_world::{Percentiles, Scenario};
 
-use crate::franka::{Gate, GateCounts, StopReason, TorqueGate, Verdict};
+use crate::{Gate, GateCounts, StopReason, TorqueGate, Verdict};
 
 mod bridge;
 mod shell;
@@ -405,7 +405,7 @@ pub fn run(
         client.set_state_timeout(LOCKSTEP_STATE_WAIT)?;
     }
     // the scenario's tool and guiding thresholds, before any motion
-    for r in crate::franka::arm_setup(&cfg.scenario) {
+    for r in crate::arm_setup(&cfg.scenario) {
         let (status, _) = client.request(&r)?;
         if status != Status::Success {
             return Err(FrankaNodeError::SetupRefused(r.command(), status));
