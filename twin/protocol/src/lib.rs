@@ -22,6 +22,8 @@
 
 pub mod cdr;
 mod error;
+#[macro_use]
+mod layout;
 mod live;
 mod messages;
 pub mod origin;

@@ -165,43 +165,20 @@ impl Message for RobotState {
     }
 }
 
-/// A joint-velocity command (rad/s) answering the robot state `seq`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct JointVelocityCommand {
-    /// The robot state this command answers.
-    pub seq: u64,
-    /// Who sends it: the robot follows one controller at a time, as FCI accepts one control
-    /// connection; commands of another are refused until the robot is idle again.
-    pub controller_id: u64,
-    pub stamp: Stamp,
-    pub dq: [f64; 7],
-    /// libfranka's `MotionFinished`: the controller hands the robot back (it goes idle).
-    pub finished: bool,
-}
-
-impl Message for JointVelocityCommand {
-    const TYPE: &'static str = "twin.JointVelocityCommand";
-    const VERSION: u16 = 1;
-    const ROS2_PREFIX: Option<&'static str> = None;
-
-    fn write(&self, w: &mut Writer<'_>) {
-        write_header(w, &self.stamp, "");
-        w.u64(self.seq);
-        w.u64(self.controller_id);
-        w.f64s(&self.dq);
-        w.bool(self.finished);
-    }
-
-    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
-        let m = JointVelocityCommand {
-            stamp: read_header(r)?,
-            seq: r.u64()?,
-            controller_id: r.u64()?,
-            dq: r.f64s()?,
-            finished: r.bool()?,
-        };
-        check_finite(Self::TYPE, "dq", &m.dq)?;
-        Ok(m)
+message! {
+    /// A joint-velocity command (rad/s) answering the robot state `seq`.
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+    pub struct JointVelocityCommand: "twin.JointVelocityCommand" / 1, frame "";
+    ros2 JOINT_VELOCITY_COMMAND = "twin_msgs/msg/JointVelocityCommand", "";
+    {
+        /// The robot state this command answers.
+        seq: u64,
+        /// Who sends it: the robot follows one controller at a time, as FCI accepts one control
+        /// connection; commands of another are refused until the robot is idle again.
+        controller_id: u64,
+        dq: f64s<7> [finite],
+        /// libfranka's `MotionFinished`: the controller hands the robot back (it goes idle).
+        finished: bool,
     }
 }
 
@@ -242,145 +219,77 @@ impl Message for Wrench {
     }
 }
 
-/// What the controller did in one cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Diagnostics {
-    /// The robot state this cycle answered.
-    pub seq: u64,
-    pub stamp: Stamp,
-    pub method: MethodKind,
-    pub status: CycleStatus,
-    pub solver: SolverKind,
-    /// Activation factor s of (3.20)-(3.21).
-    pub activation: f64,
-    /// OGPM / GPM gain k.
-    pub gain: f64,
-    /// Null-space dimension; `coefficients[..null_dim]` are NSBM's.
-    pub null_dim: u8,
-    pub coefficients: [f64; 6],
-    /// Fraction of the task motion executed (1 unless task scaling was needed).
-    pub task_scale: f64,
-    pub solve_time_us: f64,
-    pub cost: f64,
-    pub clearance: f64,
-    pub manipulability: f64,
-    /// The task twist asked for this cycle (base frame, before `task_scale`).
-    pub twist: [f64; 6],
-    /// The commanded velocity and its task-only part (without null-space motion).
-    pub dq: [f64; 7],
-    pub dq_task: [f64; 7],
-    /// People the controller tracks this cycle.
-    pub people: u8,
-    /// Body-capsule messages the controller has received since it started (all people).
-    pub human_frames: u64,
-    /// Age of the oldest tracked person's newest capsules (s; 0 with nobody tracked): on the
-    /// twin's clock in lockstep, by the wall-clock stamps in real time.
-    pub human_age_s: f64,
-    /// The closest robot-human surface distance this cycle over every capsule (m; negative in
-    /// contact; infinite with nobody tracked), and its pair: the robot link (0-8, the flange 8)
-    /// and the body segment (a [`twin_types::Segment`] code), 255 with nobody.
-    pub human_distance_m: f64,
-    pub closest_link: u8,
-    pub closest_segment: u8,
-    /// Tracked people whose newest capsules are older than the controller's limit: it acts as
-    /// if they stood where last seen, the activation full on and the task slowed.
-    pub stale_people: u8,
-    /// Speed and separation monitoring (ISO/TS 15066): the protective separation distance S_p
-    /// this cycle (m; infinite without SSM or nobody tracked), the closest point's speed
-    /// towards the person (m/s, negative moving away) and the task scale SSM applied.
-    pub protective_separation_m: f64,
-    pub approach_speed_m_s: f64,
-    pub ssm_scale: f64,
-    /// How fast this cycle's null-space motion alone moves the closest robot point away from
-    /// the person (m/s, negative towards; 0 with nobody tracked): times the period, the
-    /// thesis's "distance increase" (Figure 3.14) for the robot-human distance.
-    pub null_distance_rate_m_s: f64,
-    /// Tracked people the controller could not hold (past its capacity): they may be
-    /// anywhere, so the arm is brought to a protective stop while any is counted here.
-    pub people_over_capacity: u8,
-    /// The controller that sent them (its commands' `controller_id`): the robot takes the
-    /// diagnostics of the controller it follows only.
-    pub controller_id: u64,
-}
-
-impl Message for Diagnostics {
-    const TYPE: &'static str = "twin.Diagnostics";
-    const VERSION: u16 = 5;
-    const ROS2_PREFIX: Option<&'static str> = None;
-
-    fn write(&self, w: &mut Writer<'_>) {
-        write_header(w, &self.stamp, "");
-        w.u64(self.seq);
-        w.u8(self.method.code());
-        w.u8(self.status.code());
-        w.u8(self.solver.code());
-        w.f64(self.activation);
-        w.f64(self.gain);
-        w.u8(self.null_dim);
-        w.f64s(&self.coefficients);
-        w.f64(self.task_scale);
-        w.f64(self.solve_time_us);
-        w.f64(self.cost);
-        w.f64(self.clearance);
-        w.f64(self.manipulability);
-        w.f64s(&self.twist);
-        w.f64s(&self.dq);
-        w.f64s(&self.dq_task);
-        w.u8(self.people);
-        w.u64(self.human_frames);
-        w.f64(self.human_age_s);
-        w.f64(self.human_distance_m);
-        w.u8(self.closest_link);
-        w.u8(self.closest_segment);
-        w.u8(self.stale_people);
-        w.f64(self.protective_separation_m);
-        w.f64(self.approach_speed_m_s);
-        w.f64(self.ssm_scale);
-        w.f64(self.null_distance_rate_m_s);
-        w.u8(self.people_over_capacity);
-        w.u64(self.controller_id);
+message! {
+    /// What the controller did in one cycle.
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+    pub struct Diagnostics: "twin.Diagnostics" / 5, frame "";
+    ros2 DIAGNOSTICS = "twin_msgs/msg/Diagnostics", ": what the controller did in one cycle";
+    {
+        /// The robot state this cycle answered.
+        seq: u64,
+        method: coded<MethodKind> => "# 0 none, 1 gpm, 2 ogpm, 3 nsbm\n",
+        status: coded<CycleStatus> => "# 0 optimal, 1 activation_relaxed, 2 task_scaled, 3 projected, 4 safe_stop,\n# 5 rejected_input, 6 stale_input\n",
+        solver: coded<SolverKind> => "# 0 none, 1 interval, 2 polygon, 3 clarabel\n",
+        /// Activation factor s of (3.20)-(3.21).
+        activation: f64,
+        /// OGPM / GPM gain k.
+        gain: f64,
+        /// Null-space dimension; `coefficients[..null_dim]` are NSBM's.
+        null_dim: u8,
+        coefficients: f64s<6>,
+        /// Fraction of the task motion executed (1 unless task scaling was needed).
+        task_scale: f64,
+        solve_time_us: f64,
+        cost: f64,
+        clearance: f64,
+        manipulability: f64,
+        /// The task twist asked for this cycle (base frame, before `task_scale`).
+        twist: f64s<6>,
+        /// The commanded velocity and its task-only part (without null-space motion).
+        dq: f64s<7>,
+        dq_task: f64s<7>,
+        /// People the controller tracks this cycle.
+        people: u8,
+        /// Body-capsule messages the controller has received since it started (all people).
+        human_frames: u64,
+        /// Age of the oldest tracked person's newest capsules (s; 0 with nobody tracked): on the
+        /// twin's clock in lockstep, by the wall-clock stamps in real time.
+        human_age_s: f64,
+        /// The closest robot-human surface distance this cycle over every capsule (m; negative in
+        /// contact; infinite with nobody tracked), and its pair: the robot link (0-8, the flange 8)
+        /// and the body segment (a [`twin_types::Segment`] code), 255 with nobody.
+        human_distance_m: f64,
+        closest_link: u8,
+        closest_segment: u8,
+        /// Tracked people whose newest capsules are older than the controller's limit: it acts as
+        /// if they stood where last seen, the activation full on and the task slowed.
+        stale_people: u8,
+        /// Speed and separation monitoring (ISO/TS 15066): the protective separation distance S_p
+        /// this cycle (m; infinite without SSM or nobody tracked), the closest point's speed
+        /// towards the person (m/s, negative moving away) and the task scale SSM applied.
+        protective_separation_m: f64,
+        approach_speed_m_s: f64,
+        ssm_scale: f64,
+        /// How fast this cycle's null-space motion alone moves the closest robot point away from
+        /// the person (m/s, negative towards; 0 with nobody tracked): times the period, the
+        /// thesis's "distance increase" (Figure 3.14) for the robot-human distance.
+        null_distance_rate_m_s: f64
+            => "# m/s the null-space motion moves the closest robot point away from the person\n",
+        /// Tracked people the controller could not hold (past its capacity): they may be
+        /// anywhere, so the arm is brought to a protective stop while any is counted here.
+        people_over_capacity: u8
+            => "# tracked people past the controller's capacity (the arm stops while any)\n",
+        /// The controller that sent them (its commands' `controller_id`): the robot takes the
+        /// diagnostics of the controller it follows only.
+        controller_id: u64 => "# the controller that sent them (its commands' controller_id)\n",
     }
-
-    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
-        let m = Diagnostics {
-            stamp: read_header(r)?,
-            seq: r.u64()?,
-            method: read_coded(r, "method")?,
-            status: read_coded(r, "status")?,
-            solver: read_coded(r, "solver")?,
-            activation: r.f64()?,
-            gain: r.f64()?,
-            null_dim: r.u8()?,
-            coefficients: r.f64s()?,
-            task_scale: r.f64()?,
-            solve_time_us: r.f64()?,
-            cost: r.f64()?,
-            clearance: r.f64()?,
-            manipulability: r.f64()?,
-            twist: r.f64s()?,
-            dq: r.f64s()?,
-            dq_task: r.f64s()?,
-            people: r.u8()?,
-            human_frames: r.u64()?,
-            human_age_s: r.f64()?,
-            human_distance_m: r.f64()?,
-            closest_link: r.u8()?,
-            closest_segment: r.u8()?,
-            stale_people: r.u8()?,
-            protective_separation_m: r.f64()?,
-            approach_speed_m_s: r.f64()?,
-            ssm_scale: r.f64()?,
-            null_distance_rate_m_s: r.f64()?,
-            people_over_capacity: r.u8()?,
-            controller_id: r.u64()?,
-        };
+    validate(m) {
         if m.null_dim > 6 {
             return Err(DecodeError::InvalidEnum {
                 field: "null_dim",
                 value: m.null_dim,
             });
         }
-        Ok(m)
     }
 }
 

@@ -179,54 +179,24 @@ impl Message for BodyCapsules {
     }
 }
 
-/// What the simulated operator does to the handle in one cycle (`operator/wrench`): their
-/// hands' force and torque (base frame, the torque about the grip) answering robot state
-/// `seq`, their hand target and the grip it pulls on. The twin's sensor reads it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct OperatorWrench {
-    /// The robot state this answers.
-    pub seq: u64,
-    pub stamp: Stamp,
-    /// That state's time (s).
-    pub time_s: f64,
-    pub force: [f64; 3],
-    pub torque: [f64; 3],
-    /// The hand target and the grip point (base frame, m).
-    pub target: [f64; 3],
-    pub grip: [f64; 3],
-}
-
-impl Message for OperatorWrench {
-    const TYPE: &'static str = "twin.OperatorWrench";
-    const VERSION: u16 = 1;
-    const ROS2_PREFIX: Option<&'static str> = None;
-
-    fn write(&self, w: &mut Writer<'_>) {
-        write_header(w, &self.stamp, BASE_FRAME);
-        w.u64(self.seq);
-        w.f64(self.time_s);
-        w.f64s(&self.force);
-        w.f64s(&self.torque);
-        w.f64s(&self.target);
-        w.f64s(&self.grip);
-    }
-
-    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
-        let m = OperatorWrench {
-            stamp: read_header(r)?,
-            seq: r.u64()?,
-            time_s: r.f64()?,
-            force: r.f64s()?,
-            torque: r.f64s()?,
-            target: r.f64s()?,
-            grip: r.f64s()?,
-        };
-        check_finite(Self::TYPE, "time_s", &[m.time_s])?;
-        check_finite(Self::TYPE, "force", &m.force)?;
-        check_finite(Self::TYPE, "torque", &m.torque)?;
-        check_finite(Self::TYPE, "target", &m.target)?;
-        check_finite(Self::TYPE, "grip", &m.grip)?;
-        Ok(m)
+message! {
+    /// What the simulated operator does to the handle in one cycle (`operator/wrench`): their
+    /// hands' force and torque (base frame, the torque about the grip) answering robot state
+    /// `seq`, their hand target and the grip it pulls on. The twin's sensor reads it.
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+    pub struct OperatorWrench: "twin.OperatorWrench" / 1, frame BASE_FRAME;
+    ros2 OPERATOR_WRENCH = "twin_msgs/msg/OperatorWrench",
+        ": the simulated operator's hands on the handle, panda_link0";
+    {
+        /// The robot state this answers.
+        seq: u64 => "# the robot state answered\n",
+        /// That state's time (s).
+        time_s: f64 [finite],
+        force: f64s<3> [finite] => "# N, and N m about the grip\n",
+        torque: f64s<3> [finite],
+        /// The hand target and the grip point (base frame, m).
+        target: f64s<3> [finite],
+        grip: f64s<3> [finite],
     }
 }
 
