@@ -66,6 +66,34 @@ pub enum Command {
         #[command(flatten)]
         args: StreamArgs,
     },
+    /// How well each motion predictor foresees the captures' people: every frame taken as
+    /// now, each body point predicted 0.1 to 1.0 s ahead and compared with the capture; mean
+    /// and p95 error over all points and over the hands, against constant position, and how
+    /// often the predicted capsule grown by the predictor's error model holds the true point.
+    PredictEval {
+        /// Captures (.mcap, .bvh, .mvnx), e.g. the shipped data/humans/*.bvh.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// The horizon of the headline line (s); the table has 0.1 to 1.0.
+        #[arg(long, default_value_t = 0.5)]
+        horizon: f64,
+        /// The velocity differencing window (s).
+        #[arg(long, default_value_t = crate::predict::WINDOW_S)]
+        window: f64,
+        /// The predictors, comma-separated (constant-position is always measured: the
+        /// baseline); damped-velocity:TAU_S sets its time constant.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "constant-position,constant-velocity,damped-velocity,constant-acceleration"
+        )]
+        predictors: Vec<crate::predict::Predictor>,
+        /// Also write the table as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        #[command(flatten)]
+        import: ImportArgs,
+    },
 }
 
 impl Command {
@@ -95,6 +123,34 @@ impl Command {
             Command::Stream { args } => {
                 a.push("stream".into());
                 a.extend(args.to_args());
+            }
+            Command::PredictEval {
+                files,
+                horizon,
+                window,
+                predictors,
+                json,
+                import,
+            } => {
+                a.push("predict-eval".into());
+                a.extend(files.iter().map(|f| f.into()));
+                a.extend([
+                    "--horizon".into(),
+                    horizon.to_string().into(),
+                    "--window".into(),
+                    window.to_string().into(),
+                    "--predictors".into(),
+                    predictors
+                        .iter()
+                        .map(|p| p.name())
+                        .collect::<Vec<_>>()
+                        .join(",")
+                        .into(),
+                ]);
+                if let Some(j) = json {
+                    a.extend(["--json".into(), j.into()]);
+                }
+                a.extend(import.to_args());
             }
         }
         a
@@ -171,6 +227,77 @@ pub fn run(command: Command, stop: &AtomicBool) -> Result<()> {
             let stats = stream(&args, stop)?;
             eprintln!("{stats}");
         }
+        Command::PredictEval {
+            files,
+            horizon,
+            window,
+            predictors,
+            json,
+            import,
+        } => predict_eval(
+            &files,
+            horizon,
+            window,
+            &predictors,
+            json.as_deref(),
+            &import,
+        )?,
+    }
+    Ok(())
+}
+
+/// `predict-eval`: the table, its headline at `horizon` and the default predictor's targets.
+fn predict_eval(
+    files: &[PathBuf],
+    horizon: f64,
+    window: f64,
+    predictors: &[crate::predict::Predictor],
+    json: Option<&std::path::Path>,
+    import: &ImportArgs,
+) -> Result<()> {
+    use crate::predict::{eval, Predictor};
+    if !(horizon > 0.0 && horizon <= 1.0) {
+        anyhow::bail!("--horizon {horizon}: a horizon from 0.1 to 1.0 s");
+    }
+    if !(window > 0.0 && window.is_finite()) {
+        anyhow::bail!("--window {window}: a positive number of seconds");
+    }
+    let options = import.options()?;
+    let mut captures = Vec::new();
+    for f in files {
+        let rec =
+            load_recording(f, &options).with_context(|| format!("reading {}", f.display()))?;
+        captures.push((f.display().to_string(), rec));
+    }
+    let mut all = vec![Predictor::ConstantPosition];
+    all.extend(
+        predictors
+            .iter()
+            .filter(|p| **p != Predictor::ConstantPosition),
+    );
+    let e = eval::evaluate(&captures, &all, window, &crate::predict::SHIPPED);
+    print!("{}", e.markdown());
+    println!(
+        "{} captures, {} frames; at {horizon:.1} s:",
+        e.captures.len(),
+        e.frames
+    );
+    for p in &all {
+        if let Some(r) = e.row(p, horizon) {
+            println!(
+                "  {:<22} mean {:>6.1} mm ({:.3}x constant position), p95 {:>6.1} mm, hands mean {:>6.1} mm, coverage {}",
+                r.predictor,
+                r.mean_m * 1e3,
+                r.mean_vs_constant_position,
+                r.p95_m * 1e3,
+                r.hands_mean_m * 1e3,
+                r.coverage.map_or("-".into(), |c| format!("{:.1} %", c * 100.0))
+            );
+        }
+    }
+    if let Some(path) = json {
+        let text = serde_json::to_string_pretty(&e)?;
+        std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
 }

@@ -34,6 +34,7 @@ pub mod mvnx;
 pub mod node;
 pub mod operator;
 pub mod placement;
+pub mod predict;
 pub mod preset;
 pub mod recording;
 pub mod register;

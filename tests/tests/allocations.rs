@@ -1,5 +1,5 @@
 //! The 1 kHz path allocates nothing in the pure cores (the controller, the twin's robot loop,
-//! the report), counted by a global allocator over 1000 cycles after warm-up; and how many
+//! the report, the people's motion prediction), counted by a global allocator over 1000 cycles after warm-up; and how many
 //! allocations remain per cycle in the zenoh shells of a lockstep run on a shared session.
 //!
 //! One test in this binary, so no other test's allocations are counted.
@@ -222,6 +222,19 @@ fn the_pure_cores_allocate_nothing_per_cycle_and_the_shells_little() {
         n, 0,
         "guide-triangle-xy-helping: {n} allocations in 1000 cycles"
     );
+
+    // the people's motion predicted each frame: frames in, every point at a horizon out
+    let mut motion = human_tracker::predict::Motion::default();
+    let mut out = [[0.0; 3]; human_tracker::predict::POINTS];
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    for (k, body) in bodies.iter().cycle().take(400).enumerate() {
+        motion.push(k as f64 / 30.0, &body.capsules);
+        for p in human_tracker::predict::Predictor::ALL {
+            std::hint::black_box(motion.predict(p, 0.5, &mut out));
+        }
+    }
+    let n = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    assert_eq!(n, 0, "prediction: {n} allocations in 400 frames");
 
     // clarabel (null spaces above 2-D, or chosen) allocates inside its own `solve`, about
     // once a solve; our side of it (updates in place) allocates nothing
