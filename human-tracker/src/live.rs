@@ -311,7 +311,6 @@ pub fn run(session: &Session, cfg: &LiveConfig, stop: &AtomicBool) -> Result<Liv
         None
     };
     let endpoint = cfg.endpoint;
-    let mut buf = vec![0u8; MAX_DATAGRAM + 1];
     let mut last_report = Instant::now();
     let mut last_status = Instant::now();
     let mut stale_said: Vec<u8> = Vec::new();
@@ -322,7 +321,7 @@ pub fn run(session: &Session, cfg: &LiveConfig, stop: &AtomicBool) -> Result<Liv
                 .duration_s
                 .is_some_and(|d| shell.start.elapsed().as_secs_f64() >= d)
     };
-    let mut tick = |shell: &mut Shell| -> Result<(), LiveError> {
+    let tick = |shell: &mut Shell| -> Result<(), LiveError> {
         if last_status.elapsed() >= Duration::from_secs(1) {
             shell.publish_status(Stamp::now())?;
             last_status = Instant::now();
@@ -351,83 +350,105 @@ pub fn run(session: &Session, cfg: &LiveConfig, stop: &AtomicBool) -> Result<Liv
         Ok(())
     };
     match endpoint {
-        Endpoint::Udp(a) => {
-            let socket =
-                UdpSocket::bind(a).map_err(|source| LiveError::Bind { endpoint, source })?;
-            // a second's worth of a flood between reads is kept, not dropped by the kernel
-            let _ = set_receive_buffer(&socket, 4 << 20);
-            socket
-                .set_read_timeout(Some(Duration::from_millis(20)))
-                .map_err(|source| LiveError::Read { endpoint, source })?;
-            if !cfg.quiet {
-                eprintln!(
-                    "human-tracker live: MVN stream on {endpoint} (point MVN's Network Streamer \
-                     here: Position + Orientation (Quaternion), Z-up)"
-                );
-            }
-            while !done(&shell) {
-                match socket.recv_from(&mut buf) {
-                    Ok((n, _)) => {
-                        let arrived = Instant::now();
-                        shell.datagram(session, &buf[..n], arrived, Stamp::now())?;
-                    }
-                    Err(e)
-                        if matches!(
-                            e.kind(),
-                            std::io::ErrorKind::WouldBlock
-                                | std::io::ErrorKind::TimedOut
-                                | std::io::ErrorKind::Interrupted
-                        ) => {}
-                    Err(source) => return Err(LiveError::Read { endpoint, source }),
-                }
-                tick(&mut shell)?;
-            }
-        }
-        Endpoint::Tcp(a) => {
-            let listener =
-                TcpListener::bind(a).map_err(|source| LiveError::Bind { endpoint, source })?;
-            listener
-                .set_nonblocking(true)
-                .map_err(|source| LiveError::Read { endpoint, source })?;
-            let mut framer = crate::mvn::framing::TcpFramer::default();
-            let mut conn: Option<std::net::TcpStream> = None;
-            while !done(&shell) {
-                if conn.is_none() {
-                    match listener.accept() {
-                        Ok((s, _)) => {
-                            let _ = s.set_read_timeout(Some(Duration::from_millis(20)));
-                            framer = Default::default();
-                            conn = Some(s);
-                        }
-                        Err(_) => std::thread::sleep(Duration::from_millis(20)),
-                    }
-                }
-                if let Some(s) = &mut conn {
-                    match s.read(&mut buf) {
-                        Ok(0) => conn = None,
-                        Ok(n) => {
-                            let arrived = Instant::now();
-                            framer.push(&buf[..n]);
-                            while let Some(m) = framer.next_message() {
-                                shell.datagram(session, &m, arrived, Stamp::now())?;
-                            }
-                        }
-                        Err(e)
-                            if matches!(
-                                e.kind(),
-                                std::io::ErrorKind::WouldBlock
-                                    | std::io::ErrorKind::TimedOut
-                                    | std::io::ErrorKind::Interrupted
-                            ) => {}
-                        Err(_) => conn = None,
-                    }
-                }
-                tick(&mut shell)?;
-            }
-        }
+        Endpoint::Udp(a) => serve_udp(&mut shell, session, a, cfg.quiet, done, tick)?,
+        Endpoint::Tcp(a) => serve_tcp(&mut shell, session, a, done, tick)?,
     }
     shell.publish_status(Stamp::now())?;
     Ok(shell.stats())
+}
+
+/// A read that found nothing this time (its timeout, a non-blocking socket, a signal).
+fn idle(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::WouldBlock
+            | std::io::ErrorKind::TimedOut
+            | std::io::ErrorKind::Interrupted
+    )
+}
+
+/// The UDP loop: each datagram into the shell, `tick` between reads, until `done`.
+fn serve_udp(
+    shell: &mut Shell,
+    session: &Session,
+    a: std::net::SocketAddr,
+    quiet: bool,
+    done: impl Fn(&Shell) -> bool,
+    mut tick: impl FnMut(&mut Shell) -> Result<(), LiveError>,
+) -> Result<(), LiveError> {
+    let endpoint = Endpoint::Udp(a);
+    let socket = UdpSocket::bind(a).map_err(|source| LiveError::Bind { endpoint, source })?;
+    // a second's worth of a flood between reads is kept, not dropped by the kernel
+    let _ = set_receive_buffer(&socket, 4 << 20);
+    socket
+        .set_read_timeout(Some(Duration::from_millis(20)))
+        .map_err(|source| LiveError::Read { endpoint, source })?;
+    if !quiet {
+        eprintln!(
+            "human-tracker live: MVN stream on {endpoint} (point MVN's Network Streamer \
+             here: Position + Orientation (Quaternion), Z-up)"
+        );
+    }
+    let mut buf = vec![0u8; MAX_DATAGRAM + 1];
+    while !done(shell) {
+        match socket.recv_from(&mut buf) {
+            Ok((n, _)) => {
+                let arrived = Instant::now();
+                shell.datagram(session, &buf[..n], arrived, Stamp::now())?;
+            }
+            Err(e) if idle(&e) => {}
+            Err(source) => return Err(LiveError::Read { endpoint, source }),
+        }
+        tick(shell)?;
+    }
+    Ok(())
+}
+
+/// The TCP loop: one sender at a time, its stream cut into messages, each into the shell;
+/// a sender that hangs up is waited for again.
+fn serve_tcp(
+    shell: &mut Shell,
+    session: &Session,
+    a: std::net::SocketAddr,
+    done: impl Fn(&Shell) -> bool,
+    mut tick: impl FnMut(&mut Shell) -> Result<(), LiveError>,
+) -> Result<(), LiveError> {
+    let endpoint = Endpoint::Tcp(a);
+    let listener = TcpListener::bind(a).map_err(|source| LiveError::Bind { endpoint, source })?;
+    listener
+        .set_nonblocking(true)
+        .map_err(|source| LiveError::Read { endpoint, source })?;
+    let mut buf = vec![0u8; MAX_DATAGRAM + 1];
+    let mut framer = crate::mvn::framing::TcpFramer::default();
+    let mut conn: Option<std::net::TcpStream> = None;
+    while !done(shell) {
+        if conn.is_none() {
+            match listener.accept() {
+                Ok((s, _)) => {
+                    let _ = s.set_read_timeout(Some(Duration::from_millis(20)));
+                    framer = Default::default();
+                    conn = Some(s);
+                }
+                Err(_) => std::thread::sleep(Duration::from_millis(20)),
+            }
+        }
+        if let Some(s) = &mut conn {
+            match s.read(&mut buf) {
+                Ok(0) => conn = None,
+                Ok(n) => {
+                    let arrived = Instant::now();
+                    framer.push(&buf[..n]);
+                    while let Some(m) = framer.next_message() {
+                        shell.datagram(session, &m, arrived, Stamp::now())?;
+                    }
+                }
+                Err(e) if idle(&e) => {}
+                Err(_) => conn = None,
+            }
+        }
+        tick(shell)?;
+    }
+    Ok(())
 }
 
 /// SO_RCVBUF, as far as the system grants it.
