@@ -266,126 +266,21 @@ impl Recording {
         // what arrived of each publisher, noted before the queue: a hole there was lost on the
         // way, a sample the queue refuses is ours
         let book = Arc::new(Mutex::new(LossBook::default()));
-        let mut subscribers = Vec::new();
-        for key in cfg.key_exprs() {
-            let tx: SyncSender<Received> = tx.clone();
-            let dropped = dropped.clone();
-            let book = book.clone();
-            let overflow = cfg.overflow;
-            let sub = session
-                .declare_subscriber(key.clone())
-                .callback(move |s| {
-                    let sample = Received::now(s);
-                    let origin = sample
-                        .sample
-                        .attachment()
-                        .and_then(|a| twin_protocol::Origin::from_bytes(&a.to_bytes()));
-                    let mut book = book.lock().unwrap_or_else(PoisonError::into_inner);
-                    book.arrived(sample.key(), origin, sample.log_time_ns);
-                    match overflow {
-                        Overflow::Drop => {
-                            if let Err(TrySendError::Full(s)) = tx.try_send(sample) {
-                                dropped.fetch_add(1, Ordering::Relaxed);
-                                book.dropped(s.key());
-                            }
-                        }
-                        // an error means the recording ended: nothing to keep it for
-                        Overflow::Block => {
-                            drop(book);
-                            let _ = tx.send(sample);
-                        }
-                    }
-                })
-                .wait()
-                .map_err(|e| RecordError::Subscribe(key.clone(), e))?;
-            subscribers.push(sub);
-        }
-        drop(tx);
+        let subscribers = subscribe(session, &cfg, tx, &dropped, &book)?;
         let stop = Arc::new(AtomicBool::new(false));
-        let stop_w = stop.clone();
-        let session = session.clone();
+        let writer = Writer {
+            recorder,
+            rx,
+            subscribers,
+            stop: stop.clone(),
+            dropped,
+            book,
+            session: session.clone(),
+        };
         let out = cfg.out.clone();
         let thread = std::thread::Builder::new()
             .name("twin-record".into())
-            .spawn(move || {
-                let mut recorder = recorder;
-                let mut scene = cfg.foxglove_hz.map(Scene::new);
-                let mut reorder = cfg.repeatable.then(Reorder::default);
-                let chunk_ns = cfg.flush_every.as_nanos().min(u64::MAX as u128) as u64;
-                // what belongs to the whole run: at its start, log time 0 when repeatable
-                let at_start = || if cfg.repeatable { 0 } else { now_ns() };
-                if scene.is_some() {
-                    recorder.write_robot_description(at_start())?;
-                }
-                let mut asked = false;
-                if let Some(sc) = &cfg.scenario {
-                    recorder.attach_scenario(&sc.toml, at_start())?;
-                    asked = true;
-                }
-                let mut last_flush = Instant::now();
-                loop {
-                    match rx.recv_timeout(Duration::from_millis(50)) {
-                        Ok(s) => {
-                            if !asked {
-                                asked = true;
-                                let scenario = twin_bus::query(
-                                    &session,
-                                    &cfg.prefix,
-                                    &SCENARIO,
-                                    Duration::from_millis(500),
-                                )
-                                .ok()
-                                .flatten();
-                                if let Some(sc) = &scenario {
-                                    recorder.attach_scenario(&sc.toml, at_start())?;
-                                }
-                            }
-                            take(s, &mut recorder, scene.as_mut(), reorder.as_mut(), chunk_ns)?;
-                        }
-                        Err(RecvTimeoutError::Timeout) => {}
-                        Err(RecvTimeoutError::Disconnected) => break,
-                    }
-                    if reorder.is_none() && last_flush.elapsed() >= cfg.flush_every {
-                        recorder.flush()?;
-                        last_flush = Instant::now();
-                    }
-                    if stop_w.load(Ordering::Relaxed) {
-                        // undeclaring waits for callbacks in flight, and one may be waiting
-                        // for room in the queue (`Overflow::Block`): keep writing while the
-                        // subscribers go, then what is queued (all of it is kept)
-                        let undeclare = std::thread::Builder::new()
-                            .name("twin-record-undeclare".into())
-                            .spawn(move || drop(subscribers))
-                            .map_err(|e| RecordError::Io(cfg.out.clone(), e))?;
-                        while !undeclare.is_finished() {
-                            if let Ok(s) = rx.recv_timeout(Duration::from_millis(5)) {
-                                take(s, &mut recorder, scene.as_mut(), reorder.as_mut(), chunk_ns)?;
-                            }
-                        }
-                        let _ = undeclare.join();
-                        while let Ok(s) = rx.try_recv() {
-                            take(s, &mut recorder, scene.as_mut(), reorder.as_mut(), chunk_ns)?;
-                        }
-                        break;
-                    }
-                }
-                if let Some(r) = reorder.as_mut() {
-                    r.write_before(u64::MAX, &mut recorder, scene.as_mut(), chunk_ns)?;
-                }
-                recorder.add_dropped(dropped.load(Ordering::Relaxed));
-                let book =
-                    std::mem::take(&mut *book.lock().unwrap_or_else(PoisonError::into_inner));
-                recorder.note_losses(book);
-                let mut extra = BTreeMap::new();
-                // what the recording cost this thread (the callbacks' copies are the
-                // publishers' threads' and not in it)
-                if !cfg.repeatable {
-                    extra.insert("recorder_cpu_s".into(), format!("{:.6}", thread_cpu_s()));
-                }
-                extra.insert("prefix".into(), cfg.prefix.as_str().to_string());
-                extra.insert("key_exprs".into(), cfg.key_exprs().join(","));
-                recorder.finish(&extra)
-            })
+            .spawn(move || writer.run(cfg))
             .map_err(|e| RecordError::Io(out.clone(), e))?;
         Ok(Recording {
             stop,
@@ -442,4 +337,151 @@ pub fn summary_line(stats: &RecordStats, path: &Path) -> String {
         }
     }
     s
+}
+
+/// The subscribers of a recording: each sample booked by its publisher's count as it arrives,
+/// then queued for the writer (refused when full with [`Overflow::Drop`], and counted).
+fn subscribe(
+    session: &Session,
+    cfg: &RecordConfig,
+    tx: SyncSender<Received>,
+    dropped: &Arc<AtomicU64>,
+    book: &Arc<Mutex<LossBook>>,
+) -> Result<Vec<twin_bus::zenoh::pubsub::Subscriber<()>>, RecordError> {
+    let mut subscribers = Vec::new();
+    for key in cfg.key_exprs() {
+        let tx: SyncSender<Received> = tx.clone();
+        let dropped = dropped.clone();
+        let book = book.clone();
+        let overflow = cfg.overflow;
+        let sub = session
+            .declare_subscriber(key.clone())
+            .callback(move |s| {
+                let sample = Received::now(s);
+                let origin = sample
+                    .sample
+                    .attachment()
+                    .and_then(|a| twin_protocol::Origin::from_bytes(&a.to_bytes()));
+                let mut book = book.lock().unwrap_or_else(PoisonError::into_inner);
+                book.arrived(sample.key(), origin, sample.log_time_ns);
+                match overflow {
+                    Overflow::Drop => {
+                        if let Err(TrySendError::Full(s)) = tx.try_send(sample) {
+                            dropped.fetch_add(1, Ordering::Relaxed);
+                            book.dropped(s.key());
+                        }
+                    }
+                    // an error means the recording ended: nothing to keep it for
+                    Overflow::Block => {
+                        drop(book);
+                        let _ = tx.send(sample);
+                    }
+                }
+            })
+            .wait()
+            .map_err(|e| RecordError::Subscribe(key.clone(), e))?;
+        subscribers.push(sub);
+    }
+    Ok(subscribers)
+}
+
+/// The recording's writer thread: the queue into the file until told to stop, then what is
+/// still queued, the losses and the summary.
+struct Writer {
+    recorder: Recorder<BufWriter<File>>,
+    rx: std::sync::mpsc::Receiver<Received>,
+    subscribers: Vec<twin_bus::zenoh::pubsub::Subscriber<()>>,
+    stop: Arc<AtomicBool>,
+    dropped: Arc<AtomicU64>,
+    book: Arc<Mutex<LossBook>>,
+    session: Session,
+}
+
+impl Writer {
+    fn run(self, cfg: RecordConfig) -> Result<RecordStats, RecordError> {
+        let Writer {
+            mut recorder,
+            rx,
+            subscribers,
+            stop,
+            dropped,
+            book,
+            session,
+        } = self;
+        let mut scene = cfg.foxglove_hz.map(Scene::new);
+        let mut reorder = cfg.repeatable.then(Reorder::default);
+        let chunk_ns = cfg.flush_every.as_nanos().min(u64::MAX as u128) as u64;
+        // what belongs to the whole run: at its start, log time 0 when repeatable
+        let at_start = || if cfg.repeatable { 0 } else { now_ns() };
+        if scene.is_some() {
+            recorder.write_robot_description(at_start())?;
+        }
+        let mut asked = false;
+        if let Some(sc) = &cfg.scenario {
+            recorder.attach_scenario(&sc.toml, at_start())?;
+            asked = true;
+        }
+        let mut last_flush = Instant::now();
+        loop {
+            match rx.recv_timeout(Duration::from_millis(50)) {
+                Ok(s) => {
+                    if !asked {
+                        asked = true;
+                        let scenario = twin_bus::query(
+                            &session,
+                            &cfg.prefix,
+                            &SCENARIO,
+                            Duration::from_millis(500),
+                        )
+                        .ok()
+                        .flatten();
+                        if let Some(sc) = &scenario {
+                            recorder.attach_scenario(&sc.toml, at_start())?;
+                        }
+                    }
+                    take(s, &mut recorder, scene.as_mut(), reorder.as_mut(), chunk_ns)?;
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+            if reorder.is_none() && last_flush.elapsed() >= cfg.flush_every {
+                recorder.flush()?;
+                last_flush = Instant::now();
+            }
+            if stop.load(Ordering::Relaxed) {
+                // undeclaring waits for callbacks in flight, and one may be waiting for room in
+                // the queue (`Overflow::Block`): keep writing while the subscribers go, then
+                // what is queued (all of it is kept)
+                let undeclare = std::thread::Builder::new()
+                    .name("twin-record-undeclare".into())
+                    .spawn(move || drop(subscribers))
+                    .map_err(|e| RecordError::Io(cfg.out.clone(), e))?;
+                while !undeclare.is_finished() {
+                    if let Ok(s) = rx.recv_timeout(Duration::from_millis(5)) {
+                        take(s, &mut recorder, scene.as_mut(), reorder.as_mut(), chunk_ns)?;
+                    }
+                }
+                let _ = undeclare.join();
+                while let Ok(s) = rx.try_recv() {
+                    take(s, &mut recorder, scene.as_mut(), reorder.as_mut(), chunk_ns)?;
+                }
+                break;
+            }
+        }
+        if let Some(r) = reorder.as_mut() {
+            r.write_before(u64::MAX, &mut recorder, scene.as_mut(), chunk_ns)?;
+        }
+        recorder.add_dropped(dropped.load(Ordering::Relaxed));
+        let book = std::mem::take(&mut *book.lock().unwrap_or_else(PoisonError::into_inner));
+        recorder.note_losses(book);
+        let mut extra = BTreeMap::new();
+        // what the recording cost this thread (the callbacks' copies are the publishers'
+        // threads' and not in it)
+        if !cfg.repeatable {
+            extra.insert("recorder_cpu_s".into(), format!("{:.6}", thread_cpu_s()));
+        }
+        extra.insert("prefix".into(), cfg.prefix.as_str().to_string());
+        extra.insert("key_exprs".into(), cfg.key_exprs().join(","));
+        recorder.finish(&extra)
+    }
 }
