@@ -140,13 +140,14 @@ fn on_the_shipped_captures_the_default_predictor_meets_its_targets() {
         &SHIPPED,
     );
     assert_eq!(e.frames, 455 + 7184);
-    // the shipped error models are this table's p95, rounded up to the millimetre
+    // the shipped error models are this table's p95, rounded up to the millimetre (the
+    // histogram's value in mm, times 1e-3, may lie a rounding above it)
     for (p, model) in SHIPPED {
         let measured = e.error_model(&p);
         for k in 0..10 {
             let (shipped, now) = (model.p95_m[k], measured.p95_m[k]);
             assert!(
-                shipped >= now && shipped - now <= 1e-3 + 1e-9,
+                shipped >= now - 1e-9 && shipped - now <= 1e-3 + 1e-9,
                 "{p} at {:.1} s: shipped {shipped} m, measured {now} m",
                 0.1 * (k + 1) as f64
             );

@@ -5,6 +5,7 @@
 use nalgebra::{Isometry3, Point3};
 use serde::Serialize;
 use twin_types::{BodyCapsule, PerSegment, Segment};
+use twin_world::Histogram;
 
 use super::{ErrorModel, Motion, Predictor, POINTS};
 use crate::body::SegmentCapsule;
@@ -18,8 +19,8 @@ pub const HORIZONS: [f64; 10] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.
 pub struct Row {
     pub predictor: String,
     pub horizon_s: f64,
-    /// Point errors (m): mean and 95th percentile over every point of every frame, and over
-    /// the hands' points alone.
+    /// Point errors (m): mean and 95th percentile (within 0.4 %) over every point of every
+    /// frame, and over the hands' points alone.
     pub mean_m: f64,
     pub p95_m: f64,
     pub hands_mean_m: f64,
@@ -27,8 +28,7 @@ pub struct Row {
     /// `mean_m` over constant position's at the same horizon (below 1: better).
     pub mean_vs_constant_position: f64,
     /// How often the true point lies inside its predicted capsule grown by the predictor's
-    /// error model at this horizon (the shipped one where there is one, else this table's own
-    /// p95); `None` without a model.
+    /// error model at this horizon (the shipped one); `None` for a predictor without one.
     pub coverage: Option<f64>,
     /// Point predictions compared.
     pub samples: usize,
@@ -181,25 +181,49 @@ fn to_segment(p: &[f64; 3], a: &[f64; 3], b: &[f64; 3]) -> f64 {
     (p - (a + ab * s)).norm()
 }
 
-fn mean(v: &[f32]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.iter().map(|x| *x as f64).sum::<f64>() / v.len() as f64
+/// One figure's errors, at a flat footprint however long the captures: their sum for the
+/// mean and a log-linear histogram (in mm, within 0.4 %) for the percentile.
+struct Errors {
+    sum: f64,
+    hist: Histogram,
 }
 
-fn p95(v: &mut [f32]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
+impl Errors {
+    fn new() -> Self {
+        Errors {
+            sum: 0.0,
+            hist: Histogram::new(),
+        }
     }
-    let k = ((v.len() - 1) as f64 * 0.95).round() as usize;
-    let (_, x, _) = v.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
-    *x as f64
+
+    fn add(&mut self, e_m: f64) {
+        self.sum += e_m;
+        self.hist.record(e_m * 1e3);
+    }
+
+    fn len(&self) -> usize {
+        self.hist.len() as usize
+    }
+
+    fn mean_m(&self) -> f64 {
+        if self.hist.is_empty() {
+            return f64::NAN;
+        }
+        self.sum / self.hist.len() as f64
+    }
+
+    fn p95_m(&self) -> f64 {
+        if self.hist.is_empty() {
+            return f64::NAN;
+        }
+        self.hist.quantile(0.95) * 1e-3
+    }
 }
 
 /// Measures `predictors` on the captures (each from its own first frame; velocities over
 /// `window_s`). `models` give the error model a predictor's coverage is measured with (by its
-/// name); a predictor without one is measured against this table's own p95.
+/// name); a predictor without one has no coverage. Memory does not grow with the captures'
+/// length beyond their frames.
 pub fn evaluate(
     captures: &[(String, SuitRecording)],
     predictors: &[Predictor],
@@ -208,11 +232,21 @@ pub fn evaluate(
 ) -> Evaluation {
     let frames: Vec<Frames> = captures.iter().map(|(_, r)| frames_of(r)).collect();
     let n_h = HORIZONS.len();
-    // errors per predictor and horizon, all points and hands; and for coverage, each sample's
-    // distance from the predicted capsule's axis less the capsule's radius
-    let mut all = vec![vec![Vec::<f32>::new(); n_h]; predictors.len()];
-    let mut hands = vec![vec![Vec::<f32>::new(); n_h]; predictors.len()];
-    let mut outside = vec![vec![Vec::<f32>::new(); n_h]; predictors.len()];
+    let errors = || (0..n_h).map(|_| Errors::new()).collect::<Vec<_>>();
+    let mut all: Vec<Vec<Errors>> = predictors.iter().map(|_| errors()).collect();
+    let mut hands: Vec<Vec<Errors>> = predictors.iter().map(|_| errors()).collect();
+    // the radius each predictor's capsules are grown by at each horizon, and how many true
+    // points they held
+    let radii: Vec<Option<[f64; 10]>> = predictors
+        .iter()
+        .map(|p| {
+            models
+                .iter()
+                .find(|(q, _)| q.name() == p.name())
+                .map(|(_, m)| std::array::from_fn(|k| m.radius_m(HORIZONS[k])))
+        })
+        .collect();
+    let mut inside = vec![vec![0usize; n_h]; predictors.len()];
     let is_hand = |i: usize| {
         let s = Segment::EVERY[i / 2];
         s == Segment::LeftHand || s == Segment::RightHand
@@ -239,52 +273,42 @@ pub fn evaluate(
                         if !present[i] || predicted[i][0].is_nan() {
                             continue;
                         }
-                        let e = dist(&predicted[i], &truth[i]) as f32;
-                        all[pk][hk].push(e);
+                        let e = dist(&predicted[i], &truth[i]);
+                        all[pk][hk].add(e);
                         if is_hand(i) {
-                            hands[pk][hk].push(e);
+                            hands[pk][hk].add(e);
                         }
-                        let (a, b) = (i & !1, i | 1);
-                        let d = to_segment(&truth[i], &predicted[a], &predicted[b]) - radius[i / 2];
-                        outside[pk][hk].push(d as f32);
+                        if let Some(r) = &radii[pk] {
+                            let (a, b) = (i & !1, i | 1);
+                            let d = to_segment(&truth[i], &predicted[a], &predicted[b]);
+                            if d <= radius[i / 2] + r[hk] {
+                                inside[pk][hk] += 1;
+                            }
+                        }
                     }
                 }
             }
         }
     }
+    let cp = predictors
+        .iter()
+        .position(|p| *p == Predictor::ConstantPosition);
     let mut rows = Vec::new();
-    let cp_means: Vec<f64> = (0..n_h)
-        .map(|hk| {
-            predictors
-                .iter()
-                .position(|p| *p == Predictor::ConstantPosition)
-                .map_or(f64::NAN, |pk| mean(&all[pk][hk]))
-        })
-        .collect();
     for (pk, p) in predictors.iter().enumerate() {
-        let mut own = [0.0; 10];
-        for hk in 0..n_h {
-            own[hk] = p95(&mut all[pk][hk].clone());
-        }
-        let model = models
-            .iter()
-            .find(|(q, _)| q.name() == p.name())
-            .map(|(_, m)| *m)
-            .unwrap_or(ErrorModel { p95_m: own });
         for (hk, h) in HORIZONS.iter().enumerate() {
             let samples = all[pk][hk].len();
-            let m = mean(&all[pk][hk]);
-            let r = model.radius_m(*h) as f32;
-            let inside = outside[pk][hk].iter().filter(|d| **d <= r).count();
+            let m = all[pk][hk].mean_m();
             rows.push(Row {
                 predictor: p.name(),
                 horizon_s: *h,
                 mean_m: m,
-                p95_m: own[hk],
-                hands_mean_m: mean(&hands[pk][hk]),
-                hands_p95_m: p95(&mut hands[pk][hk]),
-                mean_vs_constant_position: m / cp_means[hk],
-                coverage: (samples > 0).then(|| inside as f64 / samples as f64),
+                p95_m: all[pk][hk].p95_m(),
+                hands_mean_m: hands[pk][hk].mean_m(),
+                hands_p95_m: hands[pk][hk].p95_m(),
+                mean_vs_constant_position: cp.map_or(f64::NAN, |c| m / all[c][hk].mean_m()),
+                coverage: radii[pk]
+                    .filter(|_| samples > 0)
+                    .map(|_| inside[pk][hk] as f64 / samples as f64),
                 samples,
             });
         }
